@@ -1,0 +1,1 @@
+framescope_module(base SOURCES status.cpp unique_fd.cpp)

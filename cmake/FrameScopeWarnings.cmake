@@ -1,0 +1,27 @@
+# Warnings as errors for the project's own code; dependencies are SYSTEM includes.
+add_library(framescope_warnings INTERFACE)
+target_compile_options(framescope_warnings INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Wunused
+  -Woverloaded-virtual -Wnull-dereference -Wdouble-promotion -Wformat=2 -Werror)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  # GCC 12 reports -Wrestrict and -Wstringop-overflow inside libstdc++'s own
+  # std::string code at -O2/-O3 (GCC bugs 105329, 105651); they are off there.
+  target_compile_options(framescope_warnings INTERFACE -Wno-restrict -Wno-stringop-overflow)
+endif()
+
+if(FRAMESCOPE_SANITIZE)
+  add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${FRAMESCOPE_SANITIZE})
+  if(FRAMESCOPE_SANITIZE MATCHES "undefined")
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
+
+# framescope_module(NAME SOURCES... [DEPS ...]): one library per top-level folder,
+# public headers in <folder>/include/framescope/<folder>/.
+function(framescope_module name)
+  cmake_parse_arguments(M "" "" "SOURCES;DEPS" ${ARGN})
+  add_library(framescope_${name} ${M_SOURCES})
+  target_include_directories(framescope_${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  target_link_libraries(framescope_${name} PUBLIC ${M_DEPS} PRIVATE framescope_warnings)
+endfunction()

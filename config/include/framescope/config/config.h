@@ -1,0 +1,132 @@
+// FrameScope's configuration: one schema, documented defaults, validated at
+// load. Every error names the file, the line, the key and what was expected:
+//   framescope.toml:12: valuation.window = 1: must be an odd integer >= 3
+// Unknown keys are errors, with a "did you mean" when a known key is close.
+//
+// The schema (keys, types, defaults, constraints, one line of doc each) lives
+// in schema.cpp; packaging/framescope.toml is the commented default file and
+// a test checks that the two agree.
+//
+// Thread-safety: Config is a plain value; Load is reentrant.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "framescope/base/status.h"
+
+namespace framescope::config {
+
+struct CameraConfig {
+  std::string source = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+  double fps = 0;             // 0: the source's own rate (images: 10)
+  std::string pace = "native";  // native | max
+  std::string at_end = "exit";  // exit | idle | loop
+  std::int64_t gap_timeout_ms = 1000;  // a longer gap between frames ends the segment
+  std::int64_t ring_frames = 8;        // frame pool slots between capture and valuation
+};
+
+struct BackboneConfig {
+  std::string model = "centernet-backbone.onnx";  // relative: to the models directory
+  std::int64_t input_width = 224;
+  std::int64_t input_height = 224;
+  std::string output = "features";
+  std::vector<double> mean = {0, 0, 0};
+  double scale = 1.0;
+  bool swap_rb = true;  // the default backbone wants RGB; OpenCV decodes BGR
+};
+
+struct MmdConfig {
+  std::string kernel = "rbf";  // rbf | rff | linear
+  std::string profile;         // reference set file; empty: reservoir of the first frames
+  std::int64_t reservoir = 256;
+  std::int64_t rff_features = 512;
+  std::int64_t seed = 1;
+};
+
+struct ValuationConfig {
+  std::int64_t window = 5;
+  std::int64_t stride = 0;  // 0: floor(window / 2)
+  double lambda = 0.8;
+  double theta = 0.1;
+  double eps = 1e-3;
+  double beta = 0.0;
+  std::string dynamics = "paper";  // paper | value
+  std::optional<double> kappa;     // empty: "auto"
+  double kappa_ewma_alpha = 0.01;
+  double mu = 1.0;
+  std::int64_t score_every = 1;
+  BackboneConfig backbone;
+  MmdConfig mmd;
+};
+
+struct SelectionConfig {
+  std::string policy = "block-topk";  // block-topk | threshold | random | periodic
+  double rate = 0.10;
+  std::int64_t block_frames = 300;
+  std::int64_t frames_per_hour = 0;        // 0: no limit
+  std::int64_t uplink_bytes_per_hour = 0;  // 0: no limit
+  std::int64_t quantile_window = 1000;
+  std::int64_t seed = 1;
+};
+
+struct StoreConfig {
+  std::string dir = "/var/lib/framescope";
+  std::int64_t quota_bytes = 1LL << 30;
+  std::int64_t jpeg_quality = 90;
+};
+
+struct OracleConfig {
+  std::string url;
+  std::string model = "framescope-oracle";
+  std::string token_file;
+  std::string ca_file;
+  bool insecure = false;
+  std::int64_t batch_frames = 16;
+  std::int64_t timeout_ms = 30000;
+};
+
+struct LearningConfig {
+  std::vector<std::int64_t> classes = {0, 2};
+  double replay_gamma = 0.7;
+  double replay_share = 0.3;
+};
+
+struct ControlConfig {
+  std::string socket = "/run/framescope/control.sock";
+};
+
+struct Config {
+  CameraConfig camera;
+  ValuationConfig valuation;
+  SelectionConfig selection;
+  StoreConfig store;
+  OracleConfig oracle;
+  LearningConfig learning;
+  ControlConfig control;
+
+  // The stride in effect (valuation.stride, or floor(window / 2)).
+  std::int64_t EffectiveStride() const {
+    return valuation.stride > 0 ? valuation.stride : valuation.window / 2;
+  }
+};
+
+// Parses and validates a TOML file. Every problem found is reported, one per
+// line, in the returned error; `display_name` is what messages call the file.
+Result<Config> LoadFile(const std::string& path);
+Result<Config> LoadString(const std::string& toml, const std::string& display_name);
+
+// The effective configuration as TOML, every key with its value.
+std::string ToToml(const Config& config);
+
+// One entry per key: "section.key", its default as TOML, and its doc line.
+struct KeyDoc {
+  std::string path;
+  std::string default_toml;
+  std::string doc;
+};
+std::vector<KeyDoc> Schema();
+
+}  // namespace framescope::config

@@ -1,0 +1,251 @@
+// The one schema: every key, its doc line and its constraint. Defaults are the
+// member initialisers in config.h.
+#include <cmath>
+#include <string>
+
+#include "schema.h"
+
+namespace framescope::config::internal {
+namespace {
+
+std::string OneOf(const std::string& v, std::initializer_list<const char*> options) {
+  std::string list;
+  for (const char* o : options) {
+    if (v == o) return "";
+    if (!list.empty()) list += " | ";
+    list += '"';
+    list += o;
+    list += '"';
+  }
+  return "must be one of " + list;
+}
+
+std::string IntRange(std::int64_t v, std::int64_t lo, std::int64_t hi) {
+  if (v >= lo && v <= hi) return "";
+  return "out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+}
+
+std::string Positive(double v) {
+  return std::isfinite(v) && v > 0 ? "" : "must be a finite number > 0";
+}
+
+std::string UnitInterval(double v) {  // (0, 1]
+  return std::isfinite(v) && v > 0 && v <= 1 ? "" : "must be in (0, 1]";
+}
+
+std::string NonEmpty(const std::string& v) { return v.empty() ? "must not be empty" : ""; }
+
+#define FS_KEY(path, field, doc, check) \
+  Key { path, doc, [](Config& c) -> Ref { return &c.field; }, check }
+
+const Key kKeys[] = {
+    // [camera]
+    FS_KEY("camera.source", camera.source,
+           "\"file:PATH\" (any video OpenCV reads), \"images:DIR\" (sorted image files)",
+           [](const Config& c) -> std::string {
+             const std::string& s = c.camera.source;
+             for (const char* p : {"file:", "images:", "v4l2:"})
+               if (s.rfind(p, 0) == 0 && s.size() > std::string(p).size()) return "";
+             return "must be \"file:PATH\", \"images:DIR\" or \"v4l2:DEVICE\"";
+           }),
+    FS_KEY("camera.fps", camera.fps,
+           "frames per second; 0 takes the video's own rate (image folders: 10)",
+           [](const Config& c) -> std::string {
+             double v = c.camera.fps;
+             return std::isfinite(v) && v >= 0 && v <= 240 ? "" : "out of range [0, 240]";
+           }),
+    FS_KEY("camera.pace", camera.pace,
+           "\"native\": real time at the source's rate; \"max\": as fast as valuation takes frames",
+           [](const Config& c) { return OneOf(c.camera.pace, {"native", "max"}); }),
+    FS_KEY("camera.at_end", camera.at_end,
+           "what a file source does at its end: \"exit\", \"idle\" (wait for stop) or \"loop\"",
+           [](const Config& c) { return OneOf(c.camera.at_end, {"exit", "idle", "loop"}); }),
+    FS_KEY("camera.gap_timeout_ms", camera.gap_timeout_ms,
+           "a gap between two frames longer than this ends the segment (windows never span it)",
+           [](const Config& c) { return IntRange(c.camera.gap_timeout_ms, 1, 3600000); }),
+    FS_KEY("camera.ring_frames", camera.ring_frames,
+           "frame pool slots between capture and valuation (fixed at start-up)",
+           [](const Config& c) { return IntRange(c.camera.ring_frames, 2, 1024); }),
+
+    // [valuation]
+    FS_KEY("valuation.window", valuation.window, "frames per window, w",
+           [](const Config& c) -> std::string {
+             std::int64_t w = c.valuation.window;
+             return w >= 3 && w % 2 == 1 && w <= 63 ? "" : "must be an odd integer >= 3 (at most 63)";
+           }),
+    FS_KEY("valuation.stride", valuation.stride,
+           "frames between window starts, s; 0 means floor(window / 2)",
+           [](const Config& c) -> std::string {
+             std::int64_t s = c.valuation.stride;
+             if (s == 0 || (s >= 1 && s <= c.valuation.window)) return "";
+             return "must be 0 or in [1, valuation.window = " + std::to_string(c.valuation.window) +
+                    "] (a larger stride leaves frames outside every window)";
+           }),
+    FS_KEY("valuation.lambda", valuation.lambda, "temporal position decay, w_p = lambda^|i - c|",
+           [](const Config& c) { return UnitInterval(c.valuation.lambda); }),
+    FS_KEY("valuation.theta", valuation.theta, "scene dynamics threshold",
+           [](const Config& c) { return Positive(c.valuation.theta); }),
+    FS_KEY("valuation.eps", valuation.eps, "ridge added to each window's NTK Gram before Cholesky",
+           [](const Config& c) { return Positive(c.valuation.eps); }),
+    FS_KEY("valuation.beta", valuation.beta, "constant added to every Gram entry (bias term)",
+           [](const Config& c) -> std::string {
+             return std::isfinite(c.valuation.beta) && c.valuation.beta >= 0 ? "" : "must be >= 0";
+           }),
+    FS_KEY("valuation.dynamics", valuation.dynamics,
+           "\"paper\": Eq. 9 verbatim (w_s cancels); \"value\": TNTK divided by w_s",
+           [](const Config& c) { return OneOf(c.valuation.dynamics, {"paper", "value"}); }),
+    FS_KEY("valuation.kappa", valuation.kappa,
+           "\"auto\" (running mean(MMD) / mean(TNTK)) or a fixed number > 0",
+           [](const Config& c) -> std::string {
+             return !c.valuation.kappa || Positive(*c.valuation.kappa).empty()
+                        ? ""
+                        : "must be \"auto\" or a number > 0";
+           }),
+    FS_KEY("valuation.kappa_ewma_alpha", valuation.kappa_ewma_alpha,
+           "smoothing of the running means behind kappa = \"auto\"",
+           [](const Config& c) { return UnitInterval(c.valuation.kappa_ewma_alpha); }),
+    FS_KEY("valuation.mu", valuation.mu,
+           "weight of FL-MMD; negative rewards novelty instead of target-domain alignment",
+           [](const Config& c) -> std::string {
+             return std::isfinite(c.valuation.mu) ? "" : "must be a finite number";
+           }),
+    FS_KEY("valuation.score_every", valuation.score_every,
+           "score every N-th frame (a slow box can skip frames on purpose)",
+           [](const Config& c) { return IntRange(c.valuation.score_every, 1, 1000); }),
+
+    // [valuation.backbone]
+    FS_KEY("valuation.backbone.model", valuation.backbone.model,
+           "ONNX model; a relative path is looked up in the models directory",
+           [](const Config& c) { return NonEmpty(c.valuation.backbone.model); }),
+    FS_KEY("valuation.backbone.input_width", valuation.backbone.input_width,
+           "network input width in pixels",
+           [](const Config& c) -> std::string {
+             std::int64_t v = c.valuation.backbone.input_width;
+             return v >= 32 && v <= 2048 && v % 32 == 0 ? "" : "must be a multiple of 32 in [32, 2048]";
+           }),
+    FS_KEY("valuation.backbone.input_height", valuation.backbone.input_height,
+           "network input height in pixels",
+           [](const Config& c) -> std::string {
+             std::int64_t v = c.valuation.backbone.input_height;
+             return v >= 32 && v <= 2048 && v % 32 == 0 ? "" : "must be a multiple of 32 in [32, 2048]";
+           }),
+    FS_KEY("valuation.backbone.output", valuation.backbone.output,
+           "output layer whose (globally average-pooled) value is the feature",
+           [](const Config& c) { return NonEmpty(c.valuation.backbone.output); }),
+    FS_KEY("valuation.backbone.mean", valuation.backbone.mean,
+           "per-channel mean subtracted before scaling, in the network's channel order",
+           [](const Config& c) -> std::string {
+             return c.valuation.backbone.mean.size() == 3 ? "" : "must be an array of 3 numbers";
+           }),
+    FS_KEY("valuation.backbone.scale", valuation.backbone.scale, "pixel scale after the mean",
+           [](const Config& c) { return Positive(c.valuation.backbone.scale); }),
+    FS_KEY("valuation.backbone.swap_rb", valuation.backbone.swap_rb,
+           "feed RGB (true) or BGR (false)", nullptr),
+
+    // [valuation.mmd]
+    FS_KEY("valuation.mmd.kernel", valuation.mmd.kernel,
+           "\"rbf\" (exact, O(n d)), \"rff\" (random Fourier features, O(D d)), \"linear\" (O(d))",
+           [](const Config& c) { return OneOf(c.valuation.mmd.kernel, {"rbf", "rff", "linear"}); }),
+    FS_KEY("valuation.mmd.profile", valuation.mmd.profile,
+           "reference set of the target domain; empty: the first frames' features", nullptr),
+    FS_KEY("valuation.mmd.reservoir", valuation.mmd.reservoir,
+           "reference size n taken from the stream when no profile is set",
+           [](const Config& c) { return IntRange(c.valuation.mmd.reservoir, 2, 65536); }),
+    FS_KEY("valuation.mmd.rff_features", valuation.mmd.rff_features,
+           "random Fourier features D for kernel = \"rff\"",
+           [](const Config& c) { return IntRange(c.valuation.mmd.rff_features, 16, 65536); }),
+    FS_KEY("valuation.mmd.seed", valuation.mmd.seed, "seed of the random Fourier features", nullptr),
+
+    // [selection]
+    FS_KEY("selection.policy", selection.policy,
+           "\"block-topk\", \"threshold\", \"random\" or \"periodic\"",
+           [](const Config& c) {
+             return OneOf(c.selection.policy, {"block-topk", "threshold", "random", "periodic"});
+           }),
+    FS_KEY("selection.rate", selection.rate, "share of frames selected",
+           [](const Config& c) { return UnitInterval(c.selection.rate); }),
+    FS_KEY("selection.block_frames", selection.block_frames,
+           "block-topk: frames per block (the paper's phase length reproduces it exactly)",
+           [](const Config& c) { return IntRange(c.selection.block_frames, 1, 1000000); }),
+    FS_KEY("selection.frames_per_hour", selection.frames_per_hour,
+           "at most this many selections per hour of stream time; 0: no limit",
+           [](const Config& c) { return IntRange(c.selection.frames_per_hour, 0, 100000000); }),
+    FS_KEY("selection.uplink_bytes_per_hour", selection.uplink_bytes_per_hour,
+           "at most this many JPEG bytes selected per hour of stream time; 0: no limit",
+           [](const Config& c) {
+             return IntRange(c.selection.uplink_bytes_per_hour, 0, std::int64_t{1} << 50);
+           }),
+    FS_KEY("selection.quantile_window", selection.quantile_window,
+           "threshold: recent values the running quantile is taken over",
+           [](const Config& c) { return IntRange(c.selection.quantile_window, 10, 1000000); }),
+    FS_KEY("selection.seed", selection.seed, "seed of the random policy", nullptr),
+
+    // [store]
+    FS_KEY("store.dir", store.dir, "spool directory of selected JPEGs and the database",
+           [](const Config& c) { return NonEmpty(c.store.dir); }),
+    FS_KEY("store.quota_bytes", store.quota_bytes, "selection pauses when the spool reaches this",
+           [](const Config& c) {
+             return IntRange(c.store.quota_bytes, 1 << 20, std::int64_t{1} << 50);
+           }),
+    FS_KEY("store.jpeg_quality", store.jpeg_quality,
+           "quality of frames that arrive unencoded (MJPEG is stored as it came)",
+           [](const Config& c) { return IntRange(c.store.jpeg_quality, 1, 100); }),
+
+    // [oracle]
+    FS_KEY("oracle.url", oracle.url, "base URL of the Open Inference Protocol server",
+           [](const Config& c) -> std::string {
+             const std::string& u = c.oracle.url;
+             if (u.empty() || u.rfind("https://", 0) == 0 || u.rfind("http://", 0) == 0) return "";
+             return "must start with https:// (or http:// for loopback tests)";
+           }),
+    FS_KEY("oracle.model", oracle.model, "model name in /v2/models/{model}/infer",
+           [](const Config& c) { return NonEmpty(c.oracle.model); }),
+    FS_KEY("oracle.token_file", oracle.token_file, "bearer token file (never logged)", nullptr),
+    FS_KEY("oracle.ca_file", oracle.ca_file, "CA bundle; empty: the system store", nullptr),
+    FS_KEY("oracle.insecure", oracle.insecure, "skip TLS verification (lab use; warns)", nullptr),
+    FS_KEY("oracle.batch_frames", oracle.batch_frames, "frames per request",
+           [](const Config& c) { return IntRange(c.oracle.batch_frames, 1, 256); }),
+    FS_KEY("oracle.timeout_ms", oracle.timeout_ms, "per-request timeout",
+           [](const Config& c) { return IntRange(c.oracle.timeout_ms, 100, 600000); }),
+
+    // [learning]
+    FS_KEY("learning.classes", learning.classes, "COCO class ids the on-vehicle head detects",
+           [](const Config& c) -> std::string {
+             if (c.learning.classes.empty()) return "must name at least one class";
+             for (std::int64_t v : c.learning.classes)
+               if (v < 0 || v > 79) return "every id must be a COCO class in [0, 79]";
+             return "";
+           }),
+    FS_KEY("learning.replay_gamma", learning.replay_gamma,
+           "replay weight of phase i in phase p: gamma^(p - i)",
+           [](const Config& c) { return UnitInterval(c.learning.replay_gamma); }),
+    FS_KEY("learning.replay_share", learning.replay_share, "share of replayed frames per retrain",
+           [](const Config& c) -> std::string {
+             double v = c.learning.replay_share;
+             return v >= 0 && v < 1 ? "" : "must be in [0, 1)";
+           }),
+
+    // [control]
+    FS_KEY("control.socket", control.socket, "Unix socket of framescopectl",
+           [](const Config& c) -> std::string {
+             return !c.control.socket.empty() && c.control.socket[0] == '/' ? ""
+                                                                            : "must be an absolute path";
+           }),
+};
+
+#undef FS_KEY
+
+}  // namespace
+
+std::span<const Key> Keys() { return kKeys; }
+
+bool IsSection(const std::string& path) {
+  for (const Key& k : kKeys) {
+    std::string p = k.path;
+    if (p.size() > path.size() && p.compare(0, path.size(), path) == 0 && p[path.size()] == '.')
+      return true;
+  }
+  return false;
+}
+
+}  // namespace framescope::config::internal

@@ -1,0 +1,22 @@
+// Private: holds a source to real time ("native" pace) or lets it run ("max").
+#pragma once
+
+#include <chrono>
+
+namespace framescope::hal {
+
+class Pacer {
+ public:
+  explicit Pacer(bool native) : native_(native) {}
+  // Restarts the timeline (a new loop or segment).
+  void Restart() { started_ = false; }
+  // Sleeps until `stream_time` after the start of the timeline, in real time.
+  void WaitFor(std::chrono::nanoseconds stream_time);
+
+ private:
+  bool native_;
+  bool started_ = false;
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace framescope::hal

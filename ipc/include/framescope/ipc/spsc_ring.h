@@ -1,0 +1,107 @@
+// A bounded, lock-free, single-producer single-consumer ring.
+//
+// Usage rule: exactly one thread calls TryPush (the producer) and exactly one
+// thread calls TryPop/Front/Size-as-consumer (the consumer) at any one time.
+// The ring carries small trivially copyable values: FrameScope puts slot
+// indices of a preallocated FramePool in it, never frames.
+//
+// Capacity is fixed at construction (a power of two, set from config at
+// start-up); one slot is kept empty so full and empty differ without a
+// shared counter. Nothing allocates after construction.
+//
+// Layout: the two hot indices live on separate cache lines, and each side
+// keeps a private cached copy of the other side's index, so in steady state a
+// push or pop touches the peer's line only when its cache says full/empty.
+#pragma once
+
+#include <atomic>
+#include <cassert>
+#include <cstddef>
+#include <memory>
+#include <new>
+#include <optional>
+#include <type_traits>
+
+namespace framescope::ipc {
+
+// 64 on x86-64 and most ARM cores. std::hardware_destructive_interference_size
+// would be the portable name, but GCC warns that its value may change between
+// compiler versions, which would change the ABI of this header.
+inline constexpr std::size_t kCacheLineBytes = 64;
+
+template <class T>
+class SpscRing {
+  static_assert(std::is_trivially_copyable_v<T>, "the ring copies raw values");
+
+ public:
+  // REQUIRES: capacity is a power of two >= 2. Usable capacity is capacity - 1.
+  explicit SpscRing(std::size_t capacity)
+      : mask_(capacity - 1), slots_(std::make_unique<T[]>(capacity)) {
+    assert(capacity >= 2 && (capacity & (capacity - 1)) == 0);
+  }
+  SpscRing(const SpscRing&) = delete;
+  SpscRing& operator=(const SpscRing&) = delete;
+
+  static bool ValidCapacity(std::size_t capacity) {
+    return capacity >= 2 && (capacity & (capacity - 1)) == 0;
+  }
+
+  std::size_t capacity() const { return mask_; }
+
+  // Producer only. False when full; the value is not stored.
+  [[nodiscard]] bool TryPush(T value) {
+    // relaxed: only the producer writes write_, so it reads its own last value.
+    const std::size_t w = write_.load(std::memory_order_relaxed);
+    const std::size_t next = (w + 1) & mask_;
+    if (next == read_cache_) {
+      // acquire: pairs with the consumer's release store in TryPop, so the
+      // consumer is done reading the slot we are about to overwrite.
+      read_cache_ = read_.load(std::memory_order_acquire);
+      if (next == read_cache_) return false;
+    }
+    slots_[w] = value;
+    // release: publishes slots_[w] to the consumer's acquire load of write_.
+    write_.store(next, std::memory_order_release);
+    return true;
+  }
+
+  // Consumer only. Empty optional when there is nothing to take.
+  [[nodiscard]] std::optional<T> TryPop() {
+    // relaxed: only the consumer writes read_.
+    const std::size_t r = read_.load(std::memory_order_relaxed);
+    if (r == write_cache_) {
+      // acquire: pairs with the producer's release store in TryPush, making
+      // the slot's contents visible before we read it.
+      write_cache_ = write_.load(std::memory_order_acquire);
+      if (r == write_cache_) return std::nullopt;
+    }
+    T value = slots_[r];
+    // release: pairs with the producer's acquire load of read_; the slot may
+    // be reused only after our read of it above.
+    read_.store((r + 1) & mask_, std::memory_order_release);
+    return value;
+  }
+
+  // Either side; a snapshot that may be stale by the time it returns.
+  bool EmptyApprox() const {
+    // acquire on both: a consistent-enough snapshot for a wait predicate;
+    // the caller re-checks with TryPop before relying on it.
+    return read_.load(std::memory_order_acquire) == write_.load(std::memory_order_acquire);
+  }
+
+ private:
+  // Producer's line: its index and its cache of the consumer's index.
+  alignas(kCacheLineBytes) std::atomic<std::size_t> write_{0};
+  std::size_t read_cache_ = 0;
+  // Consumer's line.
+  alignas(kCacheLineBytes) std::atomic<std::size_t> read_{0};
+  std::size_t write_cache_ = 0;
+  // Shared, read-only after construction.
+  alignas(kCacheLineBytes) const std::size_t mask_;
+  const std::unique_ptr<T[]> slots_;
+};
+
+static_assert(alignof(SpscRing<int>) == kCacheLineBytes);
+static_assert(sizeof(SpscRing<int>) >= 3 * kCacheLineBytes, "indices share a cache line");
+
+}  // namespace framescope::ipc

@@ -1,0 +1,5 @@
+add_executable(framescope-eval main.cpp score_command.cpp progress.cpp)
+target_link_libraries(framescope-eval PRIVATE framescope_valuation framescope_hal framescope_config
+  framescope_warnings)
+target_compile_definitions(framescope-eval PRIVATE
+  FRAMESCOPE_DEFAULT_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/share/framescope/models")

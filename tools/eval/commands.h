@@ -1,0 +1,8 @@
+#pragma once
+
+namespace framescope::tools {
+
+// framescope-eval score ...; returns the process exit code.
+int ScoreCommand(int argc, char** argv);
+
+}  // namespace framescope::tools

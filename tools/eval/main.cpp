@@ -1,0 +1,36 @@
+// framescope-eval: offline tools around the valuation library.
+#include <cstdio>
+#include <cstring>
+
+#include "commands.h"
+
+namespace {
+
+void Usage(std::FILE* to) {
+  std::fputs(
+      "usage: framescope-eval score --features FEATURES.csv [--reference REF.csv] [--config FILE]\n"
+      "       framescope-eval score --video PATH [--reference REF.csv] [--config FILE] [--models-dir DIR]\n"
+      "\n"
+      "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
+      "        --features  one feature vector per line (comma-separated floats, frame order)\n"
+      "        --video     runs the configured backbone on every frame of a video\n"
+      "        --reference FL-MMD reference features (default: valuation.mmd.profile, else the\n"
+      "                    first valuation.mmd.reservoir frames)\n"
+      "        --config    a framescope.toml (default: built-in defaults)\n"
+      "        --models-dir where relative model paths are found (default: $FRAMESCOPE_MODELS_DIR,\n"
+      "                    else the installed models)\n",
+      to);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0) {
+    Usage(argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  if (std::strcmp(argv[1], "score") == 0) return framescope::tools::ScoreCommand(argc - 2, argv + 2);
+  std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
+  Usage(stderr);
+  return 2;
+}

@@ -1,0 +1,240 @@
+// framescope-eval score: the valuation library end to end on a feature file
+// or a video, printing every frame's score and whether it was selected.
+#include <cinttypes>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <optional>
+#include <string>
+
+#include "commands.h"
+#include "framescope/config/config.h"
+#include "framescope/hal/source.h"
+#include "framescope/valuation/backbone.h"
+#include "framescope/valuation/feature_csv.h"
+#include "framescope/valuation/mmd.h"
+#include "framescope/valuation/selector.h"
+#include "framescope/valuation/temporal_scorer.h"
+#include "progress.h"
+
+namespace framescope::tools {
+namespace {
+
+struct ScoreArgs {
+  std::string features, video, reference, config, models_dir;
+};
+
+int Fail(const Status& s) {
+  std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
+  return 1;
+}
+
+Result<ScoreArgs> Parse(int argc, char** argv) {
+  ScoreArgs a;
+  for (int i = 0; i < argc; ++i) {
+    std::string flag = argv[i];
+    std::string* target = nullptr;
+    if (flag == "--features") target = &a.features;
+    else if (flag == "--video") target = &a.video;
+    else if (flag == "--reference") target = &a.reference;
+    else if (flag == "--config") target = &a.config;
+    else if (flag == "--models-dir") target = &a.models_dir;
+    else return InvalidArgument("score: unknown flag '" + flag + "' (see framescope-eval --help)");
+    if (i + 1 >= argc) return InvalidArgument("score: " + flag + " needs a value");
+    *target = argv[++i];
+  }
+  if (a.features.empty() == a.video.empty())
+    return InvalidArgument("score: give exactly one of --features FILE or --video PATH");
+  if (a.models_dir.empty()) {
+    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
+    a.models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
+  }
+  return a;
+}
+
+// Rows wait here, in frame order, until the selector has decided them.
+// Bounded: the selector holds at most max_held() frames undecided and the
+// scorer emits each frame once, so the queue never exceeds the block length
+// plus the scorer's pending frames.
+class Printer {
+ public:
+  void Add(const valuation::FrameScore& s) { rows_.push_back({s, std::nullopt}); }
+  void Decide(const valuation::Decision& d) {
+    // Binary search: seqs are increasing (not contiguous with score_every).
+    auto it = std::lower_bound(rows_.begin(), rows_.end(), d.seq,
+                               [](const Row& r, std::uint64_t seq) { return r.score.seq < seq; });
+    if (it != rows_.end() && it->score.seq == d.seq) it->selected = d.selected;
+    while (!rows_.empty() && rows_.front().selected) {
+      Print(rows_.front());
+      rows_.pop_front();
+    }
+  }
+  std::uint64_t selected() const { return selected_; }
+  static void Header() { std::puts("seq,tntk,dynamics,w_s,mmd,value,final_at,selected"); }
+
+ private:
+  struct Row {
+    valuation::FrameScore score;
+    std::optional<bool> selected;
+  };
+  void Print(const Row& r) {
+    const valuation::FrameScore& s = r.score;
+    if (*r.selected) ++selected_;
+    if (s.degenerate) {
+      std::printf("%" PRIu64 ",nan,nan,nan,nan,nan,%" PRIu64 ",0\n", s.seq, s.final_at);
+      return;
+    }
+    std::printf("%" PRIu64 ",%.10g,%.10g,%.10g,%.10g,%.10g,%" PRIu64 ",%d\n", s.seq, s.tntk, s.dynamics,
+                s.w_s, s.mmd, s.value, s.final_at, *r.selected ? 1 : 0);
+  }
+  std::deque<Row> rows_;
+  std::uint64_t selected_ = 0;
+};
+
+// Scorer + selector + printer, fed one feature at a time.
+class Run {
+ public:
+  Run(valuation::TemporalScorer scorer, std::unique_ptr<valuation::Selector> selector)
+      : scorer_(std::move(scorer)), selector_(std::move(selector)) {
+    scores_.reserve(scorer_.max_final_per_call());
+    decisions_.reserve(selector_->max_decisions_per_call() * scores_.capacity());
+  }
+  Status Push(std::uint64_t seq, std::uint64_t segment, std::chrono::nanoseconds t,
+              std::span<const double> feature) {
+    scores_.clear();
+    FS_RETURN_IF_ERROR(scorer_.Push(seq, segment, t, feature, scores_));
+    Deliver();
+    return Status::Ok();
+  }
+  void Finish() {
+    scores_.clear();
+    scorer_.EndSegment(scores_);
+    Deliver();
+    decisions_.clear();
+    selector_->Flush(decisions_);
+    for (const auto& d : decisions_) printer_.Decide(d);
+  }
+  std::uint64_t selected() const { return printer_.selected(); }
+
+ private:
+  void Deliver() {
+    for (const valuation::FrameScore& s : scores_) {
+      printer_.Add(s);
+      decisions_.clear();
+      selector_->Offer({s.seq, s.value, s.stream_time, 0, !s.degenerate}, decisions_);
+      for (const auto& d : decisions_) printer_.Decide(d);
+    }
+  }
+  valuation::TemporalScorer scorer_;
+  std::unique_ptr<valuation::Selector> selector_;
+  std::vector<valuation::FrameScore> scores_;
+  std::vector<valuation::Decision> decisions_;
+  Printer printer_;
+};
+
+Result<valuation::MmdReference> MakeReference(const config::Config& cfg, const std::string& ref_path,
+                                              std::size_t dim) {
+  std::string path = !ref_path.empty() ? ref_path : cfg.valuation.mmd.profile;
+  if (path.empty()) return valuation::MmdReference::Reservoir(cfg.valuation.mmd, dim);
+  std::vector<double> rows;
+  std::size_t ref_dim = dim;
+  Status s = valuation::ReadFeatureRows(path, rows, ref_dim);
+  if (!s.ok()) return s.WithContext("reference");
+  auto set = valuation::ReferenceSet::FromRows(rows, ref_dim);
+  if (!set.ok()) return set.status().WithContext(path);
+  return valuation::MmdReference::FromProfile(cfg.valuation.mmd, *set);
+}
+
+Result<Run> MakeRun(const config::Config& cfg, const std::string& ref, std::size_t dim) {
+  auto reference = MakeReference(cfg, ref, dim);
+  if (!reference.ok()) return reference.status();
+  auto scorer = valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference).value());
+  if (!scorer.ok()) return scorer.status();
+  auto selector = valuation::MakeSelector(cfg.selection);
+  if (!selector.ok()) return selector.status();
+  return Run(std::move(scorer).value(), std::move(selector).value());
+}
+
+int ScoreFeatures(const ScoreArgs& args, const config::Config& cfg) {
+  auto reader = valuation::FeatureCsvReader::Open(args.features);
+  if (!reader.ok()) return Fail(reader.status());
+  std::vector<double> row;
+  Status s = reader->Next(row);
+  if (s.code() == Code::kEndOfStream) return Fail(InvalidArgument(args.features + ": no feature rows"));
+  if (!s.ok()) return Fail(s);
+  auto run = MakeRun(cfg, args.reference, reader->dim());
+  if (!run.ok()) return Fail(run.status());
+  const double fps = cfg.camera.fps > 0 ? cfg.camera.fps : 30.0;
+  Printer::Header();
+  Progress progress;
+  std::uint64_t seq = 0;
+  const auto every = static_cast<std::uint64_t>(cfg.valuation.score_every);
+  while (s.ok()) {
+    if (seq % every == 0) {
+      auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 * static_cast<double>(seq) / fps));
+      if (Status p = run->Push(seq, 0, t, row); !p.ok()) return Fail(p.WithContext(args.features));
+    }
+    ++seq;
+    progress.Update(seq, reader->progress());
+    s = reader->Next(row);
+  }
+  if (s.code() != Code::kEndOfStream) return Fail(s);
+  run->Finish();
+  std::fflush(stdout);
+  return 0;
+}
+
+int ScoreVideo(const ScoreArgs& args, config::Config cfg) {
+  cfg.camera.source = "file:" + args.video;
+  cfg.camera.pace = "max";
+  cfg.camera.at_end = "exit";
+  auto source = hal::OpenSource(cfg.camera);
+  if (!source.ok()) return Fail(source.status());
+  auto backbone = valuation::Backbone::Load(cfg.valuation.backbone, args.models_dir);
+  if (!backbone.ok()) return Fail(backbone.status());
+  const std::size_t dim = backbone->dim();
+  auto run = MakeRun(cfg, args.reference, dim);
+  if (!run.ok()) return Fail(run.status());
+  Printer::Header();
+  Progress progress;
+  hal::Frame frame;
+  std::vector<float> feature(dim);
+  std::vector<double> feature64(dim);
+  const auto every = static_cast<std::uint64_t>(cfg.valuation.score_every);
+  while (true) {
+    Status s = (*source)->Read(frame);
+    if (s.code() == Code::kEndOfStream) break;
+    if (s.code() == Code::kCorrupt) continue;
+    if (!s.ok()) return Fail(s);
+    if (frame.seq % every != 0) continue;
+    if (Status e = backbone->Extract(frame.bgr, feature); !e.ok()) return Fail(e);
+    for (std::size_t k = 0; k < dim; ++k) feature64[k] = feature[k];
+    if (Status p = run->Push(frame.seq, frame.segment, frame.stream_time, feature64); !p.ok()) return Fail(p);
+    const std::uint64_t expected = (*source)->frames_expected();
+    progress.Update(frame.seq + 1, expected ? static_cast<double>(frame.seq + 1) / static_cast<double>(expected) : -1);
+  }
+  run->Finish();
+  std::fflush(stdout);
+  const auto& c = (*source)->counters();
+  if (c.corrupt > 0)
+    std::fprintf(stderr, "framescope-eval: %" PRIu64 " corrupt frames skipped\n", c.corrupt);
+  return 0;
+}
+
+}  // namespace
+
+int ScoreCommand(int argc, char** argv) {
+  auto args = Parse(argc, argv);
+  if (!args.ok()) return Fail(args.status());
+  config::Config cfg;
+  if (!args->config.empty()) {
+    auto loaded = config::LoadFile(args->config);
+    if (!loaded.ok()) return Fail(loaded.status());
+    cfg = *loaded;
+  }
+  return args->video.empty() ? ScoreFeatures(*args, cfg) : ScoreVideo(*args, cfg);
+}
+
+}  // namespace framescope::tools

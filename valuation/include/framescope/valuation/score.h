@@ -1,0 +1,28 @@
+// What valuation says about one frame: the value and every component of it,
+// so a selection can be explained from the journal and the store.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+
+namespace framescope::valuation {
+
+struct FrameScore {
+  std::uint64_t seq = 0;
+  std::uint64_t segment = 0;
+  std::chrono::nanoseconds stream_time{0};
+  double tntk = 0;      // TNTK_i after aggregation (VALUATION.md), in the configured dynamics mode
+  double dynamics = 0;  // M_i = 1 - cos(u_i, u_{i+1})
+  double w_s = 1;       // scene dynamics weight
+  double mmd = 0;       // FL-MMD d_i; 0 while the reference set is still being collected
+  bool mmd_ready = false;
+  double kappa = 0;     // the kappa this value was computed with
+  double value = 0;     // v_i = -(kappa * TNTK_i + mu * d_i)
+  int windows = 0;      // windows aggregated into tntk
+  std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final
+  // A zero or non-finite feature (black frame, decode error): never selected,
+  // kept out of every window. Its other fields are 0.
+  bool degenerate = false;
+};
+
+}  // namespace framescope::valuation

@@ -1,0 +1,76 @@
+// Selection under a budget (paper Eq. 1, VALUATION.md "Selection under a
+// budget"). Every policy, FrameScope's and the baselines', sits behind one
+// interface, so the daemon can run any of them and the evaluation can compare.
+//
+// Protocol: Offer() each final frame in order; every offered frame receives
+// exactly one Decision, now or later (block-topk decides a block's winners at
+// the block's end). Flush() decides everything still held.
+//
+// Budgets compose with every policy: `rate` (the share of frames),
+// `frames_per_hour` and `uplink_bytes_per_hour` (token buckets over stream
+// time, each holding at most five minutes' worth). A frame is selected only
+// if the policy wants it and every enabled budget allows it.
+//
+// Memory: fixed at creation (block-topk: ceil(rate * block) candidates;
+// threshold: quantile_window values). Offer and Flush allocate nothing when
+// `out` has capacity for max_decisions_per_call() more entries.
+// Thread-safety: one thread per selector.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "framescope/base/status.h"
+#include "framescope/config/config.h"
+
+namespace framescope::valuation {
+
+struct Candidate {
+  std::uint64_t seq = 0;
+  double value = 0;
+  std::chrono::nanoseconds stream_time{0};
+  std::uint64_t jpeg_bytes = 0;  // 0 when not known (offline scoring of features)
+  bool eligible = true;          // false for degenerate frames: never selected
+};
+
+struct Decision {
+  std::uint64_t seq = 0;
+  bool selected = false;
+};
+
+class Budget {
+ public:
+  explicit Budget(const config::SelectionConfig& config);
+  // True when every enabled bucket, refilled up to `now`, holds this frame.
+  bool Allows(std::chrono::nanoseconds now, std::uint64_t bytes);
+  // Takes this frame from the buckets. REQUIRES: Allows(now, bytes) just returned true.
+  void Charge(std::uint64_t bytes);
+
+ private:
+  struct Bucket {
+    double per_ns = 0;  // refill rate
+    double capacity = 0;
+    double tokens = 0;
+    bool enabled = false;
+  };
+  void Refill(Bucket& b, std::chrono::nanoseconds now) const;
+  Bucket frames_, bytes_;
+  std::chrono::nanoseconds last_{0};
+  bool started_ = false;
+};
+
+class Selector {
+ public:
+  virtual ~Selector() = default;
+  virtual void Offer(const Candidate& c, std::vector<Decision>& out) = 0;
+  virtual void Flush(std::vector<Decision>& out) = 0;
+  // How many frames the policy may hold undecided at once.
+  virtual std::size_t max_held() const = 0;
+  std::size_t max_decisions_per_call() const { return max_held() + 1; }
+};
+
+Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& config);
+
+}  // namespace framescope::valuation

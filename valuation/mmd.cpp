@@ -1,0 +1,188 @@
+#include "framescope/valuation/mmd.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+namespace framescope::valuation {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+Eigen::Map<const VectorXd> AsVector(std::span<const double> u) {
+  return {u.data(), static_cast<Eigen::Index>(u.size())};
+}
+
+// Median of the pairwise distances between rows (the median heuristic).
+double MedianPairwiseDistance(const MatrixXd& r) {
+  const Eigen::Index n = r.rows();
+  MatrixXd gram = r * r.transpose();
+  std::vector<double> dist;
+  dist.reserve(static_cast<std::size_t>(n * (n - 1) / 2));
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = i + 1; j < n; ++j)
+      dist.push_back(std::sqrt(std::max(0.0, gram(i, i) + gram(j, j) - 2 * gram(i, j))));
+  if (dist.empty()) return 1.0;
+  auto mid = dist.begin() + static_cast<std::ptrdiff_t>(dist.size() / 2);
+  std::nth_element(dist.begin(), mid, dist.end());
+  double median = *mid;
+  if (median > 1e-9) return median;
+  // Most references identical: fall back to the mean of the non-zero
+  // distances, or 1 for a set of one repeated frame.
+  double sum = 0;
+  std::size_t count = 0;
+  for (double d : dist) {
+    if (d > 1e-9) {
+      sum += d;
+      ++count;
+    }
+  }
+  return count ? sum / static_cast<double>(count) : 1.0;
+}
+
+class RbfMmd final : public Mmd {
+ public:
+  explicit RbfMmd(const ReferenceSet& ref) : r_(ref.rows()), dots_(ref.size()) {
+    sigma_ = MedianPairwiseDistance(r_);
+    gamma_ = 1.0 / (2 * sigma_ * sigma_);
+    MatrixXd gram = r_ * r_.transpose();
+    const double n = static_cast<double>(r_.rows());
+    double sum = 0;
+    for (Eigen::Index i = 0; i < r_.rows(); ++i)
+      for (Eigen::Index j = 0; j < r_.rows(); ++j)
+        sum += std::exp(-gamma_ * std::max(0.0, gram(i, i) + gram(j, j) - 2 * gram(i, j)));
+    ref_term_ = sum / (n * n);
+  }
+  double Distance(std::span<const double> u) override {
+    auto v = AsVector(u);
+    dots_.noalias() = r_ * v;
+    const double uu = v.squaredNorm();
+    double cross = 0;
+    for (Eigen::Index k = 0; k < r_.rows(); ++k)
+      cross += std::exp(-gamma_ * std::max(0.0, uu + 1.0 - 2 * dots_(k)));  // ||r_k|| = 1
+    cross /= static_cast<double>(r_.rows());
+    return std::sqrt(std::max(0.0, 1.0 - 2 * cross + ref_term_));  // k(u, u) = 1
+  }
+  double sigma() const override { return sigma_; }
+  std::size_t dim() const override { return static_cast<std::size_t>(r_.cols()); }
+
+ private:
+  MatrixXd r_;
+  VectorXd dots_;  // scratch, n
+  double sigma_ = 1, gamma_ = 0.5, ref_term_ = 0;
+};
+
+class RffMmd final : public Mmd {
+ public:
+  RffMmd(const ReferenceSet& ref, std::size_t features, std::uint64_t seed)
+      : w_(static_cast<Eigen::Index>(features), static_cast<Eigen::Index>(ref.dim())),
+        b_(static_cast<Eigen::Index>(features)), z_(static_cast<Eigen::Index>(features)) {
+    sigma_ = MedianPairwiseDistance(ref.rows());
+    // Bochner: the RBF with bandwidth sigma is E[cos(w.(a-b))], w ~ N(0, I / sigma^2).
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> normal(0.0, 1.0 / sigma_);
+    std::uniform_real_distribution<double> phase(0.0, 2 * std::numbers::pi);
+    for (Eigen::Index i = 0; i < w_.rows(); ++i) {
+      for (Eigen::Index j = 0; j < w_.cols(); ++j) w_(i, j) = normal(rng);
+      b_(i) = phase(rng);
+    }
+    scale_ = std::sqrt(2.0 / static_cast<double>(features));
+    mean_embedding_ = VectorXd::Zero(w_.rows());
+    for (Eigen::Index k = 0; k < ref.rows().rows(); ++k) {
+      Embed(ref.rows().row(k).transpose());
+      mean_embedding_ += z_;
+    }
+    mean_embedding_ /= static_cast<double>(ref.size());
+  }
+  double Distance(std::span<const double> u) override {
+    Embed(AsVector(u));
+    return std::sqrt(std::max(0.0, (z_ - mean_embedding_).squaredNorm()));
+  }
+  double sigma() const override { return sigma_; }
+  std::size_t dim() const override { return static_cast<std::size_t>(w_.cols()); }
+
+ private:
+  template <class V>
+  void Embed(const V& u) {
+    z_.noalias() = w_ * u;
+    for (Eigen::Index i = 0; i < z_.size(); ++i) z_(i) = scale_ * std::cos(z_(i) + b_(i));
+  }
+  MatrixXd w_;
+  VectorXd b_, z_, mean_embedding_;
+  double sigma_ = 1, scale_ = 1;
+};
+
+class LinearMmd final : public Mmd {
+ public:
+  explicit LinearMmd(const ReferenceSet& ref) : mean_(ref.rows().colwise().mean().transpose()) {}
+  double Distance(std::span<const double> u) override { return (AsVector(u) - mean_).norm(); }
+  double sigma() const override { return 0; }
+  std::size_t dim() const override { return static_cast<std::size_t>(mean_.size()); }
+
+ private:
+  VectorXd mean_;
+};
+
+}  // namespace
+
+Result<ReferenceSet> ReferenceSet::FromRows(const std::vector<double>& rows, std::size_t dim) {
+  if (dim == 0 || rows.size() % dim != 0)
+    return InvalidArgument("reference set: " + std::to_string(rows.size()) +
+                           " values do not form rows of width " + std::to_string(dim));
+  const std::size_t n = rows.size() / dim;
+  if (n < 2) return InvalidArgument("reference set: needs at least 2 rows, has " + std::to_string(n));
+  ReferenceSet set;
+  set.rows_.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(dim));
+  for (std::size_t i = 0; i < n; ++i) {
+    Eigen::Map<const VectorXd> row(rows.data() + i * dim, static_cast<Eigen::Index>(dim));
+    double norm = row.norm();
+    if (!std::isfinite(norm) || norm < 1e-12)
+      return InvalidArgument("reference set: row " + std::to_string(i + 1) +
+                             " is zero or not finite (a degenerate feature)");
+    set.rows_.row(static_cast<Eigen::Index>(i)) = row.transpose() / norm;
+  }
+  return set;
+}
+
+Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config, const ReferenceSet& reference) {
+  if (config.kernel == "rbf") return std::unique_ptr<Mmd>(new RbfMmd(reference));
+  if (config.kernel == "rff")
+    return std::unique_ptr<Mmd>(new RffMmd(reference, static_cast<std::size_t>(config.rff_features),
+                                           static_cast<std::uint64_t>(config.seed)));
+  if (config.kernel == "linear") return std::unique_ptr<Mmd>(new LinearMmd(reference));
+  return InvalidArgument("valuation.mmd.kernel = \"" + config.kernel + "\": unknown kernel");
+}
+
+Result<MmdReference> MmdReference::FromProfile(const config::MmdConfig& config, const ReferenceSet& ref) {
+  MmdReference r;
+  r.config_ = config;
+  r.dim_ = ref.dim();
+  auto mmd = MakeMmd(config, ref);
+  if (!mmd.ok()) return mmd.status();
+  r.mmd_ = std::move(mmd).value();
+  return r;
+}
+
+MmdReference MmdReference::Reservoir(const config::MmdConfig& config, std::size_t dim) {
+  MmdReference r;
+  r.config_ = config;
+  r.dim_ = dim;
+  r.rows_.reserve(static_cast<std::size_t>(config.reservoir) * dim);
+  return r;
+}
+
+Status MmdReference::Offer(std::span<const double> u) {
+  if (mmd_) return Status::Ok();
+  rows_.insert(rows_.end(), u.begin(), u.end());  // within the reserved capacity
+  if (rows_.size() < static_cast<std::size_t>(config_.reservoir) * dim_) return Status::Ok();
+  auto set = ReferenceSet::FromRows(rows_, dim_);
+  if (!set.ok()) return set.status();
+  auto mmd = MakeMmd(config_, *set);
+  if (!mmd.ok()) return mmd.status();
+  mmd_ = std::move(mmd).value();
+  return Status::Ok();
+}
+
+}  // namespace framescope::valuation

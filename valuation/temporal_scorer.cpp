@@ -1,0 +1,257 @@
+#include "framescope/valuation/temporal_scorer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+
+#include "framescope/valuation/ntk.h"
+
+namespace framescope::valuation {
+namespace {
+// Pending frames: at most w + 1 that wait for their last window, plus room
+// for degenerate frames between them. A longer run of degenerate frames ends
+// the segment (the camera is delivering garbage; windows should not span it).
+std::size_t PendingCapacity(std::size_t w) { return 4 * w + 8; }
+}  // namespace
+
+Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& config, std::size_t dim,
+                                              MmdReference reference) {
+  if (dim == 0) return InvalidArgument("valuation: feature width must be > 0");
+  if (config.window < 3 || config.window % 2 == 0)
+    return InvalidArgument("valuation.window = " + std::to_string(config.window) +
+                           ": must be an odd integer >= 3");
+  TemporalScorer s;
+  s.config_ = config;
+  s.dim_ = dim;
+  s.w_ = static_cast<std::size_t>(config.window);
+  s.s_ = static_cast<std::size_t>(config.stride > 0 ? config.stride : config.window / 2);
+  if (s.s_ > s.w_) return InvalidArgument("valuation.stride: larger than valuation.window");
+  s.lambda_pow_.resize(s.w_ + 1);
+  for (std::size_t k = 0; k <= s.w_; ++k) s.lambda_pow_[k] = std::pow(config.lambda, static_cast<double>(k));
+  s.features_.assign(s.w_ * dim, 0.0);
+  s.gram_.assign(s.w_ * s.w_, 0.0);
+  s.window_k_.assign(s.w_ * s.w_, 0.0);
+  s.chol_scratch_.assign(2 * s.w_ * s.w_, 0.0);
+  s.unit_.assign(dim, 0.0);
+  s.pending_.resize(PendingCapacity(s.w_));
+  if (reference.ready() && reference.mmd()->dim() != dim)
+    return InvalidArgument("valuation.mmd.profile: reference features have width " +
+                           std::to_string(reference.mmd()->dim()) + ", the backbone gives " +
+                           std::to_string(dim));
+  s.reference_ = std::move(reference);
+  return s;
+}
+
+TemporalScorer::Pending* TemporalScorer::FindPending(std::int64_t pos) {
+  for (std::size_t k = 0; k < pending_count_; ++k) {
+    Pending& p = pending_[(pending_head_ + k) % pending_.size()];
+    if (p.pos == pos) return &p;
+  }
+  return nullptr;
+}
+
+void TemporalScorer::AddPending(const Pending& p, std::vector<FrameScore>&) {
+  pending_[(pending_head_ + pending_count_) % pending_.size()] = p;
+  ++pending_count_;
+}
+
+double TemporalScorer::WindowTrace(std::int64_t first, std::size_t n) {
+  for (std::size_t a = 0; a < n; ++a) {
+    std::size_t ra = static_cast<std::size_t>(first + static_cast<std::int64_t>(a)) % w_;
+    for (std::size_t b = 0; b < n; ++b) {
+      std::size_t rb = static_cast<std::size_t>(first + static_cast<std::int64_t>(b)) % w_;
+      window_k_[a * n + b] = gram_[ra * w_ + rb] + config_.beta;
+    }
+  }
+  return TraceOfInverse(window_k_.data(), n, n, config_.eps, chol_scratch_.data());
+}
+
+void TemporalScorer::ApplyWindow(std::int64_t first, std::size_t n, std::int64_t centre,
+                                 bool only_uncovered) {
+  double t = WindowTrace(first, n);
+  if (t < 0) {
+    // Cannot happen for finite unit features and eps > 0; if it does, treat
+    // the window as fully redundant (the largest T possible) and count it.
+    ++counters_.cholesky_failures;
+    t = static_cast<double>(n) / config_.eps;
+  }
+  ++counters_.windows_closed;
+  for (std::size_t a = 0; a < n; ++a) {
+    std::int64_t i = first + static_cast<std::int64_t>(a);
+    Pending* p = FindPending(i);
+    if (!p || (only_uncovered && p->windows > 0)) continue;
+    double wp = lambda_pow_[static_cast<std::size_t>(std::llabs(i - centre))];
+    p->num += t * wp;
+    p->den += wp;
+    ++p->windows;
+  }
+}
+
+FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
+  FrameScore f;
+  f.seq = p.seq;
+  f.segment = p.segment;
+  f.stream_time = p.stream_time;
+  f.final_at = final_at;
+  if (p.pos < 0) {
+    f.degenerate = true;
+    return f;
+  }
+  const double m = p.dynamics;
+  const double ws = m > config_.theta ? 1 + m / config_.theta : 1.0;
+  f.dynamics = m;
+  f.w_s = ws;
+  f.windows = p.windows;
+  if (config_.dynamics == "paper") {
+    // Eq. 9 as printed: sum_j T_j w_p w_s / sum_j w_p w_s. w_s cancels.
+    f.tntk = (p.num * ws) / (p.den * ws);
+  } else {
+    // "value": the weight acts on the frame; dynamic frames cost less.
+    f.tntk = (p.num / p.den) / ws;
+  }
+  f.mmd = p.mmd;
+  f.mmd_ready = p.mmd_ready;
+  if (config_.kappa) {
+    f.kappa = *config_.kappa;
+  } else {
+    // kappa = mean(MMD) / mean(TNTK), as DAVINZ scales, with running means.
+    const double a = config_.kappa_ewma_alpha;
+    ewma_tntk_ = have_ewma_tntk_ ? (1 - a) * ewma_tntk_ + a * f.tntk : f.tntk;
+    have_ewma_tntk_ = true;
+    if (p.mmd_ready) {
+      ewma_mmd_ = have_ewma_mmd_ ? (1 - a) * ewma_mmd_ + a * f.mmd : f.mmd;
+      have_ewma_mmd_ = true;
+    }
+    // Before any FL-MMD exists the TNTK term alone ranks frames; scale it to
+    // about 1 so the value does not jump by orders of magnitude later.
+    f.kappa = have_ewma_mmd_ && ewma_mmd_ > 0 ? ewma_mmd_ / ewma_tntk_ : 1.0 / ewma_tntk_;
+  }
+  f.value = -(f.kappa * f.tntk + config_.mu * f.mmd);
+  return f;
+}
+
+void TemporalScorer::EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, bool all,
+                               std::vector<FrameScore>& out) {
+  while (pending_count_ > 0) {
+    const Pending& front = pending_[pending_head_];
+    if (!all && front.pos >= 0) {
+      // Final once the last window containing it has closed (at position
+      // floor(i/s)*s + w - 1) and its successor has given M_i.
+      std::int64_t i = front.pos;
+      std::int64_t s = static_cast<std::int64_t>(s_), w = static_cast<std::int64_t>(w_);
+      if (!front.has_dynamics || up_to_pos < (i / s) * s + w - 1) break;
+    }
+    out.push_back(Finalise(front, final_at));
+    pending_head_ = (pending_head_ + 1) % pending_.size();
+    --pending_count_;
+  }
+}
+
+Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment, std::chrono::nanoseconds stream_time,
+                            std::span<const double> feature, std::vector<FrameScore>& out) {
+  if (feature.size() != dim_)
+    return InvalidArgument("feature of width " + std::to_string(feature.size()) + ", expected " +
+                           std::to_string(dim_));
+  if (in_segment_ && segment != segment_) EndSegment(out);
+  if (pending_count_ == pending_.size()) {
+    ++counters_.forced_segment_ends;
+    EndSegment(out);
+  }
+  if (!in_segment_) {
+    in_segment_ = true;
+    segment_ = segment;
+    ++counters_.segments;
+  }
+  last_seq_ = seq;
+  ++counters_.pushed;
+
+  double sq = 0;
+  for (double v : feature) sq += v * v;
+  const double norm = std::sqrt(sq);
+  if (!std::isfinite(norm) || norm < 1e-12) {
+    ++counters_.degenerate;
+    Pending p;
+    p.seq = seq;
+    p.segment = segment;
+    p.stream_time = stream_time;
+    AddPending(p, out);
+    EmitFinal(pos_ - 1, seq, false, out);
+    return Status::Ok();
+  }
+  for (std::size_t k = 0; k < dim_; ++k) unit_[k] = feature[k] / norm;
+
+  // The new Gram row: w - 1 dot products, O(w d). Features are never
+  // recomputed per window.
+  const std::size_t row = static_cast<std::size_t>(pos_) % w_;
+  std::copy(unit_.begin(), unit_.end(), features_.begin() + static_cast<std::ptrdiff_t>(row * dim_));
+  const std::int64_t oldest = std::max<std::int64_t>(0, pos_ - static_cast<std::int64_t>(w_) + 1);
+  for (std::int64_t q = oldest; q <= pos_; ++q) {
+    const std::size_t rq = static_cast<std::size_t>(q) % w_;
+    const double* fq = features_.data() + rq * dim_;
+    double dot = 0;
+    for (std::size_t k = 0; k < dim_; ++k) dot += fq[k] * unit_[k];
+    gram_[row * w_ + rq] = dot;
+    gram_[rq * w_ + row] = dot;
+  }
+  if (pos_ >= 1) {
+    const double m = 1 - gram_[row * w_ + static_cast<std::size_t>(pos_ - 1) % w_];
+    if (Pending* prev = FindPending(pos_ - 1)) {
+      prev->dynamics = m;
+      prev->has_dynamics = true;
+    }
+    last_dynamics_ = m;
+  }
+
+  FS_RETURN_IF_ERROR(reference_.Offer(unit_));
+  Pending p;
+  p.seq = seq;
+  p.segment = segment;
+  p.stream_time = stream_time;
+  p.pos = pos_;
+  if (reference_.ready()) {
+    p.mmd = reference_.Distance(unit_);
+    p.mmd_ready = true;
+  }
+  AddPending(p, out);
+
+  const std::int64_t w = static_cast<std::int64_t>(w_), s = static_cast<std::int64_t>(s_);
+  if (pos_ >= w - 1 && (pos_ - w + 1) % s == 0) {
+    const std::int64_t first = pos_ - w + 1;
+    ApplyWindow(first, w_, first + w / 2, false);
+    ++windows_in_segment_;
+  }
+  EmitFinal(pos_, seq, false, out);
+  ++pos_;
+  return Status::Ok();
+}
+
+void TemporalScorer::EndSegment(std::vector<FrameScore>& out) {
+  if (!in_segment_) return;
+  const std::int64_t len = pos_;
+  if (len >= 1) {
+    // The last frame has no successor: M_last = M_{last-1}, or 0 alone.
+    if (Pending* last = FindPending(len - 1); last && !last->has_dynamics) {
+      last->dynamics = len >= 2 ? last_dynamics_ : 0.0;
+      last->has_dynamics = true;
+    }
+    const std::size_t n = std::min<std::size_t>(w_, static_cast<std::size_t>(len));
+    const std::int64_t first = len - static_cast<std::int64_t>(n);
+    if (windows_in_segment_ == 0) {
+      ApplyWindow(first, n, first + static_cast<std::int64_t>(n - 1) / 2, false);
+    } else {
+      bool uncovered = false;
+      for (std::size_t k = 0; k < pending_count_; ++k) {
+        const Pending& p = pending_[(pending_head_ + k) % pending_.size()];
+        uncovered |= p.pos >= 0 && p.windows == 0;
+      }
+      if (uncovered) ApplyWindow(first, n, first + static_cast<std::int64_t>(n) / 2, true);
+    }
+  }
+  EmitFinal(pos_, last_seq_, true, out);
+  in_segment_ = false;
+  pos_ = 0;
+  windows_in_segment_ = 0;
+  last_dynamics_ = 0;
+}
+
+}  // namespace framescope::valuation
