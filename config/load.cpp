@@ -28,10 +28,14 @@ const char* TypeName(const toml::node& n) {
 }
 
 std::string Render(const toml::node& n) {
-  std::ostringstream s;
-  n.visit([&](const auto& v) { s << v; });
-  std::string out = s.str();
-  if (n.is_string()) out = "\"" + out + "\"";
+  std::string out;
+  if (auto str = n.value_exact<std::string>()) {
+    out = "\"" + *str + "\"";
+  } else {
+    std::ostringstream s;
+    n.visit([&](const auto& v) { s << v; });
+    out = s.str();
+  }
   if (out.size() > 60) out = out.substr(0, 57) + "...";
   return out;
 }
@@ -125,6 +129,8 @@ class Loader {
       } else if (internal::IsSection(path)) {
         if (const toml::table* sub = node.as_table()) Walk(*sub, path);
         else Error(node, path + ": expected a table [" + path + "], got " + TypeName(node));
+      } else if (node.is_table()) {
+        Error(node, "unknown section [" + path + "]");
       } else {
         std::string msg = "unknown key '" + path + "'";
         if (auto s = internal::Suggest(path)) msg += " (did you mean '" + *s + "'?)";

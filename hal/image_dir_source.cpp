@@ -62,8 +62,11 @@ Status ImageDirSource::Load(std::size_t i, Frame& frame) {
   if (!in.read(reinterpret_cast<char*>(frame.jpeg.data()), static_cast<std::streamsize>(bytes)))
     return IoError("cannot read '" + path + "'");
   try {
-    cv::Mat decoded = cv::imdecode(frame.jpeg, cv::IMREAD_COLOR, &frame.bgr);
+    // Not the in-place overload: on a decode failure it leaves the previous
+    // frame's pixels in place and returns them as if decoded.
+    cv::Mat decoded = cv::imdecode(frame.jpeg, cv::IMREAD_COLOR);
     if (decoded.empty()) return Corrupt("'" + path + "' is not a decodable image");
+    frame.bgr = decoded;
   } catch (const cv::Exception& e) {
     return Corrupt("'" + path + "': " + e.what());
   }

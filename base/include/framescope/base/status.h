@@ -75,6 +75,8 @@ class [[nodiscard]] Result {
   T* operator->() { return &value(); }
   const T* operator->() const { return &value(); }
   T& operator*() & { return value(); }
+  const T& operator*() const& { return value(); }
+  T&& operator*() && { return std::move(*this).value(); }
   // The error; Status::Ok() when there is a value.
   Status status() const { return ok() ? Status::Ok() : std::get<Status>(v_); }
 

@@ -27,7 +27,9 @@ class Notifier {
   // Wakes the waiter if it is (about to be) asleep.
   void Notify();
 
-  // Returns when ready() is true, Notify was called, or the timeout passed.
+  // Returns when ready() is true, Notify was called, or the timeout passed;
+  // it may also return early (a Notify meant for an earlier wait), so
+  // callers loop.
   // ready() is checked after announcing the wait, so a Notify that raced with
   // the caller's own emptiness check is never lost. Returns ready()'s last value.
   bool Wait(std::chrono::milliseconds timeout, const std::function<bool()>& ready);

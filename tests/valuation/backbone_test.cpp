@@ -1,0 +1,82 @@
+#include "framescope/valuation/backbone.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "framescope/hal/source.h"
+
+namespace framescope::valuation {
+namespace {
+
+const char* kVtest = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+
+TEST(Backbone, DefaultModelGives720FiniteFeaturesThatTrackTheScene) {
+  config::BackboneConfig c;
+  auto b = Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  EXPECT_EQ(b->dim(), 720u);
+  config::CameraConfig cam;
+  cam.source = kVtest;
+  cam.pace = "max";
+  auto src = hal::OpenSource(cam);
+  ASSERT_TRUE(src.ok());
+  hal::Frame f;
+  std::vector<float> a(720), next(720), later(720);
+  ASSERT_TRUE((*src)->Read(f).ok());
+  ASSERT_TRUE(b->Extract(f.bgr, a).ok());
+  ASSERT_TRUE((*src)->Read(f).ok());
+  ASSERT_TRUE(b->Extract(f.bgr, next).ok());
+  for (int i = 0; i < 300; ++i) ASSERT_TRUE((*src)->Read(f).ok());
+  ASSERT_TRUE(b->Extract(f.bgr, later).ok());
+  auto cosine = [](const std::vector<float>& x, const std::vector<float>& y) {
+    double d = 0, nx = 0, ny = 0;
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      d += double(x[k]) * double(y[k]);
+      nx += double(x[k]) * double(x[k]);
+      ny += double(y[k]) * double(y[k]);
+    }
+    return d / std::sqrt(nx * ny);
+  };
+  for (float v : a) ASSERT_TRUE(std::isfinite(v));
+  // Consecutive frames of a fixed camera are nearly the same scene; 30 s
+  // later the people have moved.
+  EXPECT_GT(cosine(a, next), 0.98);
+  EXPECT_LT(cosine(a, later), cosine(a, next));
+}
+
+TEST(Backbone, MissingModelNamesTheKeyAndPath) {
+  config::BackboneConfig c;
+  c.model = "nope.onnx";
+  auto b = Backbone::Load(c, "/nonexistent");
+  ASSERT_FALSE(b.ok());
+  EXPECT_EQ(b.status().code(), Code::kNotFound);
+  EXPECT_EQ(b.status().message(),
+            "valuation.backbone.model = \"nope.onnx\": cannot open '/nonexistent/nope.onnx': No such file or "
+            "directory");
+}
+
+TEST(Backbone, AFileThatIsNotAModelIsRejected) {
+  std::string path = ::testing::TempDir() + "/not-a-model.onnx";
+  std::ofstream(path) << "this is text, not a protobuf";
+  config::BackboneConfig c;
+  c.model = path;
+  auto b = Backbone::Load(c, "");
+  ASSERT_FALSE(b.ok());
+  EXPECT_EQ(b.status().code(), Code::kCorrupt);
+  EXPECT_NE(b.status().message().find("is not an ONNX model OpenCV can load"), std::string::npos)
+      << b.status().message();
+}
+
+TEST(Backbone, AnUnknownOutputLayerIsRejected) {
+  config::BackboneConfig c;
+  c.output = "no_such_layer";
+  auto b = Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.status().message().find("valuation.backbone.output = \"no_such_layer\""), std::string::npos)
+      << b.status().message();
+}
+
+}  // namespace
+}  // namespace framescope::valuation

@@ -1,0 +1,93 @@
+// Fixed memory: over a 100,000-frame synthetic stream the scorer and the
+// selector allocate nothing after warm-up, and RSS does not grow. (Speed
+// over the stream is measured by framescope-bench, not here.)
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+#include <random>
+
+#include "framescope/valuation/selector.h"
+#include "framescope/valuation/temporal_scorer.h"
+
+namespace {
+// Counts every allocation of this test process. A test binary of its own,
+// so nothing else shares the counter.
+std::atomic<std::uint64_t> g_allocations{0};
+}  // namespace
+
+// The replacements pair malloc with free themselves; GCC cannot see that.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
+namespace framescope::valuation {
+namespace {
+
+long RssKiB() {
+  long pages_total = 0, pages_rss = 0;
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  if (!f) return -1;
+  if (std::fscanf(f, "%ld %ld", &pages_total, &pages_rss) != 2) pages_rss = -1;
+  std::fclose(f);
+  return pages_rss * (::sysconf(_SC_PAGESIZE) / 1024);
+}
+
+TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
+  constexpr std::size_t kDim = 128;
+  constexpr std::uint64_t kFrames = 100'000, kWarmUp = 2'000;
+  config::ValuationConfig vc;  // defaults: w = 5, exact RBF FL-MMD, kappa auto
+  vc.mmd.reservoir = 64;       // reservoir fills and freezes during warm-up
+  auto scorer = TemporalScorer::Create(vc, kDim, MmdReference::Reservoir(vc.mmd, kDim));
+  ASSERT_TRUE(scorer.ok());
+  config::SelectionConfig sc;  // block-topk, 10%, 300-frame blocks
+  auto selector = MakeSelector(sc);
+  ASSERT_TRUE(selector.ok());
+
+  std::vector<FrameScore> scores;
+  scores.reserve(scorer->max_final_per_call());
+  std::vector<Decision> decisions;
+  decisions.reserve((*selector)->max_decisions_per_call() * scores.capacity());
+  std::vector<double> x(kDim);
+  std::mt19937_64 rng(1);
+  std::normal_distribution<double> g;
+  for (auto& v : x) v = g(rng);
+
+  std::uint64_t selected = 0, allocs_at_warm = 0;
+  long rss_at_warm = 0;
+  for (std::uint64_t seq = 0; seq < kFrames; ++seq) {
+    if (seq == kWarmUp) {
+      allocs_at_warm = g_allocations.load();
+      rss_at_warm = RssKiB();
+    }
+    const bool jump = seq % 97 == 0;
+    for (auto& v : x) v = jump ? g(rng) : v + 0.05 * g(rng);
+    scores.clear();
+    ASSERT_TRUE(scorer->Push(seq, 0, std::chrono::milliseconds(33 * seq), x, scores).ok());
+    for (const FrameScore& s : scores) {
+      decisions.clear();
+      (*selector)->Offer({s.seq, s.value, s.stream_time, 0, !s.degenerate}, decisions);
+      for (const Decision& d : decisions) selected += d.selected;
+    }
+  }
+  const std::uint64_t allocs = g_allocations.load() - allocs_at_warm;
+  const long rss_growth = RssKiB() - rss_at_warm;
+  EXPECT_TRUE(scorer->reference().ready());
+  EXPECT_EQ(allocs, 0u) << "allocations after warm-up";
+  EXPECT_LT(rss_growth, 1024) << "RSS grew by " << rss_growth << " KiB";
+  EXPECT_NEAR(static_cast<double>(selected), 0.1 * kFrames, 300);
+}
+
+}  // namespace
+}  // namespace framescope::valuation

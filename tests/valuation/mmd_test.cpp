@@ -1,0 +1,117 @@
+#include "framescope/valuation/mmd.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "reference_formulas.h"
+
+namespace framescope::valuation {
+namespace {
+
+struct Data {
+  std::vector<Eigen::VectorXd> rows;
+  std::vector<double> flat;
+};
+
+Data Cloud(int n, int d, double spread, std::uint64_t seed, double shift = 0) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  Data out;
+  for (int i = 0; i < n; ++i) {
+    Eigen::VectorXd v(d);
+    for (int k = 0; k < d; ++k) v(k) = (k == 0 ? 3.0 : 0.0) + shift * (k == 1) + spread * g(rng);
+    out.rows.push_back(v);
+    out.flat.insert(out.flat.end(), v.data(), v.data() + d);
+  }
+  return out;
+}
+
+std::vector<double> Unit(const Eigen::VectorXd& v) {
+  Eigen::VectorXd u = v / v.norm();
+  return {u.data(), u.data() + u.size()};
+}
+
+TEST(Mmd, ExactRbfMatchesTheFormula) {
+  auto ref = Cloud(60, 8, 1.0, 1);
+  auto set = ReferenceSet::FromRows(ref.flat, 8);
+  ASSERT_TRUE(set.ok());
+  config::MmdConfig c;
+  auto mmd = MakeMmd(c, *set);
+  ASSERT_TRUE(mmd.ok());
+  auto probe = Cloud(20, 8, 1.5, 2, 2.0);
+  for (const auto& x : probe.rows) {
+    double want = testing::RefMmd(x, ref.rows);
+    EXPECT_NEAR((*mmd)->Distance(Unit(x)), want, 1e-9 * std::max(1.0, want));
+  }
+}
+
+TEST(Mmd, FarFramesAreFartherThanNearOnes) {
+  auto ref = Cloud(50, 8, 0.3, 3);
+  config::MmdConfig c;
+  auto mmd = MakeMmd(c, *ReferenceSet::FromRows(ref.flat, 8));
+  auto near = Cloud(1, 8, 0.3, 4).rows[0];
+  auto far = Cloud(1, 8, 0.3, 5, 6.0).rows[0];
+  EXPECT_LT((*mmd)->Distance(Unit(near)), (*mmd)->Distance(Unit(far)));
+}
+
+// Stated tolerance: D = 4096 random Fourier features estimate the exact
+// RBF FL-MMD within 0.03 (the estimator's error shrinks as 1/sqrt(D)).
+TEST(Mmd, RandomFourierFeaturesApproximateTheExactKernel) {
+  auto ref = Cloud(80, 16, 1.0, 6);
+  auto set = *ReferenceSet::FromRows(ref.flat, 16);
+  config::MmdConfig exact_c, rff_c;
+  rff_c.kernel = "rff";
+  rff_c.rff_features = 4096;
+  auto exact = MakeMmd(exact_c, set);
+  auto rff = MakeMmd(rff_c, set);
+  ASSERT_TRUE(rff.ok());
+  EXPECT_DOUBLE_EQ((*rff)->sigma(), (*exact)->sigma());
+  auto probe = Cloud(30, 16, 1.5, 7, 1.0);
+  double worst = 0;
+  for (const auto& x : probe.rows) {
+    auto u = Unit(x);
+    worst = std::max(worst, std::abs((*rff)->Distance(u) - (*exact)->Distance(u)));
+  }
+  EXPECT_LT(worst, 0.03);
+}
+
+TEST(Mmd, LinearIsDistanceToTheMeanUnitFeature) {
+  auto ref = Cloud(10, 4, 1.0, 8);
+  config::MmdConfig c;
+  c.kernel = "linear";
+  auto mmd = MakeMmd(c, *ReferenceSet::FromRows(ref.flat, 4));
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(4);
+  for (const auto& r : ref.rows) mean += r / r.norm();
+  mean /= 10;
+  Eigen::VectorXd x(4);
+  x << 1, -2, 0.5, 3;
+  auto u = Unit(x);
+  EXPECT_NEAR((*mmd)->Distance(u), (Eigen::Map<Eigen::VectorXd>(u.data(), 4) - mean).norm(), 1e-12);
+}
+
+TEST(MmdReference, ReservoirFreezesOnceFull) {
+  config::MmdConfig c;
+  c.reservoir = 5;
+  auto r = MmdReference::Reservoir(c, 3);
+  auto data = Cloud(8, 3, 1.0, 9);
+  for (int i = 0; i < 5; ++i) {
+    EXPECT_FALSE(r.ready()) << i;
+    ASSERT_TRUE(r.Offer(Unit(data.rows[i])).ok());
+  }
+  EXPECT_TRUE(r.ready());
+  EXPECT_EQ(r.reservoir_rows().size(), 15u);
+  ASSERT_TRUE(r.Offer(Unit(data.rows[6])).ok());
+  EXPECT_EQ(r.reservoir_rows().size(), 15u) << "frozen: later frames are not added";
+}
+
+TEST(ReferenceSet, RejectsDegenerateRowsAndRaggedInput) {
+  std::vector<double> rows = {1, 0, 0, 0, 0, 0, 0, 1, 0};
+  auto bad = ReferenceSet::FromRows(rows, 3);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().message(), "reference set: row 2 is zero or not finite (a degenerate feature)");
+  EXPECT_FALSE(ReferenceSet::FromRows({1, 2, 3, 4}, 3).ok());
+}
+
+}  // namespace
+}  // namespace framescope::valuation

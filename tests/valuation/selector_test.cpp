@@ -1,0 +1,156 @@
+#include "framescope/valuation/selector.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <random>
+
+namespace framescope::valuation {
+namespace {
+
+config::SelectionConfig Policy(const std::string& name, double rate) {
+  config::SelectionConfig c;
+  c.policy = name;
+  c.rate = rate;
+  return c;
+}
+
+// Offers `values` at 10 fps; returns seq -> selected, checking that every
+// frame is decided exactly once.
+std::map<std::uint64_t, bool> Decide(Selector& s, const std::vector<double>& values,
+                                  const std::vector<std::uint64_t>& bytes = {}) {
+  std::map<std::uint64_t, bool> decided;
+  std::vector<Decision> out;
+  auto take = [&] {
+    for (const auto& d : out) EXPECT_TRUE(decided.emplace(d.seq, d.selected).second) << "decided twice: " << d.seq;
+    out.clear();
+  };
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    Candidate c{i, values[i], std::chrono::milliseconds(100 * i), bytes.empty() ? 0 : bytes[i], true};
+    s.Offer(c, out);
+    EXPECT_LE(out.size(), s.max_decisions_per_call());
+    take();
+  }
+  s.Flush(out);
+  take();
+  EXPECT_EQ(decided.size(), values.size());
+  return decided;
+}
+
+std::vector<double> Random(std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::vector<double> v(n);
+  for (auto& x : v) x = g(rng);
+  return v;
+}
+
+std::size_t Count(const std::map<std::uint64_t, bool>& d) {
+  return static_cast<std::size_t>(std::count_if(d.begin(), d.end(), [](auto& p) { return p.second; }));
+}
+
+TEST(BlockTopK, SelectsExactlyTheBestOfEachBlock) {
+  auto c = Policy("block-topk", 0.1);
+  c.block_frames = 100;
+  auto s = MakeSelector(c);
+  ASSERT_TRUE(s.ok());
+  auto values = Random(1000, 1);
+  auto d = Decide(**s, values);
+  for (std::size_t b = 0; b < 10; ++b) {
+    std::vector<double> block(values.begin() + static_cast<long>(100 * b), values.begin() + static_cast<long>(100 * b + 100));
+    std::sort(block.rbegin(), block.rend());
+    double cut = block[9];
+    std::size_t chosen = 0;
+    for (std::size_t i = 100 * b; i < 100 * b + 100; ++i) {
+      EXPECT_EQ(d[i], values[i] >= cut) << i;
+      chosen += d[i];
+    }
+    EXPECT_EQ(chosen, 10u);
+  }
+}
+
+TEST(BlockTopK, AShortLastBlockSelectsItsOwnShare) {
+  auto c = Policy("block-topk", 0.1);
+  c.block_frames = 100;
+  auto s = MakeSelector(c);
+  EXPECT_EQ(Count(Decide(**s, Random(250, 2))), 25u);  // 10 + 10 + ceil(0.1 * 50)
+}
+
+TEST(BlockTopK, ReproducesTheVtestCountOfTheIssue) {
+  auto c = Policy("block-topk", 0.1);  // the default 300-frame blocks
+  auto s = MakeSelector(c);
+  EXPECT_EQ(Count(Decide(**s, Random(795, 3))), 80u);  // 30 + 30 + ceil(19.5)
+}
+
+TEST(Selectors, IneligibleFramesAreNeverSelected) {
+  for (const char* name : {"block-topk", "threshold", "random", "periodic"}) {
+    auto s = MakeSelector(Policy(name, 1.0));
+    std::vector<Decision> out;
+    for (std::uint64_t i = 0; i < 50; ++i) (*s)->Offer({i, 1e9, {}, 0, false}, out);
+    (*s)->Flush(out);
+    ASSERT_EQ(out.size(), 50u) << name;
+    for (const auto& d : out) EXPECT_FALSE(d.selected) << name;
+  }
+}
+
+TEST(Threshold, KeepsTheRateAndPrefersHighValues) {
+  auto s = MakeSelector(Policy("threshold", 0.1));
+  auto values = Random(20000, 4);
+  auto d = Decide(**s, values);
+  double share = static_cast<double>(Count(d)) / 20000;
+  EXPECT_GT(share, 0.07);
+  EXPECT_LE(share, 0.105);
+  double mean_sel = 0, n = 0;
+  for (auto& [seq, sel] : d)
+    if (sel) {
+      mean_sel += values[seq];
+      ++n;
+    }
+  EXPECT_GT(mean_sel / n, 1.2);  // the top decile of N(0,1) averages about 1.75
+}
+
+TEST(RandomPolicy, KeepsTheRateAndIsReproducible) {
+  auto a = MakeSelector(Policy("random", 0.2));
+  auto b = MakeSelector(Policy("random", 0.2));
+  auto values = Random(20000, 5);
+  auto da = Decide(**a, values), db = Decide(**b, values);
+  EXPECT_EQ(da, db);
+  double share = static_cast<double>(Count(da)) / 20000;
+  EXPECT_NEAR(share, 0.2, 0.015);
+}
+
+TEST(Periodic, SelectsEveryKthFrame) {
+  auto s = MakeSelector(Policy("periodic", 0.25));
+  auto d = Decide(**s, Random(40, 6));
+  for (auto& [seq, sel] : d) EXPECT_EQ(sel, seq % 4 == 0) << seq;
+}
+
+TEST(Budget, FramesPerHourCapsAnyPolicy) {
+  auto c = Policy("random", 1.0);
+  c.frames_per_hour = 3600;  // one a second; frames come at 10 a second
+  auto s = MakeSelector(c);
+  auto d = Decide(**s, Random(6000, 7));  // ten minutes of stream
+  std::size_t n = Count(d);
+  EXPECT_GE(n, 600u);        // the refill
+  EXPECT_LE(n, 600u + 301u);  // plus at most the five-minute burst
+}
+
+TEST(Budget, UplinkBytesPerHourCountsJpegBytes) {
+  auto c = Policy("periodic", 1.0);
+  c.uplink_bytes_per_hour = 36'000'000;  // 10 kB/s; frames of 50 kB at 10 fps
+  auto s = MakeSelector(c);
+  auto d = Decide(**s, Random(6000, 8), std::vector<std::uint64_t>(6000, 50'000));
+  std::size_t n = Count(d);
+  EXPECT_GE(n, 120u);  // 600 s * 10 kB/s / 50 kB
+  EXPECT_LE(n, 120u + 61u);  // plus the burst of 3 MB
+}
+
+TEST(MakeSelector, UnknownPolicyIsAnError) {
+  auto s = MakeSelector(Policy("best", 0.1));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().message(), "selection.policy = \"best\": unknown policy");
+}
+
+}  // namespace
+}  // namespace framescope::valuation

@@ -1,0 +1,263 @@
+#include "framescope/valuation/temporal_scorer.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "reference_formulas.h"
+
+namespace framescope::valuation {
+namespace {
+
+using testing::RefMmd;
+using testing::RefSegment;
+
+std::vector<Eigen::VectorXd> Walk(std::size_t n, int d, std::uint64_t seed, double jump_p = 0.1) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u01;
+  std::vector<Eigen::VectorXd> x;
+  Eigen::VectorXd v(d);
+  for (int k = 0; k < d; ++k) v(k) = g(rng);
+  for (std::size_t i = 0; i < n; ++i) {
+    bool jump = u01(rng) < jump_p;
+    for (int k = 0; k < d; ++k) v(k) = jump ? g(rng) : v(k) + 0.1 * g(rng);
+    x.push_back(v);
+  }
+  return x;
+}
+
+config::ValuationConfig Params(int w, int s, const std::string& dynamics = "paper") {
+  config::ValuationConfig c;
+  c.window = w;
+  c.stride = s;
+  c.dynamics = dynamics;
+  c.kappa = 1.0;
+  c.mu = 1.0;
+  return c;
+}
+
+MmdReference NoReference(const config::ValuationConfig& c, std::size_t d) {
+  auto mc = c.mmd;
+  mc.reservoir = 1 << 16;  // never fills in these tests: FL-MMD stays 0
+  return MmdReference::Reservoir(mc, d);
+}
+
+std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c, const std::vector<Eigen::VectorXd>& x,
+                                 MmdReference ref, std::vector<std::uint64_t> segments = {}) {
+  auto scorer = TemporalScorer::Create(c, static_cast<std::size_t>(x[0].size()), std::move(ref));
+  EXPECT_TRUE(scorer.ok()) << scorer.status().message();
+  std::vector<FrameScore> out;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::span<const double> f(x[i].data(), static_cast<std::size_t>(x[i].size()));
+    std::uint64_t seg = segments.empty() ? 0 : segments[i];
+    EXPECT_TRUE(scorer->Push(i, seg, std::chrono::milliseconds(100 * i), f, out).ok());
+  }
+  scorer->EndSegment(out);
+  return out;
+}
+
+void ExpectRel(double got, double want, double rel, const std::string& what) {
+  EXPECT_NEAR(got, want, rel * std::max(1.0, std::abs(want))) << what;
+}
+
+TEST(TemporalScorer, IdenticalFramesScoreTheRedundancyBound) {
+  auto c = Params(5, 2);
+  std::vector<Eigen::VectorXd> x(5, Eigen::Vector3d(1, 2, 3));
+  auto out = ScoreAll(c, x, NoReference(c, 3));
+  ASSERT_EQ(out.size(), 5u);
+  const double t = 4 / 1e-3 + 1 / (5 + 1e-3);  // (w-1)/eps + 1/(w+eps)
+  for (const auto& f : out) {
+    ExpectRel(f.tntk, t, 1e-9, "tntk");
+    EXPECT_NEAR(f.dynamics, 0, 1e-12);
+    EXPECT_EQ(f.w_s, 1);
+    ExpectRel(f.value, -t, 1e-9, "value = -(kappa TNTK + mu d) with d = 0");
+  }
+}
+
+TEST(TemporalScorer, OrthogonalFramesScoreWOverOnePlusEps) {
+  auto c = Params(5, 2);
+  std::vector<Eigen::VectorXd> x;
+  for (int i = 0; i < 5; ++i) x.push_back(Eigen::VectorXd::Unit(5, i) * (i + 1));
+  auto out = ScoreAll(c, x, NoReference(c, 5));
+  ASSERT_EQ(out.size(), 5u);
+  for (const auto& f : out) {
+    ExpectRel(f.tntk, 5 / 1.001, 1e-12, "tntk");
+    EXPECT_NEAR(f.dynamics, 1, 1e-12);  // cos = 0 between neighbours
+    EXPECT_NEAR(f.w_s, 1 + 1 / 0.1, 1e-12);
+  }
+}
+
+TEST(TemporalScorer, AJumpRaisesDynamicsOnlyWhereItHappens) {
+  auto c = Params(5, 2);
+  Eigen::VectorXd a(2), b(2);
+  a << 1, 0;
+  b << 0, 1;
+  std::vector<Eigen::VectorXd> x = {a, a, a, b, b, b, b};
+  auto out = ScoreAll(c, x, NoReference(c, 2));
+  ASSERT_EQ(out.size(), 7u);
+  for (std::size_t i = 0; i < 7; ++i) {
+    double m = i == 2 ? 1.0 : 0.0;
+    EXPECT_NEAR(out[i].dynamics, m, 1e-12) << i;
+    EXPECT_NEAR(out[i].w_s, i == 2 ? 11.0 : 1.0, 1e-12) << i;
+  }
+}
+
+TEST(TemporalScorer, MatchesTheFormulasOnRandomStreams) {
+  for (const char* mode : {"paper", "value"}) {
+    for (auto [w, s] : std::vector<std::pair<int, int>>{{3, 1}, {5, 2}, {5, 5}, {7, 3}, {9, 4}}) {
+      auto c = Params(w, s, mode);
+      c.beta = 0.05;
+      for (std::size_t n : {2u, 4u, 9u, 31u, 64u}) {
+        auto x = Walk(n, 6, 100 * n + static_cast<std::uint64_t>(w));
+        auto out = ScoreAll(c, x, NoReference(c, 6));
+        auto ref = RefSegment(x, c);
+        ASSERT_EQ(out.size(), n);
+        for (std::size_t i = 0; i < n; ++i) {
+          std::string what = std::string(mode) + " w=" + std::to_string(w) + " s=" + std::to_string(s) +
+                             " n=" + std::to_string(n) + " i=" + std::to_string(i);
+          ASSERT_EQ(out[i].seq, i);
+          ExpectRel(out[i].tntk, ref[i].tntk, 1e-9, what + " tntk");
+          ExpectRel(out[i].dynamics, ref[i].dynamics, 1e-9, what + " dynamics");
+          ExpectRel(out[i].w_s, ref[i].w_s, 1e-9, what + " w_s");
+        }
+      }
+    }
+  }
+}
+
+TEST(TemporalScorer, ThetaHasNoEffectInPaperModeAndDoesInValueMode) {
+  auto x = Walk(200, 8, 7, 0.3);
+  for (const char* mode : {"paper", "value"}) {
+    auto c1 = Params(5, 2, mode), c2 = Params(5, 2, mode);
+    c1.theta = 0.05;
+    c2.theta = 0.5;
+    auto a = ScoreAll(c1, x, NoReference(c1, 8));
+    auto b = ScoreAll(c2, x, NoReference(c2, 8));
+    ASSERT_EQ(a.size(), b.size());
+    int differ = 0, weighted = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      weighted += a[i].w_s != b[i].w_s;
+      if (std::string(mode) == "paper") {
+        ExpectRel(a[i].tntk, b[i].tntk, 1e-14, "paper tntk");
+        ExpectRel(a[i].value, b[i].value, 1e-14, "paper value");
+      } else {
+        differ += std::abs(a[i].tntk - b[i].tntk) > 1e-9 * std::abs(a[i].tntk);
+      }
+    }
+    EXPECT_GT(weighted, 10) << "the streams must have frames above either theta";
+    if (std::string(mode) == "value") {
+      EXPECT_GT(differ, 10);
+    }
+  }
+}
+
+TEST(TemporalScorer, ValueCombinesKappaTntkAndMmd) {
+  auto c = Params(5, 2);
+  c.kappa = 0.25;
+  c.mu = -2.0;  // rewards novelty
+  auto ref_rows = Walk(40, 6, 11, 1.0);
+  std::vector<double> flat;
+  for (const auto& r : ref_rows) flat.insert(flat.end(), r.data(), r.data() + r.size());
+  auto set = ReferenceSet::FromRows(flat, 6);
+  ASSERT_TRUE(set.ok());
+  auto ref = MmdReference::FromProfile(c.mmd, *set);
+  ASSERT_TRUE(ref.ok());
+  auto x = Walk(30, 6, 12);
+  auto out = ScoreAll(c, x, std::move(ref).value());
+  auto want = RefSegment(x, c);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    double d = RefMmd(x[i], ref_rows);
+    ASSERT_TRUE(out[i].mmd_ready);
+    ExpectRel(out[i].mmd, d, 1e-9, "mmd");
+    ExpectRel(out[i].value, -(0.25 * want[i].tntk - 2.0 * d), 1e-9, "value");
+  }
+}
+
+TEST(TemporalScorer, KappaAutoScalesByRunningMeans) {
+  auto c = Params(5, 2);
+  c.kappa.reset();
+  c.kappa_ewma_alpha = 1.0;  // the running means are the current frame's values
+  auto ref_rows = Walk(20, 4, 5, 1.0);
+  std::vector<double> flat;
+  for (const auto& r : ref_rows) flat.insert(flat.end(), r.data(), r.data() + r.size());
+  auto ref = MmdReference::FromProfile(c.mmd, *ReferenceSet::FromRows(flat, 4));
+  auto out = ScoreAll(c, Walk(20, 4, 6), std::move(ref).value());
+  for (const auto& f : out) {
+    ExpectRel(f.kappa, f.mmd / f.tntk, 1e-12, "kappa = mean(MMD) / mean(TNTK)");
+    ExpectRel(f.value, -(f.mmd + f.mmd), 1e-9, "both terms on one scale");
+  }
+}
+
+TEST(TemporalScorer, ScoresAreFinalWithinWMinusOneFramesAndInOrder) {
+  for (auto [w, s] : std::vector<std::pair<int, int>>{{5, 2}, {9, 4}, {3, 1}, {7, 7}}) {
+    auto c = Params(w, s);
+    auto x = Walk(100, 4, 9);
+    auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4));
+    std::vector<FrameScore> out;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      std::size_t before = out.size();
+      ASSERT_TRUE(scorer->Push(i, 0, {}, {x[i].data(), 4}, out).ok());
+      ASSERT_LE(out.size() - before, scorer->max_final_per_call());
+      for (std::size_t k = before; k < out.size(); ++k) {
+        EXPECT_EQ(out[k].final_at, i);
+        EXPECT_LE(i - out[k].seq, static_cast<std::uint64_t>(w - 1)) << "w=" << w << " s=" << s;
+        EXPECT_GE(i, out[k].seq + 1);  // needs its successor for M
+      }
+    }
+    scorer->EndSegment(out);
+    ASSERT_EQ(out.size(), x.size());
+    for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].seq, i);
+  }
+}
+
+TEST(TemporalScorer, DegenerateFramesAreReportedAndDoNotPoisonTheWindows) {
+  auto c = Params(5, 2);
+  auto x = Walk(40, 5, 21);
+  auto clean = ScoreAll(c, x, NoReference(c, 5));
+  std::vector<Eigen::VectorXd> dirty = x;
+  Eigen::VectorXd nan_row = Eigen::VectorXd::Constant(5, std::nan(""));
+  dirty.insert(dirty.begin() + 17, Eigen::VectorXd::Zero(5));
+  dirty.insert(dirty.begin() + 30, nan_row);
+  auto out = ScoreAll(c, dirty, NoReference(c, 5));
+  ASSERT_EQ(out.size(), dirty.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].seq, i);
+    if (i == 17 || i == 30) {
+      EXPECT_TRUE(out[i].degenerate);
+      continue;
+    }
+    EXPECT_FALSE(out[i].degenerate);
+    ExpectRel(out[i].tntk, clean[k].tntk, 1e-12, "same as without the bad frame");
+    ++k;
+  }
+}
+
+TEST(TemporalScorer, SegmentsAreScoredApartAndShortOnesFormOnePartialWindow) {
+  auto c = Params(5, 2);
+  auto x = Walk(11, 4, 31);
+  std::vector<std::uint64_t> seg = {0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1};
+  auto out = ScoreAll(c, x, NoReference(c, 4), seg);
+  ASSERT_EQ(out.size(), 11u);
+  auto first = RefSegment({x.begin(), x.begin() + 7}, c);
+  auto second = RefSegment({x.begin() + 7, x.end()}, c);
+  for (int i = 0; i < 7; ++i) ExpectRel(out[i].tntk, first[i].tntk, 1e-9, "segment 0");
+  for (int i = 0; i < 4; ++i) ExpectRel(out[7 + i].tntk, second[i].tntk, 1e-9, "segment 1");
+  // Four frames < w: one partial window, one T for all of them.
+  for (int i = 8; i < 11; ++i) ExpectRel(out[i].tntk, out[7].tntk, 1e-12, "one partial window");
+  EXPECT_EQ(out[6].final_at, 6u) << "final at its segment's last frame";
+}
+
+TEST(TemporalScorer, RejectsAFeatureOfTheWrongWidth) {
+  auto c = Params(5, 2);
+  auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4));
+  std::vector<double> f(3, 1.0);
+  std::vector<FrameScore> out;
+  Status s = scorer->Push(0, 0, {}, f, out);
+  EXPECT_EQ(s.code(), Code::kInvalidArgument);
+  EXPECT_EQ(s.message(), "feature of width 3, expected 4");
+}
+
+}  // namespace
+}  // namespace framescope::valuation
