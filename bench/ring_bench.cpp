@@ -1,6 +1,9 @@
 // BM_SpscRing against BM_BoostSpscQueue: same element type, same capacity,
 // same two threads (a producer thread and the benchmark thread consuming),
-// so their items-per-second ratio means something.
+// so their items-per-second ratio means something. Both sides spin on a
+// full or empty ring, as a latency-bound pipeline would. The machine is
+// shared: run with repetitions and --benchmark_enable_random_interleaving,
+// and compare medians.
 #include <benchmark/benchmark.h>
 
 #include <atomic>
@@ -15,25 +18,30 @@ namespace {
 constexpr std::size_t kCapacity = 1024;
 constexpr std::int64_t kBatch = 1 << 16;  // items per benchmark iteration
 
+// The producer streams without pause until told to stop; the timed loop
+// consumes kBatch items per iteration. The stop flag sits on a line of its
+// own so the producer's polling does not touch the consumer's stack.
+struct alignas(64) StopFlag {
+  std::atomic<bool> stop{false};
+};
+
 template <class Push, class Pop>
 void Transfer(benchmark::State& state, Push push, Pop pop) {
-  std::atomic<bool> stop{false};
-  std::atomic<std::int64_t> wanted{0};
-  std::thread producer([&] {
+  StopFlag flag;
+  // `push` is copied into the producer's own closure: read through a
+  // reference it would live on the consumer's stack, next to what the
+  // consumer writes, and every push would pay for that false sharing.
+  std::thread producer([&flag, push]() mutable {
     std::uint32_t v = 0;
-    std::int64_t sent = 0;
-    while (!stop.load(std::memory_order_relaxed)) {
-      if (sent < wanted.load(std::memory_order_acquire)) {
-        if (push(v)) {
-          ++v;
-          ++sent;
-        }
-      }
+    // relaxed: only ends the loop; the join below orders everything else.
+    // Checked only when the ring is full, as a real producer would.
+    while (true) {
+      if (push(v)) ++v;
+      else if (flag.stop.load(std::memory_order_relaxed)) break;
     }
   });
   std::uint32_t expect = 0;
   for (auto _ : state) {
-    wanted.fetch_add(kBatch, std::memory_order_release);
     for (std::int64_t got = 0; got < kBatch;) {
       std::uint32_t x;
       if (pop(x)) {
@@ -43,7 +51,7 @@ void Transfer(benchmark::State& state, Push push, Pop pop) {
       }
     }
   }
-  stop = true;
+  flag.stop.store(true, std::memory_order_relaxed);
   producer.join();
   state.SetItemsProcessed(state.iterations() * kBatch);
 }

@@ -5,7 +5,9 @@
 // claim; BM_FrameMmd measures the FL-MMD kernels on their own.
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "framescope/valuation/temporal_scorer.h"
@@ -17,29 +19,41 @@ using framescope::valuation::MmdReference;
 using framescope::valuation::ReferenceSet;
 using framescope::valuation::TemporalScorer;
 
+// Frames are generated before timing starts (drawing d normals per frame
+// would cost more than valuing it) and replayed in a cycle.
 class Stream {
  public:
-  explicit Stream(std::size_t d) : x_(d), rng_(42) {
-    for (auto& v : x_) v = normal_(rng_);
+  explicit Stream(std::size_t d, std::size_t frames = 4096) : d_(d), data_(d * frames) {
+    std::mt19937_64 rng(42);
+    std::normal_distribution<double> normal(0.0, 1.0);
+    std::uniform_real_distribution<double> uniform(0.0, 1.0);
+    std::vector<double> x(d);
+    for (auto& v : x) v = normal(rng);
+    for (std::size_t f = 0; f < frames; ++f) {
+      bool jump = uniform(rng) < 0.02;
+      for (std::size_t k = 0; k < d; ++k) {
+        x[k] = jump ? normal(rng) : x[k] + 0.05 * normal(rng);
+        data_[f * d + k] = x[k];
+      }
+    }
   }
-  const std::vector<double>& Next() {
-    bool jump = uniform_(rng_) < 0.02;
-    for (auto& v : x_) v = jump ? normal_(rng_) : v + 0.05 * normal_(rng_);
-    return x_;
+  std::span<const double> Next() {
+    std::span<const double> row(data_.data() + next_ * d_, d_);
+    next_ = (next_ + 1) % (data_.size() / d_);
+    return row;
   }
 
  private:
-  std::vector<double> x_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> normal_{0.0, 1.0};
-  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  std::size_t d_;
+  std::vector<double> data_;
+  std::size_t next_ = 0;
 };
 
 MmdReference MakeReference(const framescope::config::MmdConfig& c, std::size_t d, std::size_t n) {
-  Stream s(d);
+  Stream s(d, n);
   std::vector<double> rows;
   for (std::size_t i = 0; i < n; ++i) {
-    const auto& x = s.Next();
+    auto x = s.Next();
     rows.insert(rows.end(), x.begin(), x.end());
   }
   auto set = ReferenceSet::FromRows(rows, d);
@@ -76,7 +90,7 @@ void BM_FrameMmd(benchmark::State& state) {
   Stream stream(d);
   std::vector<double> u(d);
   for (auto _ : state) {
-    const auto& x = stream.Next();
+    auto x = stream.Next();
     double n = 0;
     for (double v : x) n += v * v;
     n = std::sqrt(n);

@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cassert>
 #include <cstddef>
+#include <cstring>
 #include <memory>
 #include <new>
 #include <optional>
@@ -36,7 +37,8 @@ class SpscRing {
  public:
   // REQUIRES: capacity is a power of two >= 2. Usable capacity is capacity - 1.
   explicit SpscRing(std::size_t capacity)
-      : mask_(capacity - 1), slots_(std::make_unique<T[]>(capacity)) {
+      : mask_(capacity - 1), storage_(new Line[LinesFor(capacity)]),
+        slots_(reinterpret_cast<T*>(storage_.get() + 1)) {
     assert(capacity >= 2 && (capacity & (capacity - 1)) == 0);
   }
   SpscRing(const SpscRing&) = delete;
@@ -59,7 +61,7 @@ class SpscRing {
       read_cache_ = read_.load(std::memory_order_acquire);
       if (next == read_cache_) return false;
     }
-    slots_[w] = value;
+    std::memcpy(slots_ + w, &value, sizeof(T));
     // release: publishes slots_[w] to the consumer's acquire load of write_.
     write_.store(next, std::memory_order_release);
     return true;
@@ -75,7 +77,8 @@ class SpscRing {
       write_cache_ = write_.load(std::memory_order_acquire);
       if (r == write_cache_) return std::nullopt;
     }
-    T value = slots_[r];
+    T value;
+    std::memcpy(&value, slots_ + r, sizeof(T));
     // release: pairs with the producer's acquire load of read_; the slot may
     // be reused only after our read of it above.
     read_.store((r + 1) & mask_, std::memory_order_release);
@@ -96,9 +99,18 @@ class SpscRing {
   // Consumer's line.
   alignas(kCacheLineBytes) std::atomic<std::size_t> read_{0};
   std::size_t write_cache_ = 0;
+  // The slots, with one empty cache line before and after them so that no
+  // other allocation shares a line with the first or last slots.
+  struct alignas(kCacheLineBytes) Line {
+    unsigned char bytes[kCacheLineBytes];
+  };
+  static std::size_t LinesFor(std::size_t capacity) {
+    return (capacity * sizeof(T) + kCacheLineBytes - 1) / kCacheLineBytes + 2;
+  }
   // Shared, read-only after construction.
   alignas(kCacheLineBytes) const std::size_t mask_;
-  const std::unique_ptr<T[]> slots_;
+  const std::unique_ptr<Line[]> storage_;
+  T* const slots_;
 };
 
 static_assert(alignof(SpscRing<int>) == kCacheLineBytes);
