@@ -4,13 +4,14 @@
 // Protocol (the consumer never sleeps while an item is waiting):
 //   consumer: if (ring.TryPop()) ...; else notifier.Wait(timeout, [&]{ return !ring.EmptyApprox(); });
 //   producer: if (ring.TryPush(x)) notifier.Notify();
-// Notify is cheap when nobody waits: one seq_cst load, no syscall.
+// Notify is cheap when nobody waits: one atomic read-modify-write, no syscall.
 //
 // Thread-safety: any number of threads may Notify; one thread Waits.
 #pragma once
 
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <functional>
 
 #include "framescope/base/status.h"
@@ -39,7 +40,7 @@ class Notifier {
  private:
   explicit Notifier(UniqueFd fd) : fd_(std::move(fd)) {}
   UniqueFd fd_;
-  std::atomic<bool> sleeping_{false};
+  std::atomic<std::uint32_t> sleeping_{0};  // 1 while a Wait is in progress
 };
 
 }  // namespace framescope::ipc
