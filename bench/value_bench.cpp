@@ -5,6 +5,7 @@
 // claim; BM_FrameMmd measures the FL-MMD kernels on their own.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cmath>
 #include <random>
 #include <span>
@@ -80,6 +81,33 @@ void BM_FrameValue(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 
+// Flat in stream length: the cost per frame of streams of 1k, 10k and 100k
+// frames (d = 720, w = 5, each run a fresh scorer). Equal ns_per_frame
+// across the three means nothing grows with the stream.
+void BM_FrameValueStream(benchmark::State& state) {
+  const std::size_t d = 720;
+  const auto frames = static_cast<std::uint64_t>(state.range(0));
+  framescope::config::ValuationConfig c;
+  c.mmd.kernel = "linear";
+  Stream stream(d);
+  std::vector<FrameScore> out;
+  for (auto _ : state) {
+    auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64));
+    out.reserve(scorer->max_final_per_call());
+    auto start = std::chrono::steady_clock::now();
+    for (std::uint64_t seq = 0; seq < frames; ++seq) {
+      out.clear();
+      auto st = scorer->Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out);
+      benchmark::DoNotOptimize(out.data());
+      if (!st.ok()) state.SkipWithError(st.message().c_str());
+    }
+    auto ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - start).count();
+    state.SetIterationTime(ns / 1e9);
+    state.counters["ns_per_frame"] = ns / static_cast<double>(frames);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(frames));
+}
+
 void BM_FrameMmd(benchmark::State& state) {
   const char* kernels[] = {"rbf", "rff", "linear"};
   const auto d = static_cast<std::size_t>(state.range(1));
@@ -103,4 +131,5 @@ void BM_FrameMmd(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_FrameValue)->ArgsProduct({{128, 720, 2048}, {3, 5, 9}})->ArgNames({"d", "w"});
+BENCHMARK(BM_FrameValueStream)->Arg(1000)->Arg(10000)->Arg(100000)->ArgName("frames")->UseManualTime()->Iterations(3);
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {720}})->ArgNames({"kernel", "d"});

@@ -1,7 +1,7 @@
 // A bounded, lock-free, single-producer single-consumer ring.
 //
 // Usage rule: exactly one thread calls TryPush (the producer) and exactly one
-// thread calls TryPop/Front/Size-as-consumer (the consumer) at any one time.
+// thread calls TryPop (the consumer) at any one time.
 // The ring carries small trivially copyable values: FrameScope puts slot
 // indices of a preallocated FramePool in it, never frames.
 //
@@ -12,6 +12,9 @@
 // Layout: the two hot indices live on separate cache lines, and each side
 // keeps a private cached copy of the other side's index, so in steady state a
 // push or pop touches the peer's line only when its cache says full/empty.
+// The consumer hands consumed slots back in batches (a cache line of slots,
+// at most an eighth of the ring) and always before it reports empty; items
+// themselves are published to the consumer one by one, at once.
 #pragma once
 
 #include <atomic>
@@ -37,7 +40,7 @@ class SpscRing {
  public:
   // REQUIRES: capacity is a power of two >= 2. Usable capacity is capacity - 1.
   explicit SpscRing(std::size_t capacity)
-      : mask_(capacity - 1), storage_(new Line[LinesFor(capacity)]),
+      : mask_(capacity - 1), publish_batch_(BatchFor(capacity)), storage_(new Line[LinesFor(capacity)]),
         slots_(reinterpret_cast<T*>(storage_.get() + 1)) {
     assert(capacity >= 2 && (capacity & (capacity - 1)) == 0);
   }
@@ -49,8 +52,11 @@ class SpscRing {
   }
 
   std::size_t capacity() const { return mask_; }
+  std::size_t publish_batch() const { return publish_batch_; }
 
-  // Producer only. False when full; the value is not stored.
+  // Producer only. False when full; the value is not stored. "Full" may come
+  // up to publish_batch() - 1 slots early while the consumer still has items
+  // to take (it hands slots back in batches); never while it is idle.
   [[nodiscard]] bool TryPush(T value) {
     // relaxed: only the producer writes write_, so it reads its own last value.
     const std::size_t w = write_.load(std::memory_order_relaxed);
@@ -69,23 +75,32 @@ class SpscRing {
 
   // Consumer only. Empty optional when there is nothing to take.
   [[nodiscard]] std::optional<T> TryPop() {
-    // relaxed: only the consumer writes read_.
-    const std::size_t r = read_.load(std::memory_order_relaxed);
+    const std::size_t r = read_local_;
     if (r == write_cache_) {
       // acquire: pairs with the producer's release store in TryPush, making
       // the slot's contents visible before we read it.
       write_cache_ = write_.load(std::memory_order_acquire);
-      if (r == write_cache_) return std::nullopt;
+      if (r == write_cache_) {
+        // Empty: hand every consumed slot back before the caller waits, so
+        // the producer never sees "full" while we are idle.
+        Publish(r);
+        return std::nullopt;
+      }
     }
     T value;
     std::memcpy(&value, slots_ + r, sizeof(T));
-    // release: pairs with the producer's acquire load of read_; the slot may
-    // be reused only after our read of it above.
-    read_.store((r + 1) & mask_, std::memory_order_release);
+    const std::size_t next = (r + 1) & mask_;
+    read_local_ = next;
+    // Consumed slots are handed back in batches of a cache line of slots:
+    // a store of read_ per item would pull its line away from a producer
+    // that polls it on a full ring, item by item.
+    if (((next - read_published_) & mask_) >= publish_batch_) Publish(next);
     return value;
   }
 
-  // Either side; a snapshot that may be stale by the time it returns.
+  // Either side; a snapshot that may be stale by the time it returns (and
+  // may say "not empty" for a ring the consumer has just emptied: callers
+  // re-check with TryPop, which then hands the slots back).
   bool EmptyApprox() const {
     // acquire on both: a consistent-enough snapshot for a wait predicate;
     // the caller re-checks with TryPop before relying on it.
@@ -97,18 +112,35 @@ class SpscRing {
   alignas(kCacheLineBytes) std::atomic<std::size_t> write_{0};
   std::size_t read_cache_ = 0;
   // Consumer's line.
-  alignas(kCacheLineBytes) std::atomic<std::size_t> read_{0};
+  alignas(kCacheLineBytes) std::atomic<std::size_t> read_{0};  // as published
+  std::size_t read_local_ = 0;      // consumer-private: the next slot to read
+  std::size_t read_published_ = 0;  // consumer-private: the last value stored in read_
   std::size_t write_cache_ = 0;
   // The slots, with one empty cache line before and after them so that no
   // other allocation shares a line with the first or last slots.
   struct alignas(kCacheLineBytes) Line {
     unsigned char bytes[kCacheLineBytes];
   };
+  // A cache line of slots, but at most an eighth of the ring, so a small
+  // ring (a frame pool's) hands slots back one by one.
+  static std::size_t BatchFor(std::size_t capacity) {
+    std::size_t per_line = kCacheLineBytes / sizeof(T) > 0 ? kCacheLineBytes / sizeof(T) : 1;
+    std::size_t eighth = capacity / 8 > 0 ? capacity / 8 : 1;
+    return per_line < eighth ? per_line : eighth;
+  }
+  void Publish(std::size_t r) {
+    if (r == read_published_) return;
+    // release: pairs with the producer's acquire load of read_ in TryPush;
+    // the slots before r may be reused only after our reads of them.
+    read_.store(r, std::memory_order_release);
+    read_published_ = r;
+  }
   static std::size_t LinesFor(std::size_t capacity) {
     return (capacity * sizeof(T) + kCacheLineBytes - 1) / kCacheLineBytes + 2;
   }
   // Shared, read-only after construction.
   alignas(kCacheLineBytes) const std::size_t mask_;
+  const std::size_t publish_batch_;
   const std::unique_ptr<Line[]> storage_;
   T* const slots_;
 };
