@@ -5,6 +5,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
+
+#include "../valuation/reference_formulas.h"
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -98,6 +101,93 @@ TEST(EvalScore, OrthogonalFramesAndTheirReference) {
   const double d = std::sqrt(2 - 2 * std::exp(-1.0));
   EXPECT_NEAR(std::stod(rows[2][4]), d, 1e-6 * d);
   EXPECT_NEAR(std::stod(rows[3][4]), d, 1e-6 * d);
+}
+
+TEST(EvalScore, HandComputedJump) {
+  // d = 2: A A A B B B B with A, B orthogonal; M = 1 - cos = 1 only at the
+  // jump (frame 2), so w_s = 1 + 1 / theta = 11 there and 1 elsewhere.
+  auto features = Write("jump.csv", "1,0\n1,0\n1,0\n0,1\n0,1\n0,1\n0,1\n");
+  Ran r = Eval("score --features " + features);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto rows = Rows(r.out);
+  ASSERT_EQ(rows.size(), 8u);
+  for (int i = 1; i <= 7; ++i) {
+    EXPECT_NEAR(std::stod(rows[i][2]), i == 3 ? 1.0 : 0.0, 1e-12) << i;
+    EXPECT_EQ(rows[i][3], i == 3 ? "11" : "1") << i;
+  }
+}
+
+// Random features, written and scored through the binary, against the
+// formulas of VALUATION.md computed here the slow way: 1e-6 relative.
+class EvalFormulas : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(EvalFormulas, AgreeToOneInAMillion) {
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> g;
+  std::vector<Eigen::VectorXd> x;
+  Eigen::VectorXd v(3);
+  v << 1, 2, 3;
+  std::string csv;
+  char buf[64];
+  for (int i = 0; i < 40; ++i) {
+    for (int k = 0; k < 3; ++k) v(k) = (i % 9 == 0) ? g(rng) : v(k) + 0.2 * g(rng);
+    // Printed with full precision; the reference uses the same rounded values.
+    for (int k = 0; k < 3; ++k) {
+      std::snprintf(buf, sizeof buf, "%.17g", v(k));
+      csv += std::string(k ? "," : "") + buf;
+      v(k) = std::strtod(buf, nullptr);
+    }
+    csv += "\n";
+    x.push_back(v);
+  }
+  auto features = Write("random.csv", csv);
+  auto cfg = Write(std::string("formula-") + GetParam() + ".toml",
+                   std::string("[valuation]\ndynamics = \"") + GetParam() + "\"\nkappa = 1.0\nmu = 1.0\n");
+  Ran r = Eval("score --features " + features + " --config " + cfg);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto rows = Rows(r.out);
+  ASSERT_EQ(rows.size(), 41u);
+  framescope::config::ValuationConfig c;
+  c.dynamics = GetParam();
+  auto want = framescope::valuation::testing::RefSegment(x, c);
+  for (int i = 0; i < 40; ++i) {
+    const auto& row = rows[static_cast<std::size_t>(i) + 1];
+    EXPECT_NEAR(std::stod(row[1]), want[i].tntk, 1e-6 * want[i].tntk) << i;
+    EXPECT_NEAR(std::stod(row[2]), want[i].dynamics, 1e-6 * std::max(1e-3, want[i].dynamics)) << i;
+    EXPECT_NEAR(std::stod(row[3]), want[i].w_s, 1e-6 * want[i].w_s) << i;
+    EXPECT_NEAR(std::stod(row[5]), -want[i].tntk, 1e-6 * want[i].tntk) << i;  // kappa 1, no FL-MMD yet
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(BothModes, EvalFormulas, ::testing::Values("paper", "value"));
+
+TEST(EvalScore, ThetaChangesNothingInPaperModeAndSomethingInValueMode) {
+  std::string csv;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g;
+  for (int i = 0; i < 60; ++i) csv += std::to_string(g(rng)) + "," + std::to_string(g(rng)) + ",1\n";
+  auto features = Write("theta.csv", csv);
+  auto run = [&](const std::string& mode, double theta) {
+    auto cfg = Write("theta-" + mode + std::to_string(theta) + ".toml",
+                     "[valuation]\ndynamics = \"" + mode + "\"\ntheta = " + std::to_string(theta) + "\n");
+    Ran r = Eval("score --features " + features + " --config " + cfg);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return Rows(r.out);
+  };
+  auto a = run("paper", 0.05), b = run("paper", 0.5);
+  ASSERT_EQ(a.size(), b.size());
+  int w_s_differ = 0;
+  for (std::size_t i = 1; i < a.size(); ++i) {
+    EXPECT_EQ(a[i][1], b[i][1]) << "tntk, frame " << i - 1;
+    EXPECT_EQ(a[i][5], b[i][5]) << "value, frame " << i - 1;
+    EXPECT_EQ(a[i][7], b[i][7]) << "selected, frame " << i - 1;
+    w_s_differ += a[i][3] != b[i][3];
+  }
+  EXPECT_GT(w_s_differ, 5) << "theta must matter to w_s for the test to mean anything";
+  auto c = run("value", 0.05), d = run("value", 0.5);
+  int tntk_differ = 0;
+  for (std::size_t i = 1; i < c.size(); ++i) tntk_differ += c[i][1] != d[i][1];
+  EXPECT_GT(tntk_differ, 5);
 }
 
 TEST(EvalScore, BadInputGetsAClearErrorAndNonZeroExit) {
