@@ -36,8 +36,10 @@ void Transfer(benchmark::State& state, Push push, Pop pop) {
     // relaxed: only ends the loop; the join below orders everything else.
     // Checked only when the ring is full, as a real producer would.
     while (true) {
-      if (push(v)) ++v;
-      else if (flag.stop.load(std::memory_order_relaxed)) break;
+      if (push(v))
+        ++v;
+      else if (flag.stop.load(std::memory_order_relaxed))
+        break;
     }
   });
   std::uint32_t expect = 0;

@@ -101,7 +101,8 @@ void BM_FrameValueStream(benchmark::State& state) {
       benchmark::DoNotOptimize(out.data());
       if (!st.ok()) state.SkipWithError(st.message().c_str());
     }
-    auto ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - start).count();
+    auto ns =
+        std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - start).count();
     state.SetIterationTime(ns / 1e9);
     state.counters["ns_per_frame"] = ns / static_cast<double>(frames);
   }
@@ -131,5 +132,11 @@ void BM_FrameMmd(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_FrameValue)->ArgsProduct({{128, 720, 2048}, {3, 5, 9}})->ArgNames({"d", "w"});
-BENCHMARK(BM_FrameValueStream)->Arg(1000)->Arg(10000)->Arg(100000)->ArgName("frames")->UseManualTime()->Iterations(3);
+BENCHMARK(BM_FrameValueStream)
+    ->Arg(1000)
+    ->Arg(10000)
+    ->Arg(100000)
+    ->ArgName("frames")
+    ->UseManualTime()
+    ->Iterations(3);
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {720}})->ArgNames({"kernel", "d"});

@@ -62,7 +62,9 @@ struct Formatter {
 
 }  // namespace
 
-std::string FormatValue(const Ref& ref) { return std::visit(Formatter{}, ref); }
+std::string FormatValue(const Ref& ref) {
+  return std::visit(Formatter{}, ref);
+}
 
 }  // namespace framescope::config::internal
 

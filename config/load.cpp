@@ -17,13 +17,20 @@ using internal::Ref;
 
 const char* TypeName(const toml::node& n) {
   switch (n.type()) {
-    case toml::node_type::table: return "a table";
-    case toml::node_type::array: return "an array";
-    case toml::node_type::string: return "a string";
-    case toml::node_type::integer: return "an integer";
-    case toml::node_type::floating_point: return "a float";
-    case toml::node_type::boolean: return "a boolean";
-    default: return "a date or time";
+    case toml::node_type::table:
+      return "a table";
+    case toml::node_type::array:
+      return "an array";
+    case toml::node_type::string:
+      return "a string";
+    case toml::node_type::integer:
+      return "an integer";
+    case toml::node_type::floating_point:
+      return "a float";
+    case toml::node_type::boolean:
+      return "a boolean";
+    default:
+      return "a date or time";
   }
 }
 
@@ -120,15 +127,20 @@ class Loader {
 
   void Walk(const toml::table& table, const std::string& prefix) {
     for (const auto& [key, node] : table) {
-      std::string path = prefix.empty() ? std::string(key.str()) : prefix + "." + std::string(key.str());
+      std::string path =
+          prefix.empty() ? std::string(key.str()) : prefix + "." + std::string(key.str());
       const Key* spec = Find(path);
       if (spec) {
         std::string err = std::visit(Assign{node}, spec->ref(config_));
-        if (!err.empty()) Error(node, path + " = " + Render(node) + ": " + err);
-        else lines_[path] = node.source().begin.line;
+        if (!err.empty())
+          Error(node, path + " = " + Render(node) + ": " + err);
+        else
+          lines_[path] = node.source().begin.line;
       } else if (internal::IsSection(path)) {
-        if (const toml::table* sub = node.as_table()) Walk(*sub, path);
-        else Error(node, path + ": expected a table [" + path + "], got " + TypeName(node));
+        if (const toml::table* sub = node.as_table())
+          Walk(*sub, path);
+        else
+          Error(node, path + ": expected a table [" + path + "], got " + TypeName(node));
       } else if (node.is_table()) {
         Error(node, "unknown section [" + path + "]");
       } else {

@@ -1,9 +1,9 @@
 // The one schema: every key, its doc line and its constraint. Defaults are the
 // member initialisers in config.h.
+#include "schema.h"
+
 #include <cmath>
 #include <string>
-
-#include "schema.h"
 
 namespace framescope::config::internal {
 namespace {
@@ -33,10 +33,14 @@ std::string UnitInterval(double v) {  // (0, 1]
   return std::isfinite(v) && v > 0 && v <= 1 ? "" : "must be in (0, 1]";
 }
 
-std::string NonEmpty(const std::string& v) { return v.empty() ? "must not be empty" : ""; }
+std::string NonEmpty(const std::string& v) {
+  return v.empty() ? "must not be empty" : "";
+}
 
-#define FS_KEY(path, field, doc, check) \
-  Key { path, doc, [](Config& c) -> Ref { return &c.field; }, check }
+#define FS_KEY(path, field, doc, check)                         \
+  Key {                                                         \
+    path, doc, [](Config& c) -> Ref { return &c.field; }, check \
+  }
 
 const Key kKeys[] = {
     // [camera]
@@ -56,10 +60,14 @@ const Key kKeys[] = {
            }),
     FS_KEY("camera.pace", camera.pace,
            "\"native\": real time at the source's rate; \"max\": as fast as valuation takes frames",
-           [](const Config& c) { return OneOf(c.camera.pace, {"native", "max"}); }),
+           [](const Config& c) {
+             return OneOf(c.camera.pace, {"native", "max"});
+           }),
     FS_KEY("camera.at_end", camera.at_end,
            "what a file source does at its end: \"exit\", \"idle\" (wait for stop) or \"loop\"",
-           [](const Config& c) { return OneOf(c.camera.at_end, {"exit", "idle", "loop"}); }),
+           [](const Config& c) {
+             return OneOf(c.camera.at_end, {"exit", "idle", "loop"});
+           }),
     FS_KEY("camera.gap_timeout_ms", camera.gap_timeout_ms,
            "a gap between two frames longer than this ends the segment (windows never span it)",
            [](const Config& c) { return IntRange(c.camera.gap_timeout_ms, 1, 3600000); }),
@@ -71,7 +79,8 @@ const Key kKeys[] = {
     FS_KEY("valuation.window", valuation.window, "frames per window, w",
            [](const Config& c) -> std::string {
              std::int64_t w = c.valuation.window;
-             return w >= 3 && w % 2 == 1 && w <= 63 ? "" : "must be an odd integer >= 3 (at most 63)";
+             return w >= 3 && w % 2 == 1 && w <= 63 ? ""
+                                                    : "must be an odd integer >= 3 (at most 63)";
            }),
     FS_KEY("valuation.stride", valuation.stride,
            "frames between window starts, s; 0 means floor(window / 2)",
@@ -93,7 +102,9 @@ const Key kKeys[] = {
            }),
     FS_KEY("valuation.dynamics", valuation.dynamics,
            "\"paper\": Eq. 9 verbatim (w_s cancels); \"value\": TNTK divided by w_s",
-           [](const Config& c) { return OneOf(c.valuation.dynamics, {"paper", "value"}); }),
+           [](const Config& c) {
+             return OneOf(c.valuation.dynamics, {"paper", "value"});
+           }),
     FS_KEY("valuation.kappa", valuation.kappa,
            "\"auto\" (running mean(MMD) / mean(TNTK)) or a fixed number > 0",
            [](const Config& c) -> std::string {
@@ -121,13 +132,15 @@ const Key kKeys[] = {
            "network input width in pixels",
            [](const Config& c) -> std::string {
              std::int64_t v = c.valuation.backbone.input_width;
-             return v >= 32 && v <= 2048 && v % 32 == 0 ? "" : "must be a multiple of 32 in [32, 2048]";
+             return v >= 32 && v <= 2048 && v % 32 == 0 ? ""
+                                                        : "must be a multiple of 32 in [32, 2048]";
            }),
     FS_KEY("valuation.backbone.input_height", valuation.backbone.input_height,
            "network input height in pixels",
            [](const Config& c) -> std::string {
              std::int64_t v = c.valuation.backbone.input_height;
-             return v >= 32 && v <= 2048 && v % 32 == 0 ? "" : "must be a multiple of 32 in [32, 2048]";
+             return v >= 32 && v <= 2048 && v % 32 == 0 ? ""
+                                                        : "must be a multiple of 32 in [32, 2048]";
            }),
     FS_KEY("valuation.backbone.output", valuation.backbone.output,
            "output layer whose (globally average-pooled) value is the feature",
@@ -145,7 +158,9 @@ const Key kKeys[] = {
     // [valuation.mmd]
     FS_KEY("valuation.mmd.kernel", valuation.mmd.kernel,
            "\"rbf\" (exact, O(n d)), \"rff\" (random Fourier features, O(D d)), \"linear\" (O(d))",
-           [](const Config& c) { return OneOf(c.valuation.mmd.kernel, {"rbf", "rff", "linear"}); }),
+           [](const Config& c) {
+             return OneOf(c.valuation.mmd.kernel, {"rbf", "rff", "linear"});
+           }),
     FS_KEY("valuation.mmd.profile", valuation.mmd.profile,
            "reference set of the target domain; empty: the first frames' features", nullptr),
     FS_KEY("valuation.mmd.reservoir", valuation.mmd.reservoir,
@@ -154,7 +169,8 @@ const Key kKeys[] = {
     FS_KEY("valuation.mmd.rff_features", valuation.mmd.rff_features,
            "random Fourier features D for kernel = \"rff\"",
            [](const Config& c) { return IntRange(c.valuation.mmd.rff_features, 16, 65536); }),
-    FS_KEY("valuation.mmd.seed", valuation.mmd.seed, "seed of the random Fourier features", nullptr),
+    FS_KEY("valuation.mmd.seed", valuation.mmd.seed, "seed of the random Fourier features",
+           nullptr),
 
     // [selection]
     FS_KEY("selection.policy", selection.policy,
@@ -228,8 +244,9 @@ const Key kKeys[] = {
     // [control]
     FS_KEY("control.socket", control.socket, "Unix socket of framescopectl",
            [](const Config& c) -> std::string {
-             return !c.control.socket.empty() && c.control.socket[0] == '/' ? ""
-                                                                            : "must be an absolute path";
+             return !c.control.socket.empty() && c.control.socket[0] == '/'
+                        ? ""
+                        : "must be an absolute path";
            }),
 };
 
@@ -237,7 +254,9 @@ const Key kKeys[] = {
 
 }  // namespace
 
-std::span<const Key> Keys() { return kKeys; }
+std::span<const Key> Keys() {
+  return kKeys;
+}
 
 bool IsSection(const std::string& path) {
   for (const Key& k : kKeys) {

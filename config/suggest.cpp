@@ -34,7 +34,8 @@ std::optional<std::string> Suggest(const std::string& path) {
   for (const Key& k : Keys()) {
     std::string cand = k.path;
     // A typo in the full path, or the right key name under the wrong section.
-    std::size_t d = std::min(EditDistance(path, cand), EditDistance(LastPart(path), LastPart(cand)) + 1);
+    std::size_t d =
+        std::min(EditDistance(path, cand), EditDistance(LastPart(path), LastPart(cand)) + 1);
     if (!best || d < best_d) {
       best = cand;
       best_d = d;

@@ -1,13 +1,12 @@
 #include "image_dir_source.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <thread>
 
 namespace framescope::hal {
@@ -17,7 +16,8 @@ bool IsImageName(const std::string& name) {
   auto dot = name.rfind('.');
   if (dot == std::string::npos) return false;
   std::string ext = name.substr(dot + 1);
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   for (const char* e : {"jpg", "jpeg", "png", "bmp", "ppm", "pgm", "pnm", "tif", "tiff", "webp"})
     if (ext == e) return true;
   return false;
@@ -34,15 +34,18 @@ Result<std::unique_ptr<Source>> ImageDirSource::Open(const std::string& dir,
   std::unique_ptr<ImageDirSource> src(new ImageDirSource(dir, config));
   std::error_code ec;
   std::filesystem::directory_iterator it(dir, ec);
-  if (ec) return Status(ec == std::errc::no_such_file_or_directory ? Code::kNotFound : Code::kIo,
-                        "camera.source: cannot read folder '" + dir + "': " + ec.message());
+  if (ec)
+    return Status(ec == std::errc::no_such_file_or_directory ? Code::kNotFound : Code::kIo,
+                  "camera.source: cannot read folder '" + dir + "': " + ec.message());
   for (const auto& entry : it) {
     std::string name = entry.path().filename().string();
-    if (entry.is_regular_file(ec) && IsImageName(name)) src->files_.push_back(entry.path().string());
+    if (entry.is_regular_file(ec) && IsImageName(name))
+      src->files_.push_back(entry.path().string());
   }
   std::sort(src->files_.begin(), src->files_.end());
   if (src->files_.empty())
-    return NotFound("camera.source: no image files (jpg, png, bmp, ppm, tiff, webp) in '" + dir + "'");
+    return NotFound("camera.source: no image files (jpg, png, bmp, ppm, tiff, webp) in '" + dir +
+                    "'");
   src->fps_ = config.fps > 0 ? config.fps : 10.0;
   // The first decodable image sets the frame size.
   Frame probe;
@@ -95,7 +98,8 @@ Status ImageDirSource::Read(Frame& frame) {
     Status s = Load(i, frame);
     if (!s.ok()) {
       ++counters_.corrupt;
-      if (s.code() == Code::kCorrupt || s.code() == Code::kIo || s.code() == Code::kNotFound) continue;
+      if (s.code() == Code::kCorrupt || s.code() == Code::kIo || s.code() == Code::kNotFound)
+        continue;
       return s;
     }
     frame.seq = seq_++;

@@ -24,7 +24,9 @@ class ImageDirSource final : public Source {
 
  private:
   ImageDirSource(std::string dir, const config::CameraConfig& config)
-      : dir_(std::move(dir)), name_("images:" + dir_), config_(config),
+      : dir_(std::move(dir)),
+        name_("images:" + dir_),
+        config_(config),
         pacer_(config.pace == "native") {}
   // Reads file `i` into frame.jpeg (the file's bytes) and decodes it.
   Status Load(std::size_t i, Frame& frame);

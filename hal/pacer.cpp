@@ -15,8 +15,10 @@ void Pacer::WaitFor(std::chrono::nanoseconds stream_time) {
   auto due = start_ + stream_time;
   // A consumer that fell far behind does not make us burst to catch up: the
   // camera would not have waited either.
-  if (now - due > std::chrono::seconds(1)) start_ = now - stream_time;
-  else std::this_thread::sleep_until(due);
+  if (now - due > std::chrono::seconds(1))
+    start_ = now - stream_time;
+  else
+    std::this_thread::sleep_until(due);
 }
 
 }  // namespace framescope::hal

@@ -10,7 +10,8 @@ Result<std::unique_ptr<Source>> OpenSource(const config::CameraConfig& config) {
   if (s.rfind("file:", 0) == 0) return VideoFileSource::Open(s.substr(5), config);
   if (s.rfind("images:", 0) == 0) return ImageDirSource::Open(s.substr(7), config);
   if (s.rfind("v4l2:", 0) == 0)
-    return InvalidArgument("camera.source = \"" + s + "\": V4L2 capture is not built yet (issue: V4L2 cameras)");
+    return InvalidArgument("camera.source = \"" + s +
+                           "\": V4L2 capture is not built yet (issue: V4L2 cameras)");
   return InvalidArgument("camera.source = \"" + s + "\": must be \"file:PATH\" or \"images:DIR\"");
 }
 

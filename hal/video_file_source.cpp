@@ -16,9 +16,11 @@ constexpr int kMaxConsecutiveFailures = 16;
 Result<std::unique_ptr<Source>> VideoFileSource::Open(const std::string& path,
                                                       const config::CameraConfig& config) {
   struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return ErrnoStatus("camera.source: cannot open '" + path + "'", errno);
+  if (::stat(path.c_str(), &st) != 0)
+    return ErrnoStatus("camera.source: cannot open '" + path + "'", errno);
   if (S_ISDIR(st.st_mode))
-    return InvalidArgument("camera.source: '" + path + "' is a directory (use \"images:" + path + "\")");
+    return InvalidArgument("camera.source: '" + path + "' is a directory (use \"images:" + path +
+                           "\")");
   std::unique_ptr<VideoFileSource> src(new VideoFileSource(path, config));
   FS_RETURN_IF_ERROR(src->Reopen());
   return std::unique_ptr<Source>(std::move(src));
@@ -32,7 +34,8 @@ Status VideoFileSource::Reopen() {
     size_ = cv::Size(static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_WIDTH)),
                      static_cast<int>(cap_.get(cv::CAP_PROP_FRAME_HEIGHT)));
     double native_fps = cap_.get(cv::CAP_PROP_FPS);
-    fps_ = config_.fps > 0 ? config_.fps : (std::isfinite(native_fps) && native_fps > 0 ? native_fps : 30.0);
+    fps_ = config_.fps > 0 ? config_.fps
+                           : (std::isfinite(native_fps) && native_fps > 0 ? native_fps : 30.0);
     frame_count_ = cap_.get(cv::CAP_PROP_FRAME_COUNT);
     if (size_.width <= 0 || size_.height <= 0)
       return Corrupt("camera.source: '" + path_ + "' has no decodable video stream");

@@ -16,14 +16,17 @@ class VideoFileSource final : public Source {
   cv::Size frame_size() const override { return size_; }
   double fps() const override { return fps_; }
   std::uint64_t frames_expected() const override {
-    return config_.at_end == "exit" && frame_count_ > 0 ? static_cast<std::uint64_t>(frame_count_) : 0;
+    return config_.at_end == "exit" && frame_count_ > 0 ? static_cast<std::uint64_t>(frame_count_)
+                                                        : 0;
   }
   const SourceCounters& counters() const override { return counters_; }
   const std::string& name() const override { return name_; }
 
  private:
   VideoFileSource(std::string path, const config::CameraConfig& config)
-      : path_(std::move(path)), name_("file:" + path_), config_(config),
+      : path_(std::move(path)),
+        name_("file:" + path_),
+        config_(config),
         pacer_(config.pace == "native") {}
   Status Reopen();
 

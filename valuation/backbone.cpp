@@ -44,17 +44,20 @@ std::string ResolveModelPath(const std::string& model, const std::string& models
   return models_dir + "/" + model;
 }
 
-Result<Backbone> Backbone::Load(const config::BackboneConfig& config, const std::string& models_dir) {
+Result<Backbone> Backbone::Load(const config::BackboneConfig& config,
+                                const std::string& models_dir) {
   Backbone b;
   b.config_ = config;
   b.path_ = ResolveModelPath(config.model, models_dir);
   const std::string key = "valuation.backbone.model = \"" + config.model + "\"";
   struct stat st;
-  if (::stat(b.path_.c_str(), &st) != 0) return ErrnoStatus(key + ": cannot open '" + b.path_ + "'", errno);
+  if (::stat(b.path_.c_str(), &st) != 0)
+    return ErrnoStatus(key + ": cannot open '" + b.path_ + "'", errno);
   try {
     b.net_ = cv::dnn::readNetFromONNX(b.path_);
   } catch (const cv::Exception& e) {
-    return Corrupt(key + ": '" + b.path_ + "' is not an ONNX model OpenCV can load (" + FirstLine(e.what()) + ")");
+    return Corrupt(key + ": '" + b.path_ + "' is not an ONNX model OpenCV can load (" +
+                   FirstLine(e.what()) + ")");
   }
   if (b.net_.empty()) return Corrupt(key + ": '" + b.path_ + "' holds no network");
   b.net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
@@ -66,17 +69,19 @@ Result<Backbone> Backbone::Load(const config::BackboneConfig& config, const std:
   cv::Mat grey(static_cast<int>(config.input_height), static_cast<int>(config.input_width), CV_8UC3,
                cv::Scalar(128, 128, 128));
   try {
-    cv::dnn::blobFromImage(grey, b.blob_, config.scale,
-                           cv::Size(static_cast<int>(config.input_width), static_cast<int>(config.input_height)),
-                           cv::Scalar(config.mean[0], config.mean[1], config.mean[2]), config.swap_rb, false);
+    cv::dnn::blobFromImage(
+        grey, b.blob_, config.scale,
+        cv::Size(static_cast<int>(config.input_width), static_cast<int>(config.input_height)),
+        cv::Scalar(config.mean[0], config.mean[1], config.mean[2]), config.swap_rb, false);
     b.net_.setInput(b.blob_);
     b.net_.forward(b.outputs_, b.output_names_);
   } catch (const cv::Exception& e) {
-    return InvalidArgument("valuation.backbone.output = \"" + config.output + "\": model '" + b.path_ +
-                           "' cannot produce it (" + FirstLine(e.what()) + ")");
+    return InvalidArgument("valuation.backbone.output = \"" + config.output + "\": model '" +
+                           b.path_ + "' cannot produce it (" + FirstLine(e.what()) + ")");
   }
   if (b.outputs_.empty() || b.outputs_[0].empty() || b.outputs_[0].depth() != CV_32F)
-    return InvalidArgument("valuation.backbone.output = \"" + config.output + "\": no float output");
+    return InvalidArgument("valuation.backbone.output = \"" + config.output +
+                           "\": no float output");
   b.dim_ = Channels(b.outputs_[0]);
   if (b.dim_ == 0) return InvalidArgument("valuation.backbone.output: empty output");
   return b;
@@ -84,11 +89,13 @@ Result<Backbone> Backbone::Load(const config::BackboneConfig& config, const std:
 
 Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out) {
   if (out.size() != dim_) return InvalidArgument("backbone: output span has the wrong width");
-  if (bgr.empty() || bgr.type() != CV_8UC3) return Corrupt("backbone: frame is not 8-bit, 3 channels");
+  if (bgr.empty() || bgr.type() != CV_8UC3)
+    return Corrupt("backbone: frame is not 8-bit, 3 channels");
   try {
-    cv::dnn::blobFromImage(bgr, blob_, config_.scale,
-                           cv::Size(static_cast<int>(config_.input_width), static_cast<int>(config_.input_height)),
-                           cv::Scalar(config_.mean[0], config_.mean[1], config_.mean[2]), config_.swap_rb, false);
+    cv::dnn::blobFromImage(
+        bgr, blob_, config_.scale,
+        cv::Size(static_cast<int>(config_.input_width), static_cast<int>(config_.input_height)),
+        cv::Scalar(config_.mean[0], config_.mean[1], config_.mean[2]), config_.swap_rb, false);
     net_.setInput(blob_);
     net_.forward(outputs_, output_names_);
   } catch (const cv::Exception& e) {

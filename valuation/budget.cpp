@@ -14,7 +14,8 @@ Budget::Budget(const config::SelectionConfig& config) {
   if (config.frames_per_hour > 0) {
     frames_.enabled = true;
     frames_.per_ns = static_cast<double>(config.frames_per_hour) / kNsPerHour;
-    frames_.capacity = std::max(1.0, static_cast<double>(config.frames_per_hour) * kBurstShareOfHour);
+    frames_.capacity =
+        std::max(1.0, static_cast<double>(config.frames_per_hour) * kBurstShareOfHour);
     frames_.tokens = frames_.capacity;
   }
   if (config.uplink_bytes_per_hour > 0) {

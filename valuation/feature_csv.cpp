@@ -63,7 +63,8 @@ Status FeatureCsvReader::Next(std::vector<double>& row) {
                                std::string(p, trimmed) + "' is not a number");
       if (!std::isfinite(v))
         return InvalidArgument(where + ": column " + std::to_string(column) + ": " +
-                               std::string(p, trimmed) + " is not allowed (features must be finite)");
+                               std::string(p, trimmed) +
+                               " is not allowed (features must be finite)");
       row.push_back(v);
       if (field_end == end) break;
       p = field_end + 1;

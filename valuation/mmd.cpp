@@ -78,7 +78,8 @@ class RffMmd final : public Mmd {
  public:
   RffMmd(const ReferenceSet& ref, std::size_t features, std::uint64_t seed)
       : w_(static_cast<Eigen::Index>(features), static_cast<Eigen::Index>(ref.dim())),
-        b_(static_cast<Eigen::Index>(features)), z_(static_cast<Eigen::Index>(features)) {
+        b_(static_cast<Eigen::Index>(features)),
+        z_(static_cast<Eigen::Index>(features)) {
     sigma_ = MedianPairwiseDistance(ref.rows());
     // Bochner: the RBF with bandwidth sigma is E[cos(w.(a-b))], w ~ N(0, I / sigma^2).
     std::mt19937_64 rng(seed);
@@ -132,7 +133,8 @@ Result<ReferenceSet> ReferenceSet::FromRows(const std::vector<double>& rows, std
     return InvalidArgument("reference set: " + std::to_string(rows.size()) +
                            " values do not form rows of width " + std::to_string(dim));
   const std::size_t n = rows.size() / dim;
-  if (n < 2) return InvalidArgument("reference set: needs at least 2 rows, has " + std::to_string(n));
+  if (n < 2)
+    return InvalidArgument("reference set: needs at least 2 rows, has " + std::to_string(n));
   ReferenceSet set;
   set.rows_.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(dim));
   for (std::size_t i = 0; i < n; ++i) {
@@ -146,7 +148,8 @@ Result<ReferenceSet> ReferenceSet::FromRows(const std::vector<double>& rows, std
   return set;
 }
 
-Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config, const ReferenceSet& reference) {
+Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config,
+                                     const ReferenceSet& reference) {
   if (config.kernel == "rbf") return std::unique_ptr<Mmd>(new RbfMmd(reference));
   if (config.kernel == "rff")
     return std::unique_ptr<Mmd>(new RffMmd(reference, static_cast<std::size_t>(config.rff_features),
@@ -155,7 +158,8 @@ Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config, const Refe
   return InvalidArgument("valuation.mmd.kernel = \"" + config.kernel + "\": unknown kernel");
 }
 
-Result<MmdReference> MmdReference::FromProfile(const config::MmdConfig& config, const ReferenceSet& ref) {
+Result<MmdReference> MmdReference::FromProfile(const config::MmdConfig& config,
+                                               const ReferenceSet& ref) {
   MmdReference r;
   r.config_ = config;
   r.dim_ = ref.dim();

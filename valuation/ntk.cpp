@@ -4,8 +4,9 @@
 
 namespace framescope::valuation {
 
-double TraceOfInverse(const double* k, std::size_t n, std::size_t stride, double eps, double* scratch) {
-  double* l = scratch;          // lower Cholesky factor, n x n
+double TraceOfInverse(const double* k, std::size_t n, std::size_t stride, double eps,
+                      double* scratch) {
+  double* l = scratch;            // lower Cholesky factor, n x n
   double* inv = scratch + n * n;  // L^-1, lower triangular
   for (std::size_t i = 0; i < n; ++i) {
     for (std::size_t j = 0; j <= i; ++j) {

@@ -15,8 +15,10 @@ namespace {
 class BlockTopK final : public Selector {
  public:
   explicit BlockTopK(const config::SelectionConfig& c)
-      : rate_(c.rate), block_(static_cast<std::size_t>(c.block_frames)),
-        k_(static_cast<std::size_t>(std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
+      : rate_(c.rate),
+        block_(static_cast<std::size_t>(c.block_frames)),
+        k_(static_cast<std::size_t>(
+            std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
         budget_(c) {
     heap_.reserve(k_);
   }
@@ -115,7 +117,8 @@ class Threshold final : public Selector {
 
  private:
   double Quantile() {
-    std::copy(values_.begin(), values_.begin() + static_cast<std::ptrdiff_t>(count_), scratch_.begin());
+    std::copy(values_.begin(), values_.begin() + static_cast<std::ptrdiff_t>(count_),
+              scratch_.begin());
     auto end = scratch_.begin() + static_cast<std::ptrdiff_t>(count_);
     auto k = static_cast<std::ptrdiff_t>(std::floor((1 - rate_) * static_cast<double>(count_ - 1)));
     std::nth_element(scratch_.begin(), scratch_.begin() + k, end);
@@ -157,8 +160,8 @@ class Periodic final : public Selector {
       : period_(std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(1.0 / c.rate)))),
         budget_(c) {}
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
-    bool selected = (offered_++ % period_) == 0 && c.eligible &&
-                    budget_.Allows(c.stream_time, c.jpeg_bytes);
+    bool selected =
+        (offered_++ % period_) == 0 && c.eligible && budget_.Allows(c.stream_time, c.jpeg_bytes);
     if (selected) budget_.Charge(c.jpeg_bytes);
     out.push_back({c.seq, selected});
   }

@@ -11,11 +11,13 @@ namespace {
 // Pending frames: at most w + 1 that wait for their last window, plus room
 // for degenerate frames between them. A longer run of degenerate frames ends
 // the segment (the camera is delivering garbage; windows should not span it).
-std::size_t PendingCapacity(std::size_t w) { return 4 * w + 8; }
+std::size_t PendingCapacity(std::size_t w) {
+  return 4 * w + 8;
+}
 }  // namespace
 
-Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& config, std::size_t dim,
-                                              MmdReference reference) {
+Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& config,
+                                              std::size_t dim, MmdReference reference) {
   if (dim == 0) return InvalidArgument("valuation: feature width must be > 0");
   if (config.window < 3 || config.window % 2 == 0)
     return InvalidArgument("valuation.window = " + std::to_string(config.window) +
@@ -27,7 +29,8 @@ Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& con
   s.s_ = static_cast<std::size_t>(config.stride > 0 ? config.stride : config.window / 2);
   if (s.s_ > s.w_) return InvalidArgument("valuation.stride: larger than valuation.window");
   s.lambda_pow_.resize(s.w_ + 1);
-  for (std::size_t k = 0; k <= s.w_; ++k) s.lambda_pow_[k] = std::pow(config.lambda, static_cast<double>(k));
+  for (std::size_t k = 0; k <= s.w_; ++k)
+    s.lambda_pow_[k] = std::pow(config.lambda, static_cast<double>(k));
   s.features_.assign(s.w_ * dim, 0.0);
   s.gram_.assign(s.w_ * s.w_, 0.0);
   s.window_k_.assign(s.w_ * s.w_, 0.0);
@@ -147,8 +150,9 @@ void TemporalScorer::EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, b
   }
 }
 
-Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment, std::chrono::nanoseconds stream_time,
-                            std::span<const double> feature, std::vector<FrameScore>& out) {
+Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
+                            std::chrono::nanoseconds stream_time, std::span<const double> feature,
+                            std::vector<FrameScore>& out) {
   if (feature.size() != dim_)
     return InvalidArgument("feature of width " + std::to_string(feature.size()) + ", expected " +
                            std::to_string(dim_));
@@ -183,7 +187,8 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment, std::chron
   // The new Gram row: w - 1 dot products, O(w d). Features are never
   // recomputed per window.
   const std::size_t row = static_cast<std::size_t>(pos_) % w_;
-  std::copy(unit_.begin(), unit_.end(), features_.begin() + static_cast<std::ptrdiff_t>(row * dim_));
+  std::copy(unit_.begin(), unit_.end(),
+            features_.begin() + static_cast<std::ptrdiff_t>(row * dim_));
   const std::int64_t oldest = std::max<std::int64_t>(0, pos_ - static_cast<std::int64_t>(w_) + 1);
   for (std::int64_t q = oldest; q <= pos_; ++q) {
     const std::size_t rq = static_cast<std::size_t>(q) % w_;

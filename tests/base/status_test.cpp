@@ -1,13 +1,12 @@
 #include "framescope/base/status.h"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cerrno>
 
 #include "framescope/base/unique_fd.h"
-
-#include <fcntl.h>
-#include <unistd.h>
 
 namespace framescope {
 namespace {

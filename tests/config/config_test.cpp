@@ -9,7 +9,9 @@
 namespace framescope::config {
 namespace {
 
-Result<Config> Load(const std::string& toml) { return LoadString(toml, "framescope.toml"); }
+Result<Config> Load(const std::string& toml) {
+  return LoadString(toml, "framescope.toml");
+}
 
 std::string ErrorOf(const std::string& toml) {
   auto r = Load(toml);
@@ -61,15 +63,21 @@ TEST(Config, SyntaxErrorsCarryTheLine) {
 }
 
 TEST(Config, EveryProblemIsReportedNotJustTheFirst) {
-  std::string e = ErrorOf("[valuation]\nwindow = 2\nlambda = 1.5\n[selection]\npolicy = \"best\"\n");
+  std::string e =
+      ErrorOf("[valuation]\nwindow = 2\nlambda = 1.5\n[selection]\npolicy = \"best\"\n");
   EXPECT_NE(e.find("framescope.toml:2: valuation.window = 2"), std::string::npos) << e;
-  EXPECT_NE(e.find("framescope.toml:3: valuation.lambda = 1.5: must be in (0, 1]"), std::string::npos) << e;
-  EXPECT_NE(e.find("framescope.toml:5: selection.policy = \"best\": must be one of"), std::string::npos) << e;
+  EXPECT_NE(e.find("framescope.toml:3: valuation.lambda = 1.5: must be in (0, 1]"),
+            std::string::npos)
+      << e;
+  EXPECT_NE(e.find("framescope.toml:5: selection.policy = \"best\": must be one of"),
+            std::string::npos)
+      << e;
 }
 
 TEST(Config, CrossKeyConstraintNamesBothKeys) {
   EXPECT_EQ(ErrorOf("[valuation]\nwindow = 5\nstride = 7\n"),
-            "framescope.toml:3: valuation.stride = 7: must be 0 or in [1, valuation.window = 5] (a larger "
+            "framescope.toml:3: valuation.stride = 7: must be 0 or in [1, valuation.window = 5] (a "
+            "larger "
             "stride leaves frames outside every window)");
 }
 
@@ -80,13 +88,16 @@ TEST(Config, KappaIsAutoOrAPositiveNumber) {
   auto n = Load("[valuation]\nkappa = 2\n");
   ASSERT_TRUE(n.ok());
   EXPECT_DOUBLE_EQ(*n->valuation.kappa, 2.0);
-  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n").find("must be \"auto\" or a number > 0"), std::string::npos);
-  EXPECT_NE(ErrorOf("[valuation]\nkappa = \"big\"\n").find("expected \"auto\" or a number"), std::string::npos);
+  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n").find("must be \"auto\" or a number > 0"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("[valuation]\nkappa = \"big\"\n").find("expected \"auto\" or a number"),
+            std::string::npos);
 }
 
 TEST(Config, NestedSectionsAndArrays) {
-  auto c = Load("[valuation.backbone]\nmean = [1, 2.5, 3]\n[valuation.mmd]\nkernel = \"rff\"\n"
-                "[learning]\nclasses = [0, 1, 2]\n");
+  auto c = Load(
+      "[valuation.backbone]\nmean = [1, 2.5, 3]\n[valuation.mmd]\nkernel = \"rff\"\n"
+      "[learning]\nclasses = [0, 1, 2]\n");
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_EQ(c->valuation.backbone.mean, (std::vector<double>{1, 2.5, 3}));
   EXPECT_EQ(c->valuation.mmd.kernel, "rff");
@@ -105,7 +116,8 @@ TEST(Config, MissingFileIsAClearError) {
 }
 
 TEST(Config, EffectiveConfigRoundTrips) {
-  auto c = Load("[valuation]\nwindow = 7\nkappa = 0.25\n[camera]\nsource = \"images:/tmp/x \\\"y\\\"\"\n");
+  auto c = Load(
+      "[valuation]\nwindow = 7\nkappa = 0.25\n[camera]\nsource = \"images:/tmp/x \\\"y\\\"\"\n");
   ASSERT_TRUE(c.ok()) << c.status().message();
   std::string text = ToToml(*c);
   auto again = Load(text);

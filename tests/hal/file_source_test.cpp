@@ -1,10 +1,9 @@
 #include <gtest/gtest.h>
 
-#include <opencv2/imgcodecs.hpp>
-
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 
 #include "framescope/hal/source.h"
 
@@ -110,7 +109,8 @@ TEST(VideoFileSource, TruncatedVideoEndsCleanly) {
     std::ifstream in(kVtest, std::ios::binary);
     std::vector<char> bytes((std::istreambuf_iterator<char>(in)), {});
     bytes.resize(bytes.size() / 2);
-    std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    std::ofstream(path, std::ios::binary)
+        .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   }
   auto src = OpenSource(Camera("file:" + path));
   ASSERT_TRUE(src.ok()) << src.status().message();
@@ -141,7 +141,7 @@ TEST(ImageDirSource, ReadsSortedImagesSkipsCorruptOnesPassesJpegThrough) {
   EXPECT_EQ(f.seq, 0u);
   std::ifstream a(dir.path() + "/a.jpg", std::ios::binary);
   std::vector<std::uint8_t> a_bytes((std::istreambuf_iterator<char>(a)), {});
-  EXPECT_EQ(f.jpeg, a_bytes);  // byte for byte, as it came
+  EXPECT_EQ(f.jpeg, a_bytes);         // byte for byte, as it came
   ASSERT_TRUE((*src)->Read(f).ok());  // b.png
   EXPECT_TRUE(f.jpeg.empty());
   EXPECT_EQ(f.stream_time, std::chrono::milliseconds(250));

@@ -26,8 +26,10 @@ TEST(SpscRingStress, NoLossNoDuplicationOrderKept) {
     SpscRing<std::uint64_t> ring(capacity);
     std::thread producer([&] {
       for (std::uint64_t i = 0; i < kItems;) {
-        if (ring.TryPush(i)) ++i;
-        else std::this_thread::yield();
+        if (ring.TryPush(i))
+          ++i;
+        else
+          std::this_thread::yield();
       }
     });
     std::uint64_t expect = 0;

@@ -63,7 +63,8 @@ TEST(SpscRing, LargeRingsHandSlotsBackInBatchesAndAllWhenEmpty) {
   for (std::size_t k = 0; k + 1 < batch; ++k) ASSERT_TRUE(ring.TryPop().has_value());
   EXPECT_FALSE(ring.TryPush(0)) << "fewer than a batch consumed: not yet handed back";
   ASSERT_TRUE(ring.TryPop().has_value());
-  for (std::size_t k = 0; k < batch; ++k) EXPECT_TRUE(ring.TryPush(static_cast<std::uint32_t>(k))) << k;
+  for (std::size_t k = 0; k < batch; ++k)
+    EXPECT_TRUE(ring.TryPush(static_cast<std::uint32_t>(k))) << k;
   EXPECT_FALSE(ring.TryPush(0));
   // Drain completely: the empty report hands everything back, so the
   // producer sees the whole capacity again.

@@ -5,7 +5,6 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
-
 #include <string>
 
 namespace {
@@ -68,8 +67,8 @@ TEST(Models, NanoDetDetectsPeopleInVtest) {
   int frames_with_people = 0;
   for (const cv::Mat& f : frames) {
     // NanoDet's own preprocessing: BGR, mean (103.53, 116.28, 123.675), std ~57.4.
-    net.setInput(cv::dnn::blobFromImage(f, 1 / 57.375, cv::Size(416, 416), cv::Scalar(103.53, 116.28, 123.675),
-                                        false, false));
+    net.setInput(cv::dnn::blobFromImage(f, 1 / 57.375, cv::Size(416, 416),
+                                        cv::Scalar(103.53, 116.28, 123.675), false, false));
     std::vector<cv::Mat> outs;
     net.forward(outs, std::vector<cv::String>{"cls8", "cls16", "cls32", "box8", "box16", "box32"});
     ASSERT_EQ(outs[0].size[1], 52 * 52);
@@ -77,7 +76,8 @@ TEST(Models, NanoDetDetectsPeopleInVtest) {
     ASSERT_EQ(outs[3].size[2], 44);
     float best = 0;
     for (int level = 0; level < 3; ++level)
-      for (int i = 0; i < outs[level].size[1]; ++i) best = std::max(best, outs[level].ptr<float>(0, i)[0]);
+      for (int i = 0; i < outs[level].size[1]; ++i)
+        best = std::max(best, outs[level].ptr<float>(0, i)[0]);
     frames_with_people += best > 0.4f;
   }
   EXPECT_GE(frames_with_people, 7);

@@ -1,17 +1,16 @@
 // framescope-eval from the outside: the binary, its CSV and its exit codes.
 #include <gtest/gtest.h>
-
 #include <sys/wait.h>
 
 #include <cmath>
 #include <cstdio>
-#include <random>
-
-#include "../valuation/reference_formulas.h"
 #include <fstream>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include "../valuation/reference_formulas.h"
 
 namespace {
 
@@ -63,7 +62,8 @@ TEST(EvalScore, HandComputedIdenticalFrames) {
   // Five identical frames, d = 3, w = 5: one window with K = all ones, so
   // T = (w-1)/eps + 1/(w+eps) for every frame; kappa = 1, no FL-MMD yet.
   auto features = Write("same.csv", "1,2,3\n1,2,3\n1,2,3\n1,2,3\n1,2,3\n");
-  auto cfg = Write("k1.toml", "[valuation]\nkappa = 1.0\n[selection]\nrate = 0.2\nblock_frames = 5\n");
+  auto cfg =
+      Write("k1.toml", "[valuation]\nkappa = 1.0\n[selection]\nrate = 0.2\nblock_frames = 5\n");
   Ran r = Eval("score --features " + features + " --config " + cfg);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
@@ -141,8 +141,9 @@ TEST_P(EvalFormulas, AgreeToOneInAMillion) {
     x.push_back(v);
   }
   auto features = Write("random.csv", csv);
-  auto cfg = Write(std::string("formula-") + GetParam() + ".toml",
-                   std::string("[valuation]\ndynamics = \"") + GetParam() + "\"\nkappa = 1.0\nmu = 1.0\n");
+  auto cfg =
+      Write(std::string("formula-") + GetParam() + ".toml",
+            std::string("[valuation]\ndynamics = \"") + GetParam() + "\"\nkappa = 1.0\nmu = 1.0\n");
   Ran r = Eval("score --features " + features + " --config " + cfg);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
@@ -155,7 +156,8 @@ TEST_P(EvalFormulas, AgreeToOneInAMillion) {
     EXPECT_NEAR(std::stod(row[1]), want[i].tntk, 1e-6 * want[i].tntk) << i;
     EXPECT_NEAR(std::stod(row[2]), want[i].dynamics, 1e-6 * std::max(1e-3, want[i].dynamics)) << i;
     EXPECT_NEAR(std::stod(row[3]), want[i].w_s, 1e-6 * want[i].w_s) << i;
-    EXPECT_NEAR(std::stod(row[5]), -want[i].tntk, 1e-6 * want[i].tntk) << i;  // kappa 1, no FL-MMD yet
+    EXPECT_NEAR(std::stod(row[5]), -want[i].tntk, 1e-6 * want[i].tntk)
+        << i;  // kappa 1, no FL-MMD yet
   }
 }
 
@@ -165,11 +167,13 @@ TEST(EvalScore, ThetaChangesNothingInPaperModeAndSomethingInValueMode) {
   std::string csv;
   std::mt19937_64 rng(5);
   std::normal_distribution<double> g;
-  for (int i = 0; i < 60; ++i) csv += std::to_string(g(rng)) + "," + std::to_string(g(rng)) + ",1\n";
+  for (int i = 0; i < 60; ++i)
+    csv += std::to_string(g(rng)) + "," + std::to_string(g(rng)) + ",1\n";
   auto features = Write("theta.csv", csv);
   auto run = [&](const std::string& mode, double theta) {
-    auto cfg = Write("theta-" + mode + std::to_string(theta) + ".toml",
-                     "[valuation]\ndynamics = \"" + mode + "\"\ntheta = " + std::to_string(theta) + "\n");
+    auto cfg =
+        Write("theta-" + mode + std::to_string(theta) + ".toml",
+              "[valuation]\ndynamics = \"" + mode + "\"\ntheta = " + std::to_string(theta) + "\n");
     Ran r = Eval("score --features " + features + " --config " + cfg);
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return Rows(r.out);
@@ -199,16 +203,20 @@ TEST(EvalScore, BadInputGetsAClearErrorAndNonZeroExit) {
   auto nan = Write("nan.csv", "1,2,3\n1,NaN,3\n");
   r = Eval("score --features " + nan);
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, "framescope-eval: " + nan + ":2: column 2: NaN is not allowed (features must be finite)\n");
+  EXPECT_EQ(r.err, "framescope-eval: " + nan +
+                       ":2: column 2: NaN is not allowed (features must be finite)\n");
 
   auto cfg = Write("bad.toml", "[valuation]\nwindow = 1\n");
   r = Eval("score --features " + wide + " --config " + cfg);
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, "framescope-eval: " + cfg + ":2: valuation.window = 1: must be an odd integer >= 3 (at most 63)\n");
+  EXPECT_EQ(r.err, "framescope-eval: " + cfg +
+                       ":2: valuation.window = 1: must be an odd integer >= 3 (at most 63)\n");
 
   r = Eval("score --video /nonexistent.avi " + kModels);
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_EQ(r.err, "framescope-eval: camera.source: cannot open '/nonexistent.avi': No such file or directory\n");
+  EXPECT_EQ(r.err,
+            "framescope-eval: camera.source: cannot open '/nonexistent.avi': No such file or "
+            "directory\n");
 
   auto corrupt = Write("corrupt.avi", "RIFF....AVI LIST garbage garbage garbage");
   r = Eval("score --video " + corrupt + " " + kModels);
@@ -230,7 +238,8 @@ TEST(EvalScore, BadInputGetsAClearErrorAndNonZeroExit) {
 TEST(EvalScore, ScoresTheFirstFramesOfVtest) {
   // The real path: file camera, backbone, valuation, selection.
   auto cfg = Write("short.toml", "[selection]\nblock_frames = 50\n");
-  Ran r = Eval("score --video /usr/share/doc/opencv-doc/examples/data/vtest.avi --config " + cfg + " " + kModels);
+  Ran r = Eval("score --video /usr/share/doc/opencv-doc/examples/data/vtest.avi --config " + cfg +
+               " " + kModels);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
   ASSERT_EQ(rows.size(), 796u);
@@ -238,8 +247,8 @@ TEST(EvalScore, ScoresTheFirstFramesOfVtest) {
   for (std::size_t i = 1; i < rows.size(); ++i) {
     EXPECT_EQ(rows[i][0], std::to_string(i - 1));
     double tntk = std::stod(rows[i][1]);
-    EXPECT_GT(tntk, 5 / 1.001 - 1e-9);        // at least w orthogonal frames' cost
-    EXPECT_LT(tntk, 4 / 1e-3 + 1 + 1e-9);     // at most w identical frames' cost
+    EXPECT_GT(tntk, 5 / 1.001 - 1e-9);     // at least w orthogonal frames' cost
+    EXPECT_LT(tntk, 4 / 1e-3 + 1 + 1e-9);  // at most w identical frames' cost
     selected += rows[i][7] == "1";
   }
   EXPECT_EQ(selected, 80);  // 15 blocks of 50 frames * 5 + ceil(0.1 * 45)

@@ -53,7 +53,8 @@ TEST(Backbone, MissingModelNamesTheKeyAndPath) {
   ASSERT_FALSE(b.ok());
   EXPECT_EQ(b.status().code(), Code::kNotFound);
   EXPECT_EQ(b.status().message(),
-            "valuation.backbone.model = \"nope.onnx\": cannot open '/nonexistent/nope.onnx': No such file or "
+            "valuation.backbone.model = \"nope.onnx\": cannot open '/nonexistent/nope.onnx': No "
+            "such file or "
             "directory");
 }
 
@@ -74,7 +75,8 @@ TEST(Backbone, AnUnknownOutputLayerIsRejected) {
   c.output = "no_such_layer";
   auto b = Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
   ASSERT_FALSE(b.ok());
-  EXPECT_NE(b.status().message().find("valuation.backbone.output = \"no_such_layer\""), std::string::npos)
+  EXPECT_NE(b.status().message().find("valuation.backbone.output = \"no_such_layer\""),
+            std::string::npos)
       << b.status().message();
 }
 

@@ -39,7 +39,8 @@ TEST(FeatureCsv, ErrorsNameFileLineAndColumn) {
   auto bad = Write("bad.csv", "1,2,3\n4,x5,6\n");
   EXPECT_EQ(ReadAll(bad, rows).message(), bad + ":2: column 2: 'x5' is not a number");
   auto nan = Write("nan.csv", "1,2,3\n4,5,nan\n");
-  EXPECT_EQ(ReadAll(nan, rows).message(), nan + ":2: column 3: nan is not allowed (features must be finite)");
+  EXPECT_EQ(ReadAll(nan, rows).message(),
+            nan + ":2: column 3: nan is not allowed (features must be finite)");
   auto width = Write("width.csv", "1,2,3\n\n4,5\n");
   EXPECT_EQ(ReadAll(width, rows).message(), width + ":3: 2 values, expected 3");
   auto empty_field = Write("empty.csv", "1,,3\n");
@@ -49,7 +50,8 @@ TEST(FeatureCsv, ErrorsNameFileLineAndColumn) {
 TEST(FeatureCsv, MissingFileIsAClearError) {
   auto r = FeatureCsvReader::Open("/nonexistent/f.csv");
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.status().message(), "cannot open feature file '/nonexistent/f.csv': No such file or directory");
+  EXPECT_EQ(r.status().message(),
+            "cannot open feature file '/nonexistent/f.csv': No such file or directory");
 }
 
 TEST(FeatureCsv, ExpectedWidthIsEnforced) {

@@ -2,7 +2,6 @@
 // selector allocate nothing after warm-up, and RSS does not grow. (Speed
 // over the stream is measured by framescope-bench, not here.)
 #include <gtest/gtest.h>
-
 #include <unistd.h>
 
 #include <atomic>
@@ -28,8 +27,12 @@ void* operator new(std::size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
 #pragma GCC diagnostic pop
 
 namespace framescope::valuation {

@@ -109,7 +109,8 @@ TEST(ReferenceSet, RejectsDegenerateRowsAndRaggedInput) {
   std::vector<double> rows = {1, 0, 0, 0, 0, 0, 0, 1, 0};
   auto bad = ReferenceSet::FromRows(rows, 3);
   ASSERT_FALSE(bad.ok());
-  EXPECT_EQ(bad.status().message(), "reference set: row 2 is zero or not finite (a degenerate feature)");
+  EXPECT_EQ(bad.status().message(),
+            "reference set: row 2 is zero or not finite (a degenerate feature)");
   EXPECT_FALSE(ReferenceSet::FromRows({1, 2, 3, 4}, 3).ok());
 }
 

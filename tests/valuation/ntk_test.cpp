@@ -12,8 +12,8 @@ namespace {
 double Trace(const Eigen::MatrixXd& k, double eps) {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rm = k;
   std::vector<double> scratch(2 * static_cast<std::size_t>(k.rows() * k.rows()));
-  return TraceOfInverse(rm.data(), static_cast<std::size_t>(k.rows()), static_cast<std::size_t>(k.rows()),
-                        eps, scratch.data());
+  return TraceOfInverse(rm.data(), static_cast<std::size_t>(k.rows()),
+                        static_cast<std::size_t>(k.rows()), eps, scratch.data());
 }
 
 TEST(TraceOfInverse, IdenticalFramesGiveTheRedundancyBound) {

@@ -3,7 +3,6 @@
 #pragma once
 
 #include <Eigen/Dense>
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -16,7 +15,8 @@ struct RefScore {
   double tntk, dynamics, w_s;
 };
 
-inline double RefTrace(const std::vector<Eigen::VectorXd>& u, int first, int n, double eps, double beta) {
+inline double RefTrace(const std::vector<Eigen::VectorXd>& u, int first, int n, double eps,
+                       double beta) {
   Eigen::MatrixXd k(n, n);
   for (int a = 0; a < n; ++a)
     for (int b = 0; b < n; ++b) k(a, b) = u[first + a].dot(u[first + b]) + beta;

@@ -19,15 +19,17 @@ config::SelectionConfig Policy(const std::string& name, double rate) {
 // Offers `values` at 10 fps; returns seq -> selected, checking that every
 // frame is decided exactly once.
 std::map<std::uint64_t, bool> Decide(Selector& s, const std::vector<double>& values,
-                                  const std::vector<std::uint64_t>& bytes = {}) {
+                                     const std::vector<std::uint64_t>& bytes = {}) {
   std::map<std::uint64_t, bool> decided;
   std::vector<Decision> out;
   auto take = [&] {
-    for (const auto& d : out) EXPECT_TRUE(decided.emplace(d.seq, d.selected).second) << "decided twice: " << d.seq;
+    for (const auto& d : out)
+      EXPECT_TRUE(decided.emplace(d.seq, d.selected).second) << "decided twice: " << d.seq;
     out.clear();
   };
   for (std::size_t i = 0; i < values.size(); ++i) {
-    Candidate c{i, values[i], std::chrono::milliseconds(100 * i), bytes.empty() ? 0 : bytes[i], true};
+    Candidate c{i, values[i], std::chrono::milliseconds(100 * i), bytes.empty() ? 0 : bytes[i],
+                true};
     s.Offer(c, out);
     EXPECT_LE(out.size(), s.max_decisions_per_call());
     take();
@@ -47,7 +49,8 @@ std::vector<double> Random(std::size_t n, std::uint64_t seed) {
 }
 
 std::size_t Count(const std::map<std::uint64_t, bool>& d) {
-  return static_cast<std::size_t>(std::count_if(d.begin(), d.end(), [](auto& p) { return p.second; }));
+  return static_cast<std::size_t>(
+      std::count_if(d.begin(), d.end(), [](auto& p) { return p.second; }));
 }
 
 TEST(BlockTopK, SelectsExactlyTheBestOfEachBlock) {
@@ -58,7 +61,8 @@ TEST(BlockTopK, SelectsExactlyTheBestOfEachBlock) {
   auto values = Random(1000, 1);
   auto d = Decide(**s, values);
   for (std::size_t b = 0; b < 10; ++b) {
-    std::vector<double> block(values.begin() + static_cast<long>(100 * b), values.begin() + static_cast<long>(100 * b + 100));
+    std::vector<double> block(values.begin() + static_cast<long>(100 * b),
+                              values.begin() + static_cast<long>(100 * b + 100));
     std::sort(block.rbegin(), block.rend());
     double cut = block[9];
     std::size_t chosen = 0;
@@ -132,7 +136,7 @@ TEST(Budget, FramesPerHourCapsAnyPolicy) {
   auto s = MakeSelector(c);
   auto d = Decide(**s, Random(6000, 7));  // ten minutes of stream
   std::size_t n = Count(d);
-  EXPECT_GE(n, 600u);        // the refill
+  EXPECT_GE(n, 600u);         // the refill
   EXPECT_LE(n, 600u + 301u);  // plus at most the five-minute burst
 }
 
@@ -142,7 +146,7 @@ TEST(Budget, UplinkBytesPerHourCountsJpegBytes) {
   auto s = MakeSelector(c);
   auto d = Decide(**s, Random(6000, 8), std::vector<std::uint64_t>(6000, 50'000));
   std::size_t n = Count(d);
-  EXPECT_GE(n, 120u);  // 600 s * 10 kB/s / 50 kB
+  EXPECT_GE(n, 120u);        // 600 s * 10 kB/s / 50 kB
   EXPECT_LE(n, 120u + 61u);  // plus the burst of 3 MB
 }
 

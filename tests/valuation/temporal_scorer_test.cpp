@@ -43,8 +43,9 @@ MmdReference NoReference(const config::ValuationConfig& c, std::size_t d) {
   return MmdReference::Reservoir(mc, d);
 }
 
-std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c, const std::vector<Eigen::VectorXd>& x,
-                                 MmdReference ref, std::vector<std::uint64_t> segments = {}) {
+std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c,
+                                 const std::vector<Eigen::VectorXd>& x, MmdReference ref,
+                                 std::vector<std::uint64_t> segments = {}) {
   auto scorer = TemporalScorer::Create(c, static_cast<std::size_t>(x[0].size()), std::move(ref));
   EXPECT_TRUE(scorer.ok()) << scorer.status().message();
   std::vector<FrameScore> out;
@@ -114,8 +115,9 @@ TEST(TemporalScorer, MatchesTheFormulasOnRandomStreams) {
         auto ref = RefSegment(x, c);
         ASSERT_EQ(out.size(), n);
         for (std::size_t i = 0; i < n; ++i) {
-          std::string what = std::string(mode) + " w=" + std::to_string(w) + " s=" + std::to_string(s) +
-                             " n=" + std::to_string(n) + " i=" + std::to_string(i);
+          std::string what = std::string(mode) + " w=" + std::to_string(w) +
+                             " s=" + std::to_string(s) + " n=" + std::to_string(n) +
+                             " i=" + std::to_string(i);
           ASSERT_EQ(out[i].seq, i);
           ExpectRel(out[i].tntk, ref[i].tntk, 1e-9, what + " tntk");
           ExpectRel(out[i].dynamics, ref[i].dynamics, 1e-9, what + " dynamics");

@@ -9,7 +9,8 @@ namespace {
 void Usage(std::FILE* to) {
   std::fputs(
       "usage: framescope-eval score --features FEATURES.csv [--reference REF.csv] [--config FILE]\n"
-      "       framescope-eval score --video PATH [--reference REF.csv] [--config FILE] [--models-dir DIR]\n"
+      "       framescope-eval score --video PATH [--reference REF.csv] [--config FILE] "
+      "[--models-dir DIR]\n"
       "\n"
       "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
       "        --features  one feature vector per line (comma-separated floats, frame order)\n"
@@ -17,7 +18,8 @@ void Usage(std::FILE* to) {
       "        --reference FL-MMD reference features (default: valuation.mmd.profile, else the\n"
       "                    first valuation.mmd.reservoir frames)\n"
       "        --config    a framescope.toml (default: built-in defaults)\n"
-      "        --models-dir where relative model paths are found (default: $FRAMESCOPE_MODELS_DIR,\n"
+      "        --models-dir where relative model paths are found (default: "
+      "$FRAMESCOPE_MODELS_DIR,\n"
       "                    else the installed models)\n",
       to);
 }
@@ -29,7 +31,8 @@ int main(int argc, char** argv) {
     Usage(argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
   }
-  if (std::strcmp(argv[1], "score") == 0) return framescope::tools::ScoreCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "score") == 0)
+    return framescope::tools::ScoreCommand(argc - 2, argv + 2);
   std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
   Usage(stderr);
   return 2;

@@ -26,7 +26,8 @@ void Progress::Update(std::uint64_t frames, double fraction) {
     std::fprintf(stderr, "\r%llu frames  %.1f fps  %3.0f%%  %.0f s left   ",
                  static_cast<unsigned long long>(frames), fps, 100 * fraction, left_s);
   } else {
-    std::fprintf(stderr, "\r%llu frames  %.1f fps   ", static_cast<unsigned long long>(frames), fps);
+    std::fprintf(stderr, "\r%llu frames  %.1f fps   ", static_cast<unsigned long long>(frames),
+                 fps);
   }
   printed_ = true;
 }

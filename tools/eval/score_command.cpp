@@ -36,12 +36,18 @@ Result<ScoreArgs> Parse(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) {
     std::string flag = argv[i];
     std::string* target = nullptr;
-    if (flag == "--features") target = &a.features;
-    else if (flag == "--video") target = &a.video;
-    else if (flag == "--reference") target = &a.reference;
-    else if (flag == "--config") target = &a.config;
-    else if (flag == "--models-dir") target = &a.models_dir;
-    else return InvalidArgument("score: unknown flag '" + flag + "' (see framescope-eval --help)");
+    if (flag == "--features")
+      target = &a.features;
+    else if (flag == "--video")
+      target = &a.video;
+    else if (flag == "--reference")
+      target = &a.reference;
+    else if (flag == "--config")
+      target = &a.config;
+    else if (flag == "--models-dir")
+      target = &a.models_dir;
+    else
+      return InvalidArgument("score: unknown flag '" + flag + "' (see framescope-eval --help)");
     if (i + 1 >= argc) return InvalidArgument("score: " + flag + " needs a value");
     *target = argv[++i];
   }
@@ -86,8 +92,8 @@ class Printer {
       std::printf("%" PRIu64 ",nan,nan,nan,nan,nan,%" PRIu64 ",0\n", s.seq, s.final_at);
       return;
     }
-    std::printf("%" PRIu64 ",%.10g,%.10g,%.10g,%.10g,%.10g,%" PRIu64 ",%d\n", s.seq, s.tntk, s.dynamics,
-                s.w_s, s.mmd, s.value, s.final_at, *r.selected ? 1 : 0);
+    std::printf("%" PRIu64 ",%.10g,%.10g,%.10g,%.10g,%.10g,%" PRIu64 ",%d\n", s.seq, s.tntk,
+                s.dynamics, s.w_s, s.mmd, s.value, s.final_at, *r.selected ? 1 : 0);
   }
   std::deque<Row> rows_;
   std::uint64_t selected_ = 0;
@@ -134,8 +140,8 @@ class Run {
   Printer printer_;
 };
 
-Result<valuation::MmdReference> MakeReference(const config::Config& cfg, const std::string& ref_path,
-                                              std::size_t dim) {
+Result<valuation::MmdReference> MakeReference(const config::Config& cfg,
+                                              const std::string& ref_path, std::size_t dim) {
   std::string path = !ref_path.empty() ? ref_path : cfg.valuation.mmd.profile;
   if (path.empty()) return valuation::MmdReference::Reservoir(cfg.valuation.mmd, dim);
   std::vector<double> rows;
@@ -162,7 +168,8 @@ int ScoreFeatures(const ScoreArgs& args, const config::Config& cfg) {
   if (!reader.ok()) return Fail(reader.status());
   std::vector<double> row;
   Status s = reader->Next(row);
-  if (s.code() == Code::kEndOfStream) return Fail(InvalidArgument(args.features + ": no feature rows"));
+  if (s.code() == Code::kEndOfStream)
+    return Fail(InvalidArgument(args.features + ": no feature rows"));
   if (!s.ok()) return Fail(s);
   auto run = MakeRun(cfg, args.reference, reader->dim());
   if (!run.ok()) return Fail(run.status());
@@ -173,7 +180,8 @@ int ScoreFeatures(const ScoreArgs& args, const config::Config& cfg) {
   const auto every = static_cast<std::uint64_t>(cfg.valuation.score_every);
   while (s.ok()) {
     if (seq % every == 0) {
-      auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 * static_cast<double>(seq) / fps));
+      auto t =
+          std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 * static_cast<double>(seq) / fps));
       if (Status p = run->Push(seq, 0, t, row); !p.ok()) return Fail(p.WithContext(args.features));
     }
     ++seq;
@@ -211,9 +219,12 @@ int ScoreVideo(const ScoreArgs& args, config::Config cfg) {
     if (frame.seq % every != 0) continue;
     if (Status e = backbone->Extract(frame.bgr, feature); !e.ok()) return Fail(e);
     for (std::size_t k = 0; k < dim; ++k) feature64[k] = feature[k];
-    if (Status p = run->Push(frame.seq, frame.segment, frame.stream_time, feature64); !p.ok()) return Fail(p);
+    if (Status p = run->Push(frame.seq, frame.segment, frame.stream_time, feature64); !p.ok())
+      return Fail(p);
     const std::uint64_t expected = (*source)->frames_expected();
-    progress.Update(frame.seq + 1, expected ? static_cast<double>(frame.seq + 1) / static_cast<double>(expected) : -1);
+    progress.Update(
+        frame.seq + 1,
+        expected ? static_cast<double>(frame.seq + 1) / static_cast<double>(expected) : -1);
   }
   run->Finish();
   std::fflush(stdout);

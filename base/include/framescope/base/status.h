@@ -48,13 +48,27 @@ class [[nodiscard]] Status {
   std::string message_;
 };
 
-inline Status InvalidArgument(std::string m) { return {Code::kInvalidArgument, std::move(m)}; }
-inline Status NotFound(std::string m) { return {Code::kNotFound, std::move(m)}; }
-inline Status IoError(std::string m) { return {Code::kIo, std::move(m)}; }
-inline Status Corrupt(std::string m) { return {Code::kCorrupt, std::move(m)}; }
-inline Status Unavailable(std::string m) { return {Code::kUnavailable, std::move(m)}; }
-inline Status EndOfStream(std::string m) { return {Code::kEndOfStream, std::move(m)}; }
-inline Status Internal(std::string m) { return {Code::kInternal, std::move(m)}; }
+inline Status InvalidArgument(std::string m) {
+  return {Code::kInvalidArgument, std::move(m)};
+}
+inline Status NotFound(std::string m) {
+  return {Code::kNotFound, std::move(m)};
+}
+inline Status IoError(std::string m) {
+  return {Code::kIo, std::move(m)};
+}
+inline Status Corrupt(std::string m) {
+  return {Code::kCorrupt, std::move(m)};
+}
+inline Status Unavailable(std::string m) {
+  return {Code::kUnavailable, std::move(m)};
+}
+inline Status EndOfStream(std::string m) {
+  return {Code::kEndOfStream, std::move(m)};
+}
+inline Status Internal(std::string m) {
+  return {Code::kInternal, std::move(m)};
+}
 
 // "what: strerror(errnum)"
 Status ErrnoStatus(std::string_view what, int errnum);
@@ -62,7 +76,7 @@ Status ErrnoStatus(std::string_view what, int errnum);
 template <class T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : v_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : v_(std::move(value)) {}        // NOLINT: implicit by design
   Result(Status status) : v_(std::move(status)) {  // NOLINT: implicit by design
     assert(!std::get<Status>(v_).ok());
   }
@@ -87,8 +101,8 @@ class [[nodiscard]] Result {
 }  // namespace framescope
 
 // Returns early from the enclosing function with the error of `expr`.
-#define FS_RETURN_IF_ERROR(expr)                  \
-  do {                                            \
-    ::framescope::Status fs_status_ = (expr);     \
-    if (!fs_status_.ok()) return fs_status_;      \
+#define FS_RETURN_IF_ERROR(expr)              \
+  do {                                        \
+    ::framescope::Status fs_status_ = (expr); \
+    if (!fs_status_.ok()) return fs_status_;  \
   } while (0)

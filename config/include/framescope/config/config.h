@@ -21,9 +21,9 @@ namespace framescope::config {
 
 struct CameraConfig {
   std::string source = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
-  double fps = 0;             // 0: the source's own rate (images: 10)
-  std::string pace = "native";  // native | max
-  std::string at_end = "exit";  // exit | idle | loop
+  double fps = 0;                      // 0: the source's own rate (images: 10)
+  std::string pace = "native";         // native | max
+  std::string at_end = "exit";         // exit | idle | loop
   std::int64_t gap_timeout_ms = 1000;  // a longer gap between frames ends the segment
   std::int64_t ring_frames = 8;        // frame pool slots between capture and valuation
 };

@@ -2,10 +2,9 @@
 // the pool is built, at the source's frame size; sources decode into it.
 #pragma once
 
-#include <opencv2/core/mat.hpp>
-
 #include <chrono>
 #include <cstdint>
+#include <opencv2/core/mat.hpp>
 #include <vector>
 
 namespace framescope::hal {

@@ -2,8 +2,8 @@
 // wake-ups, on an eventfd (so a poll loop can also wait on it).
 //
 // Protocol (the consumer never sleeps while an item is waiting):
-//   consumer: if (ring.TryPop()) ...; else notifier.Wait(timeout, [&]{ return !ring.EmptyApprox(); });
-//   producer: if (ring.TryPush(x)) notifier.Notify();
+//   consumer: if (ring.TryPop()) ...; else notifier.Wait(timeout, [&]{ return !ring.EmptyApprox();
+//   }); producer: if (ring.TryPush(x)) notifier.Notify();
 // Notify is cheap when nobody waits: one atomic read-modify-write, no syscall.
 //
 // Thread-safety: any number of threads may Notify; one thread Waits.

@@ -40,7 +40,9 @@ class SpscRing {
  public:
   // REQUIRES: capacity is a power of two >= 2. Usable capacity is capacity - 1.
   explicit SpscRing(std::size_t capacity)
-      : mask_(capacity - 1), publish_batch_(BatchFor(capacity)), storage_(new Line[LinesFor(capacity)]),
+      : mask_(capacity - 1),
+        publish_batch_(BatchFor(capacity)),
+        storage_(new Line[LinesFor(capacity)]),
         slots_(reinterpret_cast<T*>(storage_.get() + 1)) {
     assert(capacity >= 2 && (capacity & (capacity - 1)) == 0);
   }

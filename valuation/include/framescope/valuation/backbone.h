@@ -8,7 +8,6 @@
 
 #include <opencv2/core/mat.hpp>
 #include <opencv2/dnn/dnn.hpp>
-
 #include <span>
 #include <string>
 

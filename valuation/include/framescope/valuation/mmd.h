@@ -12,7 +12,6 @@
 #pragma once
 
 #include <Eigen/Core>
-
 #include <memory>
 #include <span>
 #include <string>
@@ -45,7 +44,8 @@ class Mmd {
   virtual std::size_t dim() const = 0;
 };
 
-Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config, const ReferenceSet& reference);
+Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config,
+                                     const ReferenceSet& reference);
 
 // The reference as the scorer sees it: frozen from a profile, or filled from
 // the first `reservoir` frames of the stream and frozen once full (the

@@ -11,6 +11,7 @@ namespace framescope::valuation {
 // matrix is not positive definite even with the ridge (it cannot be, for a
 // Gram matrix and eps > 0, unless an input was not finite).
 // Cost: O(n^3); allocates nothing.
-double TraceOfInverse(const double* k, std::size_t n, std::size_t stride, double eps, double* scratch);
+double TraceOfInverse(const double* k, std::size_t n, std::size_t stride, double eps,
+                      double* scratch);
 
 }  // namespace framescope::valuation

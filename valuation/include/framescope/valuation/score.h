@@ -16,9 +16,9 @@ struct FrameScore {
   double w_s = 1;       // scene dynamics weight
   double mmd = 0;       // FL-MMD d_i; 0 while the reference set is still being collected
   bool mmd_ready = false;
-  double kappa = 0;     // the kappa this value was computed with
-  double value = 0;     // v_i = -(kappa * TNTK_i + mu * d_i)
-  int windows = 0;      // windows aggregated into tntk
+  double kappa = 0;            // the kappa this value was computed with
+  double value = 0;            // v_i = -(kappa * TNTK_i + mu * d_i)
+  int windows = 0;             // windows aggregated into tntk
   std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final
   // A zero or non-finite feature (black frame, decode error): never selected,
   // kept out of every window. Its other fields are 0.

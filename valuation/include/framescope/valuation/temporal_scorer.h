@@ -85,7 +85,8 @@ class TemporalScorer {
   // T of the window over positions [first, first + n) (all in the ring).
   double WindowTrace(std::int64_t first, std::size_t n);
   void ApplyWindow(std::int64_t first, std::size_t n, std::int64_t centre, bool only_uncovered);
-  void EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, bool all, std::vector<FrameScore>& out);
+  void EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, bool all,
+                 std::vector<FrameScore>& out);
   FrameScore Finalise(const Pending& p, std::uint64_t final_at);
 
   config::ValuationConfig config_;
@@ -96,16 +97,16 @@ class TemporalScorer {
   std::vector<double> gram_;        // w x w ring: gram_[(a % w) * w + (b % w)] = u_a . u_b
   std::vector<double> window_k_;    // w x w scratch: the window's K
   std::vector<double> chol_scratch_;
-  std::vector<double> unit_;        // scratch: the pushed feature, normalised
-  std::vector<Pending> pending_;    // circular queue, fixed capacity
+  std::vector<double> unit_;      // scratch: the pushed feature, normalised
+  std::vector<Pending> pending_;  // circular queue, fixed capacity
   std::size_t pending_head_ = 0, pending_count_ = 0;
 
-  std::int64_t pos_ = 0;            // next position in the current segment
+  std::int64_t pos_ = 0;  // next position in the current segment
   std::uint64_t segment_ = 0;
   bool in_segment_ = false;
   std::uint64_t last_seq_ = 0;
   std::uint64_t windows_in_segment_ = 0;
-  double last_dynamics_ = 0;        // M of the segment's last scored pair
+  double last_dynamics_ = 0;  // M of the segment's last scored pair
 
   MmdReference reference_;
   double ewma_tntk_ = 0, ewma_mmd_ = 0;
