@@ -104,11 +104,7 @@ Status ImageDirSource::Read(Frame& frame) {
     }
     frame.seq = seq_++;
     frame.segment = segment_;
-    frame.stream_time = std::chrono::nanoseconds(
-        static_cast<std::int64_t>(std::llround(1e9 * static_cast<double>(index) / fps_)));
-    pacer_.WaitFor(frame.stream_time);
-    frame.captured_mono = std::chrono::steady_clock::now();
-    frame.captured_wall = std::chrono::system_clock::now();
+    pacer_.Deliver(frame, index, fps_);
     ++counters_.delivered;
     return Status::Ok();
   }

@@ -1,5 +1,6 @@
 #include "pacer.h"
 
+#include <cmath>
 #include <thread>
 
 namespace framescope::hal {
@@ -19,6 +20,14 @@ void Pacer::WaitFor(std::chrono::nanoseconds stream_time) {
     start_ = now - stream_time;
   else
     std::this_thread::sleep_until(due);
+}
+
+void Pacer::Deliver(Frame& frame, std::uint64_t index, double fps) {
+  frame.stream_time = std::chrono::nanoseconds(
+      static_cast<std::int64_t>(std::llround(1e9 * static_cast<double>(index) / fps)));
+  WaitFor(frame.stream_time);
+  frame.captured_mono = std::chrono::steady_clock::now();
+  frame.captured_wall = std::chrono::system_clock::now();
 }
 
 }  // namespace framescope::hal

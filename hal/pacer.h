@@ -2,6 +2,9 @@
 #pragma once
 
 #include <chrono>
+#include <cstdint>
+
+#include "framescope/hal/frame.h"
 
 namespace framescope::hal {
 
@@ -12,6 +15,9 @@ class Pacer {
   void Restart() { started_ = false; }
   // Sleeps until `stream_time` after the start of the timeline, in real time.
   void WaitFor(std::chrono::nanoseconds stream_time);
+  // Gives `frame` its place in the timeline (frame `index` of the loop at
+  // `fps`), holds it to real time, then stamps its capture clocks.
+  void Deliver(Frame& frame, std::uint64_t index, double fps);
 
  private:
   bool native_;

@@ -85,11 +85,7 @@ Status VideoFileSource::Read(Frame& frame) {
   frame.jpeg.clear();  // raw pixels: the store encodes once if selected
   frame.seq = seq_++;
   frame.segment = segment_;
-  frame.stream_time = std::chrono::nanoseconds(
-      static_cast<std::int64_t>(std::llround(1e9 * static_cast<double>(index_in_loop_) / fps_)));
-  pacer_.WaitFor(frame.stream_time);
-  frame.captured_mono = std::chrono::steady_clock::now();
-  frame.captured_wall = std::chrono::system_clock::now();
+  pacer_.Deliver(frame, index_in_loop_, fps_);
   ++index_in_loop_;
   ++counters_.delivered;
   return Status::Ok();
