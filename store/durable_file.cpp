@@ -1,0 +1,61 @@
+#include "durable_file.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+
+namespace framescope::store {
+namespace {
+
+Status FileError(const std::string& what, int err) {
+  Status s = ErrnoStatus(what, err);
+  if (err == ENOSPC || err == EDQUOT) return Unavailable(s.message());
+  return s;
+}
+
+}  // namespace
+
+Result<UniqueFd> OpenDir(const std::string& path) {
+  if (::mkdir(path.c_str(), 0750) != 0 && errno != EEXIST)
+    return ErrnoStatus("cannot create directory '" + path + "'", errno);
+  int fd = ::open(path.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open directory '" + path + "'", errno);
+  return UniqueFd(fd);
+}
+
+Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::string& name,
+                        std::span<const std::uint8_t> bytes) {
+  const std::string tmp = kTempPrefix + name + kTempSuffix;
+  const std::string where = dir_name + "/" + name;
+  UniqueFd fd(::openat(dir_fd, tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0640));
+  if (!fd.valid()) return FileError("cannot create '" + dir_name + "/" + tmp + "'", errno);
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    ssize_t n = ::write(fd.get(), bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      int err = errno;
+      ::unlinkat(dir_fd, tmp.c_str(), 0);
+      return FileError("cannot write '" + where + "'", err);
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd.get()) != 0) {
+    int err = errno;
+    ::unlinkat(dir_fd, tmp.c_str(), 0);
+    return FileError("cannot fsync '" + where + "'", err);
+  }
+  fd.Reset();
+  if (::renameat(dir_fd, tmp.c_str(), dir_fd, name.c_str()) != 0) {
+    int err = errno;
+    ::unlinkat(dir_fd, tmp.c_str(), 0);
+    return FileError("cannot rename into '" + where + "'", err);
+  }
+  // The rename is durable only once the directory entry is.
+  if (::fsync(dir_fd) != 0) return FileError("cannot fsync directory '" + dir_name + "'", errno);
+  return Status::Ok();
+}
+
+}  // namespace framescope::store

@@ -1,0 +1,84 @@
+#include "sqlite.h"
+
+namespace framescope::store {
+
+Status SqliteError(sqlite3* db, int rc, const std::string& what) {
+  std::string msg = db ? what + ": " + sqlite3_errmsg(db) : what;
+  int primary = rc & 0xff;
+  if (primary == SQLITE_NOTADB || primary == SQLITE_CORRUPT) return Corrupt(msg);
+  if (primary == SQLITE_FULL) return Unavailable(msg);
+  if (primary == SQLITE_CANTOPEN || primary == SQLITE_PERM || primary == SQLITE_READONLY)
+    return IoError(msg);
+  return IoError(msg);
+}
+
+Result<Stmt> Stmt::Prepare(sqlite3* db, const char* sql) {
+  sqlite3_stmt* s = nullptr;
+  int rc = sqlite3_prepare_v3(db, sql, -1, SQLITE_PREPARE_PERSISTENT, &s, nullptr);
+  if (rc != SQLITE_OK) return SqliteError(db, rc, std::string("prepare '") + sql + "'");
+  return Stmt(db, s);
+}
+
+Stmt& Stmt::Bind(int i, std::int64_t v) {
+  sqlite3_bind_int64(stmt_.get(), i, v);
+  return *this;
+}
+Stmt& Stmt::Bind(int i, double v) {
+  sqlite3_bind_double(stmt_.get(), i, v);
+  return *this;
+}
+Stmt& Stmt::Bind(int i, const std::string& v) {
+  sqlite3_bind_text(stmt_.get(), i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT);
+  return *this;
+}
+Stmt& Stmt::Bind(int i, std::span<const std::uint8_t> blob) {
+  sqlite3_bind_blob64(stmt_.get(), i, blob.data(), blob.size(), SQLITE_TRANSIENT);
+  return *this;
+}
+Stmt& Stmt::BindNull(int i) {
+  sqlite3_bind_null(stmt_.get(), i);
+  return *this;
+}
+
+Status Stmt::Run(const std::string& what) {
+  auto r = Step(what);
+  if (!r.ok()) return r.status();
+  Reset();
+  return Status::Ok();
+}
+
+Result<bool> Stmt::Step(const std::string& what) {
+  int rc = sqlite3_step(stmt_.get());
+  if (rc == SQLITE_ROW) return true;
+  if (rc == SQLITE_DONE) return false;
+  Status s = SqliteError(db_, rc, what);
+  Reset();
+  return s;
+}
+
+std::string Stmt::Text(int col) const {
+  const unsigned char* t = sqlite3_column_text(stmt_.get(), col);
+  return t ? std::string(reinterpret_cast<const char*>(t)) : std::string();
+}
+
+std::span<const std::uint8_t> Stmt::Blob(int col) const {
+  const void* p = sqlite3_column_blob(stmt_.get(), col);
+  int n = sqlite3_column_bytes(stmt_.get(), col);
+  return {static_cast<const std::uint8_t*>(p), static_cast<std::size_t>(n)};
+}
+
+void Stmt::Reset() {
+  sqlite3_reset(stmt_.get());
+  sqlite3_clear_bindings(stmt_.get());
+}
+
+Status Exec(sqlite3* db, const char* sql, const std::string& what) {
+  char* err = nullptr;
+  int rc = sqlite3_exec(db, sql, nullptr, nullptr, &err);
+  if (rc == SQLITE_OK) return Status::Ok();
+  std::string msg = err ? err : sqlite3_errstr(rc);
+  sqlite3_free(err);
+  return SqliteError(nullptr, rc, what + ": " + msg);
+}
+
+}  // namespace framescope::store

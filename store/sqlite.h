@@ -1,0 +1,57 @@
+// Private: RAII for sqlite3 handles and statements, errors as Status.
+#pragma once
+
+#include <sqlite3.h>
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "framescope/base/status.h"
+
+namespace framescope::store {
+
+struct DbCloser {
+  void operator()(sqlite3* db) const { sqlite3_close_v2(db); }
+};
+using DbHandle = std::unique_ptr<sqlite3, DbCloser>;
+
+// "what: sqlite message (code name)", kCorrupt for a file that is not a database.
+Status SqliteError(sqlite3* db, int rc, const std::string& what);
+
+// One prepared statement; reset and re-bound for every use.
+class Stmt {
+ public:
+  static Result<Stmt> Prepare(sqlite3* db, const char* sql);
+  Stmt(Stmt&&) noexcept = default;
+  Stmt& operator=(Stmt&&) noexcept = default;
+
+  Stmt& Bind(int i, std::int64_t v);
+  Stmt& Bind(int i, double v);
+  Stmt& Bind(int i, const std::string& v);
+  Stmt& Bind(int i, std::span<const std::uint8_t> blob);
+  Stmt& BindNull(int i);
+  // Runs to completion (a statement without rows).
+  Status Run(const std::string& what);
+  // Steps once: true with a row, false when done.
+  Result<bool> Step(const std::string& what);
+  std::int64_t Int(int col) const { return sqlite3_column_int64(stmt_.get(), col); }
+  double Real(int col) const { return sqlite3_column_double(stmt_.get(), col); }
+  std::string Text(int col) const;
+  std::span<const std::uint8_t> Blob(int col) const;
+  void Reset();
+
+ private:
+  struct Finalizer {
+    void operator()(sqlite3_stmt* s) const { sqlite3_finalize(s); }
+  };
+  Stmt(sqlite3* db, sqlite3_stmt* s) : db_(db), stmt_(s) {}
+  sqlite3* db_ = nullptr;
+  std::unique_ptr<sqlite3_stmt, Finalizer> stmt_;
+};
+
+// Runs SQL without results (schema, pragmas).
+Status Exec(sqlite3* db, const char* sql, const std::string& what);
+
+}  // namespace framescope::store

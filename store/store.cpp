@@ -1,0 +1,334 @@
+#include "framescope/store/store.h"
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <map>
+#include <optional>
+
+#include "durable_file.h"
+#include "sqlite.h"
+
+namespace framescope::store {
+namespace {
+
+constexpr const char* kDbName = "framescope.db";
+constexpr const char* kSpoolDir = "spool";
+constexpr const char* kQuarantineDir = "quarantine";
+
+// Migrations from the first release on: kMigrations[v] takes user_version
+// v to v + 1. Never edit a released step; add one.
+const char* const kMigrations[] = {
+    R"sql(
+CREATE TABLE frames (
+  id          INTEGER PRIMARY KEY,
+  segment     INTEGER NOT NULL,
+  seq         INTEGER NOT NULL,
+  captured_at INTEGER NOT NULL,
+  value       REAL,
+  tntk        REAL,
+  mmd         REAL,
+  dynamics    REAL,
+  w_s         REAL,
+  selected    INTEGER NOT NULL DEFAULT 1,
+  state       TEXT NOT NULL CHECK (state IN ('pending', 'uploading', 'labeled', 'failed')),
+  jpeg_path   TEXT NOT NULL UNIQUE,
+  jpeg_bytes  INTEGER NOT NULL,
+  note        TEXT
+);
+CREATE INDEX frames_by_state ON frames (state, id);
+CREATE TABLE reference (
+  id   INTEGER PRIMARY KEY CHECK (id = 1),
+  dim  INTEGER NOT NULL,
+  rows INTEGER NOT NULL,
+  data BLOB NOT NULL
+);
+)sql",
+};
+static_assert(std::size(kMigrations) == Store::kSchemaVersion);
+
+bool LooksLikeCompleteJpeg(int dir_fd, const std::string& name, std::int64_t& size) {
+  UniqueFd fd(::openat(dir_fd, name.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd.valid()) return false;
+  struct stat st;
+  if (::fstat(fd.get(), &st) != 0 || st.st_size < 4) return false;
+  size = st.st_size;
+  unsigned char head[2], tail[2];
+  if (::pread(fd.get(), head, 2, 0) != 2 || ::pread(fd.get(), tail, 2, st.st_size - 2) != 2)
+    return false;
+  return head[0] == 0xFF && head[1] == 0xD8 && tail[0] == 0xFF && tail[1] == 0xD9;
+}
+
+// spool/<captured_at_ms>-<segment>-<seq>[-k].jpg
+bool ParseName(const std::string& name, FrameRecord& r) {
+  long long at = 0;
+  unsigned long long seg = 0, seq = 0;
+  if (std::sscanf(name.c_str(), "%lld-%llu-%llu", &at, &seg, &seq) != 3) return false;
+  r.captured_at_ms = at;
+  r.segment = seg;
+  r.seq = seq;
+  return true;
+}
+
+}  // namespace
+
+class Store::Impl {
+ public:
+  std::string dir, spool_name;
+  UniqueFd spool_fd;
+  DbHandle db;
+  std::optional<Stmt> insert;
+};
+
+Store::Store(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Store::~Store() = default;
+
+Result<std::unique_ptr<Store>> Store::Open(const config::StoreConfig& config) {
+  auto impl = std::make_unique<Impl>();
+  impl->dir = config.dir;
+  const std::string key = "store.dir = \"" + config.dir + "\"";
+  auto top = OpenDir(config.dir);
+  if (!top.ok()) return top.status().WithContext(key);
+  if (::faccessat(top->get(), ".", W_OK, AT_EACCESS) != 0)
+    return ErrnoStatus(key + ": not writable", errno);
+  impl->spool_name = config.dir + "/" + kSpoolDir;
+  auto spool = OpenDir(impl->spool_name);
+  if (!spool.ok()) return spool.status().WithContext(key);
+  impl->spool_fd = std::move(spool).value();
+
+  const std::string db_path = config.dir + "/" + kDbName;
+  sqlite3* raw = nullptr;
+  int rc =
+      sqlite3_open_v2(db_path.c_str(), &raw,
+                      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+  impl->db.reset(raw);
+  if (rc != SQLITE_OK) return SqliteError(raw, rc, key + ": cannot open '" + db_path + "'");
+  sqlite3* db = impl->db.get();
+  sqlite3_busy_timeout(db, 5000);
+  // WAL + synchronous = FULL: a committed row survives power loss.
+  Status s = Exec(db, "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL;", "'" + db_path + "'");
+  if (s.code() == Code::kCorrupt)
+    return Corrupt(key + ": '" + db_path + "' is not a SQLite database (" + s.message() + ")");
+  FS_RETURN_IF_ERROR(s);
+
+  // Migrate.
+  auto version_stmt = Stmt::Prepare(db, "PRAGMA user_version");
+  if (!version_stmt.ok()) return version_stmt.status();
+  auto has = version_stmt->Step("schema version");
+  if (!has.ok()) return has.status();
+  std::int64_t version = version_stmt->Int(0);
+  version_stmt->Reset();
+  if (version > kSchemaVersion)
+    return InvalidArgument(key + ": database schema version " + std::to_string(version) +
+                           " is newer than this framescoped (" + std::to_string(kSchemaVersion) +
+                           ")");
+  for (std::int64_t v = version; v < kSchemaVersion; ++v) {
+    std::string sql = std::string("BEGIN IMMEDIATE;") + kMigrations[v] +
+                      "PRAGMA user_version = " + std::to_string(v + 1) + "; COMMIT;";
+    Status m = Exec(db, sql.c_str(), "migrating the database to schema " + std::to_string(v + 1));
+    if (!m.ok()) {
+      (void)Exec(db, "ROLLBACK", "rollback");
+      return m.WithContext(key);
+    }
+  }
+  auto insert = Stmt::Prepare(
+      db,
+      "INSERT INTO frames (segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, "
+      "selected, state, jpeg_path, jpeg_bytes, note) "
+      "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, 'pending', ?, ?, ?)");
+  if (!insert.ok()) return insert.status();
+  impl->insert.emplace(std::move(insert).value());
+
+  std::unique_ptr<Store> store(new Store(std::move(impl)));
+  store->dir_ = config.dir;
+  store->quota_bytes_ = config.quota_bytes;
+  FS_RETURN_IF_ERROR(store->Reconcile());
+  return store;
+}
+
+Status Store::Reconcile() {
+  Impl& m = *impl_;
+  sqlite3* db = m.db.get();
+  // The spool as it is on disk.
+  std::map<std::string, bool> files;  // name -> matched by a row
+  {
+    int dup = ::dup(m.spool_fd.get());
+    if (dup < 0) return ErrnoStatus("cannot read '" + m.spool_name + "'", errno);
+    std::unique_ptr<DIR, int (*)(DIR*)> d(::fdopendir(dup), &::closedir);
+    if (!d) {
+      ::close(dup);
+      return ErrnoStatus("cannot read '" + m.spool_name + "'", errno);
+    }
+    ::rewinddir(d.get());
+    while (dirent* e = ::readdir(d.get())) {
+      std::string name = e->d_name;
+      if (name == "." || name == "..") continue;
+      if (name.rfind(kTempPrefix, 0) == 0 && name.size() > 4 && name.ends_with(kTempSuffix)) {
+        // Never renamed into place, so never recorded or counted.
+        ::unlinkat(m.spool_fd.get(), name.c_str(), 0);
+        ++report_.temp_files_removed;
+        continue;
+      }
+      if (name.ends_with(".jpg")) files[name] = false;
+    }
+  }
+  FS_RETURN_IF_ERROR(Exec(db, "BEGIN IMMEDIATE", "reconcile"));
+  auto rollback = [&](Status s) {
+    (void)Exec(db, "ROLLBACK", "rollback");
+    return s;
+  };
+  auto rows = Stmt::Prepare(db, "SELECT id, jpeg_path, state, jpeg_bytes FROM frames");
+  auto mark = Stmt::Prepare(db, "UPDATE frames SET state = 'failed', note = ? WHERE id = ?");
+  if (!rows.ok() || !mark.ok()) return rollback(rows.ok() ? mark.status() : rows.status());
+  spool_bytes_ = 0;
+  while (true) {
+    auto more = rows->Step("reconcile: reading rows");
+    if (!more.ok()) return rollback(more.status());
+    if (!*more) break;
+    std::int64_t id = rows->Int(0);
+    std::string path = rows->Text(1);
+    std::string state = rows->Text(2);
+    std::string name = path.substr(path.rfind('/') + 1);
+    auto it = files.find(name);
+    if (it != files.end()) {
+      it->second = true;
+      spool_bytes_ += static_cast<std::uint64_t>(rows->Int(3));
+      continue;
+    }
+    if (state == "failed") continue;  // already reported at an earlier start
+    ++report_.rows_without_file;
+    report_.notes.push_back("row " + std::to_string(id) + " (" + path + ", " + state +
+                            "): its JPEG is missing; marked 'failed'");
+    mark->Bind(1, std::string("jpeg missing at start (was ") + state + ")").Bind(2, id);
+    if (Status s = mark->Run("reconcile: marking row failed"); !s.ok()) return rollback(s);
+  }
+  rows->Reset();
+  for (const auto& [name, matched] : files) {
+    if (matched) continue;
+    std::int64_t size = 0;
+    FrameRecord r;
+    if (!LooksLikeCompleteJpeg(m.spool_fd.get(), name, size) || !ParseName(name, r)) {
+      auto q = OpenDir(m.dir + "/" + kQuarantineDir);
+      if (!q.ok()) return rollback(q.status());
+      if (::renameat(m.spool_fd.get(), name.c_str(), q->get(), name.c_str()) != 0)
+        return rollback(ErrnoStatus("cannot move '" + name + "' to quarantine", errno));
+      ++report_.files_quarantined;
+      report_.notes.push_back("spool/" + name + ": not a complete JPEG; moved to quarantine/");
+      continue;
+    }
+    // A complete file whose row never committed (a crash between rename and
+    // insert): the frame was selected, so it is recorded, without scores.
+    Stmt& ins = *m.insert;
+    ins.Bind(1, static_cast<std::int64_t>(r.segment))
+        .Bind(2, static_cast<std::int64_t>(r.seq))
+        .Bind(3, r.captured_at_ms);
+    for (int col = 4; col <= 8; ++col) ins.BindNull(col);
+    ins.Bind(9, std::string(kSpoolDir) + "/" + name)
+        .Bind(10, size)
+        .Bind(11, std::string("adopted at start: file without row"));
+    if (Status s = ins.Run("reconcile: adopting " + name); !s.ok()) return rollback(s);
+    spool_bytes_ += static_cast<std::uint64_t>(size);
+    ++report_.files_adopted;
+    report_.notes.push_back("spool/" + name + ": JPEG without a row; recorded as 'pending'");
+  }
+  return Exec(db, "COMMIT", "reconcile");
+}
+
+Result<std::int64_t> Store::AddSelected(const FrameRecord& r, std::span<const std::uint8_t> jpeg) {
+  Impl& m = *impl_;
+  if (static_cast<std::int64_t>(spool_bytes_ + jpeg.size()) > quota_bytes_)
+    return Unavailable("store.quota_bytes = " + std::to_string(quota_bytes_) +
+                       " reached (spool holds " + std::to_string(spool_bytes_) + " bytes)");
+  char base[96];
+  std::snprintf(base, sizeof base, "%" PRId64 "-%" PRIu64 "-%" PRIu64, r.captured_at_ms, r.segment,
+                r.seq);
+  std::string name = std::string(base) + ".jpg";
+  // Never replace an existing file: a name taken (same millisecond, seq
+  // restarted) gets a suffix.
+  for (int k = 1; ::faccessat(m.spool_fd.get(), name.c_str(), F_OK, 0) == 0; ++k)
+    name = std::string(base) + "-" + std::to_string(k) + ".jpg";
+  FS_RETURN_IF_ERROR(WriteFileDurably(m.spool_fd.get(), m.spool_name, name, jpeg));
+  Stmt& ins = *m.insert;
+  ins.Bind(1, static_cast<std::int64_t>(r.segment))
+      .Bind(2, static_cast<std::int64_t>(r.seq))
+      .Bind(3, r.captured_at_ms)
+      .Bind(4, r.value)
+      .Bind(5, r.tntk)
+      .Bind(6, r.mmd)
+      .Bind(7, r.dynamics)
+      .Bind(8, r.w_s)
+      .Bind(9, std::string(kSpoolDir) + "/" + name)
+      .Bind(10, static_cast<std::int64_t>(jpeg.size()))
+      .BindNull(11);
+  if (Status s = ins.Run("recording " + name); !s.ok()) {
+    // The file is durable but unrecorded: the next start adopts it. Keep it.
+    return s;
+  }
+  spool_bytes_ += jpeg.size();
+  return static_cast<std::int64_t>(sqlite3_last_insert_rowid(m.db.get()));
+}
+
+Status Store::SaveReference(std::size_t dim, const std::vector<double>& rows) {
+  auto st =
+      Stmt::Prepare(impl_->db.get(),
+                    "INSERT OR REPLACE INTO reference (id, dim, rows, data) VALUES (1, ?, ?, ?)");
+  if (!st.ok()) return st.status();
+  std::span<const std::uint8_t> blob(reinterpret_cast<const std::uint8_t*>(rows.data()),
+                                     rows.size() * sizeof(double));
+  st->Bind(1, static_cast<std::int64_t>(dim))
+      .Bind(2, static_cast<std::int64_t>(rows.size() / dim))
+      .Bind(3, blob);
+  return st->Run("saving the FL-MMD reference");
+}
+
+Status Store::LoadReference(std::size_t dim, std::vector<double>& rows) {
+  rows.clear();
+  auto st = Stmt::Prepare(impl_->db.get(), "SELECT dim, rows, data FROM reference WHERE id = 1");
+  if (!st.ok()) return st.status();
+  auto has = st->Step("loading the FL-MMD reference");
+  if (!has.ok()) return has.status();
+  if (!*has || static_cast<std::size_t>(st->Int(0)) != dim) return Status::Ok();
+  auto blob = st->Blob(2);
+  if (blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
+    return Corrupt("the saved FL-MMD reference has the wrong size");
+  rows.resize(blob.size() / sizeof(double));
+  std::memcpy(rows.data(), blob.data(), blob.size());
+  return Status::Ok();
+}
+
+Result<std::vector<StoredFrame>> Store::List() {
+  auto st =
+      Stmt::Prepare(impl_->db.get(),
+                    "SELECT id, segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, state, "
+                    "jpeg_path, jpeg_bytes FROM frames ORDER BY id");
+  if (!st.ok()) return st.status();
+  std::vector<StoredFrame> out;
+  while (true) {
+    auto more = st->Step("listing frames");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    StoredFrame f;
+    f.id = st->Int(0);
+    f.record.segment = static_cast<std::uint64_t>(st->Int(1));
+    f.record.seq = static_cast<std::uint64_t>(st->Int(2));
+    f.record.captured_at_ms = st->Int(3);
+    f.record.value = st->Real(4);
+    f.record.tntk = st->Real(5);
+    f.record.mmd = st->Real(6);
+    f.record.dynamics = st->Real(7);
+    f.record.w_s = st->Real(8);
+    f.state = st->Text(9);
+    f.jpeg_path = st->Text(10);
+    f.jpeg_bytes = st->Int(11);
+    out.push_back(std::move(f));
+  }
+  return out;
+}
+
+}  // namespace framescope::store

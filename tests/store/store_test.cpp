@@ -1,0 +1,249 @@
+#include "framescope/store/store.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <set>
+
+namespace framescope::store {
+namespace {
+
+namespace fs = std::filesystem;
+
+class TempDir {
+ public:
+  TempDir() {
+    char tmpl[] = "/tmp/framescope-store-XXXXXX";
+    path_ = ::mkdtemp(tmpl);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  std::string path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+std::vector<std::uint8_t> FakeJpeg(std::size_t n, std::uint8_t fill) {
+  std::vector<std::uint8_t> j(n, fill);
+  j[0] = 0xFF, j[1] = 0xD8, j[n - 2] = 0xFF, j[n - 1] = 0xD9;
+  return j;
+}
+
+config::StoreConfig Config(const std::string& dir, std::int64_t quota = 1 << 30) {
+  config::StoreConfig c;
+  c.dir = dir;
+  c.quota_bytes = quota;
+  return c;
+}
+
+std::vector<std::uint8_t> ReadFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), {}};
+}
+
+std::string Pragma(const std::string& db_path, const char* sql) {
+  sqlite3* db = nullptr;
+  sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* st = nullptr;
+  std::string out;
+  if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
+    out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return out;
+}
+
+TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
+  TempDir dir;
+  auto store = Store::Open(Config(dir.path()));
+  ASSERT_TRUE(store.ok()) << store.status().message();
+  FrameRecord r{3, 42, 1700000000123, -1.5, 300.25, 0.7, 0.02, 1.0};
+  auto jpeg = FakeJpeg(1000, 7);
+  auto id = (*store)->AddSelected(r, jpeg);
+  ASSERT_TRUE(id.ok()) << id.status().message();
+  auto rows = (*store)->List();
+  ASSERT_TRUE(rows.ok());
+  ASSERT_EQ(rows->size(), 1u);
+  const StoredFrame& f = (*rows)[0];
+  EXPECT_EQ(f.state, "pending");
+  EXPECT_EQ(f.jpeg_path, "spool/1700000000123-3-42.jpg");
+  EXPECT_EQ(f.jpeg_bytes, 1000);
+  EXPECT_EQ(f.record.seq, 42u);
+  EXPECT_DOUBLE_EQ(f.record.value, -1.5);
+  EXPECT_DOUBLE_EQ(f.record.tntk, 300.25);
+  EXPECT_EQ(ReadFile(dir.path() + "/" + f.jpeg_path), jpeg);
+  EXPECT_EQ((*store)->spool_bytes(), 1000u);
+  EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
+  EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA user_version"), "1");
+}
+
+TEST(Store, ReopenKeepsRowsAndSpoolBytesAndNeverOverwritesAFile) {
+  TempDir dir;
+  {
+    auto store = Store::Open(Config(dir.path()));
+    ASSERT_TRUE(store.ok());
+    FrameRecord r{0, 1, 1000, 0, 0, 0, 0, 1};
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(100, 1)).ok());
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(200, 2)).ok());  // same name: gets a suffix
+  }
+  auto store = Store::Open(Config(dir.path()));
+  ASSERT_TRUE(store.ok());
+  EXPECT_EQ((*store)->spool_bytes(), 300u);
+  auto rows = (*store)->List();
+  ASSERT_EQ(rows->size(), 2u);
+  EXPECT_NE((*rows)[0].jpeg_path, (*rows)[1].jpeg_path);
+  EXPECT_EQ(ReadFile(dir.path() + "/" + (*rows)[0].jpeg_path), FakeJpeg(100, 1));
+  EXPECT_EQ((*store)->reconcile_report().notes.size(), 0u);
+}
+
+TEST(Store, ReconcileRepairsAndReportsNeverSilentlyDrops) {
+  TempDir dir;
+  {
+    auto store = Store::Open(Config(dir.path()));
+    FrameRecord r{0, 1, 1000, 0, 0, 0, 0, 1};
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(100, 1)).ok());
+    r.seq = 2;
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(100, 2)).ok());
+  }
+  fs::remove(dir.path() + "/spool/1000-0-1.jpg");  // a row without its file
+  auto orphan = FakeJpeg(300, 3);                  // a complete file without its row
+  std::ofstream(dir.path() + "/spool/2000-1-7.jpg", std::ios::binary)
+      .write(reinterpret_cast<const char*>(orphan.data()), 300);
+  std::ofstream(dir.path() + "/spool/3000-1-8.jpg") << "\xFF\xD8 truncated";  // incomplete
+  std::ofstream(dir.path() + "/spool/.4000-1-9.jpg.tmp") << "never renamed";
+
+  auto store = Store::Open(Config(dir.path()));
+  ASSERT_TRUE(store.ok()) << store.status().message();
+  const ReconcileReport& rep = (*store)->reconcile_report();
+  EXPECT_EQ(rep.rows_without_file, 1u);
+  EXPECT_EQ(rep.files_adopted, 1u);
+  EXPECT_EQ(rep.files_quarantined, 1u);
+  EXPECT_EQ(rep.temp_files_removed, 1u);
+  EXPECT_EQ(rep.notes.size(), 3u);
+  auto rows = (*store)->List();
+  ASSERT_EQ(rows->size(), 3u);
+  EXPECT_EQ((*rows)[0].state, "failed");  // kept, with the reason
+  EXPECT_EQ((*rows)[1].state, "pending");
+  EXPECT_EQ((*rows)[2].state, "pending");
+  EXPECT_EQ((*rows)[2].jpeg_path, "spool/2000-1-7.jpg");
+  EXPECT_EQ((*rows)[2].record.seq, 7u);
+  EXPECT_TRUE(fs::exists(dir.path() + "/quarantine/3000-1-8.jpg"));
+  EXPECT_FALSE(fs::exists(dir.path() + "/spool/.4000-1-9.jpg.tmp"));
+  EXPECT_EQ((*store)->spool_bytes(), 400u);
+  // A second start finds nothing new to repair.
+  store->reset();
+  auto again = Store::Open(Config(dir.path()));
+  EXPECT_EQ((*again)->reconcile_report().notes.size(), 0u);
+}
+
+TEST(Store, QuotaPausesInsteadOfWriting) {
+  TempDir dir;
+  auto store = Store::Open(Config(dir.path(), 1 << 20));
+  FrameRecord r;
+  auto big = FakeJpeg(700 << 10, 1);
+  ASSERT_TRUE((*store)->AddSelected(r, big).ok());
+  r.seq = 1;
+  auto full = (*store)->AddSelected(r, big);
+  ASSERT_FALSE(full.ok());
+  EXPECT_EQ(full.status().code(), Code::kUnavailable);
+  EXPECT_NE(full.status().message().find("store.quota_bytes = 1048576 reached"), std::string::npos);
+  EXPECT_EQ((*store)->List()->size(), 1u);
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path() + "/spool"), {}), 1);
+}
+
+TEST(Store, AFileThatIsNotADatabaseIsAClearError) {
+  TempDir dir;
+  std::ofstream(dir.path() + "/framescope.db")
+      << "this is not a database, just some text that is long enough";
+  auto store = Store::Open(Config(dir.path()));
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), Code::kCorrupt);
+  EXPECT_NE(store.status().message().find("is not a SQLite database"), std::string::npos)
+      << store.status().message();
+}
+
+TEST(Store, AnUnusableDirectoryIsAClearError) {
+  TempDir dir;
+  std::ofstream(dir.path() + "/file") << "x";
+  auto store = Store::Open(Config(dir.path() + "/file/store"));
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().message(), "store.dir = \"" + dir.path() +
+                                          "/file/store\": cannot create directory '" + dir.path() +
+                                          "/file/store': Not a directory");
+}
+
+TEST(Store, ReferenceRoundTrips) {
+  TempDir dir;
+  std::vector<double> rows = {1, 2, 3, 4, 5, 6};
+  {
+    auto store = Store::Open(Config(dir.path()));
+    ASSERT_TRUE((*store)->SaveReference(3, rows).ok());
+  }
+  auto store = Store::Open(Config(dir.path()));
+  std::vector<double> back;
+  ASSERT_TRUE((*store)->LoadReference(3, back).ok());
+  EXPECT_EQ(back, rows);
+  ASSERT_TRUE((*store)->LoadReference(4, back).ok());
+  EXPECT_TRUE(back.empty()) << "saved for another feature width: not used";
+}
+
+// kill -9 at random moments while frames are being stored: afterwards every
+// row has its complete file, every file has its row (after reconciliation),
+// and the database passes integrity_check. 20 kills.
+TEST(StoreCrash, KillNineNeverLosesOrCorrupts) {
+  TempDir dir;
+  std::mt19937 rng(12345);
+  std::uint64_t total_rows = 0;
+  for (int round = 0; round < 20; ++round) {
+    pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      auto store = Store::Open(Config(dir.path()));
+      if (!store.ok()) ::_exit(3);
+      for (std::uint64_t seq = 0;; ++seq) {
+        FrameRecord r{static_cast<std::uint64_t>(round), seq, 1000 + round, -1, 1, 1, 0, 1};
+        if (!(*store)
+                 ->AddSelected(r, FakeJpeg(2000 + seq % 500, static_cast<std::uint8_t>(seq)))
+                 .ok())
+          ::_exit(4);
+      }
+    }
+    ::usleep(std::uniform_int_distribution<int>(2000, 40000)(rng));
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status)) << "the writer exited by itself: " << WEXITSTATUS(status);
+
+    auto store = Store::Open(Config(dir.path()));
+    ASSERT_TRUE(store.ok()) << store.status().message();
+    EXPECT_EQ((*store)->reconcile_report().rows_without_file, 0u) << "round " << round;
+    EXPECT_EQ((*store)->reconcile_report().files_quarantined, 0u) << "round " << round;
+    auto rows = (*store)->List();
+    ASSERT_TRUE(rows.ok());
+    std::set<std::string> paths;
+    for (const StoredFrame& f : *rows) {
+      std::string path = dir.path() + "/" + f.jpeg_path;
+      ASSERT_TRUE(fs::exists(path)) << f.jpeg_path;
+      auto bytes = ReadFile(path);
+      ASSERT_EQ(static_cast<std::int64_t>(bytes.size()), f.jpeg_bytes) << f.jpeg_path;
+      ASSERT_EQ(bytes, FakeJpeg(bytes.size(), bytes[2])) << "truncated or torn: " << f.jpeg_path;
+      paths.insert(f.jpeg_path.substr(6));
+    }
+    for (const auto& e : fs::directory_iterator(dir.path() + "/spool"))
+      EXPECT_TRUE(paths.count(e.path().filename().string())) << "file without row: " << e.path();
+    EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA integrity_check"), "ok");
+    EXPECT_GE(rows->size(), total_rows) << "rows lost";
+    total_rows = rows->size();
+  }
+  EXPECT_GT(total_rows, 20u);
+}
+
+}  // namespace
+}  // namespace framescope::store
