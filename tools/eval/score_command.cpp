@@ -15,6 +15,7 @@
 #include "framescope/valuation/backbone.h"
 #include "framescope/valuation/feature_csv.h"
 #include "framescope/valuation/mmd.h"
+#include "framescope/valuation/reference_loader.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
 #include "progress.h"
@@ -140,21 +141,8 @@ class Run {
   Printer printer_;
 };
 
-Result<valuation::MmdReference> MakeReference(const config::Config& cfg,
-                                              const std::string& ref_path, std::size_t dim) {
-  std::string path = !ref_path.empty() ? ref_path : cfg.valuation.mmd.profile;
-  if (path.empty()) return valuation::MmdReference::Reservoir(cfg.valuation.mmd, dim);
-  std::vector<double> rows;
-  std::size_t ref_dim = dim;
-  Status s = valuation::ReadFeatureRows(path, rows, ref_dim);
-  if (!s.ok()) return s.WithContext("reference");
-  auto set = valuation::ReferenceSet::FromRows(rows, ref_dim);
-  if (!set.ok()) return set.status().WithContext(path);
-  return valuation::MmdReference::FromProfile(cfg.valuation.mmd, *set);
-}
-
 Result<Run> MakeRun(const config::Config& cfg, const std::string& ref, std::size_t dim) {
-  auto reference = MakeReference(cfg, ref, dim);
+  auto reference = valuation::LoadReference(cfg.valuation.mmd, ref, dim);
   if (!reference.ok()) return reference.status();
   auto scorer = valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference).value());
   if (!scorer.ok()) return scorer.status();

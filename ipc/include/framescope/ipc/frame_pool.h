@@ -41,6 +41,9 @@ class FramePool {
 
   // Acquiring thread only. Empty when every slot is in use.
   std::optional<SlotIndex> Acquire() { return free_.TryPop(); }
+  // Either thread; may be stale (a wait predicate: re-check with Acquire).
+  bool AvailableApprox() const { return !free_.EmptyApprox(); }
+
   // Releasing thread only. REQUIRES: index came from Acquire and is owned by the caller.
   void Release(SlotIndex index) {
     [[maybe_unused]] bool ok = free_.TryPush(index);

@@ -1,0 +1,12 @@
+// Log lines on stderr with sd-daemon priority prefixes ("<4>..."), which
+// journald turns into priorities (systemd's daemon(7)). One write(2) per
+// line, so lines from different threads never interleave.
+#pragma once
+
+namespace framescope::daemon {
+
+enum Priority { kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6, kDebug = 7 };
+
+[[gnu::format(printf, 2, 3)]] void Log(Priority priority, const char* format, ...);
+
+}  // namespace framescope::daemon

@@ -1,0 +1,468 @@
+#include "pipeline.h"
+
+#include <sys/statvfs.h>
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+
+#include "framescope/valuation/reference_loader.h"
+#include "log.h"
+
+namespace framescope::daemon {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
+      .count();
+}
+
+void StoreMax(std::atomic<std::uint64_t>& a, std::uint64_t v) {
+  std::uint64_t cur = a.load(std::memory_order_relaxed);
+  while (v > cur && !a.compare_exchange_weak(cur, v, std::memory_order_relaxed)) {
+  }
+}
+
+// Free space below which a full disk still counts as full.
+constexpr std::uint64_t kResumeFreeBytes = 16u << 20;
+constexpr auto kWaitSlice = std::chrono::milliseconds(100);
+
+}  // namespace
+
+Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
+                                                   const std::string& models_dir) {
+  auto source = hal::OpenSource(config.camera);
+  if (!source.ok()) return source.status();
+  auto backbone = valuation::Backbone::Load(config.valuation.backbone, models_dir);
+  if (!backbone.ok()) return backbone.status();
+  auto store = store::Store::Open(config.store);
+  if (!store.ok()) return store.status();
+  std::vector<double> saved;
+  FS_RETURN_IF_ERROR((*store)->LoadReference(backbone->dim(), saved));
+  auto reference = valuation::LoadReference(config.valuation.mmd, "", backbone->dim(), saved);
+  if (!reference.ok()) return reference.status();
+  auto scorer = valuation::TemporalScorer::Create(config.valuation, backbone->dim(),
+                                                  std::move(reference).value());
+  if (!scorer.ok()) return scorer.status();
+  auto selector = valuation::MakeSelector(config.selection);
+  if (!selector.ok()) return selector.status();
+  auto n1 = ipc::Notifier::Create();
+  auto n2 = ipc::Notifier::Create();
+  auto n3 = ipc::Notifier::Create();
+  if (!n1.ok()) return n1.status();
+  if (!n2.ok()) return n2.status();
+  if (!n3.ok()) return n3.status();
+  std::unique_ptr<Pipeline> p(
+      new Pipeline(config, std::move(source).value(), std::move(backbone).value(),
+                   std::move(scorer).value(), std::move(selector).value(), std::move(store).value(),
+                   std::move(n1).value(), std::move(n2).value(), std::move(n3).value()));
+  p->reference_saved_ = !saved.empty() || !config.valuation.mmd.profile.empty();
+  return p;
+}
+
+namespace {
+// Slots: the configured queue plus the frames valuation holds until their
+// scores are final (at most w + 1, plus a spare).
+std::size_t PoolSlots(const config::Config& c) {
+  return static_cast<std::size_t>(c.camera.ring_frames + c.valuation.window + 2);
+}
+}  // namespace
+
+Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> source,
+                   valuation::Backbone backbone, valuation::TemporalScorer scorer,
+                   std::unique_ptr<valuation::Selector> selector,
+                   std::unique_ptr<store::Store> store, ipc::Notifier to_valuation_notify,
+                   ipc::Notifier to_spool_notify, ipc::Notifier slot_freed_notify)
+    : config_(config),
+      source_(std::move(source)),
+      backbone_(std::move(backbone)),
+      scorer_(std::move(scorer)),
+      selector_(std::move(selector)),
+      store_(std::move(store)),
+      pool_(PoolSlots(config),
+            [size = source_->frame_size()] {
+              hal::Frame f;
+              f.bgr.create(size, CV_8UC3);
+              return f;
+            }),
+      slot_freed_notify_(std::move(slot_freed_notify)),
+      to_valuation_(ipc::RingCapacityFor(PoolSlots(config))),
+      to_valuation_notify_(std::move(to_valuation_notify)),
+      to_spool_(ipc::RingCapacityFor(16)),
+      to_spool_notify_(std::move(to_spool_notify)),
+      spool_returns_(ipc::RingCapacityFor(selector_->max_held() + 16 + 2)) {
+  scratch_.bgr.create(source_->frame_size(), CV_8UC3);
+  // JPEG buffers: one per frame the selector may hold, one per spool slot,
+  // and two for the frame being encoded.
+  const std::size_t buffers = selector_->max_held() + 16 + 2;
+  jpegs_.resize(buffers);
+  for (std::uint32_t i = 0; i < buffers; ++i) free_jpegs_.push_back(i);
+  pending_slots_.resize(pool_.size());
+  held_.resize(selector_->max_held() + 1);
+  scores_.reserve(scorer_.max_final_per_call());
+  decisions_.reserve(selector_->max_decisions_per_call() * (scorer_.max_final_per_call() + 1));
+  feature_.resize(backbone_.dim());
+  feature64_.resize(backbone_.dim());
+}
+
+Pipeline::~Pipeline() {
+  RequestStop();
+  Join();
+}
+
+void Pipeline::Start() {
+  capture_ = std::thread([this] { CaptureLoop(); });
+  valuation_ = std::thread([this] { ValuationLoop(); });
+  spool_ = std::thread([this] { SpoolLoop(); });
+}
+
+void Pipeline::RequestStop() {
+  stop_requested_.store(true, std::memory_order_release);
+}
+
+void Pipeline::Join() {
+  for (std::thread* t : {&capture_, &valuation_, &spool_})
+    if (t->joinable()) t->join();
+}
+
+Status Pipeline::error() const {
+  std::lock_guard<std::mutex> lock(error_mu_);
+  return error_;
+}
+
+void Pipeline::Fail(Status s) {
+  {
+    std::lock_guard<std::mutex> lock(error_mu_);
+    if (error_.ok()) error_ = s;
+  }
+  Log(kErr, "%s", s.message().c_str());
+  RequestStop();
+}
+
+// ---------------------------------------------------------------- capture
+
+void Pipeline::CaptureLoop() {
+  const auto every = static_cast<std::uint64_t>(config_.valuation.score_every);
+  const bool wait_for_slots = config_.camera.pace == "max";
+  std::uint64_t read = 0;
+  std::optional<ipc::SlotIndex> slot;  // held across failed reads: only valuation releases slots
+  // acquire: pairs with RequestStop's release store (nothing else to see; cheap).
+  while (!stop_requested_.load(std::memory_order_acquire)) {
+    const bool score = read % every == 0;
+    if (score && !slot) slot = pool_.Acquire();
+    if (score && !slot && wait_for_slots) {
+      slot_freed_notify_.Wait(kWaitSlice, [this] { return pool_.AvailableApprox(); });
+      continue;
+    }
+    hal::Frame& frame = score && slot ? pool_[*slot] : scratch_;
+    Status s = source_->Read(frame);
+    counters_.frames_corrupt.store(source_->counters().corrupt, std::memory_order_relaxed);
+    if (s.code() == Code::kCorrupt || s.code() == Code::kUnavailable) continue;
+    if (s.code() == Code::kEndOfStream) break;
+    if (!s.ok()) {
+      Fail(s);
+      break;
+    }
+    ++read;
+    counters_.frames_captured.fetch_add(1, std::memory_order_relaxed);
+    if (!score) {
+      counters_.frames_skipped_score_every.fetch_add(1, std::memory_order_relaxed);
+    } else if (!slot) {
+      counters_.frames_skipped_overrun.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      // Cannot fail: the ring holds as many indices as the pool has slots.
+      [[maybe_unused]] bool pushed = to_valuation_.TryPush(*slot);
+      slot.reset();
+      to_valuation_notify_.Notify();
+    }
+  }
+  // release: pairs with the valuation thread's acquire load; every push above
+  // happens before it sees capture_done_.
+  capture_done_.store(true, std::memory_order_release);
+  to_valuation_notify_.Notify();
+}
+
+// -------------------------------------------------------------- valuation
+
+void Pipeline::ValuationLoop() {
+  Status s;
+  while (s.ok()) {
+    while (auto back = spool_returns_.TryPop()) free_jpegs_.push_back(*back);
+    if (auto slot = to_valuation_.TryPop()) {
+      s = ValueFrame(*slot);
+      continue;
+    }
+    // acquire: pairs with the capture thread's release store of capture_done_.
+    if (capture_done_.load(std::memory_order_acquire)) {
+      if (auto slot = to_valuation_.TryPop()) {  // pushed just before it finished
+        s = ValueFrame(*slot);
+        continue;
+      }
+      break;
+    }
+    to_valuation_notify_.Wait(kWaitSlice, [this] {
+      return !to_valuation_.EmptyApprox() || capture_done_.load(std::memory_order_acquire);
+    });
+  }
+  if (s.ok()) {
+    // End of stream or stop: every pending frame becomes final, and the
+    // selector decides what it still holds.
+    scores_.clear();
+    scorer_.EndSegment(scores_);
+    for (const auto& score : scores_) {
+      s = Deliver(score);
+      if (!s.ok()) break;
+    }
+    if (s.ok()) {
+      decisions_.clear();
+      selector_->Flush(decisions_);
+      for (const auto& d : decisions_) {
+        s = Decide(d, nullptr, 0);
+        if (!s.ok()) break;
+      }
+    }
+  }
+  if (!s.ok()) Fail(s);
+  // release: pairs with the spool thread's acquire load of valuation_done_.
+  valuation_done_.store(true, std::memory_order_release);
+  to_spool_notify_.Notify();
+}
+
+Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
+  hal::Frame& frame = pool_[slot];
+  // A gap longer than camera.gap_timeout_ms ends the segment: windows never span it.
+  if (have_last_frame_ && frame.segment == last_segment_ &&
+      frame.captured_mono - last_frame_mono_ >
+          std::chrono::milliseconds(config_.camera.gap_timeout_ms) &&
+      config_.camera.pace !=
+          "max")  // at "max" the clock between frames measures this machine, not the scene
+    ++segment_bump_;
+  have_last_frame_ = true;
+  last_frame_mono_ = frame.captured_mono;
+  last_segment_ = frame.segment;
+
+  FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_));
+  for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
+  pending_slots_[(pending_head_ + pending_count_) % pending_slots_.size()] = slot;
+  ++pending_count_;
+  scores_.clear();
+  FS_RETURN_IF_ERROR(scorer_.Push(frame.seq, frame.segment + segment_bump_, frame.stream_time,
+                                  feature64_, scores_));
+  for (const auto& score : scores_) FS_RETURN_IF_ERROR(Deliver(score));
+
+  if (!reference_saved_ && scorer_.reference().ready()) {
+    // Once: the spool thread owns the store and saves it.
+    reference_rows_ = scorer_.reference().reservoir_rows();
+    reference_saved_ = true;
+    // release: publishes reference_rows_ to the spool thread's acquire exchange.
+    reference_ready_.store(true, std::memory_order_release);
+  }
+  return Status::Ok();
+}
+
+store::FrameRecord Pipeline::RecordOf(const valuation::FrameScore& s,
+                                      const hal::Frame& frame) const {
+  store::FrameRecord r;
+  r.segment = s.segment;
+  r.seq = s.seq;
+  r.captured_at_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(frame.captured_wall.time_since_epoch())
+          .count();
+  r.value = s.value;
+  r.tntk = s.tntk;
+  r.mmd = s.mmd;
+  r.dynamics = s.dynamics;
+  r.w_s = s.w_s;
+  return r;
+}
+
+// A score became final: its frame is the oldest pending slot.
+Status Pipeline::Deliver(const valuation::FrameScore& score) {
+  if (pending_count_ == 0) return Internal("valuation: a score without a pending frame");
+  const ipc::SlotIndex slot = pending_slots_[pending_head_];
+  pending_head_ = (pending_head_ + 1) % pending_slots_.size();
+  --pending_count_;
+  const hal::Frame& frame = pool_[slot];
+  const auto latency = static_cast<std::uint64_t>((Clock::now() - frame.captured_mono).count());
+  counters_.frames_scored.fetch_add(1, std::memory_order_relaxed);
+  counters_.capture_to_score_ns_sum.fetch_add(latency, std::memory_order_relaxed);
+  StoreMax(counters_.capture_to_score_ns_max, latency);
+  if (score.degenerate) counters_.frames_degenerate.fetch_add(1, std::memory_order_relaxed);
+
+  const bool paused = counters_.selection_paused.load(std::memory_order_relaxed);
+  valuation::Candidate c{score.seq, score.value, score.stream_time,
+                         frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
+                         !score.degenerate && !paused};
+  decisions_.clear();
+  selector_->Offer(c, decisions_);
+  bool decided = false;
+  Status s;
+  for (const auto& d : decisions_) {
+    if (d.seq == score.seq) decided = true;
+    s = Decide(d, &score, slot);
+    if (!s.ok()) break;
+  }
+  if (s.ok() && !decided) {
+    // Held by the selector: keep its JPEG, give back the frame's slot.
+    auto buffer = TakeBuffer();
+    if (!buffer.ok()) return buffer.status();
+    FS_RETURN_IF_ERROR(Encode(frame, jpegs_[*buffer]));
+    auto free_held =
+        std::find_if(held_.begin(), held_.end(), [](const Held& h) { return !h.used; });
+    if (free_held == held_.end())
+      return Internal("valuation: the selector holds more frames than it said");
+    *free_held = Held{score.seq, *buffer, RecordOf(score, frame), true};
+  }
+  pool_.Release(slot);
+  slot_freed_notify_.Notify();
+  return s;
+}
+
+// `score`/`slot` describe the frame just offered; other decisions concern held frames.
+Status Pipeline::Decide(const valuation::Decision& d, const valuation::FrameScore* score,
+                        ipc::SlotIndex slot) {
+  if (score && d.seq == score->seq) {
+    if (!d.selected) return Status::Ok();
+    auto buffer = TakeBuffer();
+    if (!buffer.ok()) return buffer.status();
+    FS_RETURN_IF_ERROR(Encode(pool_[slot], jpegs_[*buffer]));
+    return SendToSpool(*buffer, RecordOf(*score, pool_[slot]));
+  }
+  auto h = std::find_if(held_.begin(), held_.end(),
+                        [&](const Held& x) { return x.used && x.seq == d.seq; });
+  if (h == held_.end()) return Internal("valuation: a decision for a frame nobody holds");
+  h->used = false;
+  if (!d.selected || counters_.selection_paused.load(std::memory_order_relaxed)) {
+    free_jpegs_.push_back(h->buffer);
+    return Status::Ok();
+  }
+  return SendToSpool(h->buffer, h->record);
+}
+
+Result<std::uint32_t> Pipeline::TakeBuffer() {
+  // Only when the spool is behind by every buffer: wait for it (the
+  // capture thread keeps reading and counts overruns meanwhile).
+  while (free_jpegs_.empty()) {
+    if (auto back = spool_returns_.TryPop()) {
+      free_jpegs_.push_back(*back);
+      break;
+    }
+    if (spool_done_.load(std::memory_order_acquire)) return Internal("spool thread ended early");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  std::uint32_t b = free_jpegs_.back();
+  free_jpegs_.pop_back();
+  return b;
+}
+
+Status Pipeline::Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out) {
+  if (!frame.jpeg.empty()) {
+    out.assign(frame.jpeg.begin(), frame.jpeg.end());  // as the camera encoded it
+    return Status::Ok();
+  }
+  try {
+    const std::vector<int> params = {cv::IMWRITE_JPEG_QUALITY,
+                                     static_cast<int>(config_.store.jpeg_quality)};
+    if (!cv::imencode(".jpg", frame.bgr, out, params)) return Internal("JPEG encoding failed");
+  } catch (const cv::Exception& e) {
+    return Internal(std::string("JPEG encoding failed: ") + e.what());
+  }
+  jpeg_bytes_estimate_ = out.size();
+  return Status::Ok();
+}
+
+Status Pipeline::SendToSpool(std::uint32_t buffer, const store::FrameRecord& record) {
+  SpoolItem item{buffer, static_cast<std::uint32_t>(jpegs_[buffer].size()), record, NowNs()};
+  while (!to_spool_.TryPush(item)) {
+    if (spool_done_.load(std::memory_order_acquire)) return Internal("spool thread ended early");
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  to_spool_notify_.Notify();
+  return Status::Ok();
+}
+
+// ------------------------------------------------------------------ spool
+
+bool Pipeline::ResumeAllowed() {
+  if (static_cast<std::int64_t>(store_->spool_bytes()) + (1 << 20) > store_->quota_bytes())
+    return false;
+  struct statvfs st;
+  if (::statvfs(store_->dir().c_str(), &st) != 0) return false;
+  return static_cast<std::uint64_t>(st.f_bavail) * st.f_frsize >= kResumeFreeBytes;
+}
+
+void Pipeline::SpoolLoop() {
+  counters_.spool_bytes.store(store_->spool_bytes(), std::memory_order_relaxed);
+  Clock::time_point paused_since{};
+  std::uint64_t lost_in_episode = 0;
+  auto pause = [&](const Status& why) {
+    if (!counters_.selection_paused.exchange(true, std::memory_order_relaxed)) {
+      paused_since = Clock::now();
+      lost_in_episode = 0;
+      Log(kWarning, "selection paused: %s", why.message().c_str());  // once per episode
+    }
+  };
+  while (true) {
+    if (reference_ready_.exchange(false, std::memory_order_acquire)) {
+      Status s = store_->SaveReference(backbone_.dim(), reference_rows_);
+      if (!s.ok()) Log(kWarning, "could not save the FL-MMD reference: %s", s.message().c_str());
+    }
+    if (counters_.selection_paused.load(std::memory_order_relaxed)) {
+      const auto now = Clock::now();
+      if (ResumeAllowed()) {
+        counters_.selection_paused.store(false, std::memory_order_relaxed);
+        auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now - paused_since).count();
+        counters_.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms),
+                                                std::memory_order_relaxed);
+        Log(kNotice, "selection resumed after %lld ms (%llu selected frames not stored meanwhile)",
+            static_cast<long long>(ms), static_cast<unsigned long long>(lost_in_episode));
+      }
+    }
+    auto item = to_spool_.TryPop();
+    if (!item) {
+      // acquire: pairs with the valuation thread's release store; all its
+      // pushes happen before, so one more TryPop sees the last of them.
+      if (!valuation_done_.load(std::memory_order_acquire)) {
+        to_spool_notify_.Wait(kWaitSlice, [this] {
+          return !to_spool_.EmptyApprox() || valuation_done_.load(std::memory_order_acquire);
+        });
+        continue;
+      }
+      item = to_spool_.TryPop();
+      if (!item) break;
+    }
+    {
+      std::span<const std::uint8_t> bytes(jpegs_[item->buffer].data(), item->bytes);
+      auto id = store_->AddSelected(item->record, bytes);
+      if (id.ok()) {
+        counters_.frames_selected.fetch_add(1, std::memory_order_relaxed);
+        counters_.spool_bytes.store(store_->spool_bytes(), std::memory_order_relaxed);
+        const auto latency = static_cast<std::uint64_t>(NowNs() - item->scored_ns);
+        counters_.score_to_durable_ns_sum.fetch_add(latency, std::memory_order_relaxed);
+        StoreMax(counters_.score_to_durable_ns_max, latency);
+        Log(kInfo, "selected seq %llu value %.6g (%u bytes)",
+            static_cast<unsigned long long>(item->record.seq), item->record.value, item->bytes);
+      } else if (id.status().code() == Code::kUnavailable) {
+        pause(id.status());
+        ++lost_in_episode;
+        counters_.frames_lost_to_pause.fetch_add(1, std::memory_order_relaxed);
+      } else {
+        Fail(id.status());
+      }
+      // Cannot fail: the ring holds every buffer there is.
+      [[maybe_unused]] bool back = spool_returns_.TryPush(item->buffer);
+    }
+  }
+  if (counters_.selection_paused.load(std::memory_order_relaxed)) {
+    auto ms =
+        std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - paused_since).count();
+    counters_.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms),
+                                            std::memory_order_relaxed);
+  }
+  // release: pairs with Finished()'s acquire load in the main thread.
+  spool_done_.store(true, std::memory_order_release);
+}
+
+}  // namespace framescope::daemon

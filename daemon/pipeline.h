@@ -1,0 +1,143 @@
+// The capture-to-spool pipeline of ARCHITECTURE.md:
+//
+//   capture thread   Source::Read into a free FramePool slot (none free:
+//                    the frame is read into a scratch frame and counted as
+//                    frames_skipped_overrun; the camera is never blocked.
+//                    A file at pace = "max" is no camera: it waits for a slot)
+//   -> SpscRing of slot indices ->
+//   valuation thread backbone feature, TemporalScorer, Selector; a frame
+//                    the selector holds (block-topk) keeps its JPEG, not its
+//                    slot; a selected frame's JPEG goes on
+//   -> SpscRing of spool items ->
+//   spool thread     Store::AddSelected (durable before it counts); disk or
+//                    quota full pauses selection until space returns
+//
+// Every queue and buffer is sized at Create from the config and never grows.
+// Thread-safety: Create, Start, RequestStop, Finished, Join and counters()
+// are for the owning (main) thread; the three threads share only the rings,
+// the notifiers and atomics.
+#pragma once
+
+#include <atomic>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "counters.h"
+#include "framescope/base/status.h"
+#include "framescope/config/config.h"
+#include "framescope/hal/source.h"
+#include "framescope/ipc/frame_pool.h"
+#include "framescope/ipc/notifier.h"
+#include "framescope/ipc/spsc_ring.h"
+#include "framescope/store/store.h"
+#include "framescope/valuation/backbone.h"
+#include "framescope/valuation/selector.h"
+#include "framescope/valuation/temporal_scorer.h"
+
+namespace framescope::daemon {
+
+class Pipeline {
+ public:
+  // Opens the camera, the backbone and the store (start-up errors are
+  // returned here, before any thread runs).
+  static Result<std::unique_ptr<Pipeline>> Create(const config::Config& config,
+                                                  const std::string& models_dir);
+  ~Pipeline();
+
+  void Start();
+  // Stops the camera; valuation and spool drain what is in flight, finalise
+  // pending scores (segment end) and the selector's held frames, then end.
+  void RequestStop();
+  bool Finished() const { return spool_done_.load(std::memory_order_acquire); }
+  void Join();
+  // The first fatal error any thread met (ok if none).
+  Status error() const;
+  const Counters& counters() const { return counters_; }
+  const store::ReconcileReport& reconcile_report() const { return store_->reconcile_report(); }
+  std::size_t pool_slots() const { return pool_.size(); }
+
+ private:
+  struct SpoolItem {
+    std::uint32_t buffer = 0;
+    std::uint32_t bytes = 0;
+    store::FrameRecord record;
+    std::int64_t scored_ns = 0;  // steady clock when the decision was made
+  };
+  struct Held {  // a frame the selector may still select, with its JPEG
+    std::uint64_t seq = 0;
+    std::uint32_t buffer = 0;
+    store::FrameRecord record;
+    bool used = false;
+  };
+
+  Pipeline(const config::Config& config, std::unique_ptr<hal::Source> source,
+           valuation::Backbone backbone, valuation::TemporalScorer scorer,
+           std::unique_ptr<valuation::Selector> selector, std::unique_ptr<store::Store> store,
+           ipc::Notifier to_valuation_notify, ipc::Notifier to_spool_notify,
+           ipc::Notifier slot_freed_notify);
+
+  void CaptureLoop();
+  void ValuationLoop();
+  void SpoolLoop();
+  void Fail(Status s);
+
+  // Valuation-thread helpers.
+  Status ValueFrame(ipc::SlotIndex slot);
+  Status Deliver(const valuation::FrameScore& score);
+  Status Decide(const valuation::Decision& d, const valuation::FrameScore* score,
+                ipc::SlotIndex slot);
+  Result<std::uint32_t> TakeBuffer();
+  Status Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out);
+  Status SendToSpool(std::uint32_t buffer, const store::FrameRecord& record);
+  store::FrameRecord RecordOf(const valuation::FrameScore& s, const hal::Frame& frame) const;
+  bool ResumeAllowed();
+
+  config::Config config_;
+  std::unique_ptr<hal::Source> source_;
+  valuation::Backbone backbone_;
+  valuation::TemporalScorer scorer_;
+  std::unique_ptr<valuation::Selector> selector_;
+  std::unique_ptr<store::Store> store_;
+
+  ipc::FramePool<hal::Frame> pool_;
+  ipc::Notifier slot_freed_notify_;  // pace = "max": capture waits for a slot instead of skipping
+  hal::Frame scratch_;               // capture thread: frames nobody will score
+  ipc::SpscRing<ipc::SlotIndex> to_valuation_;
+  ipc::Notifier to_valuation_notify_;
+  std::vector<std::vector<std::uint8_t>> jpegs_;  // fixed count, reused
+  std::vector<std::uint32_t> free_jpegs_;         // valuation thread only
+  ipc::SpscRing<SpoolItem> to_spool_;
+  ipc::Notifier to_spool_notify_;
+  ipc::SpscRing<std::uint32_t> spool_returns_;  // buffers the spool is done with
+
+  // Valuation thread state, all fixed capacity.
+  std::vector<ipc::SlotIndex> pending_slots_;  // FIFO of frames awaiting a final score
+  std::size_t pending_head_ = 0, pending_count_ = 0;
+  std::vector<Held> held_;
+  std::vector<valuation::FrameScore> scores_;
+  std::vector<valuation::Decision> decisions_;
+  std::vector<float> feature_;
+  std::vector<double> feature64_;
+  std::uint64_t segment_bump_ = 0;
+  std::chrono::steady_clock::time_point last_frame_mono_{};
+  bool have_last_frame_ = false;
+  std::uint64_t last_segment_ = 0;
+  std::uint64_t jpeg_bytes_estimate_ = 0;
+  bool reference_saved_ = false;
+  std::vector<double> reference_rows_;  // handed to the spool thread once
+  std::atomic<bool> reference_ready_{false};
+
+  std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> capture_done_{false};
+  std::atomic<bool> valuation_done_{false};
+  std::atomic<bool> spool_done_{false};
+  mutable std::mutex error_mu_;
+  Status error_;  // guarded by error_mu_
+  Counters counters_;
+  std::thread capture_, valuation_, spool_;
+};
+
+}  // namespace framescope::daemon
