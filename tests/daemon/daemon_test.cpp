@@ -1,0 +1,248 @@
+// framescoped from the outside: a real process on real footage, real SQLite,
+// signals and kill -9.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "framescope/store/store.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+
+class TempDir {
+ public:
+  TempDir() {
+    char tmpl[] = "/tmp/framescope-daemon-XXXXXX";
+    path_ = ::mkdtemp(tmpl);
+  }
+  ~TempDir() { fs::remove_all(path_); }
+  std::string path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+std::string WriteConfig(const TempDir& dir, const std::string& extra) {
+  std::string path = dir.path() + "/framescope.toml";
+  std::ofstream(path) << "[store]\ndir = \"" << dir.path() << "/store\"\n" << extra;
+  return path;
+}
+
+// Starts framescoped; stderr goes to `log`.
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
+  pid_t pid = ::fork();
+  if (pid == 0) {
+    std::vector<char*> argv;
+    std::string bin = FRAMESCOPED;
+    argv.push_back(bin.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::freopen(log.c_str(), "w", stderr);
+    std::freopen("/dev/null", "w", stdout);
+    ::setenv("FRAMESCOPE_MODELS_DIR", FRAMESCOPE_MODELS_DIR, 1);
+    ::execv(bin.c_str(), argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int Wait(pid_t pid) {
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string IntegrityCheck(const std::string& db_path) {
+  sqlite3* db = nullptr;
+  sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
+  sqlite3_stmt* st = nullptr;
+  std::string out = "no answer";
+  if (sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, nullptr) == SQLITE_OK &&
+      sqlite3_step(st) == SQLITE_ROW)
+    out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return out;
+}
+
+TEST(Framescoped, CheckConfigValidatesAndPrintsTheEffectiveConfig) {
+  TempDir dir;
+  std::string good = WriteConfig(dir, "[valuation]\nwindow = 7\n");
+  std::string out_path = dir.path() + "/out.txt";
+  std::string cmd =
+      std::string(FRAMESCOPED) + " --check-config --config " + good + " > " + out_path;
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::string out = Slurp(out_path);
+  EXPECT_NE(out.find("[valuation]\nwindow = 7\n"), std::string::npos) << out;
+  EXPECT_NE(out.find("[store]\ndir = \"" + dir.path() + "/store\""), std::string::npos) << out;
+
+  std::string bad = dir.path() + "/bad.toml";
+  std::ofstream(bad) << "[valuation]\nwindow = 1\n";
+  cmd = std::string(FRAMESCOPED) + " --check-config --config " + bad + " 2> " + out_path;
+  int rc = std::system(cmd.c_str());
+  EXPECT_EQ(WEXITSTATUS(rc), 1);
+  EXPECT_EQ(Slurp(out_path),
+            "framescoped: " + bad +
+                ":2: valuation.window = 1: must be an odd integer >= 3 (at most 63)\n");
+}
+
+TEST(Framescoped, SelectsTenPercentOfVtestDurablyAndAgreesWithEval) {
+  TempDir dir;
+  std::string cfg =
+      WriteConfig(dir,
+                  "[camera]\npace = \"max\"\nat_end = \"exit\"\n[selection]\npolicy = "
+                  "\"block-topk\"\nrate = 0.10\n");
+  std::string log = dir.path() + "/log.txt";
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  auto store = framescope::store::Store::Open([&] {
+    framescope::config::StoreConfig c;
+    c.dir = dir.path() + "/store";
+    return c;
+  }());
+  ASSERT_TRUE(store.ok()) << store.status().message();
+  auto rows = (*store)->List();
+  ASSERT_TRUE(rows.ok());
+  ASSERT_GE(rows->size(), 79u);
+  ASSERT_LE(rows->size(), 80u);
+  std::map<std::uint64_t, double> stored;
+  for (const auto& f : *rows) {
+    EXPECT_EQ(f.state, "pending");
+    cv::Mat img = cv::imread(dir.path() + "/store/" + f.jpeg_path);
+    EXPECT_EQ(img.size(), cv::Size(768, 576)) << f.jpeg_path << " does not decode";
+    EXPECT_GT(f.record.tntk, 0);
+    stored[f.record.seq] = f.record.value;
+  }
+  EXPECT_NE(Slurp(log).find("frames_skipped_overrun 0"), std::string::npos)
+      << "pace = max waits, never skips";
+
+  // The same file and config through framescope-eval: the same frames, the same values.
+  std::string csv = dir.path() + "/eval.csv";
+  std::string cmd = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR + " " +
+                    FRAMESCOPE_EVAL + " score --video " + kVtest + " --config " + cfg + " > " + csv;
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  std::size_t eval_selected = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cell;
+    std::stringstream ls(line);
+    for (std::string c; std::getline(ls, c, ',');) cell.push_back(c);
+    if (cell[7] != "1") continue;
+    ++eval_selected;
+    auto seq = std::stoull(cell[0]);
+    ASSERT_TRUE(stored.count(seq)) << "eval selected " << seq << ", the daemon did not";
+    EXPECT_NEAR(stored[seq], std::stod(cell[5]), 1e-8 * std::abs(stored[seq]));
+  }
+  EXPECT_EQ(eval_selected, stored.size());
+  EXPECT_EQ(IntegrityCheck(dir.path() + "/store/framescope.db"), "ok");
+}
+
+TEST(Framescoped, SigtermStopsCleanlyAndARestartContinues) {
+  TempDir dir;
+  std::string cfg =
+      WriteConfig(dir, "[camera]\npace = \"native\"\n[selection]\nblock_frames = 10\n");
+  std::string log = dir.path() + "/log.txt";
+  pid_t pid = Spawn({"--config", cfg}, log);
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  auto t0 = std::chrono::steady_clock::now();
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(Wait(pid), 0) << Slurp(log);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5))
+      << "drain took too long";
+  std::string text = Slurp(log);
+  EXPECT_NE(text.find("stopping the camera, draining"), std::string::npos) << text;
+  EXPECT_NE(text.find("<5>stopped"), std::string::npos) << text;
+  // The restart opens the same store without repairs.
+  pid = Spawn({"--config", cfg}, log + "2");
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ::kill(pid, SIGINT);
+  EXPECT_EQ(Wait(pid), 0);
+  EXPECT_EQ(Slurp(log + "2").find("store: "), std::string::npos) << "repairs after a clean stop";
+  EXPECT_EQ(IntegrityCheck(dir.path() + "/store/framescope.db"), "ok");
+}
+
+// kill -9 at random moments of a run, 20 times: no row without its file, no
+// file without its row after reconciliation, no truncated JPEG, a database
+// that passes integrity_check, and every restart continues.
+TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
+  TempDir dir;
+  std::string cfg =
+      WriteConfig(dir,
+                  "[camera]\npace = \"max\"\nat_end = \"loop\"\n[selection]\nblock_frames = 10\n"
+                  "rate = 0.3\n");
+  std::mt19937 rng(7);
+  std::size_t before = 0;
+  for (int round = 0; round < 20; ++round) {
+    std::string log = dir.path() + "/log" + std::to_string(round);
+    pid_t pid = Spawn({"--config", cfg}, log);
+    std::this_thread::sleep_for(
+        std::chrono::milliseconds(std::uniform_int_distribution<int>(800, 2500)(rng)));
+    ::kill(pid, SIGKILL);
+    ASSERT_EQ(Wait(pid), 128 + SIGKILL) << Slurp(log);
+
+    framescope::config::StoreConfig sc;
+    sc.dir = dir.path() + "/store";
+    auto store = framescope::store::Store::Open(sc);
+    ASSERT_TRUE(store.ok()) << store.status().message();
+    const auto& rep = (*store)->reconcile_report();
+    EXPECT_EQ(rep.rows_without_file, 0u) << "round " << round;
+    EXPECT_EQ(rep.files_quarantined, 0u) << "round " << round;
+    auto rows = (*store)->List();
+    ASSERT_TRUE(rows.ok());
+    for (const auto& f : *rows) {
+      std::string path = dir.path() + "/store/" + f.jpeg_path;
+      ASSERT_EQ(static_cast<std::int64_t>(fs::file_size(path)), f.jpeg_bytes) << path;
+      ASSERT_FALSE(cv::imread(path).empty()) << "does not decode: " << path;
+    }
+    std::size_t files = 0;
+    for (const auto& e : fs::directory_iterator(dir.path() + "/store/spool"))
+      files += e.is_regular_file();
+    EXPECT_EQ(files, rows->size()) << "round " << round;
+    EXPECT_EQ(IntegrityCheck(dir.path() + "/store/framescope.db"), "ok") << "round " << round;
+    EXPECT_GE(rows->size(), before) << "rows lost";
+    before = rows->size();
+  }
+  EXPECT_GT(before, 20u) << "the kills must land while frames are being stored";
+}
+
+TEST(Framescoped, StartupErrorsAreClearAndNonZero) {
+  TempDir dir;
+  std::ofstream(dir.path() + "/store") << "a file where the store directory should be";
+  std::string cfg = WriteConfig(dir, "");
+  std::string log = dir.path() + "/log.txt";
+  EXPECT_EQ(Wait(Spawn({"--config", cfg}, log)), 1);
+  EXPECT_NE(Slurp(log).find("store.dir = \"" + dir.path() + "/store\": cannot"), std::string::npos)
+      << Slurp(log);
+
+  TempDir dir2;
+  fs::create_directories(dir2.path() + "/store");
+  std::ofstream(dir2.path() + "/store/framescope.db")
+      << "not a database, not at all, just text in a file";
+  cfg = WriteConfig(dir2, "");
+  EXPECT_EQ(Wait(Spawn({"--config", cfg}, log)), 1);
+  EXPECT_NE(Slurp(log).find("is not a SQLite database"), std::string::npos) << Slurp(log);
+}
+
+}  // namespace
