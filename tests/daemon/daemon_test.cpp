@@ -246,3 +246,112 @@ TEST(Framescoped, StartupErrorsAreClearAndNonZero) {
 }
 
 }  // namespace
+
+namespace {
+
+std::size_t Count(const std::string& text, const std::string& what) {
+  std::size_t n = 0;
+  for (auto pos = text.find(what); pos != std::string::npos; pos = text.find(what, pos + 1)) ++n;
+  return n;
+}
+
+std::size_t RowsIn(const std::string& store_dir) {
+  framescope::config::StoreConfig sc;
+  sc.dir = store_dir;
+  sc.quota_bytes = 1 << 20;
+  auto store = framescope::store::Store::Open(sc);
+  EXPECT_TRUE(store.ok()) << store.status().message();
+  return store.ok() ? (*store)->List()->size() : 0;
+}
+
+TEST(Framescoped, QuotaPausesSelectionOnceAndKeepsWhatWasStored) {
+  TempDir dir;
+  std::string cfg = WriteConfig(dir,
+                                "quota_bytes = 1048576\n[camera]\npace = \"max\"\n[selection]\n"
+                                "block_frames = 10\nrate = 0.2\n");
+  std::string log = dir.path() + "/log.txt";
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  std::string text = Slurp(log);
+  EXPECT_EQ(Count(text, "selection paused: store.quota_bytes = 1048576 reached"), 1u) << text;
+  EXPECT_EQ(text.find("frames_lost_to_pause 0\n"), std::string::npos)
+      << "frames were selected while paused";
+  std::size_t rows = RowsIn(dir.path() + "/store");
+  EXPECT_GE(rows, 5u);  // about 110 kB a frame under 1 MiB
+  EXPECT_LE(rows, 10u);
+  std::uintmax_t bytes = 0;
+  for (const auto& e : fs::directory_iterator(dir.path() + "/store/spool")) bytes += e.file_size();
+  EXPECT_LE(bytes, 1u << 20);
+}
+
+// A filesystem that really fills up (a 6 MiB tmpfs, as root): selection
+// pauses with the reason logged once, nothing stored is lost, and when space
+// returns (the tmpfs grows) selection resumes by itself.
+TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
+  TempDir dir;
+  const std::string store_dir = dir.path() + "/store";
+  fs::create_directories(store_dir);
+  ASSERT_EQ(std::system(("mount -t tmpfs -o size=6m framescope-test " + store_dir).c_str()), 0)
+      << "this test mounts a tmpfs: run the tests as root (tools/dev test does)";
+  std::string cfg =
+      WriteConfig(dir,
+                  "[camera]\npace = \"native\"\nfps = 40\nat_end = \"loop\"\n[selection]\n"
+                  "block_frames = 10\nrate = 0.3\n");
+  std::string log = dir.path() + "/log.txt";
+  pid_t pid = Spawn({"--config", cfg}, log);
+  bool paused = false;
+  for (int i = 0; i < 400 && !paused; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    paused = Slurp(log).find("selection paused") != std::string::npos;
+  }
+  EXPECT_TRUE(paused) << Slurp(log);
+  EXPECT_NE(Slurp(log).find("No space left on device"), std::string::npos) << Slurp(log);
+  std::size_t rows_when_full = RowsIn(store_dir);
+  EXPECT_GT(rows_when_full, 5u);
+  ASSERT_EQ(std::system(("mount -o remount,size=96m " + store_dir).c_str()), 0);
+  bool resumed = false;
+  for (int i = 0; i < 100 && !resumed; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    resumed = Slurp(log).find("selection resumed") != std::string::npos;
+  }
+  EXPECT_TRUE(resumed) << Slurp(log);
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(Wait(pid), 0) << Slurp(log);
+  std::string text = Slurp(log);
+  EXPECT_EQ(Count(text, "selection paused"), 1u) << "logged once per episode";
+  EXPECT_GT(RowsIn(store_dir), rows_when_full) << "selection resumed";
+  EXPECT_EQ(IntegrityCheck(store_dir + "/framescope.db"), "ok");
+  std::system(("umount " + store_dir).c_str());
+}
+
+TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
+  TempDir dir;
+  std::string cfg = WriteConfig(dir,
+                                "[camera]\npace = \"max\"\n[valuation.mmd]\nreservoir = 50\n"
+                                "[selection]\nblock_frames = 10\n");
+  std::string log = dir.path() + "/log.txt";
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((dir.path() + "/store/framescope.db").c_str(), &db), SQLITE_OK);
+  auto scalar = [&](const char* sql) {
+    sqlite3_stmt* st = nullptr;
+    double v = -1;
+    if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) == SQLITE_OK &&
+        sqlite3_step(st) == SQLITE_ROW)
+      v = sqlite3_column_double(st, 0);
+    sqlite3_finalize(st);
+    return v;
+  };
+  EXPECT_EQ(scalar("SELECT rows FROM reference"), 50);
+  EXPECT_EQ(scalar("SELECT dim FROM reference"), 720);
+  // First run: the first 50 frames had no reference yet (mmd 0).
+  EXPECT_GT(scalar("SELECT count(*) FROM frames WHERE seq < 50 AND mmd = 0"), 0);
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  // Second run: the saved reference is there from the first frame on.
+  EXPECT_EQ(
+      scalar("SELECT count(*) FROM frames WHERE id > (SELECT max(id) / 2 FROM frames) AND mmd = 0"),
+      0);
+  sqlite3_close(db);
+}
+
+}  // namespace
