@@ -255,3 +255,50 @@ TEST(EvalScore, ScoresTheFirstFramesOfVtest) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(EvalProfile, BuildsAReferenceThatScoreAndTheConfigRead) {
+  auto cfg = Write("profile.toml", "[valuation.mmd]\nreservoir = 40\n");
+  std::string out = ::testing::TempDir() + "/vtest.profile";
+  Ran r = Eval("profile build --video /usr/share/doc/opencv-doc/examples/data/vtest.avi --out " + out + " --config " +
+               cfg + " " + kModels);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(out);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line[0], '#');
+  int rows = 0;
+  while (std::getline(in, line)) {
+    ++rows;
+    std::vector<std::string> cells;
+    std::stringstream l(line);
+    double sq = 0;
+    for (std::string c; std::getline(l, c, ',');) {
+      cells.push_back(c);
+      sq += std::stod(c) * std::stod(c);
+    }
+    ASSERT_EQ(cells.size(), 720u);
+    EXPECT_NEAR(sq, 1.0, 1e-5) << "unit features";
+  }
+  EXPECT_EQ(rows, 40);
+  // The profile is a reference for score: every frame has FL-MMD from the start.
+  auto features = Write("few.csv", [&] {
+    std::ifstream again(out);
+    std::string all, l;
+    std::getline(again, l);
+    for (int i = 0; i < 6 && std::getline(again, l); ++i) all += l + "\n";
+    return all;
+  }());
+  r = Eval("score --features " + features + " --reference " + out);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto scored = Rows(r.out);
+  ASSERT_EQ(scored.size(), 7u);
+  for (std::size_t i = 1; i < scored.size(); ++i) EXPECT_GT(std::stod(scored[i][4]), 0) << i;
+
+  r = Eval("profile build --video /nonexistent.avi --out " + out + " " + kModels);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cannot open '/nonexistent.avi'"), std::string::npos) << r.err;
+}
+
+}  // namespace

@@ -1,4 +1,4 @@
-add_executable(framescope-eval main.cpp score_command.cpp progress.cpp)
+add_executable(framescope-eval main.cpp score_command.cpp profile_command.cpp progress.cpp)
 target_link_libraries(framescope-eval PRIVATE framescope_valuation framescope_hal framescope_config
   framescope_warnings)
 target_compile_definitions(framescope-eval PRIVATE

@@ -4,5 +4,7 @@ namespace framescope::tools {
 
 // framescope-eval score ...; returns the process exit code.
 int ScoreCommand(int argc, char** argv);
+// framescope-eval profile build ...
+int ProfileCommand(int argc, char** argv);
 
 }  // namespace framescope::tools

@@ -11,6 +11,8 @@ void Usage(std::FILE* to) {
       "usage: framescope-eval score --features FEATURES.csv [--reference REF.csv] [--config FILE]\n"
       "       framescope-eval score --video PATH [--reference REF.csv] [--config FILE] "
       "[--models-dir DIR]\n"
+      "       framescope-eval profile build --video PATH|--images DIR --out PROFILE [--config "
+      "FILE]\n"
       "\n"
       "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
       "        --features  one feature vector per line (comma-separated floats, frame order)\n"
@@ -20,7 +22,11 @@ void Usage(std::FILE* to) {
       "        --config    a framescope.toml (default: built-in defaults)\n"
       "        --models-dir where relative model paths are found (default: "
       "$FRAMESCOPE_MODELS_DIR,\n"
-      "                    else the installed models)\n",
+      "                    else the installed models)\n"
+      "\n"
+      "profile build  a FL-MMD reference from target-domain footage: a uniform sample of\n"
+      "        valuation.mmd.reservoir unit backbone features, as a feature CSV for\n"
+      "        valuation.mmd.profile or --reference\n",
       to);
 }
 
@@ -33,6 +39,8 @@ int main(int argc, char** argv) {
   }
   if (std::strcmp(argv[1], "score") == 0)
     return framescope::tools::ScoreCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "profile") == 0)
+    return framescope::tools::ProfileCommand(argc - 2, argv + 2);
   std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
   Usage(stderr);
   return 2;
