@@ -126,7 +126,7 @@ const Key kKeys[] = {
 
     // [valuation.backbone]
     FS_KEY("valuation.backbone.model", valuation.backbone.model,
-           "ONNX model; a relative path is looked up in the models directory",
+           "ONNX model (relative: in the models directory), or \"builtin:thumbnail\"",
            [](const Config& c) { return NonEmpty(c.valuation.backbone.model); }),
     FS_KEY("valuation.backbone.input_width", valuation.backbone.input_width,
            "network input width in pixels",

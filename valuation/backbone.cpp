@@ -4,6 +4,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 namespace framescope::valuation {
 namespace {
@@ -44,10 +45,19 @@ std::string ResolveModelPath(const std::string& model, const std::string& models
   return models_dir + "/" + model;
 }
 
+constexpr char kThumbnail[] = "builtin:thumbnail";
+const cv::Size kThumbnailSize(16, 15);
+
 Result<Backbone> Backbone::Load(const config::BackboneConfig& config,
                                 const std::string& models_dir) {
   Backbone b;
   b.config_ = config;
+  if (config.model == kThumbnail) {
+    b.thumbnail_ = true;
+    b.path_ = kThumbnail;
+    b.dim_ = static_cast<std::size_t>(kThumbnailSize.area() * 3);
+    return b;
+  }
   b.path_ = ResolveModelPath(config.model, models_dir);
   const std::string key = "valuation.backbone.model = \"" + config.model + "\"";
   struct stat st;
@@ -91,6 +101,12 @@ Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out) {
   if (out.size() != dim_) return InvalidArgument("backbone: output span has the wrong width");
   if (bgr.empty() || bgr.type() != CV_8UC3)
     return Corrupt("backbone: frame is not 8-bit, 3 channels");
+  if (thumbnail_) {
+    cv::resize(bgr, small_, kThumbnailSize, 0, 0, cv::INTER_AREA);
+    const std::uint8_t* p = small_.ptr<std::uint8_t>();
+    for (std::size_t k = 0; k < dim_; ++k) out[k] = static_cast<float>(p[k]) / 255.0f;
+    return Status::Ok();
+  }
   try {
     cv::dnn::blobFromImage(
         bgr, blob_, config_.scale,

@@ -355,3 +355,51 @@ TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
 }
 
 }  // namespace
+
+namespace {
+
+long RssKiB(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string key;
+  long value = -1;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      in >> value;
+      break;
+    }
+    std::getline(in, key);
+  }
+  return value;
+}
+
+// Fixed memory: RSS grows by less than 2 MiB after warm-up while the daemon
+// loops over vtest.avi at pace = "max". This is the CI-length run of the
+// 30-minute soak recorded in the README (tools/soak-rss): 15 s of warm-up,
+// then 30 s measured. ASan's quarantine would hold freed memory on purpose,
+// so this child runs without it.
+TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
+  TempDir dir;
+  std::string cfg = WriteConfig(dir, "[camera]\npace = \"max\"\nat_end = \"loop\"\n");
+  std::string log = dir.path() + "/log.txt";
+  ::setenv("ASAN_OPTIONS", "detect_leaks=0:quarantine_size_mb=0:thread_local_quarantine_size_kb=0",
+           1);
+  pid_t pid = Spawn({"--config", cfg}, log);
+  ::unsetenv("ASAN_OPTIONS");
+  std::this_thread::sleep_for(std::chrono::seconds(15));
+  long base = RssKiB(pid);
+  long peak = base;
+  for (int i = 0; i < 30; ++i) {
+    std::this_thread::sleep_for(std::chrono::seconds(1));
+    peak = std::max(peak, RssKiB(pid));
+  }
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(Wait(pid), 0) << Slurp(log);
+  ASSERT_GT(base, 0);
+  EXPECT_LT(peak - base, 2048) << "RSS " << base << " KiB after warm-up, peak " << peak << " KiB";
+  std::string text = Slurp(log);
+  auto pos = text.find("frames_scored ");
+  ASSERT_NE(pos, std::string::npos) << text;
+  EXPECT_GT(std::stol(text.substr(pos + 14)), 795) << "the run must loop over the file";
+}
+
+}  // namespace

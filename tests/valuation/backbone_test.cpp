@@ -82,3 +82,22 @@ TEST(Backbone, AnUnknownOutputLayerIsRejected) {
 
 }  // namespace
 }  // namespace framescope::valuation
+
+namespace framescope::valuation {
+namespace {
+
+TEST(Backbone, BuiltinThumbnailNeedsNoModel) {
+  config::BackboneConfig c;
+  c.model = "builtin:thumbnail";
+  auto b = Backbone::Load(c, "/nonexistent");
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  EXPECT_EQ(b->dim(), 720u);
+  cv::Mat frame(120, 160, CV_8UC3, cv::Scalar(0, 0, 255));  // red, BGR
+  std::vector<float> f(720);
+  ASSERT_TRUE(b->Extract(frame, f).ok());
+  EXPECT_FLOAT_EQ(f[0], 0.0f);
+  EXPECT_FLOAT_EQ(f[2], 1.0f);
+}
+
+}  // namespace
+}  // namespace framescope::valuation

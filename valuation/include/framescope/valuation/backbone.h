@@ -3,6 +3,11 @@
 //
 // Load errors name the key and the file: a missing model, a file that is not
 // a model OpenCV can read, an output layer the model does not have.
+//
+// valuation.backbone.model = "builtin:thumbnail" needs no model: the feature
+// is the frame shrunk to 16 x 15 pixels (d = 720, the default backbone's
+// width). It is the "backbone excluded" case of BM_Pipeline and a cheap
+// stand-in on boxes without a model; it sees colour and layout, not objects.
 // Thread-safety: one thread per Backbone (OpenCV's Net is not reentrant).
 #pragma once
 
@@ -37,6 +42,8 @@ class Backbone {
   std::vector<cv::Mat> outputs_;
   std::vector<cv::String> output_names_;
   std::size_t dim_ = 0;
+  bool thumbnail_ = false;
+  cv::Mat small_;
 };
 
 // Resolves a model path from config against the models directory.

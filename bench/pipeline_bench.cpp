@@ -1,0 +1,53 @@
+// BM_Pipeline: frames per second through the daemon's own pipeline (capture
+// thread, valuation thread, spool thread, real store in a temporary
+// directory) on vtest.avi at pace = "max", block-topk at 10%. backbone:1 is
+// the default CenterNet backbone; backbone:0 replaces it with the built-in
+// thumbnail feature, so the figure is everything but the network.
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "pipeline.h"
+
+namespace {
+
+void BM_Pipeline(benchmark::State& state) {
+  framescope::config::Config c;
+  c.camera.source = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+  c.camera.pace = "max";
+  c.camera.at_end = "exit";
+  if (state.range(0) == 0) c.valuation.backbone.model = "builtin:thumbnail";
+  std::uint64_t frames = 0;
+  for (auto _ : state) {
+    char tmpl[] = "/tmp/framescope-bench-XXXXXX";
+    c.store.dir = ::mkdtemp(tmpl);
+    auto p = framescope::daemon::Pipeline::Create(c, FRAMESCOPE_MODELS_DIR);
+    if (!p.ok()) {
+      state.SkipWithError(p.status().message().c_str());
+      break;
+    }
+    auto start = std::chrono::steady_clock::now();
+    (*p)->Start();
+    while (!(*p)->Finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    (*p)->Join();
+    state.SetIterationTime(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    frames += (*p)->counters().frames_scored.load();
+    state.counters["selected"] = static_cast<double>((*p)->counters().frames_selected.load());
+    p->reset();
+    std::filesystem::remove_all(c.store.dir);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(frames));
+}
+
+}  // namespace
+
+BENCHMARK(BM_Pipeline)
+    ->Arg(1)
+    ->Arg(0)
+    ->ArgName("backbone")
+    ->UseManualTime()
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
