@@ -173,6 +173,8 @@ TEST(Framescoped, SigtermStopsCleanlyAndARestartContinues) {
       << "drain took too long";
   std::string text = Slurp(log);
   EXPECT_NE(text.find("stopping the camera, draining"), std::string::npos) << text;
+  // 10 fps is well below what the pipeline sustains (BM_Pipeline): no frame skipped.
+  EXPECT_NE(text.find("frames_skipped_overrun 0\n"), std::string::npos) << text;
   EXPECT_NE(text.find("<5>stopped"), std::string::npos) << text;
   // The restart opens the same store without repairs.
   pid = Spawn({"--config", cfg}, log + "2");
