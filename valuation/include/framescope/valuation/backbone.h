@@ -26,8 +26,9 @@ class Backbone {
   // A relative config.model is looked up in `models_dir`.
   static Result<Backbone> Load(const config::BackboneConfig& config, const std::string& models_dir);
 
-  // REQUIRES: out.size() == dim(); bgr is 8-bit, 3 channels. Allocates
-  // nothing once the first frame of a given size has passed.
+  // REQUIRES: out.size() == dim(); bgr is 8-bit, 3 channels. The input blob
+  // and output buffers are reused; what OpenCV DNN allocates inside a
+  // forward pass is its own.
   Status Extract(const cv::Mat& bgr, std::span<float> out);
 
   std::size_t dim() const { return dim_; }
