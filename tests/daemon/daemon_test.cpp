@@ -15,25 +15,15 @@
 #include <sstream>
 #include <thread>
 
+#include "../support/temp_dir.h"
 #include "framescope/store/store.h"
 
 namespace {
 
+using framescope::testing::TempDir;
+
 namespace fs = std::filesystem;
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
-
-class TempDir {
- public:
-  TempDir() {
-    char tmpl[] = "/tmp/framescope-daemon-XXXXXX";
-    path_ = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 std::string WriteConfig(const TempDir& dir, const std::string& extra) {
   std::string path = dir.path() + "/framescope.toml";
@@ -60,6 +50,9 @@ pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
   return pid;
 }
 
+// Polls `log` until it contains `text` or `timeout` passes.
+bool WaitForLog(const std::string& log, const std::string& text, std::chrono::milliseconds timeout);
+
 int Wait(pid_t pid) {
   int status = 0;
   ::waitpid(pid, &status, 0);
@@ -71,6 +64,16 @@ std::string Slurp(const std::string& path) {
   std::stringstream s;
   s << in.rdbuf();
   return s.str();
+}
+
+bool WaitForLog(const std::string& log, const std::string& text,
+                std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (Slurp(log).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
 }
 
 std::string IntegrityCheck(const std::string& db_path) {
@@ -300,22 +303,12 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
                   "block_frames = 10\nrate = 0.3\n");
   std::string log = dir.path() + "/log.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
-  bool paused = false;
-  for (int i = 0; i < 400 && !paused; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    paused = Slurp(log).find("selection paused") != std::string::npos;
-  }
-  EXPECT_TRUE(paused) << Slurp(log);
+  EXPECT_TRUE(WaitForLog(log, "selection paused", std::chrono::seconds(40))) << Slurp(log);
   EXPECT_NE(Slurp(log).find("No space left on device"), std::string::npos) << Slurp(log);
   std::size_t rows_when_full = RowsIn(store_dir);
   EXPECT_GT(rows_when_full, 5u);
   ASSERT_EQ(std::system(("mount -o remount,size=96m " + store_dir).c_str()), 0);
-  bool resumed = false;
-  for (int i = 0; i < 100 && !resumed; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    resumed = Slurp(log).find("selection resumed") != std::string::npos;
-  }
-  EXPECT_TRUE(resumed) << Slurp(log);
+  EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(10))) << Slurp(log);
   std::this_thread::sleep_for(std::chrono::seconds(2));
   ::kill(pid, SIGTERM);
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);

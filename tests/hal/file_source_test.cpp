@@ -5,10 +5,13 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "../support/temp_dir.h"
 #include "framescope/hal/source.h"
 
 namespace framescope::hal {
 namespace {
+
+using framescope::testing::TempDir;
 
 const char* kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
@@ -19,19 +22,6 @@ config::CameraConfig Camera(const std::string& source) {
   c.at_end = "exit";
   return c;
 }
-
-class TempDir {
- public:
-  TempDir() {
-    char tmpl[] = "/tmp/framescope-hal-XXXXXX";
-    path_ = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path_); }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 TEST(VideoFileSource, DeliversEveryFrameOfVtestInOrder) {
   auto src = OpenSource(Camera(std::string("file:") + kVtest));

@@ -12,23 +12,14 @@
 #include <random>
 #include <set>
 
+#include "../support/temp_dir.h"
+
 namespace framescope::store {
 namespace {
 
+using framescope::testing::TempDir;
+
 namespace fs = std::filesystem;
-
-class TempDir {
- public:
-  TempDir() {
-    char tmpl[] = "/tmp/framescope-store-XXXXXX";
-    path_ = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string path() const { return path_; }
-
- private:
-  std::string path_;
-};
 
 std::vector<std::uint8_t> FakeJpeg(std::size_t n, std::uint8_t fill) {
   std::vector<std::uint8_t> j(n, fill);

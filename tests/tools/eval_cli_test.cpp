@@ -261,8 +261,8 @@ namespace {
 TEST(EvalProfile, BuildsAReferenceThatScoreAndTheConfigRead) {
   auto cfg = Write("profile.toml", "[valuation.mmd]\nreservoir = 40\n");
   std::string out = ::testing::TempDir() + "/vtest.profile";
-  Ran r = Eval("profile build --video /usr/share/doc/opencv-doc/examples/data/vtest.avi --out " + out + " --config " +
-               cfg + " " + kModels);
+  Ran r = Eval("profile build --video /usr/share/doc/opencv-doc/examples/data/vtest.avi --out " +
+               out + " --config " + cfg + " " + kModels);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::ifstream in(out);
   std::string line;
