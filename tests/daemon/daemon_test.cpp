@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 #include "framescope/store/store.h"
 
@@ -77,16 +78,7 @@ bool WaitForLog(const std::string& log, const std::string& text,
 }
 
 std::string IntegrityCheck(const std::string& db_path) {
-  sqlite3* db = nullptr;
-  sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
-  sqlite3_stmt* st = nullptr;
-  std::string out = "no answer";
-  if (sqlite3_prepare_v2(db, "PRAGMA integrity_check", -1, &st, nullptr) == SQLITE_OK &&
-      sqlite3_step(st) == SQLITE_ROW)
-    out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-  return out;
+  return framescope::testing::QueryText(db_path, "PRAGMA integrity_check");
 }
 
 TEST(Framescoped, CheckConfigValidatesAndPrintsTheEffectiveConfig) {

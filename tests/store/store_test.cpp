@@ -12,11 +12,13 @@
 #include <random>
 #include <set>
 
+#include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 
 namespace framescope::store {
 namespace {
 
+using framescope::testing::QueryText;
 using framescope::testing::TempDir;
 
 namespace fs = std::filesystem;
@@ -39,18 +41,6 @@ std::vector<std::uint8_t> ReadFile(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), {}};
 }
 
-std::string Pragma(const std::string& db_path, const char* sql) {
-  sqlite3* db = nullptr;
-  sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
-  sqlite3_stmt* st = nullptr;
-  std::string out;
-  if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW)
-    out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-  return out;
-}
-
 TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   TempDir dir;
   auto store = Store::Open(Config(dir.path()));
@@ -71,8 +61,8 @@ TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   EXPECT_DOUBLE_EQ(f.record.tntk, 300.25);
   EXPECT_EQ(ReadFile(dir.path() + "/" + f.jpeg_path), jpeg);
   EXPECT_EQ((*store)->spool_bytes(), 1000u);
-  EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA user_version"), "1");
+  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
+  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "1");
 }
 
 TEST(Store, ReopenKeepsRowsAndSpoolBytesAndNeverOverwritesAFile) {
@@ -229,7 +219,7 @@ TEST(StoreCrash, KillNineNeverLosesOrCorrupts) {
     }
     for (const auto& e : fs::directory_iterator(dir.path() + "/spool"))
       EXPECT_TRUE(paths.count(e.path().filename().string())) << "file without row: " << e.path();
-    EXPECT_EQ(Pragma(dir.path() + "/framescope.db", "PRAGMA integrity_check"), "ok");
+    EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA integrity_check"), "ok");
     EXPECT_GE(rows->size(), total_rows) << "rows lost";
     total_rows = rows->size();
   }
