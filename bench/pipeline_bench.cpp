@@ -2,13 +2,16 @@
 // thread, valuation thread, spool thread, real store in a temporary
 // directory) on vtest.avi at pace = "max", block-topk at 10%. backbone:1 is
 // the default CenterNet backbone; backbone:0 replaces it with the built-in
-// thumbnail feature, so the figure is everything but the network.
+// thumbnail feature, so the figure is everything but the network. The
+// counter allocs_per_frame is C++ heap allocations per frame between the
+// 100th scored frame and the end (see alloc_counter.h).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <filesystem>
 #include <thread>
 
+#include "alloc_counter.h"
 #include "pipeline.h"
 
 namespace {
@@ -30,8 +33,19 @@ void BM_Pipeline(benchmark::State& state) {
     }
     auto start = std::chrono::steady_clock::now();
     (*p)->Start();
-    while (!(*p)->Finished()) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::uint64_t allocs_at = 0, frames_at = 0;
+    while (!(*p)->Finished()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      if (frames_at == 0 && (*p)->counters().frames_scored.load() >= 100) {
+        allocs_at = framescope::bench::AllocationsSoFar();
+        frames_at = (*p)->counters().frames_scored.load();
+      }
+    }
+    const std::uint64_t allocs = framescope::bench::AllocationsSoFar() - allocs_at;
     (*p)->Join();
+    const std::uint64_t steady = (*p)->counters().frames_scored.load() - frames_at;
+    state.counters["allocs_per_frame"] =
+        steady ? static_cast<double>(allocs) / static_cast<double>(steady) : 0;
     state.SetIterationTime(
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     frames += (*p)->counters().frames_scored.load();
