@@ -2,9 +2,9 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
-#include <opencv2/imgproc.hpp>
 
 namespace framescope::valuation {
 namespace {
@@ -102,9 +102,24 @@ Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out) {
   if (bgr.empty() || bgr.type() != CV_8UC3)
     return Corrupt("backbone: frame is not 8-bit, 3 channels");
   if (thumbnail_) {
-    cv::resize(bgr, small_, kThumbnailSize, 0, 0, cv::INTER_AREA);
-    const std::uint8_t* p = small_.ptr<std::uint8_t>();
-    for (std::size_t k = 0; k < dim_; ++k) out[k] = static_cast<float>(p[k]) / 255.0f;
+    // Box averages over a 16 x 15 grid, by hand: cv::resize would allocate
+    // a task object per call, and this path is meant to allocate nothing.
+    const int gw = kThumbnailSize.width, gh = kThumbnailSize.height;
+    for (int gy = 0; gy < gh; ++gy) {
+      const int y0 = gy * bgr.rows / gh, y1 = std::max(y0 + 1, (gy + 1) * bgr.rows / gh);
+      for (int gx = 0; gx < gw; ++gx) {
+        const int x0 = gx * bgr.cols / gw, x1 = std::max(x0 + 1, (gx + 1) * bgr.cols / gw);
+        std::uint32_t sum[3] = {0, 0, 0};
+        for (int y = y0; y < y1; ++y) {
+          const std::uint8_t* row = bgr.ptr<std::uint8_t>(y);
+          for (int x = x0; x < x1; ++x)
+            for (int c = 0; c < 3; ++c) sum[c] += row[3 * x + c];
+        }
+        const float n = static_cast<float>((y1 - y0) * (x1 - x0)) * 255.0f;
+        for (int c = 0; c < 3; ++c)
+          out[static_cast<std::size_t>(3 * (gy * gw + gx) + c)] = static_cast<float>(sum[c]) / n;
+      }
+    }
     return Status::Ok();
   }
   try {

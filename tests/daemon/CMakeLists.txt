@@ -2,3 +2,5 @@ framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv
 target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(daemon_test framescoped framescope-eval)
+# Its own binary: it counts every allocation of the process.
+framescope_test(daemon_allocation_test SOURCES allocation_test.cpp LIBS framescope_daemon LABELS unit)

@@ -44,7 +44,6 @@ class Backbone {
   std::vector<cv::String> output_names_;
   std::size_t dim_ = 0;
   bool thumbnail_ = false;
-  cv::Mat small_;
 };
 
 // Resolves a model path from config against the models directory.
