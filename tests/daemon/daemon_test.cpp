@@ -240,6 +240,19 @@ TEST(Framescoped, StartupErrorsAreClearAndNonZero) {
   cfg = WriteConfig(dir2, "");
   EXPECT_EQ(Wait(Spawn({"--config", cfg}, log)), 1);
   EXPECT_NE(Slurp(log).find("is not a SQLite database"), std::string::npos) << Slurp(log);
+
+  // Unwritable: a read-only filesystem (root ignores permission bits, not this).
+  TempDir dir3;
+  const std::string ro = dir3.path() + "/store";
+  fs::create_directories(ro);
+  ASSERT_EQ(std::system(("mount -t tmpfs -o ro,size=1m framescope-ro " + ro).c_str()), 0)
+      << "this test mounts a tmpfs: run the tests as root (tools/dev test does)";
+  cfg = WriteConfig(dir3, "");
+  EXPECT_EQ(Wait(Spawn({"--config", cfg}, log)), 1);
+  EXPECT_NE(Slurp(log).find("store.dir = \"" + ro + "\": not writable: Read-only file system"),
+            std::string::npos)
+      << Slurp(log);
+  std::system(("umount " + ro).c_str());
 }
 
 }  // namespace
