@@ -53,7 +53,7 @@ TemporalScorer::Pending* TemporalScorer::FindPending(std::int64_t pos) {
   return nullptr;
 }
 
-void TemporalScorer::AddPending(const Pending& p, std::vector<FrameScore>&) {
+void TemporalScorer::AddPending(const Pending& p) {
   pending_[(pending_head_ + pending_count_) % pending_.size()] = p;
   ++pending_count_;
 }
@@ -178,7 +178,7 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
     p.seq = seq;
     p.segment = segment;
     p.stream_time = stream_time;
-    AddPending(p, out);
+    AddPending(p);
     EmitFinal(pos_ - 1, seq, false, out);
     return Status::Ok();
   }
@@ -217,7 +217,7 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
     p.mmd = reference_.Distance(unit_);
     p.mmd_ready = true;
   }
-  AddPending(p, out);
+  AddPending(p);
 
   const std::int64_t w = static_cast<std::int64_t>(w_), s = static_cast<std::int64_t>(s_);
   if (pos_ >= w - 1 && (pos_ - w + 1) % s == 0) {

@@ -81,7 +81,7 @@ class TemporalScorer {
 
   TemporalScorer() = default;
   Pending* FindPending(std::int64_t pos);
-  void AddPending(const Pending& p, std::vector<FrameScore>& out);
+  void AddPending(const Pending& p);  // REQUIRES: the queue is not full
   // T of the window over positions [first, first + n) (all in the ring).
   double WindowTrace(std::int64_t first, std::size_t n);
   void ApplyWindow(std::int64_t first, std::size_t n, std::int64_t centre, bool only_uncovered);
