@@ -4,7 +4,7 @@
 // the default CenterNet backbone; backbone:0 replaces it with the built-in
 // thumbnail feature, so the figure is everything but the network. The
 // counter allocs_per_frame is C++ heap allocations per frame between the
-// 100th scored frame and the end (see alloc_counter.h).
+// 100th scored frame and the end (see support/alloc_counter.h).
 #include <benchmark/benchmark.h>
 
 #include <chrono>

@@ -3,4 +3,5 @@ target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:frames
   FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(daemon_test framescoped framescope-eval)
 # Its own binary: it counts every allocation of the process.
-framescope_test(daemon_allocation_test SOURCES allocation_test.cpp LIBS framescope_daemon LABELS unit)
+framescope_test(daemon_allocation_test SOURCES allocation_test.cpp
+  LIBS framescope_daemon framescope_alloc_counter LABELS unit)

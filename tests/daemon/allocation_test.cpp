@@ -11,34 +11,12 @@
 // store come after selection).
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <chrono>
-#include <cstdlib>
-#include <new>
 #include <thread>
 
 #include "../support/temp_dir.h"
+#include "alloc_counter.h"
 #include "pipeline.h"
-
-namespace {
-std::atomic<std::uint64_t> g_allocations{0};
-}  // namespace
-
-// The replacements pair malloc with free themselves; GCC cannot see that.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-#pragma GCC diagnostic pop
 
 namespace {
 
@@ -63,9 +41,9 @@ TEST(Pipeline, CaptureToSelectionAllocatesNothingAfterWarmUp) {
     return counters.frames_scored.load();
   };
   ASSERT_GE(wait_for(400), 400u);
-  const std::uint64_t before = g_allocations.load();
+  const std::uint64_t before = framescope::bench::AllocationsSoFar();
   ASSERT_GE(wait_for(700), 700u);
-  const std::uint64_t during = g_allocations.load() - before;
+  const std::uint64_t during = framescope::bench::AllocationsSoFar() - before;
   (*p)->Join();
   EXPECT_EQ(during, 0u) << "C++ allocations between frames 400 and 700";
   EXPECT_EQ(counters.frames_scored.load(), 795u);

@@ -4,36 +4,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <atomic>
 #include <cstdio>
-#include <cstdlib>
-#include <new>
 #include <random>
 
+#include "alloc_counter.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
-
-namespace {
-// Counts every allocation of this test process. A test binary of its own,
-// so nothing else shares the counter.
-std::atomic<std::uint64_t> g_allocations{0};
-}  // namespace
-
-// The replacements pair malloc with free themselves; GCC cannot see that.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void* operator new(std::size_t n) {
-  g_allocations.fetch_add(1, std::memory_order_relaxed);
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-#pragma GCC diagnostic pop
 
 namespace framescope::valuation {
 namespace {
@@ -71,7 +47,7 @@ TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
   long rss_at_warm = 0;
   for (std::uint64_t seq = 0; seq < kFrames; ++seq) {
     if (seq == kWarmUp) {
-      allocs_at_warm = g_allocations.load();
+      allocs_at_warm = framescope::bench::AllocationsSoFar();
       rss_at_warm = RssKiB();
     }
     const bool jump = seq % 97 == 0;
@@ -84,7 +60,7 @@ TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
       for (const Decision& d : decisions) selected += d.selected;
     }
   }
-  const std::uint64_t allocs = g_allocations.load() - allocs_at_warm;
+  const std::uint64_t allocs = framescope::bench::AllocationsSoFar() - allocs_at_warm;
   const long rss_growth = RssKiB() - rss_at_warm;
   EXPECT_TRUE(scorer->reference().ready());
   EXPECT_EQ(allocs, 0u) << "allocations after warm-up";
