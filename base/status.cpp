@@ -19,6 +19,10 @@ std::string_view CodeName(Code code) {
       return "corrupt";
     case Code::kUnavailable:
       return "unavailable";
+    case Code::kTooLarge:
+      return "too large";
+    case Code::kPermissionDenied:
+      return "permission denied";
     case Code::kEndOfStream:
       return "end of stream";
     case Code::kInternal:

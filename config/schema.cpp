@@ -221,8 +221,25 @@ const Key kKeys[] = {
     FS_KEY("oracle.insecure", oracle.insecure, "skip TLS verification (lab use; warns)", nullptr),
     FS_KEY("oracle.batch_frames", oracle.batch_frames, "frames per request",
            [](const Config& c) { return IntRange(c.oracle.batch_frames, 1, 256); }),
-    FS_KEY("oracle.timeout_ms", oracle.timeout_ms, "per-request timeout",
+    FS_KEY("oracle.timeout_ms", oracle.timeout_ms, "whole-request timeout",
            [](const Config& c) { return IntRange(c.oracle.timeout_ms, 100, 600000); }),
+    FS_KEY("oracle.connect_timeout_ms", oracle.connect_timeout_ms, "TCP and TLS connect timeout",
+           [](const Config& c) { return IntRange(c.oracle.connect_timeout_ms, 100, 600000); }),
+    FS_KEY("oracle.batch_max_delay_ms", oracle.batch_max_delay_ms,
+           "a smaller batch goes once its first frame has waited this long",
+           [](const Config& c) { return IntRange(c.oracle.batch_max_delay_ms, 0, 3600000); }),
+    FS_KEY("oracle.backoff_max_ms", oracle.backoff_max_ms, "longest wait between failed attempts",
+           [](const Config& c) { return IntRange(c.oracle.backoff_max_ms, 100, 3600000); }),
+    FS_KEY("oracle.drain_timeout_ms", oracle.drain_timeout_ms,
+           "when the camera source ends: how long to keep uploading before exiting",
+           [](const Config& c) { return IntRange(c.oracle.drain_timeout_ms, 0, 86400000); }),
+    FS_KEY("oracle.client_cert", oracle.client_cert, "client certificate (PEM) for mTLS",
+           [](const Config& c) -> std::string {
+             return c.oracle.client_cert.empty() == c.oracle.client_key.empty()
+                        ? ""
+                        : "oracle.client_cert and oracle.client_key go together";
+           }),
+    FS_KEY("oracle.client_key", oracle.client_key, "client private key (PEM) for mTLS", nullptr),
 
     // [learning]
     FS_KEY("learning.classes", learning.classes, "COCO class ids the on-vehicle head detects",

@@ -112,6 +112,12 @@ Pipeline::~Pipeline() {
   Join();
 }
 
+void Pipeline::AttachUplink(std::function<void()> on_stored,
+                            const std::atomic<std::uint64_t>* uplink_extra_bytes) {
+  on_stored_ = std::move(on_stored);
+  uplink_extra_ = uplink_extra_bytes;
+}
+
 void Pipeline::Start() {
   capture_ = std::thread([this] { CaptureLoop(); });
   valuation_ = std::thread([this] { ValuationLoop(); });
@@ -291,6 +297,14 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
   StoreMax(counters_.capture_to_score_ns_max, latency);
   if (score.degenerate) counters_.frames_degenerate.fetch_add(1, std::memory_order_relaxed);
 
+  if (uplink_extra_) {
+    // Relaxed: a monotonic statistic; nothing else is read through it.
+    const std::uint64_t extra = uplink_extra_->load(std::memory_order_relaxed);
+    if (extra > uplink_extra_seen_) {
+      selector_->ChargeUplinkBytes(extra - uplink_extra_seen_);
+      uplink_extra_seen_ = extra;
+    }
+  }
   const bool paused = counters_.selection_paused.load(std::memory_order_relaxed);
   valuation::Candidate c{score.seq, score.value, score.stream_time,
                          frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
@@ -444,6 +458,7 @@ void Pipeline::SpoolLoop() {
         StoreMax(counters_.score_to_durable_ns_max, latency);
         Log(kInfo, "selected seq %llu value %.6g (%u bytes)",
             static_cast<unsigned long long>(item->record.seq), item->record.value, item->bytes);
+        if (on_stored_) on_stored_();
       } else if (id.status().code() == Code::kUnavailable) {
         pause(id.status());
         ++lost_in_episode;

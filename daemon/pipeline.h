@@ -19,6 +19,7 @@
 #pragma once
 
 #include <atomic>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -47,6 +48,14 @@ class Pipeline {
                                                   const std::string& models_dir);
   ~Pipeline();
 
+  // Optional, before Start. `on_stored` runs on the spool thread after each
+  // frame became durable (it wakes the uplink). `uplink_extra_bytes` counts,
+  // monotonically, the bytes the uplink sent beyond the JPEGs the selector
+  // already charged (headers, JSON, retries); the valuation thread charges
+  // its growth to the selector's uplink_bytes_per_hour budget, so the budget
+  // holds on the bytes actually sent. It must outlive the pipeline's threads.
+  void AttachUplink(std::function<void()> on_stored,
+                    const std::atomic<std::uint64_t>* uplink_extra_bytes);
   void Start();
   // Stops the camera; valuation and spool drain what is in flight, finalise
   // pending scores (segment end) and the selector's held frames, then end.
@@ -129,6 +138,9 @@ class Pipeline {
   bool reference_saved_ = false;
   std::vector<double> reference_rows_;  // handed to the spool thread once
   std::atomic<bool> reference_ready_{false};
+  std::function<void()> on_stored_;                             // spool thread
+  const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;  // read by the valuation thread
+  std::uint64_t uplink_extra_seen_ = 0;
 
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> capture_done_{false};

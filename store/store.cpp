@@ -50,6 +50,36 @@ CREATE TABLE reference (
   data BLOB NOT NULL
 );
 )sql",
+    // 2: the uplink (issue 4): attempts and the successful upload per frame,
+    // every upload attempt with its bytes, and the labels.
+    R"sql(
+ALTER TABLE frames ADD COLUMN attempts INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE frames ADD COLUMN upload_id INTEGER;
+CREATE TABLE uploads (
+  id            INTEGER PRIMARY KEY,
+  started_at    INTEGER NOT NULL,
+  frames        INTEGER NOT NULL,
+  bytes_up      INTEGER NOT NULL,
+  bytes_down    INTEGER NOT NULL,
+  latency_ms    INTEGER NOT NULL,
+  http_status   INTEGER NOT NULL,
+  outcome       TEXT NOT NULL CHECK (outcome IN ('labeled', 'partial', 'retry', 'rejected')),
+  model_version TEXT,
+  error         TEXT
+);
+CREATE TABLE labels (
+  id            INTEGER PRIMARY KEY,
+  frame_id      INTEGER NOT NULL REFERENCES frames (id),
+  class         INTEGER NOT NULL,
+  score         REAL NOT NULL,
+  x1            REAL NOT NULL,
+  y1            REAL NOT NULL,
+  x2            REAL NOT NULL,
+  y2            REAL NOT NULL,
+  model_version TEXT NOT NULL
+);
+CREATE INDEX labels_by_frame ON labels (frame_id);
+)sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
 
@@ -209,6 +239,18 @@ Status Store::Reconcile() {
     if (Status s = mark->Run("reconcile: marking row failed"); !s.ok()) return rollback(s);
   }
   rows->Reset();
+  // A frame claimed by an upload that never finished (the daemon stopped or
+  // was killed between claim and commit): it goes again. Uploads are
+  // at-least-once; the labels of a frame are written once, at commit.
+  auto requeue = Stmt::Prepare(db, "UPDATE frames SET state = 'pending' WHERE state = 'uploading'");
+  if (!requeue.ok()) return rollback(requeue.status());
+  if (Status s = requeue->Run("reconcile: requeueing interrupted uploads"); !s.ok())
+    return rollback(s);
+  if (int n = sqlite3_changes(db); n > 0) {
+    report_.uploads_requeued = static_cast<std::uint64_t>(n);
+    report_.notes.push_back(std::to_string(n) +
+                            " frame(s) were being uploaded when the daemon stopped: pending again");
+  }
   for (const auto& [name, matched] : files) {
     if (matched) continue;
     std::int64_t size = 0;

@@ -1,2 +1,3 @@
 add_subdirectory(eval)
 add_subdirectory(models)
+add_subdirectory(oracle)

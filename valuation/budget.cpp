@@ -46,4 +46,8 @@ void Budget::Charge(std::uint64_t bytes) {
   if (bytes_.enabled) bytes_.tokens -= static_cast<double>(bytes);
 }
 
+void Budget::ChargeBytes(std::uint64_t bytes) {
+  if (bytes_.enabled) bytes_.tokens -= static_cast<double>(bytes);
+}
+
 }  // namespace framescope::valuation

@@ -45,6 +45,7 @@ class BlockTopK final : public Selector {
 
   void Flush(std::vector<Decision>& out) override { EndBlock(out); }
   std::size_t max_held() const override { return k_; }
+  Budget& budget() override { return budget_; }
 
  private:
   // Used as the heap's "less": the heap's front (its largest element) is then
@@ -114,6 +115,7 @@ class Threshold final : public Selector {
   }
   void Flush(std::vector<Decision>&) override {}
   std::size_t max_held() const override { return 0; }
+  Budget& budget() override { return budget_; }
 
  private:
   double Quantile() {
@@ -145,6 +147,7 @@ class RandomPolicy final : public Selector {
   }
   void Flush(std::vector<Decision>&) override {}
   std::size_t max_held() const override { return 0; }
+  Budget& budget() override { return budget_; }
 
  private:
   double rate_;
@@ -167,6 +170,7 @@ class Periodic final : public Selector {
   }
   void Flush(std::vector<Decision>&) override {}
   std::size_t max_held() const override { return 0; }
+  Budget& budget() override { return budget_; }
 
  private:
   std::uint64_t period_;

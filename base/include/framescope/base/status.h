@@ -20,6 +20,8 @@ enum class Code {
   kIo,               // a read or write failed
   kCorrupt,          // data that exists but cannot be decoded (a bad frame, a non-model)
   kUnavailable,      // recoverable: try again later (device gone, no signal)
+  kTooLarge,         // over a size or count limit (a request body, a batch)
+  kPermissionDenied, // credentials missing or refused (a token, a certificate)
   kEndOfStream,      // a source has no more frames
   kInternal,         // a broken invariant: a bug
 };
@@ -62,6 +64,12 @@ inline Status Corrupt(std::string m) {
 }
 inline Status Unavailable(std::string m) {
   return {Code::kUnavailable, std::move(m)};
+}
+inline Status TooLarge(std::string m) {
+  return {Code::kTooLarge, std::move(m)};
+}
+inline Status PermissionDenied(std::string m) {
+  return {Code::kPermissionDenied, std::move(m)};
 }
 inline Status EndOfStream(std::string m) {
   return {Code::kEndOfStream, std::move(m)};

@@ -86,6 +86,12 @@ struct OracleConfig {
   bool insecure = false;
   std::int64_t batch_frames = 16;
   std::int64_t timeout_ms = 30000;
+  std::int64_t connect_timeout_ms = 5000;
+  std::int64_t batch_max_delay_ms = 2000;
+  std::int64_t backoff_max_ms = 60000;
+  std::int64_t drain_timeout_ms = 60000;
+  std::string client_cert;
+  std::string client_key;
 };
 
 struct LearningConfig {

@@ -47,6 +47,7 @@ struct ReconcileReport {
   std::uint64_t files_adopted = 0;      // complete JPEGs without a row: recorded 'pending'
   std::uint64_t files_quarantined = 0;  // unreadable or not JPEG: moved to quarantine/, not deleted
   std::uint64_t temp_files_removed = 0;  // never renamed into place: never counted
+  std::uint64_t uploads_requeued = 0;    // 'uploading' at start: back to 'pending'
   std::vector<std::string> notes;
 };
 
@@ -75,7 +76,7 @@ class Store {
 
   // All rows, oldest first (tests and tools; not for the hot path).
   Result<std::vector<StoredFrame>> List();
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
  private:
   class Impl;

@@ -47,6 +47,9 @@ class Budget {
   bool Allows(std::chrono::nanoseconds now, std::uint64_t bytes);
   // Takes this frame from the buckets. REQUIRES: Allows(now, bytes) just returned true.
   void Charge(std::uint64_t bytes);
+  // Bytes that went up beyond what Charge counted (request headers, retries):
+  // the byte bucket may go negative, and later frames wait for the refill.
+  void ChargeBytes(std::uint64_t bytes);
 
  private:
   struct Bucket {
@@ -69,6 +72,11 @@ class Selector {
   // How many frames the policy may hold undecided at once.
   virtual std::size_t max_held() const = 0;
   std::size_t max_decisions_per_call() const { return max_held() + 1; }
+  // The uplink measured more bytes than the frames' JPEGs (see Budget::ChargeBytes).
+  void ChargeUplinkBytes(std::uint64_t bytes) { budget().ChargeBytes(bytes); }
+
+ protected:
+  virtual Budget& budget() = 0;
 };
 
 Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& config);

@@ -1,0 +1,60 @@
+// The oracle's detector: CenterNet-MobileNetV3 (COCO, 80 classes;
+// docs/models.md) run by OpenCV DNN, decoded as CenterNet does:
+//   input 512x512 RGB 0..255; heatmaps `keypoints` [80, 128, 128] on a
+//   stride-4 grid; a peak is a cell equal to the maximum of its 3x3
+//   neighbourhood and at least `score_threshold`; the best `max_detections`
+//   peaks over all classes become boxes (x1, y1, x2, y2) =
+//   (4x - wh0, 4y - wh1, 4x + wh2, 4y + wh3) in input pixels, scaled to the
+//   image and clipped to it; then class-wise NMS at `nms_iou`.
+//
+// Thread-safety: a Detector is used by one thread at a time (cv::dnn::Net
+// keeps per-call state); the server gives every worker its own.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "framescope/base/status.h"
+#include "framescope/oracle/oip.h"
+
+namespace cv {
+class Mat;
+}
+
+namespace framescope::oracle {
+
+struct DetectorOptions {
+  std::string model_path;  // centernet.onnx
+  float score_threshold = 0.3f;
+  float nms_iou = 0.5f;
+  int max_detections = 100;
+};
+
+class Detector {
+ public:
+  static Result<std::unique_ptr<Detector>> Load(const DetectorOptions& options);
+  ~Detector();
+
+  // Detections in `image`'s pixels, best first, with Detection::image = 0.
+  std::vector<Detection> Detect(const cv::Mat& bgr);
+  // Decodes a JPEG (or any image OpenCV reads) first; kCorrupt when it is
+  // not one, naming why.
+  Result<std::vector<Detection>> DetectEncoded(std::span<const std::uint8_t> bytes);
+
+  // "centernet-mbv3-<first 12 hex digits of the model file's sha256>".
+  const std::string& version() const { return version_; }
+
+ private:
+  class Impl;
+  Detector(std::unique_ptr<Impl> impl, std::string version);
+  std::unique_ptr<Impl> impl_;
+  std::string version_;
+};
+
+// Intersection over union of two boxes (0 when either is empty).
+float Iou(const Detection& a, const Detection& b);
+
+}  // namespace framescope::oracle

@@ -1,0 +1,77 @@
+// The reference labelling oracle: an HTTPS server of the Open Inference
+// Protocol (docs/oracle-protocol.md) that labels JPEGs with the CenterNet
+// detector. `framescope-oracle` (tools/oracle) is a thin main around it.
+//
+//   GET  /v2/health/live, /v2/health/ready   no token needed (probes)
+//   GET  /v2/models/{model}                   metadata
+//   GET  /v2/models/{model}/ready
+//   POST /v2/models/{model}/infer             labels a batch
+//
+// Limits, each answered with its HTTP status and an OIP error body naming it:
+// a body over max_body_bytes or a batch over max_images: 413; inference
+// queue full (queue_depth requests waiting for a worker): 503 with
+// Retry-After; bad or missing token: 401; malformed headers or JSON: 400. A
+// JPEG that does not decode fails that image (ERRORS[i]), not the batch.
+//
+// Threads: `connection_threads` read and write HTTP (connections beyond
+// them wait in a bounded queue, then in the kernel's listen backlog);
+// `workers` threads each own a Detector and run the inferences.
+// Thread-safety: Create and the destructor on one thread; Run blocks that
+// thread until Stop, which any thread may call.
+#pragma once
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include "framescope/base/status.h"
+#include "framescope/oracle/detector.h"
+#include "framescope/oracle/oip.h"
+
+namespace framescope::oracle {
+
+struct ServerOptions {
+  std::string host = "127.0.0.1";
+  int port = 8443;  // 0: any free port (see Server::port)
+  std::string cert_file;
+  std::string key_file;
+  std::string client_ca_file;  // non-empty: mTLS, clients must present a certificate it signed
+  std::string token;           // required bearer token; empty only with allow_no_token
+  bool allow_no_token = false;
+  std::string model_name = "framescope-oracle";
+  int workers = 2;
+  std::size_t queue_depth = 8;
+  int connection_threads = 8;
+  std::size_t max_body_bytes = 64u << 20;
+  RequestLimits limits;
+  int retry_after_s = 1;
+  int read_timeout_s = 30;
+  DetectorOptions detector;
+  // One line per request; called from connection threads, must be thread-safe.
+  std::function<void(std::string_view line)> log;
+};
+
+class Server {
+ public:
+  // Loads one detector per worker and binds the port; errors name the file
+  // or the address at fault.
+  static Result<std::unique_ptr<Server>> Create(const ServerOptions& options);
+  ~Server();
+  Server(const Server&) = delete;
+  Server& operator=(const Server&) = delete;
+
+  int port() const;
+  const std::string& model_version() const;
+  // Serves until Stop.
+  Status Run();
+  void Stop();
+
+ private:
+  class Impl;
+  explicit Server(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace framescope::oracle

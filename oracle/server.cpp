@@ -1,0 +1,346 @@
+#include "framescope/oracle/server.h"
+
+#include <httplib.h>
+#include <unistd.h>
+
+#include <cerrno>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace framescope::oracle {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// httplib's connection pool with a bounded backlog: when every thread is
+// busy and `capacity` connections wait, enqueue blocks the accept loop, so
+// further clients wait in the kernel's listen backlog instead of in memory.
+class BoundedTaskQueue : public httplib::TaskQueue {
+ public:
+  BoundedTaskQueue(int threads, std::size_t capacity) : capacity_(capacity) {
+    for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { Work(); });
+  }
+  ~BoundedTaskQueue() override { shutdown(); }
+
+  void enqueue(std::function<void()> fn) override {
+    std::unique_lock lock(mu_);
+    not_full_.wait(lock, [&] { return tasks_.size() < capacity_ || stop_; });
+    if (stop_) return;
+    tasks_.push_back(std::move(fn));
+    not_empty_.notify_one();
+  }
+  void shutdown() override {
+    {
+      std::lock_guard lock(mu_);
+      if (stop_) return;
+      stop_ = true;
+    }
+    not_empty_.notify_all();
+    not_full_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+
+ private:
+  void Work() {
+    while (true) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mu_);
+        not_empty_.wait(lock, [&] { return !tasks_.empty() || stop_; });
+        if (tasks_.empty()) return;  // stopping, and nothing left to close
+        fn = std::move(tasks_.front());
+        tasks_.pop_front();
+        not_full_.notify_one();
+      }
+      fn();
+    }
+  }
+  const std::size_t capacity_;
+  std::mutex mu_;
+  std::condition_variable not_empty_, not_full_;
+  std::deque<std::function<void()>> tasks_;  // at most capacity_
+  std::vector<std::thread> threads_;
+  bool stop_ = false;
+};
+
+// One request waiting for, or being run by, a worker.
+struct Job {
+  const InferRequest* request = nullptr;
+  InferResponse* response = nullptr;
+  bool done = false;
+};
+
+// Requests waiting for a detector: at most `depth`, else the caller answers 503.
+class InferenceQueue {
+ public:
+  explicit InferenceQueue(std::size_t depth) : depth_(depth) {}
+  bool TryPush(Job* job) {
+    std::lock_guard lock(mu_);
+    if (stop_ || jobs_.size() >= depth_) return false;
+    jobs_.push_back(job);
+    cv_.notify_all();
+    return true;
+  }
+  // Worker side: the next job, or nullptr when stopping.
+  Job* Pop() {
+    std::unique_lock lock(mu_);
+    cv_.wait(lock, [&] { return !jobs_.empty() || stop_; });
+    if (jobs_.empty()) return nullptr;
+    Job* j = jobs_.front();
+    jobs_.pop_front();
+    return j;
+  }
+  void Complete(Job* job) {
+    std::lock_guard lock(mu_);
+    job->done = true;
+    done_cv_.notify_all();
+  }
+  void Wait(Job* job) {
+    std::unique_lock lock(mu_);
+    done_cv_.wait(lock, [&] { return job->done; });
+  }
+  void Stop() {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+    cv_.notify_all();
+  }
+
+ private:
+  const std::size_t depth_;
+  std::mutex mu_;
+  std::condition_variable cv_, done_cv_;
+  std::deque<Job*> jobs_;
+  bool stop_ = false;
+};
+
+bool ConstantTimeEqual(std::string_view a, std::string_view b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    diff |= static_cast<unsigned char>(a[i] ^ (i < b.size() ? b[i] : 0));
+  return diff == 0;
+}
+
+// What the logger prints about the request this connection thread handles.
+struct RequestInfo {
+  Clock::time_point start{};
+  std::size_t images = 0, detections = 0;
+};
+thread_local RequestInfo t_request;
+
+void SetError(httplib::Response& res, int status, std::string_view message) {
+  res.status = status;
+  res.set_content(EncodeError(message), "application/json");
+}
+
+}  // namespace
+
+class Server::Impl {
+ public:
+  explicit Impl(const ServerOptions& o) : options(o), queue(o.queue_depth) {}
+
+  void Worker(Detector& detector) {
+    while (Job* job = queue.Pop()) {
+      const InferRequest& req = *job->request;
+      InferResponse& resp = *job->response;
+      resp.errors.assign(req.images.size(), "");
+      for (std::size_t i = 0; i < req.images.size(); ++i) {
+        auto dets = detector.DetectEncoded(req.images[i]);
+        if (!dets.ok()) {
+          resp.errors[i] = dets.status().message();
+          continue;
+        }
+        for (Detection d : *dets) {
+          d.image = static_cast<std::int32_t>(i);
+          resp.detections.push_back(d);
+        }
+      }
+      queue.Complete(job);
+    }
+  }
+
+  bool Authorized(const httplib::Request& req, httplib::Response& res) {
+    if (options.token.empty()) return true;  // allow_no_token
+    const std::string h = req.get_header_value("Authorization");
+    constexpr std::string_view kBearer = "Bearer ";
+    if (h.size() > kBearer.size() && std::string_view(h).substr(0, kBearer.size()) == kBearer &&
+        ConstantTimeEqual(std::string_view(h).substr(kBearer.size()), options.token))
+      return true;
+    res.set_header("WWW-Authenticate", "Bearer");
+    SetError(res, 401, h.empty() ? "missing bearer token" : "bearer token refused");
+    return false;
+  }
+
+  bool KnownModel(const httplib::Request& req, httplib::Response& res) {
+    if (req.matches[1] == options.model_name) return true;
+    SetError(res, 404, "unknown model '" + std::string(req.matches[1]) + "' (this server has '" +
+                           options.model_name + "')");
+    return false;
+  }
+
+  void Infer(const httplib::Request& req, httplib::Response& res) {
+    if (!KnownModel(req, res) || !Authorized(req, res)) return;
+    std::optional<std::string_view> header_length;
+    std::string hl;
+    if (req.has_header(std::string(kHeaderLengthField))) {
+      hl = req.get_header_value(std::string(kHeaderLengthField));
+      header_length = hl;
+    }
+    auto parsed = ParseInferRequest(req.body, header_length, options.limits);
+    if (!parsed.ok()) {
+      SetError(res, parsed.status().code() == Code::kTooLarge ? 413 : 400,
+               parsed.status().message());
+      return;
+    }
+    InferResponse resp;
+    resp.model_name = options.model_name;
+    resp.model_version = version;
+    resp.id = parsed->id;
+    Job job{&*parsed, &resp, false};
+    if (!queue.TryPush(&job)) {
+      res.set_header("Retry-After", std::to_string(options.retry_after_s));
+      SetError(res, 503,
+               "inference queue full (" + std::to_string(options.queue_depth) + " waiting)");
+      return;
+    }
+    queue.Wait(&job);
+    t_request.images = parsed->images.size();
+    t_request.detections = resp.detections.size();
+    Encoded e = EncodeInferResponse(resp, parsed->binary_output);
+    if (e.header_length) {
+      res.set_header(std::string(kHeaderLengthField), std::to_string(*e.header_length));
+      res.set_content(std::move(e.body), "application/octet-stream");
+    } else {
+      res.set_content(std::move(e.body), "application/json");
+    }
+  }
+
+  void Log(const httplib::Request& req, const httplib::Response& res) {
+    if (!options.log) return;
+    char latency[32] = "-";
+    if (t_request.start != Clock::time_point{})
+      std::snprintf(latency, sizeof latency, "%.1f",
+                    std::chrono::duration<double, std::milli>(Clock::now() - t_request.start).count());
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "%s %s %d images=%zu detections=%zu bytes_in=%zu bytes_out=%zu latency_ms=%s "
+                  "from=%s",
+                  req.method.c_str(), req.path.substr(0, 128).c_str(), res.status, t_request.images,
+                  t_request.detections, req.body.size(), res.body.size(), latency,
+                  req.remote_addr.c_str());
+    options.log(line);
+    t_request = {};
+  }
+
+  ServerOptions options;
+  std::string version;
+  InferenceQueue queue;
+  std::vector<std::unique_ptr<Detector>> detectors;
+  std::vector<std::thread> workers;
+  std::unique_ptr<httplib::SSLServer> http;
+  int port = 0;
+};
+
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Server::~Server() {
+  Stop();
+  impl_->queue.Stop();
+  for (auto& w : impl_->workers) w.join();
+}
+
+Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
+  if (o.token.empty() && !o.allow_no_token)
+    return InvalidArgument("no bearer token configured (refusing to serve without one)");
+  if (o.workers < 1 || o.queue_depth < 1 || o.connection_threads < 1)
+    return InvalidArgument("workers, queue depth and connection threads must be >= 1");
+  auto impl = std::make_unique<Impl>(o);
+  for (int i = 0; i < o.workers; ++i) {
+    auto d = Detector::Load(o.detector);
+    if (!d.ok()) return d.status();
+    impl->detectors.push_back(std::move(d).value());
+  }
+  impl->version = impl->detectors[0]->version();
+  for (auto* f : {&o.cert_file, &o.key_file})
+    if (::access(f->c_str(), R_OK) != 0)
+      return ErrnoStatus("TLS: cannot read '" + *f + "'", errno);
+  impl->http = std::make_unique<httplib::SSLServer>(
+      o.cert_file.c_str(), o.key_file.c_str(),
+      o.client_ca_file.empty() ? nullptr : o.client_ca_file.c_str());
+  if (!impl->http->is_valid())
+    return InvalidArgument("TLS: '" + o.cert_file + "' and '" + o.key_file +
+                           "' are not a usable certificate and key" +
+                           (o.client_ca_file.empty() ? "" : " (or '" + o.client_ca_file +
+                                                                "' is not a CA bundle)"));
+  Impl* m = impl.get();
+  httplib::SSLServer& http = *m->http;
+  http.new_task_queue = [threads = o.connection_threads] {
+    return new BoundedTaskQueue(threads, static_cast<std::size_t>(threads) * 4);
+  };
+  http.set_payload_max_length(o.max_body_bytes);
+  http.set_read_timeout(o.read_timeout_s, 0);
+  http.set_write_timeout(o.read_timeout_s, 0);
+  http.set_keep_alive_max_count(1000);
+  http.set_tcp_nodelay(true);
+  http.set_pre_routing_handler([](const httplib::Request&, httplib::Response&) {
+    t_request = {};
+    t_request.start = Clock::now();
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
+  http.set_logger([m](const httplib::Request& req, const httplib::Response& res) { m->Log(req, res); });
+  http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    const char* what = res.status == 413   ? "request body too large"
+                       : res.status == 404 ? "no such endpoint"
+                       : res.status == 400 ? "malformed HTTP request"
+                                           : "error";
+    SetError(res, res.status, what);
+  });
+  http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
+    SetError(res, 500, "internal error");
+  });
+  http.Get("/v2/health/live", [](const httplib::Request&, httplib::Response& res) { res.status = 200; });
+  http.Get("/v2/health/ready", [](const httplib::Request&, httplib::Response& res) { res.status = 200; });
+  http.Get(R"(/v2/models/([^/]+))", [m](const httplib::Request& req, httplib::Response& res) {
+    if (!m->KnownModel(req, res) || !m->Authorized(req, res)) return;
+    std::string meta =
+        R"({"name":")" + m->options.model_name + R"(","versions":[")" + m->version +
+        R"("],"platform":"framescope-oracle","inputs":[{"name":"IMAGES","datatype":"BYTES","shape":[-1]}],)"
+        R"("outputs":[{"name":"DETECTIONS","datatype":"FP32","shape":[-1,7]},)"
+        R"({"name":"ERRORS","datatype":"BYTES","shape":[-1]}]})";
+    res.set_content(meta, "application/json");
+  });
+  http.Get(R"(/v2/models/([^/]+)/ready)", [m](const httplib::Request& req, httplib::Response& res) {
+    if (m->KnownModel(req, res) && m->Authorized(req, res)) res.status = 200;
+  });
+  http.Post(R"(/v2/models/([^/]+)/infer)",
+            [m](const httplib::Request& req, httplib::Response& res) { m->Infer(req, res); });
+
+  if (o.port == 0) {
+    m->port = http.bind_to_any_port(o.host);
+    if (m->port <= 0) return Unavailable("cannot bind " + o.host + " to a free port");
+  } else {
+    if (!http.bind_to_port(o.host, o.port))
+      return ErrnoStatus("cannot bind " + o.host + ":" + std::to_string(o.port), errno);
+    m->port = o.port;
+  }
+  for (auto& d : m->detectors) m->workers.emplace_back([m, det = d.get()] { m->Worker(*det); });
+  return std::unique_ptr<Server>(new Server(std::move(impl)));
+}
+
+int Server::port() const { return impl_->port; }
+const std::string& Server::model_version() const { return impl_->version; }
+
+Status Server::Run() {
+  if (!impl_->http->listen_after_bind()) return Unavailable("the server stopped listening");
+  return Status::Ok();
+}
+
+void Server::Stop() { impl_->http->stop(); }
+
+}  // namespace framescope::oracle

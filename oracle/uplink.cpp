@@ -1,0 +1,348 @@
+#include "framescope/oracle/uplink.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+
+#include "framescope/base/unique_fd.h"
+
+namespace framescope::oracle {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+constexpr int kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6;
+constexpr milliseconds kIdlePoll{1000};  // re-count pending even without a Wake
+
+std::int64_t WallMs() {
+  return std::chrono::duration_cast<milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+Status ReadFile(const std::string& path, std::vector<std::uint8_t>& out) {
+  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd.valid()) return ErrnoStatus("cannot open '" + path + "'", errno);
+  struct stat st;
+  if (::fstat(fd.get(), &st) != 0) return ErrnoStatus("cannot stat '" + path + "'", errno);
+  out.resize(static_cast<std::size_t>(st.st_size));
+  std::size_t got = 0;
+  while (got < out.size()) {
+    ssize_t n = ::read(fd.get(), out.data() + got, out.size() - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return ErrnoStatus("cannot read '" + path + "'", n < 0 ? errno : EIO);
+    got += static_cast<std::size_t>(n);
+  }
+  return Status::Ok();
+}
+
+std::string Bytes(std::uint64_t n) {
+  char buf[32];
+  if (n >= (1u << 20))
+    std::snprintf(buf, sizeof buf, "%.1f MiB", static_cast<double>(n) / (1 << 20));
+  else if (n >= 1024)
+    std::snprintf(buf, sizeof buf, "%.1f KiB", static_cast<double>(n) / 1024);
+  else
+    std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(n));
+  return buf;
+}
+
+}  // namespace
+
+Uplink::Uplink(const UplinkOptions& options, std::unique_ptr<Client> client,
+               std::unique_ptr<store::UploadQueue> queue)
+    : options_(options),
+      client_(std::move(client)),
+      queue_(std::move(queue)),
+      batch_limit_(static_cast<std::size_t>(options.batch_frames)),
+      rng_(options.seed * 0x9E3779B97F4A7C15ull + 1) {}
+
+Uplink::~Uplink() {
+  RequestStop();
+  Join();
+}
+
+Result<std::unique_ptr<Uplink>> Uplink::Create(const UplinkOptions& options) {
+  std::unique_ptr<Uplink> u(new Uplink(options, nullptr, nullptr));
+  ClientOptions c = options.client;
+  c.cancel = &u->cancel_;  // the Uplink owns the flag; its address is stable
+  auto client = Client::Create(c);
+  if (!client.ok()) return client.status();
+  auto queue = store::UploadQueue::Open(options.store_dir);
+  if (!queue.ok()) return queue.status();
+  u->client_ = std::move(client).value();
+  u->queue_ = std::move(queue).value();
+  return u;
+}
+
+void Uplink::Start() { thread_ = std::thread([this] { Loop(); }); }
+
+void Uplink::Wake() {
+  std::lock_guard lock(mu_);
+  woken_ = true;
+  cv_.notify_one();
+}
+
+void Uplink::Drain(Clock::time_point deadline) {
+  std::lock_guard lock(mu_);
+  draining_ = true;
+  drain_deadline_ = deadline;
+  cv_.notify_one();
+}
+
+void Uplink::RequestStop() {
+  {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+    cv_.notify_one();
+  }
+  // Relaxed: the client only polls it; the mutex above orders the rest.
+  cancel_.store(true, std::memory_order_relaxed);
+}
+
+void Uplink::Join() {
+  if (thread_.joinable()) thread_.join();
+}
+
+Status Uplink::error() const {
+  std::lock_guard lock(error_mu_);
+  return error_;
+}
+
+void Uplink::Log(int priority, const std::string& message) const {
+  if (options_.log) options_.log(priority, message);
+}
+
+void Uplink::WaitFor(milliseconds d) {
+  std::unique_lock lock(mu_);
+  cv_.wait_for(lock, d, [&] { return stop_ || woken_ || draining_; });
+  woken_ = false;
+}
+
+milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
+  const int shift = std::min(failures_in_row_, 20);
+  const std::int64_t cap =
+      std::min<std::int64_t>(options_.backoff_max_ms, options_.backoff_initial_ms << shift);
+  // xorshift64: jitter only, no need for more.
+  rng_ ^= rng_ << 13;
+  rng_ ^= rng_ >> 7;
+  rng_ ^= rng_ << 17;
+  // Full jitter over [cap/2, cap]: spreads a fleet's retries, keeps a floor.
+  std::int64_t wait = cap / 2 + static_cast<std::int64_t>(rng_ % static_cast<std::uint64_t>(cap / 2 + 1));
+  if (retry_after_s) wait = std::max(wait, *retry_after_s * 1000);
+  return milliseconds(std::min<std::int64_t>(wait, std::max<std::int64_t>(options_.backoff_max_ms, 1000)));
+}
+
+void Uplink::Loop() {
+  // When the oldest frame not yet sent was first seen (batch_max_delay_ms).
+  Clock::time_point first_pending{};
+  bool have_first_pending = false;
+  Clock::time_point next_attempt = Clock::now();
+  while (true) {
+    bool draining;
+    Clock::time_point deadline;
+    {
+      std::lock_guard lock(mu_);
+      if (stop_) break;
+      draining = draining_;
+      deadline = drain_deadline_;
+    }
+    const auto now = Clock::now();
+    auto pending = queue_->CountPending();
+    if (!pending.ok()) {
+      std::lock_guard lock(error_mu_);
+      error_ = pending.status();
+      break;
+    }
+    stats_.frames_pending.store(static_cast<std::uint64_t>(*pending), std::memory_order_relaxed);
+    if (*pending == 0) {
+      if (draining) break;
+      have_first_pending = false;
+      WaitFor(kIdlePoll);
+      continue;
+    }
+    if (draining && now >= deadline) {
+      Log(kWarning, "uplink: drain timed out with " + std::to_string(*pending) +
+                        " frame(s) pending; they stay in the store for the next start");
+      break;
+    }
+    if (!have_first_pending) {
+      first_pending = now;
+      have_first_pending = true;
+    }
+    if (now < next_attempt) {
+      WaitFor(std::chrono::duration_cast<milliseconds>(next_attempt - now) + milliseconds(1));
+      continue;
+    }
+    if (stats_.state.load(std::memory_order_relaxed) == 2) {
+      // Circuit open: probe before posting anything.
+      Reply probe = client_->Ready();
+      if (!probe.status.ok()) {
+        ++failures_in_row_;
+        next_attempt = Clock::now() + NextBackoff(probe.retry_after_s);
+        continue;
+      }
+      Log(kNotice, "uplink: oracle ready again; trying one batch");
+    }
+    const auto waited = std::chrono::duration_cast<milliseconds>(now - first_pending);
+    if (!draining && *pending < options_.batch_frames &&
+        waited.count() < options_.batch_max_delay_ms) {
+      WaitFor(milliseconds(options_.batch_max_delay_ms) - waited + milliseconds(1));
+      continue;
+    }
+    std::size_t limit = std::min(static_cast<std::size_t>(options_.batch_frames), batch_limit_);
+    if (one_by_one_ > 0) limit = 1;
+    bool transient = false;
+    Status s = UploadBatch(limit, transient);
+    if (!s.ok()) {
+      Log(kErr, "uplink: " + s.message());
+      std::lock_guard lock(error_mu_);
+      error_ = s;
+      break;
+    }
+    have_first_pending = false;
+    if (transient) {
+      ++failures_in_row_;
+      const bool open = failures_in_row_ >= options_.breaker_failures;
+      if (open && stats_.state.load(std::memory_order_relaxed) != 2)
+        Log(kWarning, "uplink: circuit open after " + std::to_string(failures_in_row_) +
+                          " failed attempts; probing /v2/health/ready until the oracle answers");
+      stats_.state.store(open ? 2 : 1, std::memory_order_relaxed);
+      next_attempt = Clock::now() + NextBackoff(pending_retry_after_);
+    } else {
+      if (failures_in_row_ > 0)
+        Log(kNotice, "uplink: oracle back after " + std::to_string(failures_in_row_) +
+                         " failed attempt(s)");
+      failures_in_row_ = 0;
+      episode_error_.clear();
+      stats_.state.store(0, std::memory_order_relaxed);
+      next_attempt = Clock::now();
+    }
+    pending_retry_after_.reset();
+  }
+  done_.store(true, std::memory_order_release);
+}
+
+Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
+  auto claimed = queue_->Claim(max_frames);
+  if (!claimed.ok()) return claimed.status();
+  std::vector<store::PendingFrame>& frames = *claimed;
+  if (frames.empty()) return Status::Ok();
+  std::vector<store::FrameOutcome> outcomes(frames.size());
+  std::vector<std::vector<std::uint8_t>> jpegs(frames.size());
+  std::vector<std::span<const std::uint8_t>> images;
+  std::vector<std::size_t> sent;  // index in `frames` of each image sent
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    outcomes[i].id = frames[i].id;
+    if (Status r = ReadFile(frames[i].jpeg_path, jpegs[i]); !r.ok()) {
+      outcomes[i].outcome = store::Outcome::kRejected;  // nothing to send, ever
+      outcomes[i].reason = r.message();
+      continue;
+    }
+    images.emplace_back(jpegs[i]);
+    sent.push_back(i);
+  }
+  store::UploadRecord rec;
+  rec.started_at_ms = WallMs();
+  Reply reply;
+  if (!images.empty()) {
+    reply = client_->Infer(images);
+    rec.bytes_up = reply.bytes_up;
+    rec.bytes_down = reply.bytes_down;
+    rec.latency_ms = reply.latency_ms;
+    rec.http_status = reply.http_status;
+    rec.model_version = reply.response.model_version;
+    if (!reply.status.ok()) rec.error = reply.status.message();
+  }
+  const Code code = reply.status.code();
+  const std::size_t n = sent.size();
+  for (std::size_t k = 0; k < n; ++k) {
+    store::FrameOutcome& o = outcomes[sent[k]];
+    if (reply.status.ok()) {
+      const std::string& err = reply.response.errors[k];
+      if (!err.empty()) {
+        o.outcome = store::Outcome::kRejected;
+        o.reason = err;
+      } else {
+        o.outcome = store::Outcome::kLabeled;
+      }
+    } else if ((code == Code::kTooLarge || code == Code::kInvalidArgument) && n == 1) {
+      o.outcome = store::Outcome::kRejected;
+      o.reason = reply.status.message();
+    } else {
+      o.outcome = store::Outcome::kRetry;
+    }
+  }
+  std::size_t labels = 0;
+  if (reply.status.ok()) {
+    for (const Detection& d : reply.response.detections) {
+      store::FrameOutcome& o = outcomes[sent[static_cast<std::size_t>(d.image)]];
+      if (o.outcome != store::Outcome::kLabeled) continue;
+      o.labels.push_back({d.class_id, d.score, d.x1, d.y1, d.x2, d.y2});
+      ++labels;
+    }
+  }
+  auto finished = queue_->Finish(rec, outcomes);
+  if (!finished.ok()) return finished.status();
+
+  stats_.bytes_up.fetch_add(static_cast<std::uint64_t>(rec.bytes_up), std::memory_order_relaxed);
+  std::int64_t first_time_jpegs = 0;
+  for (std::size_t k = 0; k < sent.size(); ++k)
+    if (frames[sent[k]].attempts == 1) first_time_jpegs += frames[sent[k]].jpeg_bytes;
+  if (rec.bytes_up > first_time_jpegs)
+    stats_.bytes_up_beyond_jpegs.fetch_add(static_cast<std::uint64_t>(rec.bytes_up - first_time_jpegs),
+                                           std::memory_order_relaxed);
+  stats_.bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down), std::memory_order_relaxed);
+  std::size_t labeled = 0, rejected = 0;
+  for (const auto& o : outcomes) {
+    labeled += o.outcome == store::Outcome::kLabeled;
+    rejected += o.outcome == store::Outcome::kRejected;
+    if (o.outcome == store::Outcome::kRejected)
+      Log(kWarning, "uplink: frame " + std::to_string(o.id) + " failed: " + o.reason);
+  }
+  stats_.frames_labeled.fetch_add(labeled, std::memory_order_relaxed);
+  stats_.frames_rejected.fetch_add(rejected, std::memory_order_relaxed);
+  stats_.labels.fetch_add(labels, std::memory_order_relaxed);
+  if (one_by_one_ > 0 && frames.size() == 1) --one_by_one_;
+
+  if (reply.status.ok() || images.empty()) {
+    stats_.uploads_ok.fetch_add(1, std::memory_order_relaxed);
+    char line[256];
+    std::snprintf(line, sizeof line,
+                  "uplink: batch of %zu labelled: %zu labels, %zu rejected, up %s, down %s, %lld ms, "
+                  "model %s",
+                  n, labels, rejected, Bytes(static_cast<std::uint64_t>(rec.bytes_up)).c_str(),
+                  Bytes(static_cast<std::uint64_t>(rec.bytes_down)).c_str(),
+                  static_cast<long long>(rec.latency_ms), rec.model_version.c_str());
+    Log(kInfo, line);
+    return Status::Ok();
+  }
+  stats_.uploads_failed.fetch_add(1, std::memory_order_relaxed);
+  if (code == Code::kTooLarge && n > 1) {
+    batch_limit_ = std::max<std::size_t>(1, n / 2);
+    Log(kWarning, "uplink: " + reply.status.message() + "; batches now at most " +
+                      std::to_string(batch_limit_) + " frames");
+    return Status::Ok();
+  }
+  if (code == Code::kInvalidArgument && n > 1) {
+    one_by_one_ = n;
+    Log(kWarning, "uplink: " + reply.status.message() + "; retrying these " + std::to_string(n) +
+                      " frames one by one");
+    return Status::Ok();
+  }
+  if (code == Code::kTooLarge || code == Code::kInvalidArgument) return Status::Ok();
+  transient = true;
+  // Once per episode (and again if the reason changes), not once per attempt.
+  if (reply.status.message() != episode_error_) {
+    episode_error_ = reply.status.message();
+    Log(kWarning, "uplink: " + episode_error_ + " (frames stay pending; retrying with back-off)");
+  }
+  pending_retry_after_ = reply.retry_after_s;
+  return Status::Ok();
+}
+
+}  // namespace framescope::oracle
