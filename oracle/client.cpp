@@ -95,7 +95,9 @@ class Client::Impl {
     curl_easy_getinfo(c, CURLINFO_HEADER_SIZE, &response_header_bytes);
     curl_easy_getinfo(c, CURLINFO_SIZE_UPLOAD_T, &up);
     curl_easy_getinfo(c, CURLINFO_SIZE_DOWNLOAD_T, &down);
-    r.bytes_up = request_header_bytes + up;
+    // A small POST body goes out in the same buffer as the headers, and then
+    // CURLINFO_REQUEST_SIZE already counts it; a large one does not.
+    r.bytes_up = request_header_bytes >= up ? request_header_bytes : request_header_bytes + up;
     r.bytes_down = response_header_bytes + down;
     if (curl_easy_getinfo(c, CURLINFO_RETRY_AFTER, &retry_after) == CURLE_OK && retry_after > 0)
       r.retry_after_s = retry_after;

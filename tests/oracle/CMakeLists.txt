@@ -3,3 +3,5 @@ framescope_test(detector_test SOURCES detector_test.cpp LIBS framescope_oracle o
   opencv_imgcodecs LABELS unit)
 framescope_test(server_test SOURCES server_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB
   opencv_videoio opencv_imgcodecs LABELS unit)
+framescope_test(uplink_test SOURCES uplink_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB
+  LABELS unit)

@@ -91,6 +91,7 @@ TEST_F(ServerTest, LabelsABatchAndFailsOnlyTheBadImage) {
   std::int64_t jpeg_bytes = 0;
   for (const auto& j : jpegs) jpeg_bytes += static_cast<std::int64_t>(j.size());
   EXPECT_GT(r.bytes_up, jpeg_bytes);
+  EXPECT_LT(r.bytes_up, jpeg_bytes + 2048);  // JSON header, HTTP headers, 4 bytes per image
   EXPECT_GT(r.bytes_down, 0);
 }
 

@@ -1,1 +1,3 @@
 framescope_test(store_test SOURCES store_test.cpp LIBS framescope_store LABELS unit)
+framescope_test(upload_queue_test SOURCES upload_queue_test.cpp LIBS framescope_store
+  LABELS unit)
