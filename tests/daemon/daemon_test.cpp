@@ -15,6 +15,7 @@
 #include <sstream>
 #include <thread>
 
+#include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 #include "framescope/store/store.h"
@@ -34,48 +35,13 @@ std::string WriteConfig(const TempDir& dir, const std::string& extra) {
 
 // Starts framescoped; stderr goes to `log`.
 pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
-  pid_t pid = ::fork();
-  if (pid == 0) {
-    std::vector<char*> argv;
-    std::string bin = FRAMESCOPED;
-    argv.push_back(bin.data());
-    std::vector<std::string> copy = args;
-    for (auto& a : copy) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::freopen(log.c_str(), "w", stderr);
-    std::freopen("/dev/null", "w", stdout);
-    ::setenv("FRAMESCOPE_MODELS_DIR", FRAMESCOPE_MODELS_DIR, 1);
-    ::execv(bin.c_str(), argv.data());
-    ::_exit(127);
-  }
-  return pid;
+  return framescope::testing::Spawn(FRAMESCOPED, args, log,
+                                    {std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR});
 }
 
-// Polls `log` until it contains `text` or `timeout` passes.
-bool WaitForLog(const std::string& log, const std::string& text, std::chrono::milliseconds timeout);
-
-int Wait(pid_t pid) {
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-bool WaitForLog(const std::string& log, const std::string& text,
-                std::chrono::milliseconds timeout) {
-  const auto deadline = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (Slurp(log).find(text) != std::string::npos) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return false;
-}
+using framescope::testing::Slurp;
+using framescope::testing::Wait;
+using framescope::testing::WaitForLog;
 
 std::string IntegrityCheck(const std::string& db_path) {
   return framescope::testing::QueryText(db_path, "PRAGMA integrity_check");

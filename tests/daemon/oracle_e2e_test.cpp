@@ -1,0 +1,240 @@
+// framescoped and framescope-oracle as real processes over real TLS on
+// loopback, on real footage: every selected frame ends labelled with
+// exactly what the detector says about its JPEG, through an oracle that
+// starts late, dies mid-batch, and a daemon killed with -9 mid-upload.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "../support/process.h"
+#include "../support/sqlite_query.h"
+#include "../support/temp_dir.h"
+#include "../support/tls.h"
+#include "framescope/oracle/detector.h"
+#include "framescope/store/store.h"
+#include "framescope/store/upload_queue.h"
+
+namespace {
+
+using namespace std::chrono_literals;
+using framescope::testing::Eventually;
+using framescope::testing::QueryText;
+using framescope::testing::Slurp;
+using framescope::testing::TempDir;
+using framescope::testing::TestPki;
+using framescope::testing::Wait;
+using framescope::testing::WaitForLog;
+namespace fs = std::filesystem;
+
+const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
+
+int FreePort() {
+  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
+  ::close(fd);
+  return ntohs(a.sin_port);
+}
+
+class OracleE2E : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_TRUE(pki_.ok()); }
+  void TearDown() override {
+    for (pid_t p : {oracle_, daemon_})
+      if (p > 0) {
+        ::kill(p, SIGKILL);
+        Wait(p);
+      }
+  }
+
+  std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
+
+  void StartOracle(int port) {
+    const std::string log = Path("oracle-" + std::to_string(++oracle_starts_) + ".log");
+    oracle_ = framescope::testing::Spawn(
+        FRAMESCOPE_ORACLE,
+        {"--listen", "127.0.0.1:" + std::to_string(port), "--cert", pki_.path("server.pem"), "--key",
+         pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
+        log, {kModelsEnv});
+    ASSERT_TRUE(WaitForLog(log, "serving model", 60s)) << Slurp(log);
+    oracle_log_ = log;
+  }
+  void KillOracle() {
+    ::kill(oracle_, SIGKILL);
+    Wait(oracle_);
+    oracle_ = -1;
+  }
+
+  // The first `n` frames of vtest.avi as JPEG files, for a shorter stream.
+  std::string ImagesDir(int n) {
+    const std::string d = Path("images");
+    fs::create_directories(d);
+    cv::VideoCapture cap(kVtest);
+    cv::Mat f;
+    char name[32];
+    for (int i = 0; i < n && cap.read(f); ++i) {
+      std::snprintf(name, sizeof name, "/%04d.jpg", i);
+      cv::imwrite(d + name, f);
+    }
+    return "images:" + d;
+  }
+
+  std::string WriteConfig(const std::string& source, int port) {
+    const std::string path = Path("framescope.toml");
+    std::ofstream(path) << "[camera]\nsource = \"" << source
+                        << "\"\npace = \"max\"\nat_end = \"exit\"\n"
+                           "[selection]\nrate = 0.1\nblock_frames = 50\n"
+                           "[store]\ndir = \""
+                        << Path("store") << "\"\n[oracle]\nurl = \"https://127.0.0.1:" << port
+                        << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
+                        << pki_.path("ca.pem")
+                        << "\"\nbatch_frames = 4\nbatch_max_delay_ms = 300\nbackoff_max_ms = 1000\n"
+                           "drain_timeout_ms = 180000\n";
+    return path;
+  }
+
+  void StartDaemon(const std::string& config) {
+    daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
+    daemon_ = framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
+  }
+  int WaitDaemon() {
+    int rc = Wait(daemon_);
+    daemon_ = -1;
+    return rc;
+  }
+  void KillDaemon() {
+    ::kill(daemon_, SIGKILL);
+    Wait(daemon_);
+    daemon_ = -1;
+  }
+
+  std::string Db() const { return dir_.path() + "/store/framescope.db"; }
+  std::string Q(const std::string& sql) const { return QueryText(Db(), sql.c_str()); }
+  int Count(const std::string& where) const {
+    return std::stoi(Q("SELECT count(*) FROM frames WHERE " + where));
+  }
+
+  // Every frame labelled, with exactly what the detector finds in its JPEG
+  // (so nothing was labelled twice or from another frame); returns the
+  // person detections at score >= 0.4 per frame.
+  double CheckLabelsMatchTheDetector() {
+    const int frames = Count("1");
+    EXPECT_GT(frames, 0);
+    EXPECT_EQ(Count("state = 'labeled'"), frames) << Q("SELECT group_concat(state) FROM frames");
+    framescope::oracle::DetectorOptions o;
+    o.model_path = std::string(FRAMESCOPE_MODELS_DIR) + "/centernet.onnx";
+    auto det = std::move(framescope::oracle::Detector::Load(o)).value();
+    auto queue = std::move(framescope::store::UploadQueue::Open(Path("store"))).value();
+    int people = 0;
+    for (int id = 1; id <= frames; ++id) {
+      const std::string path = Path("store/") + Q("SELECT jpeg_path FROM frames WHERE id = " + std::to_string(id));
+      std::ifstream in(path, std::ios::binary);
+      std::vector<std::uint8_t> jpeg{std::istreambuf_iterator<char>(in), {}};
+      auto direct = det->DetectEncoded(jpeg);
+      EXPECT_TRUE(direct.ok()) << path;
+      auto labels = queue->LabelsOf(id);
+      EXPECT_TRUE(labels.ok());
+      EXPECT_EQ(labels->size(), direct->size()) << "frame " << id;
+      for (std::size_t k = 0; k < std::min(labels->size(), direct->size()); ++k) {
+        const auto& l = (*labels)[k];
+        const auto& d = (*direct)[k];
+        EXPECT_EQ(l.class_id, d.class_id) << id << "/" << k;
+        EXPECT_NEAR(l.score, d.score, 1e-4) << id << "/" << k;
+        EXPECT_NEAR(l.x1, d.x1, 0.05) << id << "/" << k;
+        EXPECT_NEAR(l.y2, d.y2, 0.05) << id << "/" << k;
+        people += l.class_id == 0 && l.score >= 0.4;
+      }
+    }
+    return frames > 0 ? static_cast<double>(people) / frames : 0;
+  }
+
+  TestPki pki_;
+  TempDir dir_{"framescope-e2e"};
+  pid_t oracle_ = -1, daemon_ = -1;
+  int oracle_starts_ = 0, daemon_starts_ = 0;
+  std::string oracle_log_, daemon_log_;
+};
+
+TEST_F(OracleE2E, EverySelectedFrameOfVtestEndsLabelledWithItsPeople) {
+  const int port = FreePort();
+  StartOracle(port);
+  StartDaemon(WriteConfig("file:" + kVtest, port));
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  const int frames = Count("1");
+  EXPECT_GE(frames, 70);  // 10% of 795
+  EXPECT_LE(frames, 85);
+  const double people_per_frame = CheckLabelsMatchTheDetector();
+  EXPECT_GE(people_per_frame, 3.0);
+  std::fprintf(stderr, "%d frames labelled, %.2f people (score >= 0.4) per frame\n", frames,
+               people_per_frame);
+  // Bandwidth is measured: the uploads table accounts for every byte.
+  EXPECT_GT(std::stoll(Q("SELECT sum(bytes_up) FROM uploads")),
+            std::stoll(Q("SELECT sum(jpeg_bytes) FROM frames")));
+  const std::string log = Slurp(daemon_log_);
+  EXPECT_NE(log.find("uplink: batch of"), std::string::npos);
+  EXPECT_NE(log.find("frames_labeled " + std::to_string(frames)), std::string::npos) << log;
+  EXPECT_EQ(log.find(TestPki::token()), std::string::npos) << "the token must never be logged";
+  // The oracle logged one line per request, with its batch size and latency.
+  const std::string olog = Slurp(oracle_log_);
+  EXPECT_NE(olog.find("POST /v2/models/framescope-oracle/infer 200 images=4"), std::string::npos);
+  EXPECT_NE(olog.find("latency_ms="), std::string::npos);
+}
+
+TEST_F(OracleE2E, FramesWaitForAnOracleThatStartsLateAndSurviveItDyingMidBatch) {
+  const int port = FreePort();
+  StartDaemon(WriteConfig(ImagesDir(200), port));
+  // No oracle yet: frames are selected and wait.
+  ASSERT_TRUE(WaitForLog(daemon_log_, "frames stay pending", 60s)) << Slurp(daemon_log_);
+  ASSERT_TRUE(Eventually([&] { return Count("1") >= 8; }, 60s));
+  EXPECT_EQ(Count("state = 'labeled'"), 0);
+  EXPECT_EQ(Count("state = 'failed'"), 0);
+  StartOracle(port);
+  // Once it labels, kill it in the middle of a later batch, then bring it back.
+  ASSERT_TRUE(WaitForLog(oracle_log_, "infer 200", 60s)) << Slurp(oracle_log_);
+  std::this_thread::sleep_for(300ms);
+  KillOracle();
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(Count("state = 'failed'"), 0);
+  StartOracle(port);
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  CheckLabelsMatchTheDetector();
+  EXPECT_NE(Slurp(daemon_log_).find("oracle back after"), std::string::npos) << Slurp(daemon_log_);
+}
+
+TEST_F(OracleE2E, ADaemonKilledMidUploadLosesAndDuplicatesNothing) {
+  const int port = FreePort();
+  StartOracle(port);
+  const std::string config = WriteConfig(ImagesDir(200), port);
+  // Kill -9 while a batch is in flight (its frames are 'uploading' from the
+  // claim until the labels commit; the oracle takes about a second per
+  // batch of 4, so the kill lands inside it), restarting each time.
+  for (int round = 0; round < 3; ++round) {
+    StartDaemon(config);
+    if (round > 0) {
+      ASSERT_TRUE(WaitForLog(daemon_log_, "were being uploaded when the daemon stopped", 60s))
+          << Slurp(daemon_log_);
+    }
+    ASSERT_TRUE(WaitForLog(daemon_log_, "uplink: batch of", 120s)) << Slurp(daemon_log_);
+    ASSERT_TRUE(Eventually([&] { return Count("state = 'uploading'") > 0; }, 60s));
+    KillDaemon();
+    EXPECT_GT(Count("state = 'uploading'") + Count("state = 'labeled'"), 0);
+  }
+  StartDaemon(config);
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  CheckLabelsMatchTheDetector();
+  EXPECT_EQ(Q("PRAGMA integrity_check"), "ok");
+}
+
+}  // namespace
