@@ -28,7 +28,7 @@ constexpr const char* kUsage =
     "  --score-threshold X    lowest detection score returned (default 0.3)\n"
     "  --workers N            inference threads, one detector each (default 2)\n"
     "  --queue N              requests that may wait for a worker before 503 (default 8)\n"
-    "  --threads N            HTTP connection threads (default 8)\n"
+    "  --threads N            HTTP connection threads (default 32)\n"
     "  --max-batch N          images per request before 413 (default 64)\n"
     "  --max-body-bytes N     request body limit before 413 (default 67108864)\n"
     "  --retry-after S        Retry-After of a 503 (default 1)\n";

@@ -43,7 +43,7 @@ struct ServerOptions {
   std::string model_name = "framescope-oracle";
   int workers = 2;
   std::size_t queue_depth = 8;
-  int connection_threads = 8;
+  int connection_threads = 32;  // more than workers + queue_depth, so a full queue is a fast 503
   std::size_t max_body_bytes = 64u << 20;
   RequestLimits limits;
   int retry_after_s = 1;
