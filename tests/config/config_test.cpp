@@ -81,6 +81,12 @@ TEST(Config, CrossKeyConstraintNamesBothKeys) {
             "stride leaves frames outside every window)");
 }
 
+TEST(Config, AClientCertificateNeedsItsKey) {
+  EXPECT_EQ(ErrorOf("[oracle]\nclient_cert = \"/etc/framescope/vehicle.pem\"\n"),
+            "framescope.toml:2: oracle.client_cert = \"/etc/framescope/vehicle.pem\": "
+            "oracle.client_cert and oracle.client_key go together");
+}
+
 TEST(Config, KappaIsAutoOrAPositiveNumber) {
   auto a = Load("[valuation]\nkappa = \"auto\"\n");
   ASSERT_TRUE(a.ok());

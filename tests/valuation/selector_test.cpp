@@ -150,6 +150,20 @@ TEST(Budget, UplinkBytesPerHourCountsJpegBytes) {
   EXPECT_LE(n, 120u + 61u);  // plus the burst of 3 MB
 }
 
+TEST(Budget, BytesTheUplinkSentBeyondTheJpegsAreChargedToo) {
+  auto c = Policy("periodic", 1.0);
+  c.uplink_bytes_per_hour = 36'000'000;
+  auto plain = MakeSelector(c);
+  auto charged = MakeSelector(c);
+  // The uplink reports 2 MB of request overhead and retries: two thirds of
+  // the 3 MB burst is gone before the first frame.
+  (*charged)->ChargeUplinkBytes(2'000'000);
+  const std::vector<std::uint64_t> bytes(600, 50'000);
+  const std::size_t n_plain = Count(Decide(**plain, Random(600, 9), bytes));
+  const std::size_t n_charged = Count(Decide(**charged, Random(600, 9), bytes));
+  EXPECT_EQ(n_plain - n_charged, 40u);  // 2 MB / 50 kB
+}
+
 TEST(MakeSelector, UnknownPolicyIsAnError) {
   auto s = MakeSelector(Policy("best", 0.1));
   ASSERT_FALSE(s.ok());
