@@ -39,8 +39,9 @@ framescope::Result<std::unique_ptr<framescope::oracle::Uplink>> StartUplink(
         "oracle.insecure = true: the oracle's TLS certificate and host name are NOT verified "
         "(lab use only)");
   if (token->empty())
-    Log(kWarning, "oracle: no bearer token (oracle.token_file is empty and there is no "
-                  "credential oracle-token); the oracle will likely refuse");
+    Log(kWarning,
+        "oracle: no bearer token (oracle.token_file is empty and there is no "
+        "credential oracle-token); the oracle will likely refuse");
   framescope::oracle::UplinkOptions u;
   u.client.url = o.url;
   u.client.model = o.model;
@@ -72,8 +73,8 @@ std::string FormatUplinkStats(const framescope::oracle::UplinkStats& s) {
   };
   return "uploads_ok " + v(s.uploads_ok) + "\nuploads_failed " + v(s.uploads_failed) +
          "\nframes_labeled " + v(s.frames_labeled) + "\nframes_rejected " + v(s.frames_rejected) +
-         "\nlabels " + v(s.labels) + "\nuplink_bytes_up " + v(s.bytes_up) +
-         "\nuplink_bytes_down " + v(s.bytes_down) + "\nframes_pending " + v(s.frames_pending) + "\n";
+         "\nlabels " + v(s.labels) + "\nuplink_bytes_up " + v(s.bytes_up) + "\nuplink_bytes_down " +
+         v(s.bytes_down) + "\nframes_pending " + v(s.frames_pending) + "\n";
 }
 
 int Usage() {

@@ -138,7 +138,7 @@ class Pipeline {
   bool reference_saved_ = false;
   std::vector<double> reference_rows_;  // handed to the spool thread once
   std::atomic<bool> reference_ready_{false};
-  std::function<void()> on_stored_;                             // spool thread
+  std::function<void()> on_stored_;                           // spool thread
   const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;  // read by the valuation thread
   std::uint64_t uplink_extra_seen_ = 0;
 

@@ -84,8 +84,7 @@ class Client::Impl {
     CURL* c = curl.get();
     const auto t0 = Clock::now();
     CURLcode rc = curl_easy_perform(c);
-    r.latency_ms =
-        std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count();
+    r.latency_ms = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - t0).count();
     long code = 0;
     curl_easy_getinfo(c, CURLINFO_RESPONSE_CODE, &code);
     r.http_status = static_cast<int>(code);
@@ -176,7 +175,8 @@ Result<std::unique_ptr<Client>> Client::Create(const ClientOptions& o) {
   }
   curl_slist* headers = nullptr;
   headers = curl_slist_append(headers, "Expect:");  // no 100-continue round trip
-  if (!o.token.empty()) headers = curl_slist_append(headers, ("Authorization: Bearer " + o.token).c_str());
+  if (!o.token.empty())
+    headers = curl_slist_append(headers, ("Authorization: Bearer " + o.token).c_str());
   impl->auth_header.reset(headers);
   curl_easy_setopt(c, CURLOPT_HTTPHEADER, headers);
   return std::unique_ptr<Client>(new Client(std::move(impl)));
@@ -189,10 +189,12 @@ Reply Client::Infer(std::span<const std::span<const std::uint8_t>> images) {
   CURL* c = m.curl.get();
   // Per-request headers: the shared ones plus the JSON header's length.
   curl_slist* headers = nullptr;
-  for (curl_slist* h = m.auth_header.get(); h; h = h->next) headers = curl_slist_append(headers, h->data);
+  for (curl_slist* h = m.auth_header.get(); h; h = h->next)
+    headers = curl_slist_append(headers, h->data);
   headers = curl_slist_append(headers, "Content-Type: application/octet-stream");
   headers = curl_slist_append(
-      headers, (std::string(kHeaderLengthField) + ": " + std::to_string(*req.header_length)).c_str());
+      headers,
+      (std::string(kHeaderLengthField) + ": " + std::to_string(*req.header_length)).c_str());
   std::unique_ptr<curl_slist, SlistCloser> hold(headers);
   curl_easy_setopt(c, CURLOPT_URL, m.infer_url.c_str());
   curl_easy_setopt(c, CURLOPT_HTTPHEADER, headers);

@@ -25,7 +25,8 @@ Result<std::string> Sha256Hex(const std::string& path) {
   std::vector<char> buf(1 << 16);
   while (in) {
     in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
-    if (in.gcount() > 0) EVP_DigestUpdate(ctx.get(), buf.data(), static_cast<std::size_t>(in.gcount()));
+    if (in.gcount() > 0)
+      EVP_DigestUpdate(ctx.get(), buf.data(), static_cast<std::size_t>(in.gcount()));
   }
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;
@@ -61,8 +62,8 @@ Result<std::unique_ptr<Detector>> Detector::Load(const DetectorOptions& options)
   try {
     impl->net = cv::dnn::readNetFromONNX(options.model_path);
   } catch (const cv::Exception& e) {
-    return Corrupt("detector: '" + options.model_path + "' is not a loadable ONNX model: " +
-                   e.what());
+    return Corrupt("detector: '" + options.model_path +
+                   "' is not a loadable ONNX model: " + e.what());
   }
   if (impl->net.empty()) return Corrupt("detector: '" + options.model_path + "': empty network");
   impl->net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
@@ -151,7 +152,8 @@ Result<std::vector<Detection>> Detector::DetectEncoded(std::span<const std::uint
   } catch (const cv::Exception& e) {
     return Corrupt(std::string("cannot decode the image: ") + e.what());
   }
-  if (img.empty()) return Corrupt("not a decodable image (" + std::to_string(bytes.size()) + " bytes)");
+  if (img.empty())
+    return Corrupt("not a decodable image (" + std::to_string(bytes.size()) + " bytes)");
   return Detect(img);
 }
 

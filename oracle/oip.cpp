@@ -57,8 +57,8 @@ Result<std::pair<std::string_view, std::string_view>> Split(
     std::string_view body, std::optional<std::string_view> header_length) {
   if (!header_length) return std::pair{body, std::string_view{}};
   std::size_t n = 0;
-  auto [end, ec] = std::from_chars(header_length->data(),
-                                   header_length->data() + header_length->size(), n);
+  auto [end, ec] =
+      std::from_chars(header_length->data(), header_length->data() + header_length->size(), n);
   if (ec != std::errc() || end != header_length->data() + header_length->size() ||
       header_length->empty())
     return InvalidArgument(std::string(kHeaderLengthField) + ": '" +
@@ -101,8 +101,8 @@ Result<std::vector<std::span<const std::uint8_t>>> ReadBytesElements(std::string
     if (left < 4)
       return InvalidArgument(what + ": element " + std::to_string(i) +
                              ": the binary data ends inside its 4-byte length");
-    std::uint32_t len = std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 |
-                        std::uint32_t(p[2]) << 16 | std::uint32_t(p[3]) << 24;
+    std::uint32_t len = std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 | std::uint32_t(p[2]) << 16 |
+                        std::uint32_t(p[3]) << 24;
     p += 4;
     left -= 4;
     if (len > max_element)
@@ -117,8 +117,7 @@ Result<std::vector<std::span<const std::uint8_t>>> ReadBytesElements(std::string
     left -= len;
   }
   if (left != 0)
-    return InvalidArgument(what + ": " + std::to_string(left) +
-                           " bytes after the last element");
+    return InvalidArgument(what + ": " + std::to_string(left) + " bytes after the last element");
   return out;
 }
 
@@ -188,8 +187,8 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
       return InvalidArgument("request: IMAGES has binary_data_size but no " +
                              std::string(kHeaderLengthField) + " header");
     if (*s != binary.size())
-      return InvalidArgument("request: IMAGES.parameters.binary_data_size = " +
-                             std::to_string(*s) + " but " + std::to_string(binary.size()) +
+      return InvalidArgument("request: IMAGES.parameters.binary_data_size = " + std::to_string(*s) +
+                             " but " + std::to_string(binary.size()) +
                              " bytes follow the JSON header");
     auto images = ReadBytesElements(binary, *n, limits.max_image_bytes, "request: IMAGES");
     if (!images.ok()) return images.status();
@@ -236,11 +235,10 @@ Encoded EncodeInferRequest(std::span<const std::span<const std::uint8_t>> images
   Json out_params = {{"binary_data", binary_output}};
   Json j = {
       {"id", std::string(id)},
-      {"inputs",
-       Json::array({{{"name", kImagesInput},
-                     {"datatype", "BYTES"},
-                     {"shape", Json::array({images.size()})},
-                     {"parameters", {{"binary_data_size", data.size()}}}}})},
+      {"inputs", Json::array({{{"name", kImagesInput},
+                               {"datatype", "BYTES"},
+                               {"shape", Json::array({images.size()})},
+                               {"parameters", {{"binary_data_size", data.size()}}}}})},
       {"outputs", Json::array({{{"name", kDetectionsOutput}, {"parameters", out_params}},
                                {{"name", kErrorsOutput}, {"parameters", out_params}}})},
   };
@@ -270,14 +268,19 @@ Encoded EncodeInferResponse(const InferResponse& r, bool binary) {
   Json det = {{"name", kDetectionsOutput},
               {"datatype", "FP32"},
               {"shape", Json::array({m, static_cast<std::size_t>(kDetectionWidth)})}};
-  Json err = {{"name", kErrorsOutput}, {"datatype", "BYTES"}, {"shape", Json::array({r.errors.size()})}};
+  Json err = {
+      {"name", kErrorsOutput}, {"datatype", "BYTES"}, {"shape", Json::array({r.errors.size()})}};
   std::string tail;
   if (binary) {
     tail.reserve(m * kDetectionWidth * 4);
     for (const Detection& d : r.detections) {
       const float row[kDetectionWidth] = {static_cast<float>(d.image),
                                           static_cast<float>(d.class_id),
-                                          d.score, d.x1, d.y1, d.x2, d.y2};
+                                          d.score,
+                                          d.x1,
+                                          d.y1,
+                                          d.x2,
+                                          d.y2};
       // FP32 little-endian: the host order on every platform we build for.
       static_assert(std::endian::native == std::endian::little);
       tail.append(reinterpret_cast<const char*>(row), sizeof row);
@@ -318,7 +321,8 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
   if (!parsed.ok()) return parsed.status();
   const Json& j = *parsed;
   InferResponse r;
-  if (const Json* v = Member(j, "model_name"); v && v->is_string()) r.model_name = v->get<std::string>();
+  if (const Json* v = Member(j, "model_name"); v && v->is_string())
+    r.model_name = v->get<std::string>();
   if (const Json* v = Param(j, "MODEL_VERSION"); v && v->is_string())
     r.model_version = v->get<std::string>();
   else if (const Json* mv = Member(j, "model_version"); mv && mv->is_string())
@@ -345,8 +349,7 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
       offset += *s;
     }
     const Json* shape = Member(o, "shape");
-    if (!shape || !shape->is_array())
-      return InvalidArgument("response: " + n + ": no shape");
+    if (!shape || !shape->is_array()) return InvalidArgument("response: " + n + ": no shape");
     if (n == kDetectionsOutput) {
       const Json* dt = Member(o, "datatype");
       if (!dt || !dt->is_string() || dt->get<std::string>() != "FP32")
@@ -400,7 +403,8 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
       if (bin) {
         auto el = ReadBytesElements(*bin, images, 1u << 16, "response: ERRORS");
         if (!el.ok()) return el.status();
-        for (const auto& e : *el) r.errors.emplace_back(reinterpret_cast<const char*>(e.data()), e.size());
+        for (const auto& e : *el)
+          r.errors.emplace_back(reinterpret_cast<const char*>(e.data()), e.size());
       } else {
         const Json* data = Member(o, "data");
         if (!data || !data->is_array() || data->size() != images)

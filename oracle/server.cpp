@@ -4,7 +4,6 @@
 #include <unistd.h>
 
 #include <cerrno>
-
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -126,12 +125,12 @@ bool ConstantTimeEqual(std::string_view a, std::string_view b) {
   return diff == 0;
 }
 
-// What the logger prints about the request this connection thread handles.
+// What a request's log line says besides the request and response.
 struct RequestInfo {
-  Clock::time_point start{};
+  Clock::time_point start = Clock::now();
+  bool timed = true;  // false for errors httplib answers before any handler runs
   std::size_t images = 0, detections = 0;
 };
-thread_local RequestInfo t_request;
 
 void SetError(httplib::Response& res, int status, std::string_view message) {
   res.status = status;
@@ -178,12 +177,13 @@ class Server::Impl {
 
   bool KnownModel(const httplib::Request& req, httplib::Response& res) {
     if (req.matches[1] == options.model_name) return true;
-    SetError(res, 404, "unknown model '" + std::string(req.matches[1]) + "' (this server has '" +
-                           options.model_name + "')");
+    SetError(res, 404,
+             "unknown model '" + std::string(req.matches[1]) + "' (this server has '" +
+                 options.model_name + "')");
     return false;
   }
 
-  void Infer(const httplib::Request& req, httplib::Response& res) {
+  void Infer(const httplib::Request& req, httplib::Response& res, RequestInfo& info) {
     if (!KnownModel(req, res) || !Authorized(req, res)) return;
     std::optional<std::string_view> header_length;
     std::string hl;
@@ -209,8 +209,8 @@ class Server::Impl {
       return;
     }
     queue.Wait(&job);
-    t_request.images = parsed->images.size();
-    t_request.detections = resp.detections.size();
+    info.images = parsed->images.size();
+    info.detections = resp.detections.size();
     Encoded e = EncodeInferResponse(resp, parsed->binary_output);
     if (e.header_length) {
       res.set_header(std::string(kHeaderLengthField), std::to_string(*e.header_length));
@@ -220,21 +220,30 @@ class Server::Impl {
     }
   }
 
-  void Log(const httplib::Request& req, const httplib::Response& res) {
+  void Log(const httplib::Request& req, const httplib::Response& res, const RequestInfo& info) {
     if (!options.log) return;
     char latency[32] = "-";
-    if (t_request.start != Clock::time_point{})
+    if (info.timed)
       std::snprintf(latency, sizeof latency, "%.1f",
-                    std::chrono::duration<double, std::milli>(Clock::now() - t_request.start).count());
+                    std::chrono::duration<double, std::milli>(Clock::now() - info.start).count());
     char line[512];
     std::snprintf(line, sizeof line,
                   "%s %s %d images=%zu detections=%zu bytes_in=%zu bytes_out=%zu latency_ms=%s "
                   "from=%s",
-                  req.method.c_str(), req.path.substr(0, 128).c_str(), res.status, t_request.images,
-                  t_request.detections, req.body.size(), res.body.size(), latency,
+                  req.method.c_str(), req.path.substr(0, 128).c_str(), res.status, info.images,
+                  info.detections, req.body.size(), res.body.size(), latency,
                   req.remote_addr.c_str());
     options.log(line);
-    t_request = {};
+  }
+
+  // Wraps a handler so that it logs one line when it is done, whatever path it took.
+  template <typename F>
+  httplib::Server::Handler Logged(F handler) {
+    return [this, handler](const httplib::Request& req, httplib::Response& res) {
+      RequestInfo info;
+      handler(req, res, info);
+      Log(req, res, info);
+    };
   }
 
   ServerOptions options;
@@ -267,16 +276,14 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   }
   impl->version = impl->detectors[0]->version();
   for (auto* f : {&o.cert_file, &o.key_file})
-    if (::access(f->c_str(), R_OK) != 0)
-      return ErrnoStatus("TLS: cannot read '" + *f + "'", errno);
+    if (::access(f->c_str(), R_OK) != 0) return ErrnoStatus("TLS: cannot read '" + *f + "'", errno);
   impl->http = std::make_unique<httplib::SSLServer>(
       o.cert_file.c_str(), o.key_file.c_str(),
       o.client_ca_file.empty() ? nullptr : o.client_ca_file.c_str());
   if (!impl->http->is_valid())
-    return InvalidArgument("TLS: '" + o.cert_file + "' and '" + o.key_file +
-                           "' are not a usable certificate and key" +
-                           (o.client_ca_file.empty() ? "" : " (or '" + o.client_ca_file +
-                                                                "' is not a CA bundle)"));
+    return InvalidArgument(
+        "TLS: '" + o.cert_file + "' and '" + o.key_file + "' are not a usable certificate and key" +
+        (o.client_ca_file.empty() ? "" : " (or '" + o.client_ca_file + "' is not a CA bundle)"));
   Impl* m = impl.get();
   httplib::SSLServer& http = *m->http;
   http.new_task_queue = [threads = o.connection_threads] {
@@ -287,26 +294,24 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   http.set_write_timeout(o.read_timeout_s, 0);
   http.set_keep_alive_max_count(1000);
   http.set_tcp_nodelay(true);
-  http.set_pre_routing_handler([](const httplib::Request&, httplib::Response&) {
-    t_request = {};
-    t_request.start = Clock::now();
-    return httplib::Server::HandlerResponse::Unhandled;
-  });
-  http.set_logger([m](const httplib::Request& req, const httplib::Response& res) { m->Log(req, res); });
-  http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (!res.body.empty()) return;
+  http.set_error_handler([m](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;  // a handler's own error: it logs it
     const char* what = res.status == 413   ? "request body too large"
                        : res.status == 404 ? "no such endpoint"
                        : res.status == 400 ? "malformed HTTP request"
                                            : "error";
     SetError(res, res.status, what);
+    RequestInfo info;
+    info.timed = false;  // httplib answered before any handler ran
+    m->Log(req, res, info);
   });
-  http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
-    SetError(res, 500, "internal error");
-  });
-  http.Get("/v2/health/live", [](const httplib::Request&, httplib::Response& res) { res.status = 200; });
-  http.Get("/v2/health/ready", [](const httplib::Request&, httplib::Response& res) { res.status = 200; });
-  http.Get(R"(/v2/models/([^/]+))", [m](const httplib::Request& req, httplib::Response& res) {
+  http.set_exception_handler([](const httplib::Request&, httplib::Response& res,
+                                std::exception_ptr) { SetError(res, 500, "internal error"); });
+  using Req = const httplib::Request&;
+  using Res = httplib::Response&;
+  http.Get("/v2/health/live", m->Logged([](Req, Res res, RequestInfo&) { res.status = 200; }));
+  http.Get("/v2/health/ready", m->Logged([](Req, Res res, RequestInfo&) { res.status = 200; }));
+  http.Get(R"(/v2/models/([^/]+))", m->Logged([m](Req req, Res res, RequestInfo&) {
     if (!m->KnownModel(req, res) || !m->Authorized(req, res)) return;
     std::string meta =
         R"({"name":")" + m->options.model_name + R"(","versions":[")" + m->version +
@@ -314,12 +319,12 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
         R"("outputs":[{"name":"DETECTIONS","datatype":"FP32","shape":[-1,7]},)"
         R"({"name":"ERRORS","datatype":"BYTES","shape":[-1]}]})";
     res.set_content(meta, "application/json");
-  });
-  http.Get(R"(/v2/models/([^/]+)/ready)", [m](const httplib::Request& req, httplib::Response& res) {
+  }));
+  http.Get(R"(/v2/models/([^/]+)/ready)", m->Logged([m](Req req, Res res, RequestInfo&) {
     if (m->KnownModel(req, res) && m->Authorized(req, res)) res.status = 200;
-  });
+  }));
   http.Post(R"(/v2/models/([^/]+)/infer)",
-            [m](const httplib::Request& req, httplib::Response& res) { m->Infer(req, res); });
+            m->Logged([m](Req req, Res res, RequestInfo& info) { m->Infer(req, res, info); }));
 
   if (o.port == 0) {
     m->port = http.bind_to_any_port(o.host);
@@ -333,14 +338,20 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 
-int Server::port() const { return impl_->port; }
-const std::string& Server::model_version() const { return impl_->version; }
+int Server::port() const {
+  return impl_->port;
+}
+const std::string& Server::model_version() const {
+  return impl_->version;
+}
 
 Status Server::Run() {
   if (!impl_->http->listen_after_bind()) return Unavailable("the server stopped listening");
   return Status::Ok();
 }
 
-void Server::Stop() { impl_->http->stop(); }
+void Server::Stop() {
+  impl_->http->stop();
+}
 
 }  // namespace framescope::oracle

@@ -20,7 +20,8 @@ constexpr int kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6;
 constexpr milliseconds kIdlePoll{1000};  // re-count pending even without a Wake
 
 std::int64_t WallMs() {
-  return std::chrono::duration_cast<milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+  return std::chrono::duration_cast<milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
       .count();
 }
 
@@ -79,7 +80,9 @@ Result<std::unique_ptr<Uplink>> Uplink::Create(const UplinkOptions& options) {
   return u;
 }
 
-void Uplink::Start() { thread_ = std::thread([this] { Loop(); }); }
+void Uplink::Start() {
+  thread_ = std::thread([this] { Loop(); });
+}
 
 void Uplink::Wake() {
   std::lock_guard lock(mu_);
@@ -132,9 +135,11 @@ milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
   rng_ ^= rng_ >> 7;
   rng_ ^= rng_ << 17;
   // Full jitter over [cap/2, cap]: spreads a fleet's retries, keeps a floor.
-  std::int64_t wait = cap / 2 + static_cast<std::int64_t>(rng_ % static_cast<std::uint64_t>(cap / 2 + 1));
+  std::int64_t wait =
+      cap / 2 + static_cast<std::int64_t>(rng_ % static_cast<std::uint64_t>(cap / 2 + 1));
   if (retry_after_s) wait = std::max(wait, *retry_after_s * 1000);
-  return milliseconds(std::min<std::int64_t>(wait, std::max<std::int64_t>(options_.backoff_max_ms, 1000)));
+  return milliseconds(
+      std::min<std::int64_t>(wait, std::max<std::int64_t>(options_.backoff_max_ms, 1000)));
 }
 
 void Uplink::Loop() {
@@ -215,8 +220,8 @@ void Uplink::Loop() {
       next_attempt = Clock::now() + NextBackoff(pending_retry_after_);
     } else {
       if (failures_in_row_ > 0)
-        Log(kNotice, "uplink: oracle back after " + std::to_string(failures_in_row_) +
-                         " failed attempt(s)");
+        Log(kNotice,
+            "uplink: oracle back after " + std::to_string(failures_in_row_) + " failed attempt(s)");
       failures_in_row_ = 0;
       episode_error_.clear();
       stats_.state.store(0, std::memory_order_relaxed);
@@ -294,9 +299,10 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   for (std::size_t k = 0; k < sent.size(); ++k)
     if (frames[sent[k]].attempts == 1) first_time_jpegs += frames[sent[k]].jpeg_bytes;
   if (rec.bytes_up > first_time_jpegs)
-    stats_.bytes_up_beyond_jpegs.fetch_add(static_cast<std::uint64_t>(rec.bytes_up - first_time_jpegs),
-                                           std::memory_order_relaxed);
-  stats_.bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down), std::memory_order_relaxed);
+    stats_.bytes_up_beyond_jpegs.fetch_add(
+        static_cast<std::uint64_t>(rec.bytes_up - first_time_jpegs), std::memory_order_relaxed);
+  stats_.bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down),
+                              std::memory_order_relaxed);
   std::size_t labeled = 0, rejected = 0;
   for (const auto& o : outcomes) {
     labeled += o.outcome == store::Outcome::kLabeled;
@@ -312,12 +318,13 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   if (reply.status.ok() || images.empty()) {
     stats_.uploads_ok.fetch_add(1, std::memory_order_relaxed);
     char line[256];
-    std::snprintf(line, sizeof line,
-                  "uplink: batch of %zu labelled: %zu labels, %zu rejected, up %s, down %s, %lld ms, "
-                  "model %s",
-                  n, labels, rejected, Bytes(static_cast<std::uint64_t>(rec.bytes_up)).c_str(),
-                  Bytes(static_cast<std::uint64_t>(rec.bytes_down)).c_str(),
-                  static_cast<long long>(rec.latency_ms), rec.model_version.c_str());
+    std::snprintf(
+        line, sizeof line,
+        "uplink: batch of %zu labelled: %zu labels, %zu rejected, up %s, down %s, %lld ms, "
+        "model %s",
+        n, labels, rejected, Bytes(static_cast<std::uint64_t>(rec.bytes_up)).c_str(),
+        Bytes(static_cast<std::uint64_t>(rec.bytes_down)).c_str(),
+        static_cast<long long>(rec.latency_ms), rec.model_version.c_str());
     Log(kInfo, line);
     return Status::Ok();
   }

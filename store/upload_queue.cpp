@@ -1,6 +1,5 @@
 #include "framescope/store/upload_queue.h"
 
-
 #include <optional>
 
 #include "framescope/store/store.h"
@@ -36,7 +35,8 @@ Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir) {
   const std::string path = dir + "/framescope.db";
   sqlite3* raw = nullptr;
   // No SQLITE_OPEN_CREATE: the store must exist already.
-  int rc = sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
+  int rc =
+      sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
   impl->db.reset(raw);
   if (rc != SQLITE_OK) return SqliteError(raw, rc, "uplink: cannot open '" + path + "'");
   sqlite3* db = raw;
@@ -100,7 +100,8 @@ Result<std::vector<PendingFrame>> UploadQueue::Claim(std::size_t max_frames) {
     }
     sel.Reset();
     for (const PendingFrame& f : out)
-      FS_RETURN_IF_ERROR(m.claim->Bind(1, f.id).Run("uplink: claiming frame " + std::to_string(f.id)));
+      FS_RETURN_IF_ERROR(
+          m.claim->Bind(1, f.id).Run("uplink: claiming frame " + std::to_string(f.id)));
     return Status::Ok();
   });
   if (!s.ok()) return s;
@@ -150,7 +151,9 @@ Result<std::int64_t> UploadQueue::Finish(const UploadRecord& u,
           st.Bind(1, std::string("pending")).BindNull(2).BindNull(3);
           break;
         case Outcome::kRejected:
-          st.Bind(1, std::string("failed")).Bind(2, "rejected by the oracle: " + f.reason).BindNull(3);
+          st.Bind(1, std::string("failed"))
+              .Bind(2, "rejected by the oracle: " + f.reason)
+              .BindNull(3);
           break;
       }
       FS_RETURN_IF_ERROR(st.Bind(4, f.id).Run(what));
@@ -186,9 +189,10 @@ Result<std::int64_t> UploadQueue::CountPending() {
 
 Result<UplinkTotals> UploadQueue::Totals() {
   UplinkTotals t;
-  auto up = Stmt::Prepare(impl_->db.get(),
-                          "SELECT count(*), coalesce(sum(bytes_up), 0), coalesce(sum(bytes_down), 0) "
-                          "FROM uploads");
+  auto up =
+      Stmt::Prepare(impl_->db.get(),
+                    "SELECT count(*), coalesce(sum(bytes_up), 0), coalesce(sum(bytes_down), 0) "
+                    "FROM uploads");
   if (!up.ok()) return up.status();
   FS_RETURN_IF_ERROR(up->Step("uplink: totals").status());
   t.uploads = up->Int(0);

@@ -35,8 +35,8 @@ std::string WriteConfig(const TempDir& dir, const std::string& extra) {
 
 // Starts framescoped; stderr goes to `log`.
 pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
-  return framescope::testing::Spawn(FRAMESCOPED, args, log,
-                                    {std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR});
+  return framescope::testing::Spawn(
+      FRAMESCOPED, args, log, {std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR});
 }
 
 using framescope::testing::Slurp;

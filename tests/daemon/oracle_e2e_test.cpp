@@ -65,8 +65,8 @@ class OracleE2E : public ::testing::Test {
     const std::string log = Path("oracle-" + std::to_string(++oracle_starts_) + ".log");
     oracle_ = framescope::testing::Spawn(
         FRAMESCOPE_ORACLE,
-        {"--listen", "127.0.0.1:" + std::to_string(port), "--cert", pki_.path("server.pem"), "--key",
-         pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
+        {"--listen", "127.0.0.1:" + std::to_string(port), "--cert", pki_.path("server.pem"),
+         "--key", pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
         log, {kModelsEnv});
     ASSERT_TRUE(WaitForLog(log, "serving model", 60s)) << Slurp(log);
     oracle_log_ = log;
@@ -107,7 +107,8 @@ class OracleE2E : public ::testing::Test {
 
   void StartDaemon(const std::string& config) {
     daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
-    daemon_ = framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
+    daemon_ =
+        framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
   }
   int WaitDaemon() {
     int rc = Wait(daemon_);
@@ -139,7 +140,8 @@ class OracleE2E : public ::testing::Test {
     auto queue = std::move(framescope::store::UploadQueue::Open(Path("store"))).value();
     int people = 0;
     for (int id = 1; id <= frames; ++id) {
-      const std::string path = Path("store/") + Q("SELECT jpeg_path FROM frames WHERE id = " + std::to_string(id));
+      const std::string path =
+          Path("store/") + Q("SELECT jpeg_path FROM frames WHERE id = " + std::to_string(id));
       std::ifstream in(path, std::ios::binary);
       std::vector<std::uint8_t> jpeg{std::istreambuf_iterator<char>(in), {}};
       auto direct = det->DetectEncoded(jpeg);

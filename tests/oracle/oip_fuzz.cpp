@@ -24,7 +24,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::string hl = std::to_string(header_len);
   std::optional<std::string_view> header;
   if (mode & 1) header = hl;
-  if (mode & 2) header = std::string_view(reinterpret_cast<const char*>(data + 3), size - 3 > 8 ? 8 : size - 3);
+  if (mode & 2)
+    header = std::string_view(reinterpret_cast<const char*>(data + 3), size - 3 > 8 ? 8 : size - 3);
 
   switch ((mode >> 2) % 3) {
     case 0: {

@@ -11,14 +11,17 @@ namespace {
 using namespace framescope;
 using namespace framescope::oracle;
 
-std::vector<std::uint8_t> Bytes(const std::string& s) { return {s.begin(), s.end()}; }
+std::vector<std::uint8_t> Bytes(const std::string& s) {
+  return {s.begin(), s.end()};
+}
 
 std::string Str(std::span<const std::uint8_t> b) {
   return std::string(reinterpret_cast<const char*>(b.data()), b.size());
 }
 
 TEST(Oip, BinaryRequestRoundTrips) {
-  auto a = Bytes("\xFF\xD8 first image \xFF\xD9"), b = Bytes(""), c = Bytes(std::string(70000, 'x'));
+  auto a = Bytes("\xFF\xD8 first image \xFF\xD9"), b = Bytes(""),
+       c = Bytes(std::string(70000, 'x'));
   std::vector<std::span<const std::uint8_t>> images{a, b, c};
   Encoded e = EncodeInferRequest(images, true, "req-7");
   ASSERT_TRUE(e.header_length.has_value());
@@ -121,7 +124,9 @@ TEST(Oip, MalformedRequestsAreRefusedWithTheFieldNamed) {
 }
 
 // A binary request whose framing is wrong in one way.
-std::string Framed(const std::string& header, const std::string& tail) { return header + tail; }
+std::string Framed(const std::string& header, const std::string& tail) {
+  return header + tail;
+}
 
 TEST(Oip, BadBinaryFramingIsRefused) {
   auto header = [](std::size_t n, std::size_t size) {

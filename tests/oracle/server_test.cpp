@@ -49,8 +49,8 @@ std::vector<std::span<const std::uint8_t>> Spans(const std::vector<std::vector<s
 
 // A raw HTTPS client for what our Client never sends.
 httplib::Result RawPost(const TestPki& pki, int port, const std::string& body,
-                        httplib::Headers headers, const std::string& path =
-                                                      "/v2/models/framescope-oracle/infer") {
+                        httplib::Headers headers,
+                        const std::string& path = "/v2/models/framescope-oracle/infer") {
   httplib::SSLClient cli("127.0.0.1", port);
   cli.set_ca_cert_path(pki.path("ca.pem").c_str());
   cli.enable_server_certificate_verification(true);

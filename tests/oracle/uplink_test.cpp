@@ -110,11 +110,11 @@ class FaultyOracle {
         std::this_thread::sleep_for(1500ms);  // past the client's 1 s timeout
         break;
       case Mode::kTruncated:
-        res.set_content_provider(
-            100000, "application/json", [](std::size_t, std::size_t, httplib::DataSink& sink) {
-              sink.write("{\"outputs\": [", 13);
-              return false;  // hang up with most of the promised body unsent
-            });
+        res.set_content_provider(100000, "application/json",
+                                 [](std::size_t, std::size_t, httplib::DataSink& sink) {
+                                   sink.write("{\"outputs\": [", 13);
+                                   return false;  // hang up with most of the promised body unsent
+                                 });
         return;
       case Mode::kGarbage:
         res.set_content("<html><body>502 Bad Gateway</body></html>", "text/html");
@@ -220,7 +220,9 @@ class UplinkTest : public ::testing::Test {
     return std::move(u).value();
   }
 
-  std::string Q(const std::string& sql) { return QueryText(dir_.path() + "/framescope.db", sql.c_str()); }
+  std::string Q(const std::string& sql) {
+    return QueryText(dir_.path() + "/framescope.db", sql.c_str());
+  }
   int Count(const std::string& state) {
     return std::stoi(Q("SELECT count(*) FROM frames WHERE state = '" + state + "'"));
   }
@@ -247,9 +249,7 @@ class UplinkTest : public ::testing::Test {
     EXPECT_EQ(Q("SELECT count(*) FROM frames"), std::to_string(expected_.size()));
   }
 
-  bool AllDone() {
-    return Count("pending") == 0 && Count("uploading") == 0;
-  }
+  bool AllDone() { return Count("pending") == 0 && Count("uploading") == 0; }
 
   TestPki pki_;
   TempDir dir_;
@@ -366,7 +366,8 @@ TEST_F(UplinkTest, ARefusedBatchIsRetriedOneByOneSoOnlyTheCulpritFails) {
   auto up = StartUplink(8);
   ASSERT_TRUE(Eventually([&] { return AllDone(); }, 20s)) << Log();
   ExpectAllLabelledExactlyOnce();
-  EXPECT_NE(Q("SELECT note FROM frames WHERE state = 'failed'").find("HTTP 400"), std::string::npos);
+  EXPECT_NE(Q("SELECT note FROM frames WHERE state = 'failed'").find("HTTP 400"),
+            std::string::npos);
 }
 
 TEST_F(UplinkTest, APerImageErrorFailsOnlyThatFrame) {
@@ -375,7 +376,8 @@ TEST_F(UplinkTest, APerImageErrorFailsOnlyThatFrame) {
   ASSERT_TRUE(Eventually([&] { return AllDone(); }, 20s)) << Log();
   ExpectAllLabelledExactlyOnce();
   EXPECT_EQ(oracle_->posts(), 1);
-  EXPECT_NE(Q("SELECT note FROM frames WHERE state = 'failed'").find("not a JPEG"), std::string::npos);
+  EXPECT_NE(Q("SELECT note FROM frames WHERE state = 'failed'").find("not a JPEG"),
+            std::string::npos);
 }
 
 TEST_F(UplinkTest, AnOracleThatIsNotThereYetIsWaitedFor) {

@@ -41,7 +41,9 @@ std::vector<std::int64_t> AddFrames(Store& s, int n) {
   return ids;
 }
 
-std::string Db(const TempDir& d) { return d.path() + "/framescope.db"; }
+std::string Db(const TempDir& d) {
+  return d.path() + "/framescope.db";
+}
 
 TEST(UploadQueue, ClaimsOldestFirstAndFinishesInOneTransaction) {
   TempDir dir;
@@ -138,11 +140,12 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   // Turn it back into what the first release wrote.
   sqlite3* db = nullptr;
   ASSERT_EQ(sqlite3_open(Db(dir).c_str(), &db), SQLITE_OK);
-  ASSERT_EQ(sqlite3_exec(db,
-                         "DROP TABLE labels; DROP TABLE uploads; ALTER TABLE frames DROP COLUMN "
-                         "attempts; ALTER TABLE frames DROP COLUMN upload_id; PRAGMA user_version = 1;",
-                         nullptr, nullptr, nullptr),
-            SQLITE_OK);
+  ASSERT_EQ(
+      sqlite3_exec(db,
+                   "DROP TABLE labels; DROP TABLE uploads; ALTER TABLE frames DROP COLUMN "
+                   "attempts; ALTER TABLE frames DROP COLUMN upload_id; PRAGMA user_version = 1;",
+                   nullptr, nullptr, nullptr),
+      SQLITE_OK);
   sqlite3_close(db);
   auto store = OpenStore(dir.path());
   ASSERT_TRUE(store);

@@ -23,13 +23,17 @@ class TestPki {
       ok_ = ok_ && std::system(("cd " + d + " && " + cmd + " >/dev/null 2>&1").c_str()) == 0;
     };
     const std::string ec = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes";
-    run("openssl req -x509 " + ec + " -keyout ca.key -out ca.pem -days 2 -subj /CN=framescope-test-ca");
-    run("openssl req -x509 " + ec + " -keyout other-ca.key -out other-ca.pem -days 2 -subj /CN=other-ca");
+    run("openssl req -x509 " + ec +
+        " -keyout ca.key -out ca.pem -days 2 -subj /CN=framescope-test-ca");
+    run("openssl req -x509 " + ec +
+        " -keyout other-ca.key -out other-ca.pem -days 2 -subj /CN=other-ca");
     auto leaf = [&](const std::string& name, const std::string& cn, const std::string& san) {
       run("openssl req " + ec + " -keyout " + name + ".key -out " + name + ".csr -subj /CN=" + cn);
       std::ofstream(d + "/" + name + ".ext") << "subjectAltName=" << san << "\n";
-      run("openssl x509 -req -in " + name + ".csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 2 "
-          "-extfile " + name + ".ext -out " + name + ".pem");
+      run("openssl x509 -req -in " + name +
+          ".csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 2 "
+          "-extfile " +
+          name + ".ext -out " + name + ".pem");
     };
     leaf("server", "localhost", "DNS:localhost,IP:127.0.0.1");
     leaf("noip", "localhost", "DNS:localhost");

@@ -48,16 +48,26 @@ int main(int argc, char** argv) {
     std::string a = argv[i];
     if (i + 1 >= argc) return Fail("unknown or incomplete argument '" + a + "'");
     const char* v = argv[++i];
-    if (a == "--url") c.url = v;
-    else if (a == "--ca-file") c.ca_file = v;
-    else if (a == "--token-file") token_file = v;
-    else if (a == "--model") c.model = v;
-    else if (a == "--video") video = v;
-    else if (a == "--batch") batch = std::strtol(v, nullptr, 10);
-    else if (a == "--connections") connections = std::strtol(v, nullptr, 10);
-    else if (a == "--requests") requests = std::strtol(v, nullptr, 10);
-    else if (a == "--seconds") seconds = std::strtod(v, nullptr);
-    else return Fail("unknown argument '" + a + "'");
+    if (a == "--url")
+      c.url = v;
+    else if (a == "--ca-file")
+      c.ca_file = v;
+    else if (a == "--token-file")
+      token_file = v;
+    else if (a == "--model")
+      c.model = v;
+    else if (a == "--video")
+      video = v;
+    else if (a == "--batch")
+      batch = std::strtol(v, nullptr, 10);
+    else if (a == "--connections")
+      connections = std::strtol(v, nullptr, 10);
+    else if (a == "--requests")
+      requests = std::strtol(v, nullptr, 10);
+    else if (a == "--seconds")
+      seconds = std::strtod(v, nullptr);
+    else
+      return Fail("unknown argument '" + a + "'");
   }
   if (c.url.empty()) return Fail("--url is required");
   if (batch < 1 || batch > 1024 || connections < 1 || connections > 256 || requests < 1 ||

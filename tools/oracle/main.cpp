@@ -73,16 +73,26 @@ int main(int argc, char** argv) {
       }
       return n;
     };
-    if (a == "--listen") listen = value();
-    else if (a == "--port-file") port_file = value();
-    else if (a == "--cert") o.cert_file = value();
-    else if (a == "--key") o.key_file = value();
-    else if (a == "--client-ca") o.client_ca_file = value();
-    else if (a == "--token-file") token_file = value();
-    else if (a == "--no-token") no_token = true;
-    else if (a == "--model") model = value();
-    else if (a == "--models-dir") models_dir = value();
-    else if (a == "--model-name") o.model_name = value();
+    if (a == "--listen")
+      listen = value();
+    else if (a == "--port-file")
+      port_file = value();
+    else if (a == "--cert")
+      o.cert_file = value();
+    else if (a == "--key")
+      o.key_file = value();
+    else if (a == "--client-ca")
+      o.client_ca_file = value();
+    else if (a == "--token-file")
+      token_file = value();
+    else if (a == "--no-token")
+      no_token = true;
+    else if (a == "--model")
+      model = value();
+    else if (a == "--models-dir")
+      models_dir = value();
+    else if (a == "--model-name")
+      o.model_name = value();
     else if (a == "--score-threshold") {
       const char* v = value();
       char* end = nullptr;
@@ -92,12 +102,18 @@ int main(int argc, char** argv) {
         return 2;
       }
       o.detector.score_threshold = static_cast<float>(t);
-    } else if (a == "--workers") o.workers = static_cast<int>(number(1, 64));
-    else if (a == "--queue") o.queue_depth = static_cast<std::size_t>(number(1, 4096));
-    else if (a == "--threads") o.connection_threads = static_cast<int>(number(1, 256));
-    else if (a == "--max-batch") o.limits.max_images = static_cast<std::size_t>(number(1, 4096));
-    else if (a == "--max-body-bytes") o.max_body_bytes = static_cast<std::size_t>(number(1024, 1LL << 32));
-    else if (a == "--retry-after") o.retry_after_s = static_cast<int>(number(1, 3600));
+    } else if (a == "--workers")
+      o.workers = static_cast<int>(number(1, 64));
+    else if (a == "--queue")
+      o.queue_depth = static_cast<std::size_t>(number(1, 4096));
+    else if (a == "--threads")
+      o.connection_threads = static_cast<int>(number(1, 256));
+    else if (a == "--max-batch")
+      o.limits.max_images = static_cast<std::size_t>(number(1, 4096));
+    else if (a == "--max-body-bytes")
+      o.max_body_bytes = static_cast<std::size_t>(number(1024, 1LL << 32));
+    else if (a == "--retry-after")
+      o.retry_after_s = static_cast<int>(number(1, 3600));
     else if (a == "--help" || a == "-h") {
       std::fputs(kUsage, stdout);
       return 0;

@@ -15,15 +15,15 @@ namespace framescope {
 
 enum class Code {
   kOk,
-  kInvalidArgument,  // bad config value, bad flag, malformed input row
-  kNotFound,         // a file or device that does not exist
-  kIo,               // a read or write failed
-  kCorrupt,          // data that exists but cannot be decoded (a bad frame, a non-model)
-  kUnavailable,      // recoverable: try again later (device gone, no signal)
-  kTooLarge,         // over a size or count limit (a request body, a batch)
-  kPermissionDenied, // credentials missing or refused (a token, a certificate)
-  kEndOfStream,      // a source has no more frames
-  kInternal,         // a broken invariant: a bug
+  kInvalidArgument,   // bad config value, bad flag, malformed input row
+  kNotFound,          // a file or device that does not exist
+  kIo,                // a read or write failed
+  kCorrupt,           // data that exists but cannot be decoded (a bad frame, a non-model)
+  kUnavailable,       // recoverable: try again later (device gone, no signal)
+  kTooLarge,          // over a size or count limit (a request body, a batch)
+  kPermissionDenied,  // credentials missing or refused (a token, a certificate)
+  kEndOfStream,       // a source has no more frames
+  kInternal,          // a broken invariant: a bug
 };
 
 std::string_view CodeName(Code code);

@@ -112,8 +112,8 @@ class Uplink {
 
   // Uplink thread state.
   int failures_in_row_ = 0;
-  std::size_t batch_limit_ = 0;   // lowered by 413
-  std::size_t one_by_one_ = 0;    // frames to send singly after a 4xx
+  std::size_t batch_limit_ = 0;  // lowered by 413
+  std::size_t one_by_one_ = 0;   // frames to send singly after a 4xx
   std::uint64_t rng_ = 0;
   std::string episode_error_;
   std::optional<std::int64_t> pending_retry_after_;  // the last failure's Retry-After
