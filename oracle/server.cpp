@@ -226,11 +226,13 @@ class Server::Impl {
     if (info.timed)
       std::snprintf(latency, sizeof latency, "%.1f",
                     std::chrono::duration<double, std::milli>(Clock::now() - info.start).count());
+    // A handler that set no status succeeded: httplib sends 200 after it returns.
+    const int status = res.status == -1 ? 200 : res.status;
     char line[512];
     std::snprintf(line, sizeof line,
                   "%s %s %d images=%zu detections=%zu bytes_in=%zu bytes_out=%zu latency_ms=%s "
                   "from=%s",
-                  req.method.c_str(), req.path.substr(0, 128).c_str(), res.status, info.images,
+                  req.method.c_str(), req.path.substr(0, 128).c_str(), status, info.images,
                   info.detections, req.body.size(), res.body.size(), latency,
                   req.remote_addr.c_str());
     options.log(line);

@@ -8,6 +8,7 @@
 
 #include <atomic>
 #include <future>
+#include <mutex>
 
 #include "framescope/oracle/client.h"
 #include "oracle_support.h"
@@ -65,7 +66,14 @@ class ServerTest : public ::testing::Test {
 };
 
 TEST_F(ServerTest, LabelsABatchAndFailsOnlyTheBadImage) {
-  auto server = Start(TestServerOptions(pki));
+  ServerOptions o = TestServerOptions(pki);
+  std::mutex log_mu;
+  std::vector<std::string> lines;
+  o.log = [&](std::string_view line) {
+    std::lock_guard lock(log_mu);
+    lines.emplace_back(line);
+  };
+  auto server = Start(o);
   ASSERT_TRUE(server);
   auto client = MakeClient(ClientFor(pki, *server));
   ASSERT_TRUE(client);
@@ -93,6 +101,14 @@ TEST_F(ServerTest, LabelsABatchAndFailsOnlyTheBadImage) {
   EXPECT_GT(r.bytes_up, jpeg_bytes);
   EXPECT_LT(r.bytes_up, jpeg_bytes + 2048);  // JSON header, HTTP headers, 4 bytes per image
   EXPECT_GT(r.bytes_down, 0);
+  // One log line for the request, with its status, batch size and latency.
+  server.reset();
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0].rfind("POST /v2/models/framescope-oracle/infer 200 images=4 detections=", 0),
+            0u)
+      << lines[0];
+  EXPECT_NE(lines[0].find(" latency_ms="), std::string::npos) << lines[0];
+  EXPECT_EQ(lines[0].find("latency_ms=-"), std::string::npos) << lines[0];
 }
 
 TEST_F(ServerTest, AcceptsTheAllJsonBase64FormAndAnswersInJson) {
