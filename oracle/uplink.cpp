@@ -137,9 +137,11 @@ milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
   // Full jitter over [cap/2, cap]: spreads a fleet's retries, keeps a floor.
   std::int64_t wait =
       cap / 2 + static_cast<std::int64_t>(rng_ % static_cast<std::uint64_t>(cap / 2 + 1));
-  if (retry_after_s) wait = std::max(wait, *retry_after_s * 1000);
-  return milliseconds(
-      std::min<std::int64_t>(wait, std::max<std::int64_t>(options_.backoff_max_ms, 1000)));
+  // The server's Retry-After wins over the back-off, up to ten minutes (a
+  // longer one is more likely a misconfigured proxy than a plan).
+  constexpr std::int64_t kMaxRetryAfterMs = 600000;
+  if (retry_after_s) wait = std::max(wait, std::min(*retry_after_s * 1000, kMaxRetryAfterMs));
+  return milliseconds(wait);
 }
 
 void Uplink::Loop() {
