@@ -1,1 +1,1 @@
-framescope_module(base SOURCES status.cpp unique_fd.cpp)
+framescope_module(base SOURCES status.cpp unique_fd.cpp json_depth.cpp)

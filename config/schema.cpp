@@ -265,6 +265,14 @@ const Key kKeys[] = {
                         ? ""
                         : "must be an absolute path";
            }),
+
+    // [log]
+    FS_KEY("log.level", log.level, "err | warning | notice | info | debug (changes live on reload)",
+           [](const Config& c) -> std::string {
+             for (const char* l : {"err", "warning", "notice", "info", "debug"})
+               if (c.log.level == l) return "";
+             return "must be one of err, warning, notice, info, debug";
+           }),
 };
 
 #undef FS_KEY

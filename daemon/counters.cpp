@@ -31,4 +31,30 @@ std::string Counters::Format() const {
   return buf;
 }
 
+nlohmann::json Counters::ToJson() const {
+  auto get = [](const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); };
+  const std::uint64_t scored = get(frames_scored), selected = get(frames_selected);
+  return {
+      {"frames_captured", get(frames_captured)},
+      {"frames_skipped_overrun", get(frames_skipped_overrun)},
+      {"frames_skipped_score_every", get(frames_skipped_score_every)},
+      {"frames_corrupt", get(frames_corrupt)},
+      {"frames_scored", scored},
+      {"frames_degenerate", get(frames_degenerate)},
+      {"frames_selected", selected},
+      {"frames_lost_to_pause", get(frames_lost_to_pause)},
+      {"spool_bytes", get(spool_bytes)},
+      {"selection_paused_ms", get(selection_paused_ms)},
+      {"capture_to_score_ms_mean",
+       scored ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)
+              : 0.0},
+      {"capture_to_score_ms_max", 1e-6 * static_cast<double>(get(capture_to_score_ns_max))},
+      {"score_to_durable_ms_mean",
+       selected
+           ? 1e-6 * static_cast<double>(get(score_to_durable_ns_sum)) / static_cast<double>(selected)
+           : 0.0},
+      {"score_to_durable_ms_max", 1e-6 * static_cast<double>(get(score_to_durable_ns_max))},
+  };
+}
+
 }  // namespace framescope::daemon

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 
 namespace framescope::daemon {
@@ -25,8 +26,10 @@ struct Counters {
   std::atomic<std::uint64_t> score_to_durable_ns_sum{0};  // spool thread
   std::atomic<std::uint64_t> score_to_durable_ns_max{0};
 
-  // One line per counter, "name value", for logs and the control socket.
+  // One line per counter, "name value", for logs.
   std::string Format() const;
+  // The same counters as a JSON object (framescopectl stats --json).
+  nlohmann::json ToJson() const;
 };
 
 }  // namespace framescope::daemon

@@ -101,6 +101,8 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
   for (std::uint32_t i = 0; i < buffers; ++i) free_jpegs_.push_back(i);
   pending_slots_.resize(pool_.size());
   held_.resize(selector_->max_held() + 1);
+  held_capacity_ = held_.size();
+  selection_ = config.selection;
   scores_.reserve(scorer_.max_final_per_call());
   decisions_.reserve(selector_->max_decisions_per_call() * (scorer_.max_final_per_call() + 1));
   feature_.resize(backbone_.dim());
@@ -110,6 +112,55 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
 Pipeline::~Pipeline() {
   RequestStop();
   Join();
+  delete next_selector_.exchange(nullptr, std::memory_order_acquire);
+}
+
+void Pipeline::Beat(ThreadId t) {
+  const std::int64_t now = NowNs();
+  if (t == hang_thread_ && now >= hang_after_ns_) {
+    Log(kWarning, "test fault: the %s thread hangs now ($FRAMESCOPE_TEST_HANG)",
+        t == kCapture ? "capture" : t == kValuation ? "valuation" : "spool");
+    while (true) std::this_thread::sleep_for(std::chrono::hours(1));
+  }
+  beat_ns_[t].store(now, std::memory_order_relaxed);
+}
+
+std::string Pipeline::StuckThread(std::chrono::milliseconds deadline) const {
+  static constexpr const char* kNames[kThreads] = {"capture", "valuation", "spool"};
+  const std::atomic<bool>* done[kThreads] = {&capture_done_, &valuation_done_, &spool_done_};
+  const std::int64_t now = NowNs();
+  for (int t = 0; t < kThreads; ++t) {
+    // acquire: pairs with the thread's release store when it ends.
+    if (done[t]->load(std::memory_order_acquire)) continue;
+    if (now - beat_ns_[t].load(std::memory_order_relaxed) > deadline.count() * 1000000) return kNames[t];
+  }
+  return "";
+}
+
+void Pipeline::SetTestHang(const std::string& thread, std::chrono::milliseconds after) {
+  hang_thread_ = thread == "capture" ? kCapture : thread == "valuation" ? kValuation
+                 : thread == "spool" ? kSpool : -1;
+  hang_after_ns_ = NowNs() + after.count() * 1000000;
+}
+
+Status Pipeline::SwapSelection(const config::SelectionConfig& selection) {
+  auto next = valuation::MakeSelector(selection);
+  if (!next.ok()) return next.status();
+  if ((*next)->max_held() + 1 > held_capacity_)
+    return InvalidArgument("the new policy may hold " + std::to_string((*next)->max_held()) +
+                           " frames, more than the " + std::to_string(held_capacity_ - 1) +
+                           " the buffers were sized for at start: needs a restart");
+  // release: pairs with the valuation thread's acquire exchange.
+  valuation::Selector* previous = next_selector_.exchange(next->release(), std::memory_order_acq_rel);
+  delete previous;  // a swap the valuation thread never took
+  std::lock_guard lock(selection_mu_);
+  selection_ = selection;
+  return Status::Ok();
+}
+
+config::SelectionConfig Pipeline::selection() const {
+  std::lock_guard lock(selection_mu_);
+  return selection_;
 }
 
 void Pipeline::AttachUplink(std::function<void()> on_stored,
@@ -119,6 +170,7 @@ void Pipeline::AttachUplink(std::function<void()> on_stored,
 }
 
 void Pipeline::Start() {
+  for (auto& b : beat_ns_) b.store(NowNs(), std::memory_order_relaxed);
   capture_ = std::thread([this] { CaptureLoop(); });
   valuation_ = std::thread([this] { ValuationLoop(); });
   spool_ = std::thread([this] { SpoolLoop(); });
@@ -156,6 +208,7 @@ void Pipeline::CaptureLoop() {
   std::optional<ipc::SlotIndex> slot;  // held across failed reads: only valuation releases slots
   // acquire: pairs with RequestStop's release store (nothing else to see; cheap).
   while (!stop_requested_.load(std::memory_order_acquire)) {
+    Beat(kCapture);
     const bool score = read % every == 0;
     if (score && !slot) slot = pool_.Acquire();
     if (score && !slot && wait_for_slots) {
@@ -195,6 +248,7 @@ void Pipeline::CaptureLoop() {
 void Pipeline::ValuationLoop() {
   Status s;
   while (s.ok()) {
+    Beat(kValuation);
     while (auto back = spool_returns_.TryPop()) free_jpegs_.push_back(*back);
     if (auto slot = to_valuation_.TryPop()) {
       s = ValueFrame(*slot);
@@ -305,7 +359,24 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
       uplink_extra_seen_ = extra;
     }
   }
-  const bool paused = counters_.selection_paused.load(std::memory_order_relaxed);
+  // acquire: pairs with SwapSelection's release exchange (the new selector is built).
+  if (valuation::Selector* next = next_selector_.exchange(nullptr, std::memory_order_acquire)) {
+    decisions_.clear();
+    selector_->Flush(decisions_);  // the old policy decides what it holds
+    for (const auto& d : decisions_) FS_RETURN_IF_ERROR(Decide(d, nullptr, 0));
+    selector_.reset(next);
+  }
+  if (select_next_.load(std::memory_order_relaxed) && !score.degenerate) {
+    // The operator's "select now": this frame goes to the spool; the
+    // selector never sees it (its protocol wants a decision per offer).
+    select_next_.store(false, std::memory_order_relaxed);
+    Status forced = Decide({score.seq, true}, &score, slot);
+    pool_.Release(slot);
+    slot_freed_notify_.Notify();
+    return forced;
+  }
+  const bool paused = counters_.selection_paused.load(std::memory_order_relaxed) ||
+                      operator_paused_.load(std::memory_order_relaxed);
   valuation::Candidate c{score.seq, score.value, score.stream_time,
                          frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
                          !score.degenerate && !paused};
@@ -348,7 +419,8 @@ Status Pipeline::Decide(const valuation::Decision& d, const valuation::FrameScor
                         [&](const Held& x) { return x.used && x.seq == d.seq; });
   if (h == held_.end()) return Internal("valuation: a decision for a frame nobody holds");
   h->used = false;
-  if (!d.selected || counters_.selection_paused.load(std::memory_order_relaxed)) {
+  if (!d.selected || counters_.selection_paused.load(std::memory_order_relaxed) ||
+      operator_paused_.load(std::memory_order_relaxed)) {
     free_jpegs_.push_back(h->buffer);
     return Status::Ok();
   }
@@ -419,6 +491,7 @@ void Pipeline::SpoolLoop() {
     }
   };
   while (true) {
+    Beat(kSpool);
     if (reference_ready_.exchange(false, std::memory_order_acquire)) {
       Status s = store_->SaveReference(backbone_.dim(), reference_rows_);
       if (!s.ok()) Log(kWarning, "could not save the FL-MMD reference: %s", s.message().c_str());

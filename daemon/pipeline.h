@@ -18,7 +18,9 @@
 // the notifiers and atomics.
 #pragma once
 
+#include <array>
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -65,6 +67,29 @@ class Pipeline {
   // The first fatal error any thread met (ok if none).
   Status error() const;
   const Counters& counters() const { return counters_; }
+
+  // Watchdog: the name of a thread that is still running but has not
+  // finished a loop iteration within `deadline` (every loop iteration waits
+  // at most 100 ms for work, so a live thread beats at least every
+  // 100 ms plus one frame's work); empty when all are alive or done.
+  std::string StuckThread(std::chrono::milliseconds deadline) const;
+  // Test-only fault switch: the named thread ("capture", "valuation",
+  // "spool") stops beating forever once it has run `after`. framescoped sets
+  // it from $FRAMESCOPE_TEST_HANG; nothing else does.
+  void SetTestHang(const std::string& thread, std::chrono::milliseconds after);
+
+  // Live changes, from any thread; the valuation thread applies them
+  // between two frames.
+  // A reload's new selection policy and budgets. The old selector first
+  // decides the frames it holds. Fails (and changes nothing) when the new
+  // policy may hold more frames than the buffers sized at start allow.
+  Status SwapSelection(const config::SelectionConfig& selection);
+  // Operator pause: frames are still scored, none is selected.
+  void SetPaused(bool paused) { operator_paused_.store(paused, std::memory_order_relaxed); }
+  bool paused() const { return operator_paused_.load(std::memory_order_relaxed); }
+  // The next frame scored (not degenerate) is selected whatever the policy.
+  void SelectNext() { select_next_.store(true, std::memory_order_relaxed); }
+  config::SelectionConfig selection() const;  // the policy and budgets in effect
   const store::ReconcileReport& reconcile_report() const { return store_->reconcile_report(); }
   std::size_t pool_slots() const { return pool_.size(); }
 
@@ -88,6 +113,9 @@ class Pipeline {
            ipc::Notifier to_valuation_notify, ipc::Notifier to_spool_notify,
            ipc::Notifier slot_freed_notify);
 
+  enum ThreadId { kCapture = 0, kValuation = 1, kSpool = 2, kThreads = 3 };
+  // A loop iteration finished (relaxed: a liveness timestamp orders nothing).
+  void Beat(ThreadId t);
   void CaptureLoop();
   void ValuationLoop();
   void SpoolLoop();
@@ -142,6 +170,18 @@ class Pipeline {
   const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;  // read by the valuation thread
   std::uint64_t uplink_extra_seen_ = 0;
 
+  std::array<std::atomic<std::int64_t>, kThreads> beat_ns_{};  // steady clock
+  // Live changes. next_selector_: owned by whoever holds it; the valuation
+  // thread takes it with an acquire exchange that pairs with SwapSelection's
+  // release exchange, so it sees the selector fully built.
+  std::atomic<valuation::Selector*> next_selector_{nullptr};
+  std::atomic<bool> operator_paused_{false};  // relaxed: a flag read per frame, orders nothing
+  std::atomic<bool> select_next_{false};      // relaxed: as above
+  std::size_t held_capacity_ = 0;             // held_.size(), fixed at Create
+  mutable std::mutex selection_mu_;
+  config::SelectionConfig selection_;  // guarded by selection_mu_: what is in effect
+  int hang_thread_ = -1;
+  std::int64_t hang_after_ns_ = 0;
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> capture_done_{false};
   std::atomic<bool> valuation_done_{false};

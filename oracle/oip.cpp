@@ -5,6 +5,8 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "framescope/base/json_depth.h"
+
 namespace framescope::oracle {
 namespace {
 
@@ -18,32 +20,8 @@ std::string Dump(const Json& j) {
   return j.dump(-1, ' ', false, Json::error_handler_t::replace);
 }
 
-bool NestingWithin(std::string_view text, int max_depth) {
-  int depth = 0;
-  bool in_string = false, escaped = false;
-  for (char c : text) {
-    if (in_string) {
-      if (escaped)
-        escaped = false;
-      else if (c == '\\')
-        escaped = true;
-      else if (c == '"')
-        in_string = false;
-      continue;
-    }
-    if (c == '"') {
-      in_string = true;
-    } else if (c == '[' || c == '{') {
-      if (++depth > max_depth) return false;
-    } else if (c == ']' || c == '}') {
-      --depth;
-    }
-  }
-  return true;
-}
-
 Result<Json> ParseJson(std::string_view text, std::string_view what) {
-  if (!NestingWithin(text, kMaxJsonDepth))
+  if (!JsonNestingWithin(text, kMaxJsonDepth))
     return InvalidArgument(std::string(what) + ": JSON nested deeper than " +
                            std::to_string(kMaxJsonDepth));
   Json j = Json::parse(text.begin(), text.end(), nullptr, /*allow_exceptions=*/false);
@@ -431,7 +409,7 @@ std::string EncodeError(std::string_view message) {
 }
 
 std::string ErrorMessageOf(std::string_view body) {
-  if (NestingWithin(body, kMaxJsonDepth)) {
+  if (JsonNestingWithin(body, kMaxJsonDepth)) {
     Json j = Json::parse(body.begin(), body.end(), nullptr, false);
     if (!j.is_discarded() && j.is_object())
       if (const Json* e = Member(j, "error"); e && e->is_string()) return e->get<std::string>();

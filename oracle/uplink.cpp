@@ -60,7 +60,14 @@ Uplink::Uplink(const UplinkOptions& options, std::unique_ptr<Client> client,
       client_(std::move(client)),
       queue_(std::move(queue)),
       batch_limit_(static_cast<std::size_t>(options.batch_frames)),
-      rng_(options.seed * 0x9E3779B97F4A7C15ull + 1) {}
+      rng_(options.seed * 0x9E3779B97F4A7C15ull + 1) {
+  if (options.stats) {
+    stats_ = options.stats;
+  } else {
+    own_stats_ = std::make_unique<UplinkStats>();
+    stats_ = own_stats_.get();
+  }
+}
 
 Uplink::~Uplink() {
   RequestStop();
@@ -81,6 +88,7 @@ Result<std::unique_ptr<Uplink>> Uplink::Create(const UplinkOptions& options) {
 }
 
 void Uplink::Start() {
+  beat_ns_.store(Clock::now().time_since_epoch().count(), std::memory_order_relaxed);
   thread_ = std::thread([this] { Loop(); });
 }
 
@@ -90,10 +98,18 @@ void Uplink::Wake() {
   cv_.notify_one();
 }
 
+void Uplink::Flush() {
+  std::lock_guard lock(mu_);
+  flush_ = true;
+  woken_ = true;
+  cv_.notify_one();
+}
+
 void Uplink::Drain(Clock::time_point deadline) {
   std::lock_guard lock(mu_);
   draining_ = true;
   drain_deadline_ = deadline;
+  woken_ = true;
   cv_.notify_one();
 }
 
@@ -122,7 +138,10 @@ void Uplink::Log(int priority, const std::string& message) const {
 
 void Uplink::WaitFor(milliseconds d) {
   std::unique_lock lock(mu_);
-  cv_.wait_for(lock, d, [&] { return stop_ || woken_ || draining_; });
+  // At most a second at a time, so the thread beats for the watchdog while
+  // it backs off; the loop re-checks and waits again.
+  cv_.wait_for(lock, std::min(d, milliseconds(1000)),
+               [&] { return stop_ || woken_; });  // one-shot: a wake is consumed here
   woken_ = false;
 }
 
@@ -150,12 +169,14 @@ void Uplink::Loop() {
   bool have_first_pending = false;
   Clock::time_point next_attempt = Clock::now();
   while (true) {
-    bool draining;
+    beat_ns_.store(Clock::now().time_since_epoch().count(), std::memory_order_relaxed);
+    bool draining, flush;
     Clock::time_point deadline;
     {
       std::lock_guard lock(mu_);
       if (stop_) break;
       draining = draining_;
+      flush = flush_;
       deadline = drain_deadline_;
     }
     const auto now = Clock::now();
@@ -165,9 +186,13 @@ void Uplink::Loop() {
       error_ = pending.status();
       break;
     }
-    stats_.frames_pending.store(static_cast<std::uint64_t>(*pending), std::memory_order_relaxed);
+    stats_->frames_pending.store(static_cast<std::uint64_t>(*pending), std::memory_order_relaxed);
     if (*pending == 0) {
       if (draining) break;
+      if (flush) {
+        std::lock_guard lock(mu_);
+        flush_ = false;  // everything that was pending went
+      }
       have_first_pending = false;
       WaitFor(kIdlePoll);
       continue;
@@ -185,7 +210,7 @@ void Uplink::Loop() {
       WaitFor(std::chrono::duration_cast<milliseconds>(next_attempt - now) + milliseconds(1));
       continue;
     }
-    if (stats_.state.load(std::memory_order_relaxed) == 2) {
+    if (stats_->state.load(std::memory_order_relaxed) == 2) {
       // Circuit open: probe before posting anything.
       Reply probe = client_->Ready();
       if (!probe.status.ok()) {
@@ -196,7 +221,7 @@ void Uplink::Loop() {
       Log(kNotice, "uplink: oracle ready again; trying one batch");
     }
     const auto waited = std::chrono::duration_cast<milliseconds>(now - first_pending);
-    if (!draining && *pending < options_.batch_frames &&
+    if (!draining && !flush && *pending < options_.batch_frames &&
         waited.count() < options_.batch_max_delay_ms) {
       WaitFor(milliseconds(options_.batch_max_delay_ms) - waited + milliseconds(1));
       continue;
@@ -215,10 +240,10 @@ void Uplink::Loop() {
     if (transient) {
       ++failures_in_row_;
       const bool open = failures_in_row_ >= options_.breaker_failures;
-      if (open && stats_.state.load(std::memory_order_relaxed) != 2)
+      if (open && stats_->state.load(std::memory_order_relaxed) != 2)
         Log(kWarning, "uplink: circuit open after " + std::to_string(failures_in_row_) +
                           " failed attempts; probing /v2/health/ready until the oracle answers");
-      stats_.state.store(open ? 2 : 1, std::memory_order_relaxed);
+      stats_->state.store(open ? 2 : 1, std::memory_order_relaxed);
       next_attempt = Clock::now() + NextBackoff(pending_retry_after_);
     } else {
       if (failures_in_row_ > 0)
@@ -226,7 +251,7 @@ void Uplink::Loop() {
             "uplink: oracle back after " + std::to_string(failures_in_row_) + " failed attempt(s)");
       failures_in_row_ = 0;
       episode_error_.clear();
-      stats_.state.store(0, std::memory_order_relaxed);
+      stats_->state.store(0, std::memory_order_relaxed);
       next_attempt = Clock::now();
     }
     pending_retry_after_.reset();
@@ -296,14 +321,14 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   auto finished = queue_->Finish(rec, outcomes);
   if (!finished.ok()) return finished.status();
 
-  stats_.bytes_up.fetch_add(static_cast<std::uint64_t>(rec.bytes_up), std::memory_order_relaxed);
+  stats_->bytes_up.fetch_add(static_cast<std::uint64_t>(rec.bytes_up), std::memory_order_relaxed);
   std::int64_t first_time_jpegs = 0;
   for (std::size_t k = 0; k < sent.size(); ++k)
     if (frames[sent[k]].attempts == 1) first_time_jpegs += frames[sent[k]].jpeg_bytes;
   if (rec.bytes_up > first_time_jpegs)
-    stats_.bytes_up_beyond_jpegs.fetch_add(
+    stats_->bytes_up_beyond_jpegs.fetch_add(
         static_cast<std::uint64_t>(rec.bytes_up - first_time_jpegs), std::memory_order_relaxed);
-  stats_.bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down),
+  stats_->bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down),
                               std::memory_order_relaxed);
   std::size_t labeled = 0, rejected = 0;
   for (const auto& o : outcomes) {
@@ -312,13 +337,13 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
     if (o.outcome == store::Outcome::kRejected)
       Log(kWarning, "uplink: frame " + std::to_string(o.id) + " failed: " + o.reason);
   }
-  stats_.frames_labeled.fetch_add(labeled, std::memory_order_relaxed);
-  stats_.frames_rejected.fetch_add(rejected, std::memory_order_relaxed);
-  stats_.labels.fetch_add(labels, std::memory_order_relaxed);
+  stats_->frames_labeled.fetch_add(labeled, std::memory_order_relaxed);
+  stats_->frames_rejected.fetch_add(rejected, std::memory_order_relaxed);
+  stats_->labels.fetch_add(labels, std::memory_order_relaxed);
   if (one_by_one_ > 0 && frames.size() == 1) --one_by_one_;
 
   if (reply.status.ok() || images.empty()) {
-    stats_.uploads_ok.fetch_add(1, std::memory_order_relaxed);
+    stats_->uploads_ok.fetch_add(1, std::memory_order_relaxed);
     char line[256];
     std::snprintf(
         line, sizeof line,
@@ -330,7 +355,7 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
     Log(kInfo, line);
     return Status::Ok();
   }
-  stats_.uploads_failed.fetch_add(1, std::memory_order_relaxed);
+  stats_->uploads_failed.fetch_add(1, std::memory_order_relaxed);
   if (code == Code::kTooLarge && n > 1) {
     batch_limit_ = std::max<std::size_t>(1, n / 2);
     Log(kWarning, "uplink: " + reply.status.message() + "; batches now at most " +

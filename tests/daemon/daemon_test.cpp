@@ -29,7 +29,9 @@ const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
 std::string WriteConfig(const TempDir& dir, const std::string& extra) {
   std::string path = dir.path() + "/framescope.toml";
-  std::ofstream(path) << "[store]\ndir = \"" << dir.path() << "/store\"\n" << extra;
+  // Its own control socket: tests run in parallel.
+  std::ofstream(path) << "[store]\ndir = \"" << dir.path() << "/store\"\n"
+                      << extra << "\n[control]\nsocket = \"" << dir.path() << "/control.sock\"\n";
   return path;
 }
 

@@ -101,7 +101,8 @@ class OracleE2E : public ::testing::Test {
                         << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
                         << pki_.path("ca.pem")
                         << "\"\nbatch_frames = 4\nbatch_max_delay_ms = 300\nbackoff_max_ms = 1000\n"
-                           "drain_timeout_ms = 180000\n";
+                           "drain_timeout_ms = 180000\n[control]\nsocket = \""
+                        << Path("control.sock") << "\"\n";
     return path;
   }
 

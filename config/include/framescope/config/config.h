@@ -104,6 +104,10 @@ struct ControlConfig {
   std::string socket = "/run/framescope/control.sock";
 };
 
+struct LogConfig {
+  std::string level = "info";  // err | warning | notice | info | debug
+};
+
 struct Config {
   CameraConfig camera;
   ValuationConfig valuation;
@@ -112,6 +116,7 @@ struct Config {
   OracleConfig oracle;
   LearningConfig learning;
   ControlConfig control;
+  LogConfig log;
 
   // The stride in effect (valuation.stride, or floor(window / 2)).
   std::int64_t EffectiveStride() const {
@@ -126,6 +131,15 @@ Result<Config> LoadString(const std::string& toml, const std::string& display_na
 
 // The effective configuration as TOML, every key with its value.
 std::string ToToml(const Config& config);
+
+// A key whose value differs between two configs (a reload), values as TOML.
+struct KeyChange {
+  std::string path;
+  std::string before;
+  std::string after;
+};
+// In schema order.
+std::vector<KeyChange> Diff(const Config& before, const Config& after);
 
 // One entry per key: "section.key", its default as TOML, and its doc line.
 struct KeyDoc {

@@ -53,6 +53,10 @@ struct UplinkOptions {
   std::uint64_t seed = 1;  // jitter
   // (syslog priority, message); called from the uplink thread.
   std::function<void(int priority, std::string_view message)> log;
+  // Where the counters go; null: the Uplink keeps its own. The daemon passes
+  // its own so that totals (and the budget's byte count) survive an uplink
+  // replaced by a reload. Must outlive the Uplink.
+  struct UplinkStats* stats = nullptr;
 };
 
 // Written by the uplink thread, read by any (relaxed: statistics).
@@ -75,6 +79,8 @@ class Uplink {
   void Start();
   // New frames are pending (the spool thread calls this after a commit).
   void Wake();
+  // Upload what is pending now, without waiting for a full batch (framescopectl flush).
+  void Flush();
   // Upload everything pending, then stop; gives up at `deadline`.
   void Drain(std::chrono::steady_clock::time_point deadline);
   // Stops soon: an upload in flight is cancelled, its frames stay pending.
@@ -83,7 +89,11 @@ class Uplink {
   bool Finished() const { return done_.load(std::memory_order_acquire); }
   // The first error the thread could not handle (the store failing).
   Status error() const;
-  const UplinkStats& stats() const { return stats_; }
+  const UplinkStats& stats() const { return *stats_; }
+  // Watchdog: steady-clock nanoseconds of the thread's last loop iteration.
+  // A live thread beats at least once a second, or once per request, which
+  // takes at most connect_timeout_ms + timeout_ms.
+  std::int64_t last_beat_ns() const { return beat_ns_.load(std::memory_order_relaxed); }
 
  private:
   Uplink(const UplinkOptions& options, std::unique_ptr<Client> client,
@@ -98,15 +108,18 @@ class Uplink {
   std::atomic<bool> cancel_{false};  // polled by the client during a transfer
   std::unique_ptr<Client> client_;
   std::unique_ptr<store::UploadQueue> queue_;
-  UplinkStats stats_;
+  std::unique_ptr<UplinkStats> own_stats_;
+  UplinkStats* stats_ = nullptr;
 
   std::mutex mu_;
   std::condition_variable cv_;
   bool woken_ = false;  // guarded by mu_
   bool stop_ = false;   // guarded by mu_
   bool draining_ = false;
+  bool flush_ = false;  // guarded by mu_
   std::chrono::steady_clock::time_point drain_deadline_{};
   std::atomic<bool> done_{false};
+  std::atomic<std::int64_t> beat_ns_{0};  // relaxed: a liveness timestamp
   mutable std::mutex error_mu_;
   Status error_;
 

@@ -1,0 +1,468 @@
+#include "service.h"
+
+#include <poll.h>
+#include <signal.h>
+#include <sys/signalfd.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "framescope/oracle/client.h"
+#include "log.h"
+
+namespace framescope::daemon {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+using Json = nlohmann::json;
+
+// Watchdog deadlines: a live thread beats at least every 100 ms plus one
+// frame's work (pipeline), or once a second / once per request (uplink).
+constexpr milliseconds kPipelineDeadline{10000};
+constexpr milliseconds kControlDeadline{10000};
+
+std::uint64_t Get(const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); }
+
+std::string MiB(std::uint64_t bytes) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f MiB", static_cast<double>(bytes) / (1 << 20));
+  return b;
+}
+
+const char* UplinkState(int state) {
+  return state == 0 ? "ok" : state == 1 ? "backing off" : "circuit open";
+}
+
+bool LiveKey(const std::string& path) {
+  return path.rfind("selection.", 0) == 0 || path.rfind("oracle.", 0) == 0 || path == "log.level";
+}
+
+}  // namespace
+
+Service::Service(std::string config_path, const config::Config& config)
+    : config_path_(std::move(config_path)), config_(config), started_(Clock::now()) {}
+
+Service::~Service() {
+  if (control_) control_->Stop();
+  std::lock_guard lock(uplink_mu_);
+  uplink_.reset();
+}
+
+Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
+                                                 const config::Config& config,
+                                                 const std::string& models_dir) {
+  std::unique_ptr<Service> s(new Service(config_path, config));
+  s->models_dir_ = models_dir;
+  Priority threshold = kInfo;
+  ParsePriority(config.log.level, threshold);
+  SetLogThreshold(threshold);
+  auto pipeline = Pipeline::Create(config, models_dir);
+  if (!pipeline.ok()) return pipeline.status();
+  s->pipeline_ = std::move(pipeline).value();
+  for (const std::string& note : s->pipeline_->reconcile_report().notes)
+    Log(kWarning, "store: %s", note.c_str());
+  Service* raw = s.get();
+  // The wake and the byte count go through the service, so they survive an
+  // uplink replaced by a reload.
+  s->pipeline_->AttachUplink(
+      [raw] {
+        std::lock_guard lock(raw->uplink_mu_);
+        if (raw->uplink_) raw->uplink_->Wake();
+      },
+      &s->uplink_stats_.bytes_up_beyond_jpegs);
+  FS_RETURN_IF_ERROR(s->StartUplink(config));
+  auto control = ControlServer::Create(
+      config.control.socket, [raw](const ipc::ControlRequest& r) { return raw->Handle(r); });
+  if (!control.ok()) return control.status();
+  s->control_ = std::move(control).value();
+  return s;
+}
+
+Status Service::StartUplink(const config::Config& config) {
+  const auto& o = config.oracle;
+  std::unique_ptr<oracle::Uplink> next;
+  if (!o.url.empty()) {
+    auto token = oracle::LoadToken(o.token_file);
+    if (!token.ok()) return token.status();
+    if (o.insecure)
+      Log(kWarning,
+          "oracle.insecure = true: the oracle's TLS certificate and host name are NOT verified "
+          "(lab use only)");
+    if (token->empty())
+      Log(kWarning, "oracle: no bearer token (oracle.token_file is empty and there is no "
+                    "credential oracle-token); the oracle will likely refuse");
+    oracle::UplinkOptions u;
+    u.client.url = o.url;
+    u.client.model = o.model;
+    u.client.token = std::move(token).value();
+    u.client.ca_file = o.ca_file;
+    u.client.client_cert_file = o.client_cert;
+    u.client.client_key_file = o.client_key;
+    u.client.insecure = o.insecure;
+    u.client.connect_timeout_ms = o.connect_timeout_ms;
+    u.client.timeout_ms = o.timeout_ms;
+    u.store_dir = config.store.dir;
+    u.batch_frames = o.batch_frames;
+    u.batch_max_delay_ms = o.batch_max_delay_ms;
+    u.backoff_max_ms = o.backoff_max_ms;
+    u.stats = &uplink_stats_;
+    u.log = [](int priority, std::string_view m) {
+      Log(static_cast<Priority>(priority), "%.*s", static_cast<int>(m.size()), m.data());
+    };
+    auto created = oracle::Uplink::Create(u);
+    if (!created.ok()) return created.status();
+    next = std::move(created).value();
+  }
+  std::unique_ptr<oracle::Uplink> previous;
+  {
+    std::lock_guard lock(uplink_mu_);
+    previous = std::move(uplink_);
+    uplink_ = std::move(next);
+  }
+  // Outside the lock: stopping cancels an upload in flight (its frames go
+  // back to pending at the next claim's reconcile... or now, via Finish).
+  previous.reset();
+  return Status::Ok();
+}
+
+int Service::Run(int signal_fd) {
+  if (const char* hang = std::getenv("FRAMESCOPE_TEST_HANG"); hang && *hang) {
+    Log(kWarning, "test fault armed: the %s thread hangs after 3 s", hang);
+    pipeline_->SetTestHang(hang, milliseconds(3000));
+  }
+  const auto& c = config_;
+  Log(kNotice, "started: %s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, control %s",
+      c.camera.source.c_str(), c.store.dir.c_str(), c.selection.policy.c_str(), c.selection.rate,
+      pipeline_->pool_slots(), c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
+      control_->path().c_str());
+  pipeline_->Start();
+  {
+    std::lock_guard lock(uplink_mu_);
+    if (uplink_) uplink_->Start();
+  }
+  control_->Start();
+  // The camera is open, the store reconciled, the socket listening.
+  notify_.Ready();
+  Tick(true);
+
+  int signals_seen = 0;
+  bool draining = false;
+  auto uplink_finished = [&] {
+    std::lock_guard lock(uplink_mu_);
+    return !uplink_ || uplink_->Finished();
+  };
+  while (true) {
+    if (pipeline_->Finished() && !draining) {
+      std::lock_guard lock(uplink_mu_);
+      if (!uplink_ || signals_seen > 0) break;
+      // The source ended (at_end = "exit"): upload what is pending, then exit.
+      draining = true;
+      Log(kNotice, "camera source ended: uploading what is pending (at most %lld ms)",
+          static_cast<long long>(config_.oracle.drain_timeout_ms));
+      uplink_->Drain(Clock::now() + milliseconds(config_.oracle.drain_timeout_ms));
+    }
+    if (draining && uplink_finished()) break;
+    if (signals_seen > 0 && pipeline_->Finished() && uplink_finished()) break;
+    {
+      std::lock_guard lock(uplink_mu_);
+      if (uplink_ && uplink_->Finished() && !draining && signals_seen == 0) {
+        // The uplink thread ended on its own: the store failed under it.
+        Log(kErr, "uplink stopped: %s; stopping", uplink_->error().message().c_str());
+        notify_.Stopping();
+        pipeline_->RequestStop();
+        ++signals_seen;
+      }
+    }
+    bool reload = false;
+    {
+      std::lock_guard lock(reload_mu_);
+      reload = std::exchange(reload_requested_, false);
+    }
+    if (reload) Reload();
+    Tick(false);
+    pollfd p{signal_fd, POLLIN, 0};
+    if (::poll(&p, 1, 200) <= 0) continue;
+    signalfd_siginfo info;
+    if (::read(signal_fd, &info, sizeof info) != sizeof info) continue;
+    if (info.ssi_signo == SIGHUP) {
+      Reload();
+      continue;
+    }
+    if (++signals_seen == 1) {
+      notify_.Stopping();
+      Log(kNotice, "%s: stopping the camera, draining", strsignal(static_cast<int>(info.ssi_signo)));
+      pipeline_->RequestStop();
+      // An upload in flight is cancelled; its frames stay pending on disk.
+      std::lock_guard lock(uplink_mu_);
+      if (uplink_) uplink_->RequestStop();
+    } else {
+      // Every write of the store is atomic (see store.h): leaving now is as
+      // safe as kill -9, and what is in flight was never counted.
+      Log(kWarning, "second signal: exiting without draining");
+      ::_exit(1);
+    }
+  }
+  pipeline_->Join();
+  control_->Stop();
+  {
+    std::lock_guard lock(uplink_mu_);
+    if (uplink_) {
+      uplink_->RequestStop();
+      uplink_->Join();
+    }
+  }
+  std::string counters = pipeline_->counters().Format();
+  const Json stats = StatsJson();
+  for (const auto& [k, v] : stats.at("uplink").items()) counters += k + " " + v.dump() + "\n";
+  for (char* line = std::strtok(counters.data(), "\n"); line; line = std::strtok(nullptr, "\n"))
+    Log(kInfo, "%s", line);
+  Status err = pipeline_->error();
+  {
+    std::lock_guard lock(uplink_mu_);
+    if (err.ok() && uplink_) err = uplink_->error();
+  }
+  Log(err.ok() ? kNotice : kErr, "stopped%s%s", err.ok() ? "" : ": ", err.message().c_str());
+  return err.ok() ? 0 : 1;
+}
+
+void Service::Reload() {
+  notify_.Reloading();
+  std::string outcome;
+  auto next = config::LoadFile(config_path_);
+  if (!next.ok()) {
+    outcome = "rejected: " + next.status().message();
+    Log(kErr, "config reload rejected, keeping the running config: %s",
+        next.status().message().c_str());
+  } else {
+    const auto changes = config::Diff(config_, *next);
+    config::Config applied = config_;
+    std::vector<std::string> live, restart;
+    bool selection = false, oracle = false;
+    for (const auto& ch : changes) {
+      (LiveKey(ch.path) ? live : restart).push_back(ch.path);
+      selection |= ch.path.rfind("selection.", 0) == 0;
+      oracle |= ch.path.rfind("oracle.", 0) == 0;
+    }
+    if (selection) {
+      Status s = pipeline_->SwapSelection(next->selection);
+      if (s.ok()) {
+        applied.selection = next->selection;
+      } else {
+        Log(kWarning, "config reload: selection.* not applied: %s", s.message().c_str());
+        for (auto it = live.begin(); it != live.end();)
+          if (it->rfind("selection.", 0) == 0) {
+            restart.push_back(*it);
+            it = live.erase(it);
+          } else {
+            ++it;
+          }
+      }
+    }
+    if (oracle) {
+      config::Config with_oracle = applied;
+      with_oracle.oracle = next->oracle;
+      Status s = StartUplink(with_oracle);
+      if (s.ok()) {
+        applied.oracle = next->oracle;
+        std::lock_guard lock(uplink_mu_);
+        if (uplink_) uplink_->Start();
+      } else {
+        Log(kErr, "config reload: oracle.* not applied: %s (the uplink keeps its old settings)",
+            s.message().c_str());
+        (void)StartUplink(applied);
+        std::lock_guard lock(uplink_mu_);
+        if (uplink_) uplink_->Start();
+      }
+    }
+    if (next->log.level != applied.log.level) {
+      Priority p = kInfo;
+      ParsePriority(next->log.level, p);
+      SetLogThreshold(p);
+      applied.log = next->log;
+    }
+    for (const auto& ch : changes) {
+      const bool now = std::find(live.begin(), live.end(), ch.path) != live.end();
+      Log(kNotice, "config reload: %s = %s -> %s: %s", ch.path.c_str(), ch.before.c_str(),
+          ch.after.c_str(), now ? "applied" : "needs a restart");
+    }
+    {
+      std::lock_guard lock(config_mu_);
+      config_ = applied;
+    }
+    outcome = "ok: " + std::to_string(live.size()) + " key(s) applied, " +
+              std::to_string(restart.size()) + " need a restart";
+    Log(kNotice, "config reloaded from %s: %s", config_path_.c_str(), outcome.c_str());
+  }
+  notify_.Ready();
+  std::lock_guard lock(reload_mu_);
+  last_reload_ = outcome;
+  ++reload_generation_;
+  reload_cv_.notify_all();
+}
+
+void Service::Tick(bool force) {
+  const auto now = Clock::now();
+  if (force || now - last_tick_ >= milliseconds(1000)) {
+    const std::uint64_t captured = Get(pipeline_->counters().frames_captured);
+    if (last_tick_ != Clock::time_point{}) {
+      const double dt = std::chrono::duration<double>(now - last_tick_).count();
+      fps_.store(dt > 0 ? static_cast<double>(captured - last_captured_) / dt : 0,
+                 std::memory_order_relaxed);
+    }
+    last_captured_ = captured;
+    last_tick_ = now;
+    notify_.Status(StatusLine());
+  }
+  // The watchdog: only while every thread is alive.
+  const auto interval = notify_.watchdog_interval();
+  if (!interval || now - last_watchdog_ < *interval) return;
+  std::string stuck = pipeline_->StuckThread(kPipelineDeadline);
+  const std::int64_t now_ns = now.time_since_epoch().count();
+  if (stuck.empty() && now_ns - control_->last_beat_ns() > kControlDeadline.count() * 1000000)
+    stuck = "control";
+  {
+    std::lock_guard lock(uplink_mu_);
+    const auto deadline_ns =
+        (config_.oracle.timeout_ms + config_.oracle.connect_timeout_ms + 5000) * 1000000;
+    if (stuck.empty() && uplink_ && !uplink_->Finished() &&
+        now_ns - uplink_->last_beat_ns() > deadline_ns)
+      stuck = "uplink";
+  }
+  if (!stuck.empty()) {
+    if (stuck != stuck_)
+      Log(kErr, "watchdog: the %s thread has not reported in time; withholding WATCHDOG=1 so "
+                "systemd restarts the service",
+          stuck.c_str());
+    stuck_ = stuck;
+    return;
+  }
+  stuck_.clear();
+  last_watchdog_ = now;
+  notify_.Watchdog();
+}
+
+std::string Service::StatusLine() const {
+  const Counters& c = pipeline_->counters();
+  const std::uint64_t scored = Get(c.frames_scored), selected = Get(c.frames_selected);
+  char line[256];
+  std::string uplink = "uplink off";
+  {
+    std::lock_guard lock(uplink_mu_);
+    if (uplink_)
+      uplink = std::string("uplink ") + UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) +
+               ", " + std::to_string(Get(uplink_stats_.frames_pending)) + " pending";
+  }
+  std::snprintf(line, sizeof line,
+                "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, model none",
+                pipeline_->paused()                   ? "paused,"
+                : Get(c.frames_captured) == 0         ? "starting,"
+                : c.selection_paused.load(std::memory_order_relaxed) ? "spool full,"
+                                                                    : "capturing",
+                fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
+                static_cast<unsigned long long>(selected),
+                scored ? 100.0 * static_cast<double>(selected) / static_cast<double>(scored) : 0.0,
+                MiB(Get(c.spool_bytes)).c_str(), uplink.c_str());
+  return line;
+}
+
+Json Service::StatsJson() const {
+  Json j = pipeline_->counters().ToJson();
+  const oracle::UplinkStats& u = uplink_stats_;
+  j["uplink"] = {{"uploads_ok", Get(u.uploads_ok)},
+                 {"uploads_failed", Get(u.uploads_failed)},
+                 {"frames_labeled", Get(u.frames_labeled)},
+                 {"frames_rejected", Get(u.frames_rejected)},
+                 {"labels", Get(u.labels)},
+                 {"uplink_bytes_up", Get(u.bytes_up)},
+                 {"uplink_bytes_down", Get(u.bytes_down)},
+                 {"frames_pending", Get(u.frames_pending)}};
+  return j;
+}
+
+Json Service::StatusJson() const {
+  config::Config c;
+  {
+    std::lock_guard lock(config_mu_);
+    c = config_;
+  }
+  const auto sel = pipeline_->selection();
+  Json j;
+  j["pid"] = ::getpid();
+  j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_).count();
+  j["status"] = StatusLine();
+  j["camera"] = {{"source", c.camera.source}, {"fps", fps_.load(std::memory_order_relaxed)}};
+  j["selection"] = {{"policy", sel.policy},
+                    {"rate", sel.rate},
+                    {"block_frames", sel.block_frames},
+                    {"frames_per_hour", sel.frames_per_hour},
+                    {"uplink_bytes_per_hour", sel.uplink_bytes_per_hour},
+                    {"paused_by_operator", pipeline_->paused()},
+                    {"paused_spool_full",
+                     pipeline_->counters().selection_paused.load(std::memory_order_relaxed)}};
+  j["spool"] = {{"dir", c.store.dir},
+                {"bytes", Get(pipeline_->counters().spool_bytes)},
+                {"quota_bytes", c.store.quota_bytes}};
+  {
+    std::lock_guard lock(uplink_mu_);
+    j["uplink"] = {{"enabled", uplink_ != nullptr},
+                   {"url", c.oracle.url},
+                   {"state", uplink_ ? UplinkState(uplink_stats_.state.load(std::memory_order_relaxed))
+                                     : "off"},
+                   {"batch_frames", c.oracle.batch_frames}};
+  }
+  j["capacities"] = {{"frame_pool_slots", pipeline_->pool_slots()},
+                     {"control_clients", ControlServer::kMaxClients}};
+  j["model"] = nullptr;  // the learning loop (a later issue) fills this in
+  j["counters"] = StatsJson();
+  return j;
+}
+
+ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
+  ControlServer::Reply reply;
+  auto fail = [&](const char* code, std::string message) {
+    reply.ok = false;
+    reply.error = {code, std::move(message)};
+    return reply;
+  };
+  const std::string& cmd = r.command;
+  if (cmd == "status") {
+    reply.result = StatusJson();
+  } else if (cmd == "stats") {
+    reply.result = StatsJson();
+  } else if (cmd == "pause" || cmd == "resume") {
+    pipeline_->SetPaused(cmd == "pause");
+    Log(kNotice, "selection %s by the operator", cmd == "pause" ? "paused" : "resumed");
+    reply.result = {{"paused", pipeline_->paused()}};
+  } else if (cmd == "select-now") {
+    pipeline_->SelectNext();
+    reply.result = {{"selected_so_far", Get(pipeline_->counters().frames_selected)}};
+  } else if (cmd == "flush") {
+    std::lock_guard lock(uplink_mu_);
+    if (!uplink_) return fail("unavailable", "no oracle configured (oracle.url is empty)");
+    uplink_->Flush();
+    reply.result = {{"pending", Get(uplink_stats_.frames_pending)}};
+  } else if (cmd == "reload") {
+    std::unique_lock lock(reload_mu_);
+    const std::uint64_t generation = reload_generation_;
+    reload_requested_ = true;
+    if (!reload_cv_.wait_for(lock, std::chrono::seconds(20),
+                             [&] { return reload_generation_ != generation; }))
+      return fail("failed", "the reload did not finish within 20 s");
+    if (last_reload_.rfind("ok", 0) != 0) return fail("failed", last_reload_);
+    reply.result = {{"outcome", last_reload_}};
+  } else if (cmd == "model-list" || cmd == "model-rollback") {
+    return fail("unavailable", "no model registry in this daemon yet (the learning loop)");
+  } else if (cmd == "profile-build") {
+    return fail("unavailable",
+                "not built into the daemon yet: use framescope-eval profile build and set "
+                "valuation.mmd.profile");
+  } else {
+    return fail("unknown_command", "unknown command '" + cmd.substr(0, 64) + "'");
+  }
+  return reply;
+}
+
+}  // namespace framescope::daemon

@@ -1,0 +1,82 @@
+// framescoped as a service: owns the pipeline, the uplink and the control
+// server, and runs the main thread's loop (daemon(7), sd_notify(3)):
+//
+//   signals   SIGTERM/SIGINT: STOPPING=1, stop the camera, drain, exit;
+//             a second one exits at once. SIGHUP: RELOADING=1, reload, READY=1.
+//   every 1 s STATUS= line; the metrics
+//   watchdog  WATCHDOG=1 at half of WatchdogSec=, only while every thread
+//             (capture, valuation, spool, uplink, control) beat within its
+//             deadline: a stuck thread makes systemd restart the service
+//   READY=1   once the camera, the store and the control socket are up
+//
+// Reload: the file is parsed and validated first; on error the daemon keeps
+// its config and logs why (file:line). On success, key by key: selection.*
+// and oracle.* apply live (a new selector between two frames; a new uplink,
+// whose in-flight batch goes back to pending), log.level too; every other
+// key is logged as needing a restart.
+//
+// Thread-safety: Run on the main thread; the control handler runs on the
+// control thread and touches the pipeline and uplink only through their
+// thread-safe calls (the uplink under uplink_mu_).
+#pragma once
+
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include "control_server.h"
+#include "framescope/config/config.h"
+#include "framescope/oracle/uplink.h"
+#include "pipeline.h"
+#include "systemd_notify.h"
+
+namespace framescope::daemon {
+
+class Service {
+ public:
+  static Result<std::unique_ptr<Service>> Create(const std::string& config_path,
+                                                 const config::Config& config,
+                                                 const std::string& models_dir);
+  ~Service();
+  // Blocks until the service stops; the exit code. `signal_fd` is a signalfd
+  // for SIGINT, SIGTERM and SIGHUP (blocked in every thread).
+  int Run(int signal_fd);
+
+ private:
+  Service(std::string config_path, const config::Config& config);
+  Status StartUplink(const config::Config& config);
+  void Reload();
+  void Tick(bool force_status);
+  std::string StatusLine() const;
+  nlohmann::json StatsJson() const;
+  nlohmann::json StatusJson() const;
+  ControlServer::Reply Handle(const ipc::ControlRequest& request);
+
+  const std::string config_path_;
+  config::Config config_;  // main thread; the control thread reads copies under config_mu_
+  mutable std::mutex config_mu_;
+  std::string models_dir_;
+  std::unique_ptr<Pipeline> pipeline_;
+  oracle::UplinkStats uplink_stats_;  // outlives every uplink
+  mutable std::mutex uplink_mu_;      // guards uplink_ (replaced by a reload)
+  std::unique_ptr<oracle::Uplink> uplink_;
+  std::unique_ptr<ControlServer> control_;
+  SystemdNotify notify_;
+  std::chrono::steady_clock::time_point started_;
+  // Reload requested over the control socket: the main thread does it and
+  // bumps the generation; the control thread waits for it.
+  std::mutex reload_mu_;
+  std::condition_variable reload_cv_;
+  std::uint64_t reload_generation_ = 0;
+  bool reload_requested_ = false;
+  std::string last_reload_;  // "ok: ..." or the error
+  // Rates for STATUS and status: the counters one tick ago.
+  std::uint64_t last_captured_ = 0;
+  std::chrono::steady_clock::time_point last_tick_{};
+  std::atomic<double> fps_{0};  // main thread writes, control thread reads (relaxed: a statistic)
+  std::string stuck_;  // the thread the watchdog is withheld for, if any
+  std::chrono::steady_clock::time_point last_watchdog_{};
+};
+
+}  // namespace framescope::daemon

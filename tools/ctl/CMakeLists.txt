@@ -1,0 +1,2 @@
+add_executable(framescopectl main.cpp)
+target_link_libraries(framescopectl PRIVATE framescope_ipc framescope_config framescope_warnings)
