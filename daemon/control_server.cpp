@@ -18,7 +18,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::int64_t NowNs() { return Clock::now().time_since_epoch().count(); }
+std::int64_t NowNs() {
+  return Clock::now().time_since_epoch().count();
+}
 
 // Creates the parent directory if missing (by hand; under systemd it is the
 // unit's RuntimeDirectory).
@@ -93,7 +95,8 @@ ControlServer::~ControlServer() {
 Result<std::unique_ptr<ControlServer>> ControlServer::Create(const std::string& path,
                                                              Handler handler) {
   // Socket activation: systemd passed one listening Unix socket.
-  if (sd_listen_fds(1) == 1 && sd_is_socket_unix(SD_LISTEN_FDS_START, SOCK_STREAM, 1, nullptr, 0) > 0) {
+  if (sd_listen_fds(1) == 1 &&
+      sd_is_socket_unix(SD_LISTEN_FDS_START, SOCK_STREAM, 1, nullptr, 0) > 0) {
     UniqueFd fd(SD_LISTEN_FDS_START);
     ::fcntl(fd.get(), F_SETFD, FD_CLOEXEC);
     ::fcntl(fd.get(), F_SETFL, ::fcntl(fd.get(), F_GETFL) | O_NONBLOCK);
@@ -169,10 +172,11 @@ void ControlServer::Loop() {
         if (chunk[k] != '\n') {
           if (c.buffer.size() + 1 >= ipc::kMaxRequestBytes) {
             refused_.fetch_add(1, std::memory_order_relaxed);
-            (void)SendAll(c.fd.get(),
-                          ipc::EncodeControlError({"bad_request", "request longer than " +
-                                                                     std::to_string(ipc::kMaxRequestBytes - 1) +
-                                                                     " bytes"}));
+            (void)SendAll(
+                c.fd.get(),
+                ipc::EncodeControlError(
+                    {"bad_request", "request longer than " +
+                                        std::to_string(ipc::kMaxRequestBytes - 1) + " bytes"}));
             close = true;
             break;
           }

@@ -46,13 +46,14 @@ nlohmann::json Counters::ToJson() const {
       {"spool_bytes", get(spool_bytes)},
       {"selection_paused_ms", get(selection_paused_ms)},
       {"capture_to_score_ms_mean",
-       scored ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)
-              : 0.0},
-      {"capture_to_score_ms_max", 1e-6 * static_cast<double>(get(capture_to_score_ns_max))},
-      {"score_to_durable_ms_mean",
-       selected
-           ? 1e-6 * static_cast<double>(get(score_to_durable_ns_sum)) / static_cast<double>(selected)
+       scored
+           ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)
            : 0.0},
+      {"capture_to_score_ms_max", 1e-6 * static_cast<double>(get(capture_to_score_ns_max))},
+      {"score_to_durable_ms_mean", selected
+                                       ? 1e-6 * static_cast<double>(get(score_to_durable_ns_sum)) /
+                                             static_cast<double>(selected)
+                                       : 0.0},
       {"score_to_durable_ms_max", 1e-6 * static_cast<double>(get(score_to_durable_ns_max))},
   };
 }

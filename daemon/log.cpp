@@ -14,13 +14,19 @@ std::atomic<int> g_threshold{kInfo};
 
 }  // namespace
 
-void SetLogThreshold(Priority threshold) { g_threshold.store(threshold, std::memory_order_relaxed); }
+void SetLogThreshold(Priority threshold) {
+  g_threshold.store(threshold, std::memory_order_relaxed);
+}
 
 bool ParsePriority(const std::string& name, Priority& out) {
   static constexpr struct {
     const char* name;
     Priority p;
-  } kNames[] = {{"err", kErr}, {"warning", kWarning}, {"notice", kNotice}, {"info", kInfo}, {"debug", kDebug}};
+  } kNames[] = {{"err", kErr},
+                {"warning", kWarning},
+                {"notice", kNotice},
+                {"info", kInfo},
+                {"debug", kDebug}};
   for (const auto& n : kNames)
     if (name == n.name) {
       out = n.p;

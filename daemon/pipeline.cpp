@@ -119,7 +119,9 @@ void Pipeline::Beat(ThreadId t) {
   const std::int64_t now = NowNs();
   if (t == hang_thread_ && now >= hang_after_ns_) {
     Log(kWarning, "test fault: the %s thread hangs now ($FRAMESCOPE_TEST_HANG)",
-        t == kCapture ? "capture" : t == kValuation ? "valuation" : "spool");
+        t == kCapture     ? "capture"
+        : t == kValuation ? "valuation"
+                          : "spool");
     while (true) std::this_thread::sleep_for(std::chrono::hours(1));
   }
   beat_ns_[t].store(now, std::memory_order_relaxed);
@@ -132,14 +134,17 @@ std::string Pipeline::StuckThread(std::chrono::milliseconds deadline) const {
   for (int t = 0; t < kThreads; ++t) {
     // acquire: pairs with the thread's release store when it ends.
     if (done[t]->load(std::memory_order_acquire)) continue;
-    if (now - beat_ns_[t].load(std::memory_order_relaxed) > deadline.count() * 1000000) return kNames[t];
+    if (now - beat_ns_[t].load(std::memory_order_relaxed) > deadline.count() * 1000000)
+      return kNames[t];
   }
   return "";
 }
 
 void Pipeline::SetTestHang(const std::string& thread, std::chrono::milliseconds after) {
-  hang_thread_ = thread == "capture" ? kCapture : thread == "valuation" ? kValuation
-                 : thread == "spool" ? kSpool : -1;
+  hang_thread_ = thread == "capture"     ? kCapture
+                 : thread == "valuation" ? kValuation
+                 : thread == "spool"     ? kSpool
+                                         : -1;
   hang_after_ns_ = NowNs() + after.count() * 1000000;
 }
 
@@ -151,7 +156,8 @@ Status Pipeline::SwapSelection(const config::SelectionConfig& selection) {
                            " frames, more than the " + std::to_string(held_capacity_ - 1) +
                            " the buffers were sized for at start: needs a restart");
   // release: pairs with the valuation thread's acquire exchange.
-  valuation::Selector* previous = next_selector_.exchange(next->release(), std::memory_order_acq_rel);
+  valuation::Selector* previous =
+      next_selector_.exchange(next->release(), std::memory_order_acq_rel);
   delete previous;  // a swap the valuation thread never took
   std::lock_guard lock(selection_mu_);
   selection_ = selection;

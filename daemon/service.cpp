@@ -24,7 +24,9 @@ using Json = nlohmann::json;
 constexpr milliseconds kPipelineDeadline{10000};
 constexpr milliseconds kControlDeadline{10000};
 
-std::uint64_t Get(const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); }
+std::uint64_t Get(const std::atomic<std::uint64_t>& a) {
+  return a.load(std::memory_order_relaxed);
+}
 
 std::string MiB(std::uint64_t bytes) {
   char b[32];
@@ -92,8 +94,9 @@ Status Service::StartUplink(const config::Config& config) {
           "oracle.insecure = true: the oracle's TLS certificate and host name are NOT verified "
           "(lab use only)");
     if (token->empty())
-      Log(kWarning, "oracle: no bearer token (oracle.token_file is empty and there is no "
-                    "credential oracle-token); the oracle will likely refuse");
+      Log(kWarning,
+          "oracle: no bearer token (oracle.token_file is empty and there is no "
+          "credential oracle-token); the oracle will likely refuse");
     oracle::UplinkOptions u;
     u.client.url = o.url;
     u.client.model = o.model;
@@ -134,9 +137,11 @@ int Service::Run(int signal_fd) {
     pipeline_->SetTestHang(hang, milliseconds(3000));
   }
   const auto& c = config_;
-  Log(kNotice, "started: %s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, control %s",
+  Log(kNotice,
+      "started: %s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, control %s",
       c.camera.source.c_str(), c.store.dir.c_str(), c.selection.policy.c_str(), c.selection.rate,
-      pipeline_->pool_slots(), c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
+      pipeline_->pool_slots(),
+      c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
       control_->path().c_str());
   pipeline_->Start();
   {
@@ -193,7 +198,8 @@ int Service::Run(int signal_fd) {
     }
     if (++signals_seen == 1) {
       notify_.Stopping();
-      Log(kNotice, "%s: stopping the camera, draining", strsignal(static_cast<int>(info.ssi_signo)));
+      Log(kNotice, "%s: stopping the camera, draining",
+          strsignal(static_cast<int>(info.ssi_signo)));
       pipeline_->RequestStop();
       // An upload in flight is cancelled; its frames stay pending on disk.
       std::lock_guard lock(uplink_mu_);
@@ -333,8 +339,9 @@ void Service::Tick(bool force) {
   }
   if (!stuck.empty()) {
     if (stuck != stuck_)
-      Log(kErr, "watchdog: the %s thread has not reported in time; withholding WATCHDOG=1 so "
-                "systemd restarts the service",
+      Log(kErr,
+          "watchdog: the %s thread has not reported in time; withholding WATCHDOG=1 so "
+          "systemd restarts the service",
           stuck.c_str());
     stuck_ = stuck;
     return;
@@ -352,15 +359,16 @@ std::string Service::StatusLine() const {
   {
     std::lock_guard lock(uplink_mu_);
     if (uplink_)
-      uplink = std::string("uplink ") + UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) +
-               ", " + std::to_string(Get(uplink_stats_.frames_pending)) + " pending";
+      uplink = std::string("uplink ") +
+               UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) + ", " +
+               std::to_string(Get(uplink_stats_.frames_pending)) + " pending";
   }
   std::snprintf(line, sizeof line,
                 "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, model none",
-                pipeline_->paused()                   ? "paused,"
-                : Get(c.frames_captured) == 0         ? "starting,"
+                pipeline_->paused()                                  ? "paused,"
+                : Get(c.frames_captured) == 0                        ? "starting,"
                 : c.selection_paused.load(std::memory_order_relaxed) ? "spool full,"
-                                                                    : "capturing",
+                                                                     : "capturing",
                 fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
                 static_cast<unsigned long long>(selected),
                 scored ? 100.0 * static_cast<double>(selected) / static_cast<double>(scored) : 0.0,
@@ -407,11 +415,12 @@ Json Service::StatusJson() const {
                 {"quota_bytes", c.store.quota_bytes}};
   {
     std::lock_guard lock(uplink_mu_);
-    j["uplink"] = {{"enabled", uplink_ != nullptr},
-                   {"url", c.oracle.url},
-                   {"state", uplink_ ? UplinkState(uplink_stats_.state.load(std::memory_order_relaxed))
-                                     : "off"},
-                   {"batch_frames", c.oracle.batch_frames}};
+    j["uplink"] = {
+        {"enabled", uplink_ != nullptr},
+        {"url", c.oracle.url},
+        {"state",
+         uplink_ ? UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) : "off"},
+        {"batch_frames", c.oracle.batch_frames}};
   }
   j["capacities"] = {{"frame_pool_slots", pipeline_->pool_slots()},
                      {"control_clients", ControlServer::kMaxClients}};

@@ -75,7 +75,7 @@ class Service {
   std::uint64_t last_captured_ = 0;
   std::chrono::steady_clock::time_point last_tick_{};
   std::atomic<double> fps_{0};  // main thread writes, control thread reads (relaxed: a statistic)
-  std::string stuck_;  // the thread the watchdog is withheld for, if any
+  std::string stuck_;           // the thread the watchdog is withheld for, if any
   std::chrono::steady_clock::time_point last_watchdog_{};
 };
 

@@ -22,7 +22,9 @@ void SystemdNotify::Send(const std::string& state) {
   if (rc < 0) Log(kWarning, "sd_notify(%s): error %d", state.substr(0, 16).c_str(), -rc);
 }
 
-void SystemdNotify::Ready() { Send("READY=1"); }
+void SystemdNotify::Ready() {
+  Send("READY=1");
+}
 
 void SystemdNotify::Status(const std::string& line) {
   if (line == last_status_) return;
@@ -30,7 +32,9 @@ void SystemdNotify::Status(const std::string& line) {
   Send("STATUS=" + line);
 }
 
-void SystemdNotify::Watchdog() { Send("WATCHDOG=1"); }
+void SystemdNotify::Watchdog() {
+  Send("WATCHDOG=1");
+}
 
 void SystemdNotify::Reloading() {
   timespec ts{};
@@ -40,6 +44,8 @@ void SystemdNotify::Reloading() {
   Send("RELOADING=1\nMONOTONIC_USEC=" + std::to_string(usec));
 }
 
-void SystemdNotify::Stopping() { Send("STOPPING=1"); }
+void SystemdNotify::Stopping() {
+  Send("STOPPING=1");
+}
 
 }  // namespace framescope::daemon

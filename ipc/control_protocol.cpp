@@ -8,7 +8,9 @@ namespace {
 using Json = nlohmann::json;
 constexpr int kMaxDepth = 8;
 
-std::string Dump(const Json& j) { return j.dump(-1, ' ', false, Json::error_handler_t::replace); }
+std::string Dump(const Json& j) {
+  return j.dump(-1, ' ', false, Json::error_handler_t::replace);
+}
 
 bool Fail(ControlError& e, const char* code, std::string message) {
   e.code = code;
@@ -66,7 +68,8 @@ Result<Json> ParseControlResponse(std::string_view line) {
   Json j = Json::parse(line.begin(), line.end(), nullptr, false);
   if (j.is_discarded() || !j.is_object()) return InvalidArgument("the daemon's answer is not JSON");
   auto ok = j.find("ok");
-  if (ok == j.end() || !ok->is_boolean()) return InvalidArgument("the daemon's answer has no \"ok\"");
+  if (ok == j.end() || !ok->is_boolean())
+    return InvalidArgument("the daemon's answer has no \"ok\"");
   if (ok->get<bool>()) {
     auto r = j.find("result");
     return r == j.end() ? Json::object() : *r;
@@ -74,7 +77,8 @@ Result<Json> ParseControlResponse(std::string_view line) {
   std::string code = "failed", message = "unknown error";
   if (auto e = j.find("error"); e != j.end() && e->is_object()) {
     if (auto c = e->find("code"); c != e->end() && c->is_string()) code = c->get<std::string>();
-    if (auto m = e->find("message"); m != e->end() && m->is_string()) message = m->get<std::string>();
+    if (auto m = e->find("message"); m != e->end() && m->is_string())
+      message = m->get<std::string>();
   }
   Status s = code == "unavailable" ? Unavailable(code + ": " + message)
                                    : InvalidArgument(code + ": " + message);

@@ -329,7 +329,7 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
     stats_->bytes_up_beyond_jpegs.fetch_add(
         static_cast<std::uint64_t>(rec.bytes_up - first_time_jpegs), std::memory_order_relaxed);
   stats_->bytes_down.fetch_add(static_cast<std::uint64_t>(rec.bytes_down),
-                              std::memory_order_relaxed);
+                               std::memory_order_relaxed);
   std::size_t labeled = 0, rejected = 0;
   for (const auto& o : outcomes) {
     labeled += o.outcome == store::Outcome::kLabeled;

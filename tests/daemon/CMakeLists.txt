@@ -10,3 +10,7 @@ framescope_test(oracle_e2e_test SOURCES oracle_e2e_test.cpp
 target_compile_definitions(oracle_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>")
 add_dependencies(oracle_e2e_test framescoped framescope-oracle)
+framescope_test(service_test SOURCES service_test.cpp LIBS framescope_ipc framescope_store LABELS unit)
+target_compile_definitions(service_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
+  FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
+add_dependencies(service_test framescoped framescopectl)

@@ -343,8 +343,8 @@ long RssKiB(pid_t pid) {
 // Fixed memory: RSS grows by less than 2 MiB after warm-up while the daemon
 // loops over vtest.avi at pace = "max". This is the CI-length run of the
 // 30-minute soak recorded in the README (tools/soak-rss): 15 s of warm-up,
-// then 30 s measured. ASan's quarantine would hold freed memory on purpose,
-// so this child runs without it.
+// then at least 30 s measured, and at least one pass over the file. ASan's quarantine would hold
+// freed memory on purpose, so this child runs without it.
 TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
   TempDir dir;
   std::string cfg = WriteConfig(dir, "[camera]\npace = \"max\"\nat_end = \"loop\"\n");
@@ -356,7 +356,16 @@ TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
   std::this_thread::sleep_for(std::chrono::seconds(15));
   long base = RssKiB(pid);
   long peak = base;
-  for (int i = 0; i < 30; ++i) {
+  // 30 s measured, and longer if a loaded machine has not yet looped over
+  // the file (80 of its 795 frames are selected per pass), up to 150 s.
+  auto selected = [&] {
+    const std::string t = Slurp(log);
+    std::size_t n = 0;
+    for (auto p = t.find("selected seq"); p != std::string::npos; p = t.find("selected seq", p + 1))
+      ++n;
+    return n;
+  };
+  for (int i = 0; i < 150 && (i < 30 || selected() <= 85); ++i) {
     std::this_thread::sleep_for(std::chrono::seconds(1));
     peak = std::max(peak, RssKiB(pid));
   }

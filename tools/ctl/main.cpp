@@ -136,7 +136,8 @@ int main(int argc, char** argv) {
   }
   if (words.empty()) return Usage("no command");
   std::string command = words[0];
-  const std::size_t expected = command == "select" || command == "profile" || command == "model" ? 2 : 1;
+  const std::size_t expected =
+      command == "select" || command == "profile" || command == "model" ? 2 : 1;
   if (words.size() != expected) return Usage("wrong arguments for '" + command + "'");
   if (command == "select") {
     if (words[1] != "now") return Usage("select takes 'now'");
@@ -145,7 +146,8 @@ int main(int argc, char** argv) {
     if (words[1] != "build") return Usage("profile takes 'build'");
     command = "profile-build";
   } else if (command == "model") {
-    if (words[1] != "list" && words[1] != "rollback") return Usage("model takes 'list' or 'rollback'");
+    if (words[1] != "list" && words[1] != "rollback")
+      return Usage("model takes 'list' or 'rollback'");
     command = "model-" + words[1];
   } else if (command != "status" && command != "stats" && command != "pause" &&
              command != "resume" && command != "flush" && command != "reload") {
@@ -166,7 +168,8 @@ int main(int argc, char** argv) {
   } else if (command == "stats") {
     for (const auto& [k, v] : r->items())
       if (!v.is_object()) std::printf("%s %s\n", k.c_str(), v.dump().c_str());
-    for (const auto& [k, v] : (*r)["uplink"].items()) std::printf("%s %s\n", k.c_str(), v.dump().c_str());
+    for (const auto& [k, v] : (*r)["uplink"].items())
+      std::printf("%s %s\n", k.c_str(), v.dump().c_str());
   } else {
     for (const auto& [k, v] : r->items()) std::printf("%s: %s\n", k.c_str(), v.dump().c_str());
   }

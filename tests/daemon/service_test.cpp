@@ -1,0 +1,352 @@
+// framescoped as a systemd service, from the outside: the exact sd_notify
+// sequence on a datagram socket the test owns (as systemd would), the
+// watchdog withheld for a hung thread, reload good and bad, and the control
+// socket through framescopectl, including garbage.
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <time.h>
+
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "../support/process.h"
+#include "../support/sqlite_query.h"
+#include "../support/temp_dir.h"
+
+namespace {
+
+using namespace std::chrono_literals;
+using framescope::testing::Eventually;
+using framescope::testing::QueryText;
+using framescope::testing::Slurp;
+using framescope::testing::TempDir;
+using framescope::testing::Wait;
+using framescope::testing::WaitForLog;
+using Clock = std::chrono::steady_clock;
+
+const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
+
+// The service manager's end of $NOTIFY_SOCKET: every datagram, timestamped.
+class NotifySocket {
+ public:
+  explicit NotifySocket(const std::string& path) : path_(path) {
+    fd_ = ::socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::strncpy(a.sun_path, path.c_str(), sizeof a.sun_path - 1);
+    ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    timeval tv{0, 100000};
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    thread_ = std::thread([this] {
+      char buf[4096];
+      while (!stop_) {
+        ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
+        if (n <= 0) continue;
+        std::lock_guard lock(mu_);
+        messages_.push_back({Clock::now(), std::string(buf, static_cast<std::size_t>(n))});
+        if (on_message_) on_message_(messages_.back().text);
+      }
+    });
+  }
+  ~NotifySocket() {
+    stop_ = true;
+    thread_.join();
+    ::close(fd_);
+  }
+  struct Message {
+    Clock::time_point at;
+    std::string text;
+  };
+  std::vector<Message> messages() {
+    std::lock_guard lock(mu_);
+    return messages_;
+  }
+  int Count(const std::string& text) {
+    int n = 0;
+    for (const auto& m : messages()) n += m.text == text;
+    return n;
+  }
+  int Index(const std::string& prefix, int from = 0) {
+    auto m = messages();
+    for (int i = from; i < static_cast<int>(m.size()); ++i)
+      if (m[static_cast<std::size_t>(i)].text.rfind(prefix, 0) == 0) return i;
+    return -1;
+  }
+  void OnMessage(std::function<void(const std::string&)> f) {
+    std::lock_guard lock(mu_);
+    on_message_ = std::move(f);
+  }
+  std::string env() const { return "NOTIFY_SOCKET=" + path_; }
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::mutex mu_;
+  std::vector<Message> messages_;
+  std::function<void(const std::string&)> on_message_;
+};
+
+class Service : public ::testing::Test {
+ protected:
+  std::string Config(const std::string& extra) {
+    const std::string path = dir_.path() + "/framescope.toml";
+    std::ofstream(path) << extra << "\n[store]\ndir = \"" << dir_.path()
+                        << "/store\"\n[control]\nsocket = \"" << Socket() << "\"\n";
+    return path;
+  }
+  std::string Socket() const { return dir_.path() + "/control.sock"; }
+  std::string Log() const { return dir_.path() + "/log.txt"; }
+  pid_t Start(const std::string& config, std::vector<std::string> env = {}) {
+    env.push_back(kModelsEnv);
+    pid_ = framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, Log(), env);
+    return pid_;
+  }
+  void TearDown() override {
+    if (pid_ > 0 && ::kill(pid_, 0) == 0) {
+      ::kill(pid_, SIGKILL);
+      Wait(pid_);
+    }
+  }
+  // framescopectl ARGS...; its exit code, stdout in `out`.
+  int Ctl(const std::string& args, std::string* out = nullptr) {
+    const std::string file = dir_.path() + "/ctl.out";
+    int rc = std::system(
+        (std::string(FRAMESCOPECTL) + " --socket " + Socket() + " " + args + " >" + file + " 2>&1")
+            .c_str());
+    if (out) *out = Slurp(file);
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  }
+  nlohmann::json CtlJson(const std::string& args) {
+    std::string out;
+    EXPECT_EQ(Ctl(args + " --json", &out), 0) << out;
+    auto j = nlohmann::json::parse(out, nullptr, false);
+    EXPECT_FALSE(j.is_discarded()) << out;
+    return j;
+  }
+
+  TempDir dir_{"framescope-svc"};
+  pid_t pid_ = -1;
+};
+
+std::uint64_t MonotonicUsec() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::uint64_t>(ts.tv_sec) * 1000000u +
+         static_cast<std::uint64_t>(ts.tv_nsec) / 1000u;
+}
+
+TEST_F(Service, NotifiesReadyStatusWatchdogReloadingAndStoppingInOrder) {
+  NotifySocket notify(dir_.path() + "/notify.sock");
+  bool socket_existed_at_ready = false;
+  notify.OnMessage([&](const std::string& m) {
+    struct stat st;
+    if (m == "READY=1" && !socket_existed_at_ready)
+      socket_existed_at_ready = ::stat(Socket().c_str(), &st) == 0 && S_ISSOCK(st.st_mode);
+  });
+  const std::string cfg = Config("[camera]\npace = \"native\"\nat_end = \"loop\"\n");
+  Start(cfg, {notify.env(), "WATCHDOG_USEC=1000000"});
+  ASSERT_TRUE(Eventually([&] { return notify.Index("READY=1") >= 0; }, 30s)) << Slurp(Log());
+  EXPECT_EQ(notify.Index("READY=1"), 0) << "READY=1 comes first";
+  EXPECT_TRUE(socket_existed_at_ready) << "READY=1 before the control socket existed";
+  // STATUS= kept current; WATCHDOG=1 every half WatchdogSec (500 ms).
+  std::this_thread::sleep_for(4s);
+  auto msgs = notify.messages();
+  int statuses = 0, pings = 0;
+  for (const auto& m : msgs) {
+    statuses += m.text.rfind("STATUS=", 0) == 0;
+    pings += m.text == "WATCHDOG=1";
+  }
+  EXPECT_GE(statuses, 2);
+  EXPECT_GE(pings, 5);
+  EXPECT_LE(pings, 11);
+  const int status = notify.Index("STATUS=");
+  ASSERT_GE(status, 0);
+  EXPECT_NE(msgs[static_cast<std::size_t>(status)].text.find(" fps, scored "), std::string::npos)
+      << msgs[static_cast<std::size_t>(status)].text;
+  EXPECT_NE(msgs[static_cast<std::size_t>(status)].text.find("uplink off"), std::string::npos);
+
+  // SIGHUP: RELOADING=1 with MONOTONIC_USEC, then READY=1.
+  const std::size_t before = notify.messages().size();
+  const std::uint64_t t0 = MonotonicUsec();
+  ::kill(pid_, SIGHUP);
+  ASSERT_TRUE(
+      Eventually([&] { return notify.Index("RELOADING=1", static_cast<int>(before)) >= 0; }, 10s));
+  const int reloading = notify.Index("RELOADING=1", static_cast<int>(before));
+  const std::string r = notify.messages()[static_cast<std::size_t>(reloading)].text;
+  ASSERT_EQ(r.rfind("RELOADING=1\nMONOTONIC_USEC=", 0), 0u) << r;
+  const std::uint64_t usec = std::stoull(r.substr(r.find('=', 12) + 1));
+  EXPECT_GE(usec, t0);
+  EXPECT_LE(usec, MonotonicUsec());
+  ASSERT_TRUE(Eventually([&] { return notify.Index("READY=1", reloading) > reloading; }, 10s));
+
+  // SIGTERM: STOPPING=1, then a clean exit.
+  ::kill(pid_, SIGTERM);
+  EXPECT_EQ(Wait(pid_), 0) << Slurp(Log());
+  pid_ = -1;
+  EXPECT_GE(notify.Index("STOPPING=1", reloading), 0);
+}
+
+TEST_F(Service, AHungThreadStopsTheWatchdogPings) {
+  NotifySocket notify(dir_.path() + "/notify.sock");
+  const std::string cfg = Config("[camera]\npace = \"native\"\nat_end = \"loop\"\n");
+  Start(cfg, {notify.env(), "WATCHDOG_USEC=1000000", "FRAMESCOPE_TEST_HANG=valuation"});
+  ASSERT_TRUE(WaitForLog(Log(), "withholding WATCHDOG=1", 40s)) << Slurp(Log());
+  EXPECT_NE(Slurp(Log()).find("the valuation thread has not reported"), std::string::npos);
+  const int pings = notify.Count("WATCHDOG=1");
+  EXPECT_GE(pings, 4) << "pings while every thread was alive";
+  std::this_thread::sleep_for(2500ms);
+  EXPECT_EQ(notify.Count("WATCHDOG=1"), pings) << "no ping while a thread is stuck";
+}
+
+TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
+  const std::string cfg = Config(
+      "[camera]\npace = \"native\"\nfps = 40\nat_end = \"loop\"\n[selection]\npolicy = "
+      "\"periodic\"\nrate = 0.1\n");
+  Start(cfg);
+  ASSERT_TRUE(WaitForLog(Log(), "started:", 30s)) << Slurp(Log());
+  auto share = [&](std::chrono::seconds window) {
+    auto a = CtlJson("stats");
+    std::this_thread::sleep_for(window);
+    auto b = CtlJson("stats");
+    const double scored = b["frames_scored"].get<double>() - a["frames_scored"].get<double>();
+    const double selected = b["frames_selected"].get<double>() - a["frames_selected"].get<double>();
+    return scored > 0 ? selected / scored : -1;
+  };
+  std::this_thread::sleep_for(2s);
+  const double before = share(4s);
+  EXPECT_NEAR(before, 0.1, 0.05);
+
+  // A broken file: the daemon keeps its config and says where the error is.
+  const std::string good = Slurp(cfg);
+  std::ofstream(cfg) << good << "[selection]\nrate = 7\n";
+  std::string out;
+  EXPECT_EQ(Ctl("reload", &out), 1) << out;
+  EXPECT_NE(out.find("framescope.toml:"), std::string::npos) << out;
+  ASSERT_TRUE(WaitForLog(Log(), "config reload rejected", 10s));
+  EXPECT_NEAR(share(3s), 0.1, 0.05);
+
+  // A good one: rate 0.5, applied between two frames.
+  std::string edited = good;
+  edited.replace(edited.find("rate = 0.1"), 10, "rate = 0.5");
+  std::ofstream(cfg) << edited;
+  ::kill(pid_, SIGHUP);
+  ASSERT_TRUE(WaitForLog(Log(), "selection.rate = 0.1 -> 0.5: applied", 10s)) << Slurp(Log());
+  std::this_thread::sleep_for(1s);
+  EXPECT_NEAR(share(4s), 0.5, 0.08);
+  EXPECT_EQ(CtlJson("status")["selection"]["rate"].get<double>(), 0.5);
+  // A key that cannot change live is named as such.
+  std::ofstream(cfg) << edited << "[valuation]\nwindow = 7\n";
+  EXPECT_EQ(Ctl("reload", &out), 0) << out;
+  EXPECT_NE(Slurp(Log()).find("valuation.window = 5 -> 7: needs a restart"), std::string::npos);
+}
+
+TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
+  const std::string cfg = Config("[camera]\npace = \"max\"\nat_end = \"idle\"\n");
+  Start(cfg);
+  // The file ends and the camera idles: the counters stop moving (the last
+  // window's frames wait for a segment end, so fewer than 795 are scored).
+  nlohmann::json stats, previous;
+  ASSERT_TRUE(Eventually(
+      [&] {
+        std::string out;
+        std::this_thread::sleep_for(900ms);  // compare reads a second apart
+        if (Ctl("stats --json", &out) != 0) return false;
+        previous = std::exchange(stats, nlohmann::json::parse(out, nullptr, false));
+        return stats.value("frames_captured", 0) == 795 && previous == stats;
+      },
+      240s))
+      << Slurp(Log());
+  // What stats says is what the store holds.
+  const std::string db = dir_.path() + "/store/framescope.db";
+  EXPECT_EQ(stats["frames_selected"].dump(), QueryText(db, "SELECT count(*) FROM frames"));
+  EXPECT_EQ(stats["spool_bytes"].dump(), QueryText(db, "SELECT sum(jpeg_bytes) FROM frames"));
+  auto status = CtlJson("status");
+  EXPECT_EQ(status["counters"]["frames_selected"], stats["frames_selected"]);
+  EXPECT_EQ(status["selection"]["policy"], "block-topk");
+  EXPECT_EQ(status["uplink"]["state"], "off");
+  EXPECT_GT(status["capacities"]["frame_pool_slots"].get<int>(), 0);
+  std::string human;
+  EXPECT_EQ(Ctl("status", &human), 0);
+  EXPECT_NE(human.find("selection: block-topk at rate 0.1"), std::string::npos) << human;
+  // Exit codes scripts rely on.
+  EXPECT_EQ(Ctl("flush"), 4) << "no oracle configured: not available";
+  EXPECT_EQ(Ctl("model list"), 4);
+  EXPECT_EQ(Ctl("frobnicate"), 2);
+  EXPECT_EQ(Ctl("pause", &human), 0) << human;
+  EXPECT_TRUE(CtlJson("status")["selection"]["paused_by_operator"].get<bool>());
+  EXPECT_EQ(Ctl("resume"), 0);
+  ::kill(pid_, SIGTERM);
+  EXPECT_EQ(Wait(pid_), 0);
+  pid_ = -1;
+  // What stats said is what the daemon printed at exit (the last window
+  // and block are decided at exit, so not the scored and selected counts).
+  const std::string log = Slurp(Log());
+  for (const char* k : {"frames_captured", "frames_corrupt", "frames_skipped_overrun"})
+    EXPECT_NE(log.find(std::string(k) + " " + stats[k].dump() + "\n"), std::string::npos) << k;
+  EXPECT_EQ(Ctl("status"), 3) << "the daemon is gone: unreachable";
+}
+
+long RssKiB(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string key;
+  long value = 0;
+  while (in >> key)
+    if (key == "VmRSS:") {
+      in >> value;
+      break;
+    }
+  return value;
+}
+
+TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {
+  const std::string cfg = Config("[camera]\npace = \"native\"\nat_end = \"loop\"\n");
+  Start(cfg,
+        {"ASAN_OPTIONS=detect_leaks=0:quarantine_size_mb=0:thread_local_quarantine_size_kb=0"});
+  ASSERT_TRUE(Eventually([&] { return Ctl("status") == 0; }, 30s)) << Slurp(Log());
+  std::this_thread::sleep_for(10s);  // the pipeline's own warm-up
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, Socket().c_str(), sizeof a.sun_path - 1);
+  const std::string oversized(10000, 'x');
+  const std::vector<std::string> garbage = {"\n",
+                                            "{\n",
+                                            "[]\n",
+                                            "{\"v\":2,\"cmd\":\"status\"}\n",
+                                            "{\"v\":1}\n",
+                                            "{\"v\":1,\"cmd\":\"nope\"}\n",
+                                            std::string(5000, '[') + "\n",
+                                            oversized,
+                                            "{\"v\":1,\"cmd\":\"status\",\"args\":[]}\n",
+                                            std::string("\0\xff\xfe\n", 4)};
+  long rss_after_100 = 0;
+  int answered = 0;
+  for (int i = 0; i < 1000; ++i) {
+    int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0) << i;
+    const std::string& g = garbage[static_cast<std::size_t>(i) % garbage.size()];
+    (void)!::send(fd, g.data(), g.size(), MSG_NOSIGNAL);
+    timeval tv{2, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    char buf[512];
+    ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+    if (n > 0 &&
+        std::string(buf, static_cast<std::size_t>(n)).find("\"ok\":false") != std::string::npos)
+      ++answered;
+    ::close(fd);
+    if (i == 100) rss_after_100 = RssKiB(pid_);
+  }
+  EXPECT_GE(answered, 900) << "every garbage request gets an error object";
+  EXPECT_LT(RssKiB(pid_) - rss_after_100, 1024) << "memory stays flat";
+  EXPECT_EQ(Ctl("status"), 0) << "and the daemon still serves";
+  ::kill(pid_, SIGTERM);
+  EXPECT_EQ(Wait(pid_), 0) << Slurp(Log());
+  pid_ = -1;
+}
+
+}  // namespace
