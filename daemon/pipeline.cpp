@@ -8,6 +8,7 @@
 
 #include "framescope/valuation/reference_loader.h"
 #include "log.h"
+#include "message_ids.h"
 
 namespace framescope::daemon {
 namespace {
@@ -493,7 +494,8 @@ void Pipeline::SpoolLoop() {
     if (!counters_.selection_paused.exchange(true, std::memory_order_relaxed)) {
       paused_since = Clock::now();
       lost_in_episode = 0;
-      Log(kWarning, "selection paused: %s", why.message().c_str());  // once per episode
+      LogEvent(kWarning, kMsgSpoolQuotaReached, {},  // once per episode
+               "selection paused: %s", why.message().c_str());
     }
   };
   while (true) {
@@ -509,8 +511,10 @@ void Pipeline::SpoolLoop() {
         auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now - paused_since).count();
         counters_.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms),
                                                 std::memory_order_relaxed);
-        Log(kNotice, "selection resumed after %lld ms (%llu selected frames not stored meanwhile)",
-            static_cast<long long>(ms), static_cast<unsigned long long>(lost_in_episode));
+        LogEvent(kNotice, kMsgSpoolSpaceBack,
+                 {{"FRAMESCOPE_FRAMES_LOST", std::to_string(lost_in_episode)}},
+                 "selection resumed after %lld ms (%llu selected frames not stored meanwhile)",
+                 static_cast<long long>(ms), static_cast<unsigned long long>(lost_in_episode));
       }
     }
     auto item = to_spool_.TryPop();
@@ -535,8 +539,13 @@ void Pipeline::SpoolLoop() {
         const auto latency = static_cast<std::uint64_t>(NowNs() - item->scored_ns);
         counters_.score_to_durable_ns_sum.fetch_add(latency, std::memory_order_relaxed);
         StoreMax(counters_.score_to_durable_ns_max, latency);
-        Log(kInfo, "selected seq %llu value %.6g (%u bytes)",
-            static_cast<unsigned long long>(item->record.seq), item->record.value, item->bytes);
+        LogEvent(kInfo, kMsgFrameSelected,
+                 {{"FRAMESCOPE_SEQ", std::to_string(item->record.seq)},
+                  {"FRAMESCOPE_VALUE", std::to_string(item->record.value)},
+                  {"FRAMESCOPE_BYTES", std::to_string(item->bytes)}},
+                 "selected seq %llu value %.6g (%u bytes)",
+                 static_cast<unsigned long long>(item->record.seq), item->record.value,
+                 item->bytes);
         if (on_stored_) on_stored_();
       } else if (id.status().code() == Code::kUnavailable) {
         pause(id.status());

@@ -11,6 +11,7 @@
 
 #include "framescope/oracle/client.h"
 #include "log.h"
+#include "message_ids.h"
 
 namespace framescope::daemon {
 namespace {
@@ -112,8 +113,33 @@ Status Service::StartUplink(const config::Config& config) {
     u.batch_max_delay_ms = o.batch_max_delay_ms;
     u.backoff_max_ms = o.backoff_max_ms;
     u.stats = &uplink_stats_;
-    u.log = [](int priority, std::string_view m) {
-      Log(static_cast<Priority>(priority), "%.*s", static_cast<int>(m.size()), m.data());
+    u.log = [](int priority, const oracle::UplinkEvent& e, std::string_view m) {
+      const auto p = static_cast<Priority>(priority);
+      const int len = static_cast<int>(m.size());
+      switch (e.kind) {
+        case oracle::UplinkEvent::kBatchUploaded:
+          LogEvent(p, kMsgBatchUploaded,
+                   {{"FRAMESCOPE_BATCH", std::to_string(e.frames)},
+                    {"FRAMESCOPE_BYTES", std::to_string(e.bytes_up)},
+                    {"FRAMESCOPE_BYTES_DOWN", std::to_string(e.bytes_down)}},
+                   "%.*s", len, m.data());
+          break;
+        case oracle::UplinkEvent::kUnreachable:
+          LogEvent(p, kMsgOracleUnreachable, {{"FRAMESCOPE_BATCH", std::to_string(e.frames)}},
+                   "%.*s", len, m.data());
+          break;
+        case oracle::UplinkEvent::kBack:
+          LogEvent(p, kMsgOracleBack, {{"FRAMESCOPE_FAILURES", std::to_string(e.frames)}}, "%.*s",
+                   len, m.data());
+          break;
+        case oracle::UplinkEvent::kFrameRejected:
+          LogEvent(p, kMsgFrameRejected, {{"FRAMESCOPE_FRAME_ID", std::to_string(e.frame_id)}},
+                   "%.*s", len, m.data());
+          break;
+        case oracle::UplinkEvent::kOther:
+          Log(p, "%.*s", len, m.data());
+          break;
+      }
     };
     auto created = oracle::Uplink::Create(u);
     if (!created.ok()) return created.status();
@@ -230,7 +256,8 @@ int Service::Run(int signal_fd) {
     std::lock_guard lock(uplink_mu_);
     if (err.ok() && uplink_) err = uplink_->error();
   }
-  Log(err.ok() ? kNotice : kErr, "stopped%s%s", err.ok() ? "" : ": ", err.message().c_str());
+  LogEvent(err.ok() ? kNotice : kErr, kMsgStopped, {}, "stopped%s%s", err.ok() ? "" : ": ",
+           err.message().c_str());
   return err.ok() ? 0 : 1;
 }
 
@@ -240,8 +267,9 @@ void Service::Reload() {
   auto next = config::LoadFile(config_path_);
   if (!next.ok()) {
     outcome = "rejected: " + next.status().message();
-    Log(kErr, "config reload rejected, keeping the running config: %s",
-        next.status().message().c_str());
+    LogEvent(kErr, kMsgConfigRejected, {{"FRAMESCOPE_CONFIG", config_path_}},
+             "config reload rejected, keeping the running config: %s",
+             next.status().message().c_str());
   } else {
     const auto changes = config::Diff(config_, *next);
     config::Config applied = config_;
@@ -300,7 +328,8 @@ void Service::Reload() {
     }
     outcome = "ok: " + std::to_string(live.size()) + " key(s) applied, " +
               std::to_string(restart.size()) + " need a restart";
-    Log(kNotice, "config reloaded from %s: %s", config_path_.c_str(), outcome.c_str());
+    LogEvent(kNotice, kMsgConfigReloaded, {{"FRAMESCOPE_CONFIG", config_path_}},
+             "config reloaded from %s: %s", config_path_.c_str(), outcome.c_str());
   }
   notify_.Ready();
   std::lock_guard lock(reload_mu_);

@@ -240,6 +240,8 @@ Result<std::string> LoadToken(const std::string& token_file) {
   std::stringstream ss;
   ss << in.rdbuf();
   std::string token = Trimmed(ss.str());
+  // The packaged unit's default credential (SetCredential=oracle-token:none).
+  if (token_file.empty() && token == "none") return std::string();
   if (token.empty()) return InvalidArgument("oracle token file '" + path + "' is empty");
   for (char ch : token)
     if (static_cast<unsigned char>(ch) < 0x21 || static_cast<unsigned char>(ch) > 0x7e)

@@ -132,8 +132,8 @@ Status Uplink::error() const {
   return error_;
 }
 
-void Uplink::Log(int priority, const std::string& message) const {
-  if (options_.log) options_.log(priority, message);
+void Uplink::Log(int priority, const std::string& message, const UplinkEvent& event) const {
+  if (options_.log) options_.log(priority, event, message);
 }
 
 void Uplink::WaitFor(milliseconds d) {
@@ -248,7 +248,8 @@ void Uplink::Loop() {
     } else {
       if (failures_in_row_ > 0)
         Log(kNotice,
-            "uplink: oracle back after " + std::to_string(failures_in_row_) + " failed attempt(s)");
+            "uplink: oracle back after " + std::to_string(failures_in_row_) + " failed attempt(s)",
+            {UplinkEvent::kBack, failures_in_row_, 0, 0, 0});
       failures_in_row_ = 0;
       episode_error_.clear();
       stats_->state.store(0, std::memory_order_relaxed);
@@ -335,7 +336,8 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
     labeled += o.outcome == store::Outcome::kLabeled;
     rejected += o.outcome == store::Outcome::kRejected;
     if (o.outcome == store::Outcome::kRejected)
-      Log(kWarning, "uplink: frame " + std::to_string(o.id) + " failed: " + o.reason);
+      Log(kWarning, "uplink: frame " + std::to_string(o.id) + " failed: " + o.reason,
+          {UplinkEvent::kFrameRejected, 1, 0, 0, o.id});
   }
   stats_->frames_labeled.fetch_add(labeled, std::memory_order_relaxed);
   stats_->frames_rejected.fetch_add(rejected, std::memory_order_relaxed);
@@ -352,7 +354,9 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
         n, labels, rejected, Bytes(static_cast<std::uint64_t>(rec.bytes_up)).c_str(),
         Bytes(static_cast<std::uint64_t>(rec.bytes_down)).c_str(),
         static_cast<long long>(rec.latency_ms), rec.model_version.c_str());
-    Log(kInfo, line);
+    Log(kInfo, line,
+        {UplinkEvent::kBatchUploaded, static_cast<std::int64_t>(n), rec.bytes_up, rec.bytes_down,
+         0});
     return Status::Ok();
   }
   stats_->uploads_failed.fetch_add(1, std::memory_order_relaxed);
@@ -373,7 +377,8 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   // Once per episode (and again if the reason changes), not once per attempt.
   if (reply.status.message() != episode_error_) {
     episode_error_ = reply.status.message();
-    Log(kWarning, "uplink: " + episode_error_ + " (frames stay pending; retrying with back-off)");
+    Log(kWarning, "uplink: " + episode_error_ + " (frames stay pending; retrying with back-off)",
+        {UplinkEvent::kUnreachable, static_cast<std::int64_t>(n), 0, 0, 0});
   }
   pending_retry_after_ = reply.retry_after_s;
   return Status::Ok();

@@ -210,7 +210,7 @@ class UplinkTest : public ::testing::Test {
     o.backoff_initial_ms = 50;
     o.backoff_max_ms = 400;
     o.breaker_failures = 3;
-    o.log = [this](int, std::string_view m) {
+    o.log = [this](int, const UplinkEvent&, std::string_view m) {
       std::lock_guard lock(log_mu_);
       log_ += std::string(m) + "\n";
     };

@@ -74,7 +74,8 @@ class Client {
 
 // The bearer token: the contents of `token_file` if set, else of the systemd
 // credential `oracle-token` ($CREDENTIALS_DIRECTORY/oracle-token) if present,
-// else empty. Trailing whitespace is dropped. Errors name the file, never
+// else empty. Trailing whitespace is dropped; a credential that says "none"
+// (the packaged unit's default) is no token. Errors name the file, never
 // the contents.
 Result<std::string> LoadToken(const std::string& token_file);
 

@@ -42,6 +42,13 @@
 
 namespace framescope::oracle {
 
+// What a log line is about, for the daemon's journal fields and MESSAGE_IDs.
+struct UplinkEvent {
+  enum Kind { kOther, kBatchUploaded, kUnreachable, kBack, kFrameRejected };
+  Kind kind = kOther;
+  std::int64_t frames = 0, bytes_up = 0, bytes_down = 0, frame_id = 0;
+};
+
 struct UplinkOptions {
   ClientOptions client;
   std::string store_dir;
@@ -51,8 +58,8 @@ struct UplinkOptions {
   std::int64_t backoff_max_ms = 60000;
   int breaker_failures = 5;
   std::uint64_t seed = 1;  // jitter
-  // (syslog priority, message); called from the uplink thread.
-  std::function<void(int priority, std::string_view message)> log;
+  // (syslog priority, what it is about, message); called from the uplink thread.
+  std::function<void(int priority, const UplinkEvent& event, std::string_view message)> log;
   // Where the counters go; null: the Uplink keeps its own. The daemon passes
   // its own so that totals (and the budget's byte count) survive an uplink
   // replaced by a reload. Must outlive the Uplink.
@@ -102,7 +109,7 @@ class Uplink {
   Status UploadBatch(std::size_t max_frames, bool& transient_failure);
   void WaitFor(std::chrono::milliseconds d);
   std::chrono::milliseconds NextBackoff(std::optional<std::int64_t> retry_after_s);
-  void Log(int priority, const std::string& message) const;
+  void Log(int priority, const std::string& message, const UplinkEvent& event = {}) const;
 
   UplinkOptions options_;
   std::atomic<bool> cancel_{false};  // polled by the client during a transfer

@@ -1,0 +1,32 @@
+#!/bin/sh
+# The packaged unit and journal catalog, checked by systemd's own tools:
+#   systemd-analyze verify            no complaint (man pages are checked once
+#                                     packaging installs them: --man=no here)
+#   systemd-analyze security --offline=true   overall exposure <= 2.0
+#   journalctl --update-catalog       the catalog compiles into a temporary root
+#   unit_test.sh SOURCE_DIR FRAMESCOPED
+set -eu
+src=$1
+framescoped=$2
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+# verify wants ExecStart= to exist: point it at the binary just built.
+sed "s|/usr/bin/framescoped|$framescoped|" "$src/packaging/framescope.service" >"$work/framescope.service"
+out=$(systemd-analyze verify --man=no "$work/framescope.service" 2>&1) || {
+  echo "systemd-analyze verify failed:"; echo "$out"; exit 1; }
+if [ -n "$out" ]; then echo "systemd-analyze verify complained:"; echo "$out"; exit 1; fi
+score=$(systemd-analyze security --offline=true --no-pager "$work/framescope.service" 2>&1 |
+  sed -n 's/.*Overall exposure level for framescope.service: \([0-9.]*\).*/\1/p')
+[ -n "$score" ] || { echo "no exposure score"; exit 1; }
+echo "exposure $score"
+awk -v s="$score" 'BEGIN { exit !(s <= 2.0) }' || { echo "exposure $score > 2.0"; exit 1; }
+# The catalog: compiles, and every MESSAGE_ID the daemon logs is in it.
+mkdir -p "$work/root/usr/lib/systemd/catalog"
+cp "$src/packaging/framescope.catalog" "$work/root/usr/lib/systemd/catalog/"
+journalctl --root="$work/root" --update-catalog
+[ -s "$work/root/var/lib/systemd/catalog/database" ] || { echo "no catalog database"; exit 1; }
+for id in $(sed -n 's/.*kMsg[A-Za-z]* = "\([0-9a-f]\{32\}\)".*/\1/p' "$src/daemon/message_ids.h"); do
+  grep -q "^-- $id" "$src/packaging/framescope.catalog" || { echo "MESSAGE_ID $id not in the catalog"; exit 1; }
+  journalctl --root="$work/root" --list-catalog | grep -q "$id" || { echo "$id not compiled"; exit 1; }
+done
+echo "unit and catalog ok"
