@@ -266,6 +266,17 @@ const Key kKeys[] = {
                         : "must be an absolute path";
            }),
 
+    // [metrics]
+    FS_KEY("metrics.textfile", metrics.textfile,
+           "Prometheus text file for node_exporter's textfile collector; empty: off",
+           [](const Config& c) -> std::string {
+             return c.metrics.textfile.empty() || c.metrics.textfile[0] == '/'
+                        ? ""
+                        : "must be an absolute path";
+           }),
+    FS_KEY("metrics.interval_ms", metrics.interval_ms, "how often the metrics file is rewritten",
+           [](const Config& c) { return IntRange(c.metrics.interval_ms, 500, 3600000); }),
+
     // [log]
     FS_KEY("log.level", log.level, "err | warning | notice | info | debug (changes live on reload)",
            [](const Config& c) -> std::string {

@@ -12,6 +12,7 @@
 #include "framescope/oracle/client.h"
 #include "log.h"
 #include "message_ids.h"
+#include "metrics.h"
 
 namespace framescope::daemon {
 namespace {
@@ -246,6 +247,7 @@ int Service::Run(int signal_fd) {
       uplink_->Join();
     }
   }
+  if (!config_.metrics.textfile.empty()) WriteMetrics(Clock::now());  // the final counters
   std::string counters = pipeline_->counters().Format();
   const Json stats = StatsJson();
   for (const auto& [k, v] : stats.at("uplink").items()) counters += k + " " + v.dump() + "\n";
@@ -351,6 +353,9 @@ void Service::Tick(bool force) {
     last_tick_ = now;
     notify_.Status(StatusLine());
   }
+  if (!config_.metrics.textfile.empty() &&
+      (force || now - last_metrics_ >= milliseconds(config_.metrics.interval_ms)))
+    WriteMetrics(now);
   // The watchdog: only while every thread is alive.
   const auto interval = notify_.watchdog_interval();
   if (!interval || now - last_watchdog_ < *interval) return;
@@ -378,6 +383,13 @@ void Service::Tick(bool force) {
   stuck_.clear();
   last_watchdog_ = now;
   notify_.Watchdog();
+}
+
+void Service::WriteMetrics(Clock::time_point now) {
+  last_metrics_ = now;
+  Status s = WriteTextfile(config_.metrics.textfile, PrometheusText(StatsJson()));
+  if (!s.ok() && !metrics_failing_) Log(kWarning, "%s", s.message().c_str());  // once per episode
+  metrics_failing_ = !s.ok();
 }
 
 std::string Service::StatusLine() const {

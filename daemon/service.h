@@ -48,6 +48,7 @@ class Service {
   Status StartUplink(const config::Config& config);
   void Reload();
   void Tick(bool force_status);
+  void WriteMetrics(std::chrono::steady_clock::time_point now);
   std::string StatusLine() const;
   nlohmann::json StatsJson() const;
   nlohmann::json StatusJson() const;
@@ -77,6 +78,8 @@ class Service {
   std::atomic<double> fps_{0};  // main thread writes, control thread reads (relaxed: a statistic)
   std::string stuck_;           // the thread the watchdog is withheld for, if any
   std::chrono::steady_clock::time_point last_watchdog_{};
+  std::chrono::steady_clock::time_point last_metrics_{};
+  bool metrics_failing_ = false;
 };
 
 }  // namespace framescope::daemon

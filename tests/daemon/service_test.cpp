@@ -8,6 +8,7 @@
 #include <sys/un.h>
 #include <time.h>
 
+#include <filesystem>
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -247,7 +248,10 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
 }
 
 TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
-  const std::string cfg = Config("[camera]\npace = \"max\"\nat_end = \"idle\"\n");
+  const std::string metrics = dir_.path() + "/framescope.prom";
+  const std::string cfg =
+      Config("[camera]\npace = \"max\"\nat_end = \"idle\"\n[metrics]\ntextfile = \"" + metrics +
+             "\"\ninterval_ms = 500\n");
   Start(cfg);
   // The file ends and the camera idles: the counters stop moving (the last
   // window's frames wait for a segment end, so fewer than 795 are scored).
@@ -290,6 +294,15 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   for (const char* k : {"frames_captured", "frames_corrupt", "frames_skipped_overrun"})
     EXPECT_NE(log.find(std::string(k) + " " + stats[k].dump() + "\n"), std::string::npos) << k;
   EXPECT_EQ(Ctl("status"), 3) << "the daemon is gone: unreachable";
+  // The Prometheus textfile, rewritten at exit with the final counters.
+  const std::string prom = Slurp(metrics);
+  EXPECT_NE(prom.find("# TYPE framescope_frames_captured_total counter\n"
+                      "framescope_frames_captured_total 795\n"),
+            std::string::npos)
+      << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_spool_bytes gauge\n"), std::string::npos) << prom;
+  EXPECT_NE(prom.find("framescope_uploads_ok_total 0\n"), std::string::npos) << prom;
+  EXPECT_FALSE(std::filesystem::exists(metrics + ".tmp"));
 }
 
 long RssKiB(pid_t pid) {

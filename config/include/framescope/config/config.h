@@ -104,6 +104,11 @@ struct ControlConfig {
   std::string socket = "/run/framescope/control.sock";
 };
 
+struct MetricsConfig {
+  std::string textfile;  // empty: off; e.g. /var/lib/prometheus/node-exporter/framescope.prom
+  std::int64_t interval_ms = 5000;
+};
+
 struct LogConfig {
   std::string level = "info";  // err | warning | notice | info | debug
 };
@@ -117,6 +122,7 @@ struct Config {
   LearningConfig learning;
   ControlConfig control;
   LogConfig log;
+  MetricsConfig metrics;
 
   // The stride in effect (valuation.stride, or floor(window / 2)).
   std::int64_t EffectiveStride() const {
