@@ -2,6 +2,7 @@
 // Type=notify service under systemd, see service.h).
 //   framescoped --config FILE [--models-dir DIR]
 //   framescoped --check-config --config FILE     validate, print the effective config, exit 0 or 1
+//   framescoped --print-schema                   every key: path, default, what it does
 #include <signal.h>
 #include <sys/signalfd.h>
 
@@ -24,7 +25,8 @@ namespace {
 int Usage() {
   std::fputs(
       "usage: framescoped --config FILE [--models-dir DIR]\n"
-      "       framescoped --check-config --config FILE\n",
+      "       framescoped --check-config --config FILE\n"
+      "       framescoped --print-schema\n",
       stderr);
   return 2;
 }
@@ -38,6 +40,10 @@ int main(int argc, char** argv) {
     std::string a = argv[i];
     if (a == "--check-config") {
       check = true;
+    } else if (a == "--print-schema") {
+      for (const auto& k : framescope::config::Schema())
+        std::printf("%s\t%s\t%s\n", k.path.c_str(), k.default_toml.c_str(), k.doc.c_str());
+      return 0;
     } else if ((a == "--config" || a == "--models-dir") && i + 1 < argc) {
       (a == "--config" ? config_path : models_dir) = argv[++i];
     } else if (a == "--help" || a == "-h") {

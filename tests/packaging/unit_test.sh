@@ -4,6 +4,7 @@
 #                                     packaging installs them: --man=no here)
 #   systemd-analyze security --offline=true   overall exposure <= 2.0
 #   journalctl --update-catalog       the catalog compiles into a temporary root
+#   docs/man                          every config key documented; groff -ww clean
 #   unit_test.sh SOURCE_DIR FRAMESCOPED
 set -eu
 src=$1
@@ -29,4 +30,12 @@ for id in $(sed -n 's/.*kMsg[A-Za-z]* = "\([0-9a-f]\{32\}\)".*/\1/p' "$src/daemo
   grep -q "^-- $id" "$src/packaging/framescope.catalog" || { echo "MESSAGE_ID $id not in the catalog"; exit 1; }
   journalctl --root="$work/root" --list-catalog | grep -q "$id" || { echo "$id not compiled"; exit 1; }
 done
-echo "unit and catalog ok"
+# framescope.toml(5) names every key of the schema; the man pages format cleanly.
+"$framescoped" --print-schema | cut -f1 | while read -r key; do
+  grep -qF ".BR $key " "$src/docs/man/framescope.toml.5" || { echo "framescope.toml.5 lacks $key"; exit 1; }
+done
+for page in "$src"/docs/man/*.[158]; do
+  warnings=$(groff -man -Tutf8 -ww -z "$page" 2>&1)
+  [ -z "$warnings" ] || { echo "$page: $warnings"; exit 1; }
+done
+echo "unit, catalog and man pages ok"
