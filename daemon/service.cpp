@@ -3,13 +3,16 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/signalfd.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
 #include "framescope/oracle/client.h"
+#include "framescope/store/store.h"
 #include "log.h"
 #include "message_ids.h"
 #include "metrics.h"
@@ -47,7 +50,10 @@ bool LiveKey(const std::string& path) {
 }  // namespace
 
 Service::Service(std::string config_path, const config::Config& config)
-    : config_path_(std::move(config_path)), config_(config), started_(Clock::now()) {}
+    : config_path_(std::move(config_path)),
+      config_(config),
+      config_store_dir_(config.store.dir),
+      started_(Clock::now()) {}
 
 Service::~Service() {
   if (control_) control_->Stop();
@@ -506,9 +512,29 @@ ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
   } else if (cmd == "model-list" || cmd == "model-rollback") {
     return fail("unavailable", "no model registry in this daemon yet (the learning loop)");
   } else if (cmd == "profile-build") {
-    return fail("unavailable",
-                "not built into the daemon yet: use framescope-eval profile build and set "
-                "valuation.mmd.profile");
+    // The frozen FL-MMD reservoir, as a profile file other vehicles can use
+    // (valuation.mmd.profile), written into the state directory.
+    std::size_t dim = 0;
+    std::vector<double> rows;
+    Status s = store::ReadSavedReference(config_store_dir_, dim, rows);
+    if (!s.ok()) return fail("failed", s.message());
+    const std::string dir = config_store_dir_ + "/profiles";
+    if (::mkdir(dir.c_str(), 0750) != 0 && errno != EEXIST)
+      return fail("failed", "cannot create '" + dir + "': " + std::strerror(errno));
+    const auto ms = std::chrono::duration_cast<milliseconds>(
+                        std::chrono::system_clock::now().time_since_epoch())
+                        .count();
+    const std::string path = dir + "/profile-" + std::to_string(ms) + ".csv";
+    std::string text = "# framescope FL-MMD profile: one unit backbone feature per line\n";
+    char num[32];
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      std::snprintf(num, sizeof num, i % dim ? ",%.9g" : "%.9g", rows[i]);
+      text += num;
+      if (i % dim == dim - 1) text += '\n';
+    }
+    if (Status w = WriteTextfile(path, text); !w.ok()) return fail("failed", w.message());
+    Log(kNotice, "FL-MMD profile of %zu frames written to %s", rows.size() / dim, path.c_str());
+    reply.result = {{"path", path}, {"frames", rows.size() / dim}, {"dim", dim}};
   } else {
     return fail("unknown_command", "unknown command '" + cmd.substr(0, 64) + "'");
   }

@@ -344,6 +344,27 @@ Status Store::LoadReference(std::size_t dim, std::vector<double>& rows) {
   return Status::Ok();
 }
 
+Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<double>& rows) {
+  const std::string path = dir + "/" + kDbName;
+  sqlite3* raw = nullptr;
+  int rc = sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX, nullptr);
+  DbHandle db(raw);
+  if (rc != SQLITE_OK) return SqliteError(raw, rc, "cannot open '" + path + "'");
+  sqlite3_busy_timeout(raw, 5000);
+  auto st = Stmt::Prepare(raw, "SELECT dim, rows, data FROM reference WHERE id = 1");
+  if (!st.ok()) return st.status();
+  auto has = st->Step("reading the FL-MMD reference");
+  if (!has.ok()) return has.status();
+  if (!*has) return NotFound("no FL-MMD reference saved yet (the reservoir is not full)");
+  dim = static_cast<std::size_t>(st->Int(0));
+  auto blob = st->Blob(2);
+  if (dim == 0 || blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
+    return Corrupt("the saved FL-MMD reference has the wrong size");
+  rows.resize(blob.size() / sizeof(double));
+  std::memcpy(rows.data(), blob.data(), blob.size());
+  return Status::Ok();
+}
+
 Result<std::vector<StoredFrame>> Store::List() {
   auto st =
       Stmt::Prepare(impl_->db.get(),

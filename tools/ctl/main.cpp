@@ -33,7 +33,7 @@ constexpr const char* kUsageText =
     "  pause | resume    stop / restart selecting (frames are still scored)\n"
     "  flush             upload what is pending now\n"
     "  reload            reload the config file (as systemctl reload)\n"
-    "  profile build     build the FL-MMD reference profile\n"
+    "  profile build     write the frozen FL-MMD reference as a profile file\n"
     "  model list | model rollback\n"
     "exit codes: 0 ok, 1 failed, 2 usage, 3 daemon unreachable, 4 not available\n";
 

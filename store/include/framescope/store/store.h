@@ -51,6 +51,11 @@ struct ReconcileReport {
   std::vector<std::string> notes;
 };
 
+// The saved FL-MMD reference of the store in `dir`, read over a connection
+// of its own (any thread, while a Store is open elsewhere): its width and
+// rows. kNotFound when none is saved yet.
+Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<double>& rows);
+
 class Store {
  public:
   // Creates store.dir (and spool/) if needed, opens or creates the
