@@ -158,8 +158,8 @@ Status Service::StartUplink(const config::Config& config) {
     previous = std::move(uplink_);
     uplink_ = std::move(next);
   }
-  // Outside the lock: stopping cancels an upload in flight (its frames go
-  // back to pending at the next claim's reconcile... or now, via Finish).
+  // Outside the lock: destroying the old uplink cancels an upload in
+  // flight, whose frames go back to 'pending' in its last Finish.
   previous.reset();
   return Status::Ok();
 }
