@@ -246,6 +246,15 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
   std::ofstream(cfg) << edited << "[valuation]\nwindow = 7\n";
   EXPECT_EQ(Ctl("reload", &out), 0) << out;
   EXPECT_NE(Slurp(Log()).find("valuation.window = 5 -> 7: needs a restart"), std::string::npos);
+  // Paused, nothing is selected; "select now" selects exactly the next frame.
+  EXPECT_EQ(Ctl("pause"), 0);
+  std::this_thread::sleep_for(1500ms);
+  const auto paused = CtlJson("stats")["frames_selected"].get<int>();
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(CtlJson("stats")["frames_selected"].get<int>(), paused);
+  EXPECT_EQ(Ctl("select now"), 0);
+  std::this_thread::sleep_for(2s);
+  EXPECT_EQ(CtlJson("stats")["frames_selected"].get<int>(), paused + 1);
 }
 
 TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
