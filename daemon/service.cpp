@@ -187,7 +187,7 @@ int Service::Run(int signal_fd) {
   Tick(true);
 
   int signals_seen = 0;
-  bool draining = false;
+  bool& draining = draining_;
   auto uplink_finished = [&] {
     std::lock_guard lock(uplink_mu_);
     return !uplink_ || uplink_->Finished();
@@ -303,7 +303,17 @@ void Service::Reload() {
           }
       }
     }
-    if (oracle) {
+    if (oracle && draining_) {
+      // The source ended and the uplink is draining to exit: a new one
+      // would not drain. The change takes effect at the next start.
+      for (auto it = live.begin(); it != live.end();)
+        if (it->rfind("oracle.", 0) == 0) {
+          restart.push_back(*it);
+          it = live.erase(it);
+        } else {
+          ++it;
+        }
+    } else if (oracle) {
       config::Config with_oracle = applied;
       with_oracle.oracle = next->oracle;
       Status s = StartUplink(with_oracle);
