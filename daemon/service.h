@@ -78,6 +78,7 @@ class Service {
   std::chrono::steady_clock::time_point last_tick_{};
   std::atomic<double> fps_{0};  // main thread writes, control thread reads (relaxed: a statistic)
   std::string stuck_;           // the thread the watchdog is withheld for, if any
+  bool draining_ = false;       // main thread: the source ended, the uplink drains
   std::chrono::steady_clock::time_point last_watchdog_{};
   std::chrono::steady_clock::time_point last_metrics_{};
   bool metrics_failing_ = false;
