@@ -41,6 +41,7 @@ pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
       FRAMESCOPED, args, log, {std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR});
 }
 
+using framescope::testing::RssKiB;
 using framescope::testing::Slurp;
 using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
@@ -325,20 +326,6 @@ TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
 }  // namespace
 
 namespace {
-
-long RssKiB(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string key;
-  long value = -1;
-  while (in >> key) {
-    if (key == "VmRSS:") {
-      in >> value;
-      break;
-    }
-    std::getline(in, key);
-  }
-  return value;
-}
 
 // Fixed memory: RSS grows by less than 2 MiB after warm-up while the daemon
 // loops over vtest.avi at pace = "max". This is the CI-length run of the

@@ -24,6 +24,7 @@ namespace {
 using namespace std::chrono_literals;
 using framescope::testing::Eventually;
 using framescope::testing::QueryText;
+using framescope::testing::RssKiB;
 using framescope::testing::Slurp;
 using framescope::testing::TempDir;
 using framescope::testing::Wait;
@@ -330,18 +331,6 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   EXPECT_NE(prom.find("# TYPE framescope_spool_bytes gauge\n"), std::string::npos) << prom;
   EXPECT_NE(prom.find("framescope_uploads_ok_total 0\n"), std::string::npos) << prom;
   EXPECT_FALSE(std::filesystem::exists(metrics + ".tmp"));
-}
-
-long RssKiB(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
-  std::string key;
-  long value = 0;
-  while (in >> key)
-    if (key == "VmRSS:") {
-      in >> value;
-      break;
-    }
-  return value;
 }
 
 TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {

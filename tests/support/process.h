@@ -62,6 +62,21 @@ inline bool WaitForLog(const std::string& log, const std::string& text,
   return false;
 }
 
+// The resident set of a live process, KiB (-1 when it cannot be read).
+inline long RssKiB(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string key;
+  long value = -1;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      in >> value;
+      break;
+    }
+    std::getline(in, key);
+  }
+  return value;
+}
+
 // Polls `pred` every 100 ms until it holds or `timeout` passes.
 template <typename Pred>
 bool Eventually(Pred pred, std::chrono::milliseconds timeout) {
