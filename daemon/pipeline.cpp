@@ -366,12 +366,15 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
       uplink_extra_seen_ = extra;
     }
   }
-  // acquire: pairs with SwapSelection's release exchange (the new selector is built).
-  if (valuation::Selector* next = next_selector_.exchange(nullptr, std::memory_order_acquire)) {
+  // A plain load first: the exchange (a read-modify-write) runs only when a
+  // swap is waiting, not on every frame. acquire on the exchange pairs with
+  // SwapSelection's release exchange (the new selector is built).
+  if (next_selector_.load(std::memory_order_relaxed) != nullptr) {
+    valuation::Selector* next = next_selector_.exchange(nullptr, std::memory_order_acquire);
     decisions_.clear();
     selector_->Flush(decisions_);  // the old policy decides what it holds
     for (const auto& d : decisions_) FS_RETURN_IF_ERROR(Decide(d, nullptr, 0));
-    selector_.reset(next);
+    selector_.reset(next);  // only the valuation thread takes it: never null here
   }
   if (select_next_.load(std::memory_order_relaxed) && !score.degenerate) {
     // The operator's "select now": this frame goes to the spool; the

@@ -65,7 +65,6 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
                                                  const config::Config& config,
                                                  const std::string& models_dir) {
   std::unique_ptr<Service> s(new Service(config_path, config));
-  s->models_dir_ = models_dir;
   Priority threshold = kInfo;
   ParsePriority(config.log.level, threshold);
   SetLogThreshold(threshold);
@@ -481,6 +480,10 @@ Json Service::StatusJson() const {
   }
   j["capacities"] = {{"frame_pool_slots", pipeline_->pool_slots()},
                      {"control_clients", ControlServer::kMaxClients}};
+  j["control"] = {{"socket", control_->path()},
+                  {"socket_activated", control_->socket_activated()},
+                  {"requests_served", control_->requests_served()},
+                  {"requests_refused", control_->requests_refused()}};
   j["model"] = nullptr;  // the learning loop (a later issue) fills this in
   j["counters"] = StatsJson();
   return j;

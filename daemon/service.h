@@ -58,7 +58,6 @@ class Service {
   config::Config config_;  // main thread; the control thread reads copies under config_mu_
   mutable std::mutex config_mu_;
   const std::string config_store_dir_;  // store.dir needs a restart: fixed
-  std::string models_dir_;
   std::unique_ptr<Pipeline> pipeline_;
   oracle::UplinkStats uplink_stats_;  // outlives every uplink
   mutable std::mutex uplink_mu_;      // guards uplink_ (replaced by a reload)

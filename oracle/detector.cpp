@@ -55,8 +55,12 @@ Detector::Detector(std::unique_ptr<Impl> impl, std::string version)
 Detector::~Detector() = default;
 
 Result<std::unique_ptr<Detector>> Detector::Load(const DetectorOptions& options) {
-  auto sha = Sha256Hex(options.model_path);
-  if (!sha.ok()) return sha.status().WithContext("detector");
+  std::string version = options.version;
+  if (version.empty()) {
+    auto sha = Sha256Hex(options.model_path);
+    if (!sha.ok()) return sha.status().WithContext("detector");
+    version = "centernet-mbv3-" + sha->substr(0, 12);
+  }
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   try {
@@ -67,8 +71,7 @@ Result<std::unique_ptr<Detector>> Detector::Load(const DetectorOptions& options)
   }
   if (impl->net.empty()) return Corrupt("detector: '" + options.model_path + "': empty network");
   impl->net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-  return std::unique_ptr<Detector>(
-      new Detector(std::move(impl), "centernet-mbv3-" + sha->substr(0, 12)));
+  return std::unique_ptr<Detector>(new Detector(std::move(impl), std::move(version)));
 }
 
 float Iou(const Detection& a, const Detection& b) {

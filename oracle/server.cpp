@@ -271,9 +271,11 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   if (o.workers < 1 || o.queue_depth < 1 || o.connection_threads < 1)
     return InvalidArgument("workers, queue depth and connection threads must be >= 1");
   auto impl = std::make_unique<Impl>(o);
+  DetectorOptions detector = o.detector;
   for (int i = 0; i < o.workers; ++i) {
-    auto d = Detector::Load(o.detector);
+    auto d = Detector::Load(detector);
     if (!d.ok()) return d.status();
+    detector.version = (*d)->version();  // the rest need not hash the file again
     impl->detectors.push_back(std::move(d).value());
   }
   impl->version = impl->detectors[0]->version();

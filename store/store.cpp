@@ -106,6 +106,23 @@ bool ParseName(const std::string& name, FrameRecord& r) {
   return true;
 }
 
+// The one reader of the `reference` row: its width and rows; kNotFound
+// when none is saved.
+Status ReadReferenceRow(sqlite3* db, std::size_t& dim, std::vector<double>& rows) {
+  auto st = Stmt::Prepare(db, "SELECT dim, rows, data FROM reference WHERE id = 1");
+  if (!st.ok()) return st.status();
+  auto has = st->Step("reading the FL-MMD reference");
+  if (!has.ok()) return has.status();
+  if (!*has) return NotFound("no FL-MMD reference saved yet (the reservoir is not full)");
+  dim = static_cast<std::size_t>(st->Int(0));
+  auto blob = st->Blob(2);
+  if (dim == 0 || blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
+    return Corrupt("the saved FL-MMD reference has the wrong size");
+  rows.resize(blob.size() / sizeof(double));
+  std::memcpy(rows.data(), blob.data(), blob.size());
+  return Status::Ok();
+}
+
 }  // namespace
 
 class Store::Impl {
@@ -330,18 +347,13 @@ Status Store::SaveReference(std::size_t dim, const std::vector<double>& rows) {
 }
 
 Status Store::LoadReference(std::size_t dim, std::vector<double>& rows) {
-  rows.clear();
-  auto st = Stmt::Prepare(impl_->db.get(), "SELECT dim, rows, data FROM reference WHERE id = 1");
-  if (!st.ok()) return st.status();
-  auto has = st->Step("loading the FL-MMD reference");
-  if (!has.ok()) return has.status();
-  if (!*has || static_cast<std::size_t>(st->Int(0)) != dim) return Status::Ok();
-  auto blob = st->Blob(2);
-  if (blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
-    return Corrupt("the saved FL-MMD reference has the wrong size");
-  rows.resize(blob.size() / sizeof(double));
-  std::memcpy(rows.data(), blob.data(), blob.size());
-  return Status::Ok();
+  std::size_t saved_dim = 0;
+  Status s = ReadReferenceRow(impl_->db.get(), saved_dim, rows);
+  if (s.code() == Code::kNotFound || (s.ok() && saved_dim != dim)) {
+    rows.clear();  // none saved, or saved for another width
+    return Status::Ok();
+  }
+  return s;
 }
 
 Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<double>& rows) {
@@ -351,18 +363,7 @@ Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<
   DbHandle db(raw);
   if (rc != SQLITE_OK) return SqliteError(raw, rc, "cannot open '" + path + "'");
   sqlite3_busy_timeout(raw, 5000);
-  auto st = Stmt::Prepare(raw, "SELECT dim, rows, data FROM reference WHERE id = 1");
-  if (!st.ok()) return st.status();
-  auto has = st->Step("reading the FL-MMD reference");
-  if (!has.ok()) return has.status();
-  if (!*has) return NotFound("no FL-MMD reference saved yet (the reservoir is not full)");
-  dim = static_cast<std::size_t>(st->Int(0));
-  auto blob = st->Blob(2);
-  if (dim == 0 || blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
-    return Corrupt("the saved FL-MMD reference has the wrong size");
-  rows.resize(blob.size() / sizeof(double));
-  std::memcpy(rows.data(), blob.data(), blob.size());
-  return Status::Ok();
+  return ReadReferenceRow(raw, dim, rows);
 }
 
 Result<std::vector<StoredFrame>> Store::List() {

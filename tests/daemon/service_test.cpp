@@ -286,6 +286,8 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   EXPECT_EQ(status["selection"]["policy"], "block-topk");
   EXPECT_EQ(status["uplink"]["state"], "off");
   EXPECT_GT(status["capacities"]["frame_pool_slots"].get<int>(), 0);
+  EXPECT_GT(status["control"]["requests_served"].get<int>(), 2);  // the stats calls above
+  EXPECT_FALSE(status["control"]["socket_activated"].get<bool>());
   std::string human;
   EXPECT_EQ(Ctl("status", &human), 0);
   EXPECT_NE(human.find("selection: block-topk at rate 0.1"), std::string::npos) << human;

@@ -31,6 +31,9 @@ struct DetectorOptions {
   float score_threshold = 0.3f;
   float nms_iou = 0.5f;
   int max_detections = 100;
+  // Detector::version() of an earlier Load of the same file; empty: Load
+  // hashes the file (the server hashes once for all its workers).
+  std::string version;
 };
 
 class Detector {
