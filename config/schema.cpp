@@ -45,19 +45,22 @@ std::string NonEmpty(const std::string& v) {
 const Key kKeys[] = {
     // [camera]
     FS_KEY("camera.source", camera.source,
-           "\"file:PATH\" (any video OpenCV reads), \"images:DIR\" (sorted image files)",
+           "\"file:PATH\" (any video OpenCV reads), \"images:DIR\" (sorted image files), "
+           "\"v4l2:DEVICE\" (a V4L2 capture device, /dev/video0 or /dev/v4l/by-id/...)",
            [](const Config& c) -> std::string {
              const std::string& s = c.camera.source;
              for (const char* p : {"file:", "images:", "v4l2:"})
                if (s.rfind(p, 0) == 0 && s.size() > std::string(p).size()) return "";
              return "must be \"file:PATH\", \"images:DIR\" or \"v4l2:DEVICE\"";
            }),
-    FS_KEY("camera.fps", camera.fps,
-           "frames per second; 0 takes the video's own rate (image folders: 10)",
-           [](const Config& c) -> std::string {
-             double v = c.camera.fps;
-             return std::isfinite(v) && v >= 0 && v <= 240 ? "" : "out of range [0, 240]";
-           }),
+    FS_KEY(
+        "camera.fps", camera.fps,
+        "frames per second; 0 takes the video's own rate (image folders: 10); V4L2: asked of the "
+        "driver, which may grant another",
+        [](const Config& c) -> std::string {
+          double v = c.camera.fps;
+          return std::isfinite(v) && v >= 0 && v <= 240 ? "" : "out of range [0, 240]";
+        }),
     FS_KEY("camera.pace", camera.pace,
            "\"native\": real time at the source's rate; \"max\": as fast as valuation takes frames",
            [](const Config& c) {
@@ -74,6 +77,26 @@ const Key kKeys[] = {
     FS_KEY("camera.ring_frames", camera.ring_frames,
            "frame pool slots between capture and valuation (fixed at start-up)",
            [](const Config& c) { return IntRange(c.camera.ring_frames, 2, 1024); }),
+    FS_KEY("camera.format", camera.format,
+           "V4L2 pixel format: \"auto\" (MJPEG if offered, stored byte for byte), \"mjpeg\", "
+           "\"yuyv\" or \"nv12\"",
+           [](const Config& c) {
+             return OneOf(c.camera.format, {"auto", "mjpeg", "yuyv", "nv12"});
+           }),
+    FS_KEY("camera.width", camera.width,
+           "V4L2 frame width to ask for; 0 keeps the driver's (it may grant another)",
+           [](const Config& c) { return IntRange(c.camera.width, 0, 16384); }),
+    FS_KEY("camera.height", camera.height, "V4L2 frame height to ask for; 0 keeps the driver's",
+           [](const Config& c) { return IntRange(c.camera.height, 0, 16384); }),
+    FS_KEY("camera.buffers", camera.buffers,
+           "V4L2 mmap buffers queued to the driver (fixed at start-up)",
+           [](const Config& c) { return IntRange(c.camera.buffers, 2, 32); }),
+    FS_KEY("camera.timeout_ms", camera.timeout_ms,
+           "V4L2: no frame for this long means the device is lost; it is reopened",
+           [](const Config& c) { return IntRange(c.camera.timeout_ms, 100, 600000); }),
+    FS_KEY("camera.reopen_backoff_max_ms", camera.reopen_backoff_max_ms,
+           "V4L2: attempts to reopen a lost device back off (doubling from 100 ms) up to this",
+           [](const Config& c) { return IntRange(c.camera.reopen_backoff_max_ms, 100, 600000); }),
 
     // [valuation]
     FS_KEY("valuation.window", valuation.window, "frames per window, w",

@@ -10,3 +10,4 @@ add_executable(framescoped main.cpp)
 target_link_libraries(framescoped PRIVATE framescope_daemon framescope_oracle framescope_warnings)
 target_compile_definitions(framescoped PRIVATE
   FRAMESCOPE_DEFAULT_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/share/framescope/models")
+install(TARGETS framescoped RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -14,6 +14,9 @@ struct Counters {
   std::atomic<std::uint64_t> frames_skipped_overrun{0};  // capture: no free slot, valuation behind
   std::atomic<std::uint64_t> frames_skipped_score_every{0};
   std::atomic<std::uint64_t> frames_corrupt{0};
+  std::atomic<std::uint64_t> frames_dropped_by_driver{0};  // capture: gaps in V4L2 sequence numbers
+  std::atomic<std::uint64_t> camera_lost{0};               // capture: the device went away
+  std::atomic<bool> camera_available{true};
   std::atomic<std::uint64_t> frames_scored{0};  // valuation thread
   std::atomic<std::uint64_t> frames_degenerate{0};
   std::atomic<std::uint64_t> frames_selected{0};       // spool thread: durable
@@ -25,6 +28,8 @@ struct Counters {
   std::atomic<std::uint64_t> capture_to_score_ns_max{0};
   std::atomic<std::uint64_t> score_to_durable_ns_sum{0};  // spool thread
   std::atomic<std::uint64_t> score_to_durable_ns_max{0};
+  std::atomic<std::uint64_t> capture_to_durable_ns_sum{0};  // spool thread
+  std::atomic<std::uint64_t> capture_to_durable_ns_max{0};
 
   // One line per counter, "name value", for logs.
   std::string Format() const;

@@ -17,5 +17,7 @@ inline constexpr const char* kMsgSpoolSpaceBack = "5119d1628a864fada1bb5c1a927a1
 inline constexpr const char* kMsgConfigReloaded = "fb11a31bad9c4323a2ec9c8b54aa9f50";
 inline constexpr const char* kMsgConfigRejected = "3041c01d98bc409b9846a5cb8f531dfc";
 inline constexpr const char* kMsgWatchdogWithheld = "f12871ef81b844a0a4176887b22d39d1";
+inline constexpr const char* kMsgCameraLost = "561e38248267476da7995c9c19acbc4b";
+inline constexpr const char* kMsgCameraBack = "0d5b3e7d4b55436ba84c1b2cc5549823";
 
 }  // namespace framescope::daemon

@@ -16,6 +16,11 @@ bool IsGauge(const std::string& name) {
 }
 
 void Append(std::string& out, const std::string& name, const nlohmann::json& v) {
+  if (v.is_boolean()) {  // a state ("camera_available"): a 0/1 gauge
+    out += "# TYPE framescope_" + name + " gauge\nframescope_" + name +
+           (v.get<bool>() ? " 1\n" : " 0\n");
+    return;
+  }
   if (!v.is_number()) return;
   const bool gauge = IsGauge(name);
   const std::string metric = "framescope_" + name + (gauge ? "" : "_total");

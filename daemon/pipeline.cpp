@@ -15,6 +15,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+std::int64_t SteadyNs(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
+
 std::int64_t NowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
       .count();
@@ -34,7 +38,11 @@ constexpr auto kWaitSlice = std::chrono::milliseconds(100);
 
 Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
                                                    const std::string& models_dir) {
-  auto source = hal::OpenSource(config.camera);
+  hal::SourceOptions source_options;
+  source_options.min_decode_size =
+      cv::Size(static_cast<int>(config.valuation.backbone.input_width),
+               static_cast<int>(config.valuation.backbone.input_height));
+  auto source = hal::OpenSource(config.camera, source_options);
   if (!source.ok()) return source.status();
   auto backbone = valuation::Backbone::Load(config.valuation.backbone, models_dir);
   if (!backbone.ok()) return backbone.status();
@@ -95,6 +103,7 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
       to_spool_notify_(std::move(to_spool_notify)),
       spool_returns_(ipc::RingCapacityFor(selector_->max_held() + 16 + 2)) {
   scratch_.bgr.create(source_->frame_size(), CV_8UC3);
+  camera_description_ = source_->description();
   // JPEG buffers: one per frame the selector may hold, one per spool slot,
   // and two for the frame being encoded.
   const std::size_t buffers = selector_->max_held() + 16 + 2;
@@ -222,9 +231,12 @@ void Pipeline::CaptureLoop() {
       slot_freed_notify_.Wait(kWaitSlice, [this] { return pool_.AvailableApprox(); });
       continue;
     }
-    hal::Frame& frame = score && slot ? pool_[*slot] : scratch_;
-    Status s = source_->Read(frame);
-    counters_.frames_corrupt.store(source_->counters().corrupt, std::memory_order_relaxed);
+    // A frame that will not be scored is dequeued without decoding.
+    Status s = score && slot ? source_->Read(pool_[*slot]) : source_->Skip(scratch_);
+    const hal::SourceCounters& sc = source_->counters();
+    counters_.frames_corrupt.store(sc.corrupt, std::memory_order_relaxed);
+    counters_.frames_dropped_by_driver.store(sc.dropped, std::memory_order_relaxed);
+    NoteCameraChanges(sc);
     if (s.code() == Code::kCorrupt || s.code() == Code::kUnavailable) continue;
     if (s.code() == Code::kEndOfStream) break;
     if (!s.ok()) {
@@ -248,6 +260,32 @@ void Pipeline::CaptureLoop() {
   // happens before it sees capture_done_.
   capture_done_.store(true, std::memory_order_release);
   to_valuation_notify_.Notify();
+}
+
+// The source counts losses and reopens; the journal gets each once.
+void Pipeline::NoteCameraChanges(const hal::SourceCounters& sc) {
+  if (sc.lost == camera_lost_seen_ && sc.reopened == camera_reopened_seen_) return;
+  const auto now = Clock::now();
+  if (sc.lost > camera_lost_seen_) {
+    camera_lost_seen_ = sc.lost;
+    camera_lost_at_ = now;
+    counters_.camera_lost.store(sc.lost, std::memory_order_relaxed);
+    counters_.camera_available.store(false, std::memory_order_relaxed);
+    const std::string why = source_->last_loss();
+    LogEvent(kWarning, kMsgCameraLost,
+             {{"FRAMESCOPE_CAMERA", source_->name()}, {"FRAMESCOPE_REASON", why}},
+             "camera %s lost: %s; reopening with back-off", source_->name().c_str(), why.c_str());
+  }
+  if (sc.reopened > camera_reopened_seen_) {
+    camera_reopened_seen_ = sc.reopened;
+    counters_.camera_available.store(true, std::memory_order_relaxed);
+    const auto ms =
+        std::chrono::duration_cast<std::chrono::milliseconds>(now - camera_lost_at_).count();
+    LogEvent(kNotice, kMsgCameraBack,
+             {{"FRAMESCOPE_CAMERA", source_->name()}, {"FRAMESCOPE_LOST_MS", std::to_string(ms)}},
+             "camera %s back after %lld ms: %s", source_->name().c_str(),
+             static_cast<long long>(ms), source_->description().c_str());
+  }
 }
 
 // -------------------------------------------------------------- valuation
@@ -408,7 +446,8 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
         std::find_if(held_.begin(), held_.end(), [](const Held& h) { return !h.used; });
     if (free_held == held_.end())
       return Internal("valuation: the selector holds more frames than it said");
-    *free_held = Held{score.seq, *buffer, RecordOf(score, frame), true};
+    *free_held =
+        Held{score.seq, *buffer, RecordOf(score, frame), SteadyNs(frame.captured_mono), true};
   }
   pool_.Release(slot);
   slot_freed_notify_.Notify();
@@ -423,7 +462,7 @@ Status Pipeline::Decide(const valuation::Decision& d, const valuation::FrameScor
     auto buffer = TakeBuffer();
     if (!buffer.ok()) return buffer.status();
     FS_RETURN_IF_ERROR(Encode(pool_[slot], jpegs_[*buffer]));
-    return SendToSpool(*buffer, RecordOf(*score, pool_[slot]));
+    return SendToSpool(*buffer, RecordOf(*score, pool_[slot]), SteadyNs(pool_[slot].captured_mono));
   }
   auto h = std::find_if(held_.begin(), held_.end(),
                         [&](const Held& x) { return x.used && x.seq == d.seq; });
@@ -434,7 +473,7 @@ Status Pipeline::Decide(const valuation::Decision& d, const valuation::FrameScor
     free_jpegs_.push_back(h->buffer);
     return Status::Ok();
   }
-  return SendToSpool(h->buffer, h->record);
+  return SendToSpool(h->buffer, h->record, h->captured_ns);
 }
 
 Result<std::uint32_t> Pipeline::TakeBuffer() {
@@ -469,8 +508,10 @@ Status Pipeline::Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out)
   return Status::Ok();
 }
 
-Status Pipeline::SendToSpool(std::uint32_t buffer, const store::FrameRecord& record) {
-  SpoolItem item{buffer, static_cast<std::uint32_t>(jpegs_[buffer].size()), record, NowNs()};
+Status Pipeline::SendToSpool(std::uint32_t buffer, const store::FrameRecord& record,
+                             std::int64_t captured_ns) {
+  SpoolItem item{buffer, static_cast<std::uint32_t>(jpegs_[buffer].size()), record, NowNs(),
+                 captured_ns};
   while (!to_spool_.TryPush(item)) {
     if (spool_done_.load(std::memory_order_acquire)) return Internal("spool thread ended early");
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
@@ -539,9 +580,15 @@ void Pipeline::SpoolLoop() {
       if (id.ok()) {
         counters_.frames_selected.fetch_add(1, std::memory_order_relaxed);
         counters_.spool_bytes.store(store_->spool_bytes(), std::memory_order_relaxed);
-        const auto latency = static_cast<std::uint64_t>(NowNs() - item->scored_ns);
+        const std::int64_t durable_ns = NowNs();
+        const auto latency = static_cast<std::uint64_t>(durable_ns - item->scored_ns);
         counters_.score_to_durable_ns_sum.fetch_add(latency, std::memory_order_relaxed);
         StoreMax(counters_.score_to_durable_ns_max, latency);
+        // Includes the time the selector held the frame (block-topk waits
+        // for the end of its block): what an operator waits for.
+        const auto end_to_end = static_cast<std::uint64_t>(durable_ns - item->captured_ns);
+        counters_.capture_to_durable_ns_sum.fetch_add(end_to_end, std::memory_order_relaxed);
+        StoreMax(counters_.capture_to_durable_ns_max, end_to_end);
         LogEvent(kInfo, kMsgFrameSelected,
                  {{"FRAMESCOPE_SEQ", std::to_string(item->record.seq)},
                   {"FRAMESCOPE_VALUE", std::to_string(item->record.value)},

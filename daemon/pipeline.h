@@ -67,6 +67,8 @@ class Pipeline {
   // The first fatal error any thread met (ok if none).
   Status error() const;
   const Counters& counters() const { return counters_; }
+  // What the camera granted at start ("YUYV 640x360 at 30.00 fps ..."); empty for files.
+  const std::string& camera_description() const { return camera_description_; }
 
   // Watchdog: the name of a thread that is still running but has not
   // finished a loop iteration within `deadline` (every loop iteration waits
@@ -98,12 +100,14 @@ class Pipeline {
     std::uint32_t buffer = 0;
     std::uint32_t bytes = 0;
     store::FrameRecord record;
-    std::int64_t scored_ns = 0;  // steady clock when the decision was made
+    std::int64_t scored_ns = 0;    // steady clock when the decision was made
+    std::int64_t captured_ns = 0;  // steady clock when the camera captured it
   };
   struct Held {  // a frame the selector may still select, with its JPEG
     std::uint64_t seq = 0;
     std::uint32_t buffer = 0;
     store::FrameRecord record;
+    std::int64_t captured_ns = 0;
     bool used = false;
   };
 
@@ -128,7 +132,9 @@ class Pipeline {
                 ipc::SlotIndex slot);
   Result<std::uint32_t> TakeBuffer();
   Status Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out);
-  Status SendToSpool(std::uint32_t buffer, const store::FrameRecord& record);
+  void NoteCameraChanges(const hal::SourceCounters& counters);
+  Status SendToSpool(std::uint32_t buffer, const store::FrameRecord& record,
+                     std::int64_t captured_ns);
   store::FrameRecord RecordOf(const valuation::FrameScore& s, const hal::Frame& frame) const;
   bool ResumeAllowed();
 
@@ -141,7 +147,12 @@ class Pipeline {
 
   ipc::FramePool<hal::Frame> pool_;
   ipc::Notifier slot_freed_notify_;  // pace = "max": capture waits for a slot instead of skipping
+  std::string camera_description_;   // fixed at construction
   hal::Frame scratch_;               // capture thread: frames nobody will score
+  // Capture thread: what the journal was last told about the camera.
+  std::uint64_t camera_lost_seen_ = 0;
+  std::uint64_t camera_reopened_seen_ = 0;
+  std::chrono::steady_clock::time_point camera_lost_at_{};
   ipc::SpscRing<ipc::SlotIndex> to_valuation_;
   ipc::Notifier to_valuation_notify_;
   std::vector<std::vector<std::uint8_t>> jpegs_;  // fixed count, reused

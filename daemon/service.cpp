@@ -169,12 +169,15 @@ int Service::Run(int signal_fd) {
     pipeline_->SetTestHang(hang, milliseconds(3000));
   }
   const auto& c = config_;
-  Log(kNotice,
-      "started: %s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, control %s",
-      c.camera.source.c_str(), c.store.dir.c_str(), c.selection.policy.c_str(), c.selection.rate,
-      pipeline_->pool_slots(),
-      c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
-      control_->path().c_str());
+  const std::string& camera = pipeline_->camera_description();
+  LogEvent(kNotice, kMsgStarted, {{"FRAMESCOPE_CAMERA", c.camera.source}},
+           "started: %s%s%s%s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, "
+           "control %s",
+           c.camera.source.c_str(), camera.empty() ? "" : " (", camera.c_str(),
+           camera.empty() ? "" : ")", c.store.dir.c_str(), c.selection.policy.c_str(),
+           c.selection.rate, pipeline_->pool_slots(),
+           c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
+           control_->path().c_str());
   pipeline_->Start();
   {
     std::lock_guard lock(uplink_mu_);
@@ -421,10 +424,11 @@ std::string Service::StatusLine() const {
   }
   std::snprintf(line, sizeof line,
                 "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, model none",
-                pipeline_->paused()                                  ? "paused,"
-                : Get(c.frames_captured) == 0                        ? "starting,"
-                : c.selection_paused.load(std::memory_order_relaxed) ? "spool full,"
-                                                                     : "capturing",
+                pipeline_->paused()                                   ? "paused,"
+                : !c.camera_available.load(std::memory_order_relaxed) ? "camera lost, reopening;"
+                : Get(c.frames_captured) == 0                         ? "starting,"
+                : c.selection_paused.load(std::memory_order_relaxed)  ? "spool full,"
+                                                                      : "capturing",
                 fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
                 static_cast<unsigned long long>(selected),
                 scored ? 100.0 * static_cast<double>(selected) / static_cast<double>(scored) : 0.0,

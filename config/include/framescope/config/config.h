@@ -26,6 +26,13 @@ struct CameraConfig {
   std::string at_end = "exit";         // exit | idle | loop
   std::int64_t gap_timeout_ms = 1000;  // a longer gap between frames ends the segment
   std::int64_t ring_frames = 8;        // frame pool slots between capture and valuation
+  // V4L2 only.
+  std::string format = "auto";  // auto | mjpeg | yuyv | nv12
+  std::int64_t width = 0;       // 0: the driver's current size
+  std::int64_t height = 0;
+  std::int64_t buffers = 4;     // mmap buffers queued to the driver
+  std::int64_t timeout_ms = 2000;             // no frame for this long: the device is lost
+  std::int64_t reopen_backoff_max_ms = 5000;  // reopen attempts back off up to this
 };
 
 struct BackboneConfig {
