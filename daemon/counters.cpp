@@ -14,15 +14,16 @@ std::string Counters::Format() const {
       "frames_captured %" PRIu64 "\nframes_skipped_overrun %" PRIu64
       "\nframes_skipped_score_every %" PRIu64 "\nframes_corrupt %" PRIu64
       "\nframes_dropped_by_driver %" PRIu64 "\ncamera_lost %" PRIu64 "\nframes_scored %" PRIu64
-      "\nframes_degenerate %" PRIu64 "\nframes_selected %" PRIu64 "\nframes_lost_to_pause %" PRIu64
-      "\nspool_bytes %" PRIu64 "\nselection_paused_ms %" PRIu64
+      "\nframes_unvalued_at_stop %" PRIu64 "\nframes_degenerate %" PRIu64
+      "\nframes_selected %" PRIu64 "\nframes_lost_to_pause %" PRIu64 "\nspool_bytes %" PRIu64
+      "\nselection_paused_ms %" PRIu64
       "\ncapture_to_score_ms_mean %.1f\ncapture_to_score_ms_max %.1f"
       "\nscore_to_durable_ms_mean %.1f\nscore_to_durable_ms_max %.1f"
       "\ncapture_to_durable_ms_mean %.1f\ncapture_to_durable_ms_max %.1f\n",
       get(frames_captured), get(frames_skipped_overrun), get(frames_skipped_score_every),
       get(frames_corrupt), get(frames_dropped_by_driver), get(camera_lost), scored,
-      get(frames_degenerate), selected, get(frames_lost_to_pause), get(spool_bytes),
-      get(selection_paused_ms),
+      get(frames_unvalued_at_stop), get(frames_degenerate), selected, get(frames_lost_to_pause),
+      get(spool_bytes), get(selection_paused_ms),
       scored
           ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)
           : 0.0,
@@ -50,6 +51,7 @@ nlohmann::json Counters::ToJson() const {
       {"camera_lost", get(camera_lost)},
       {"camera_available", camera_available.load(std::memory_order_relaxed)},
       {"frames_scored", scored},
+      {"frames_unvalued_at_stop", get(frames_unvalued_at_stop)},
       {"frames_degenerate", get(frames_degenerate)},
       {"frames_selected", selected},
       {"frames_lost_to_pause", get(frames_lost_to_pause)},

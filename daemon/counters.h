@@ -17,7 +17,8 @@ struct Counters {
   std::atomic<std::uint64_t> frames_dropped_by_driver{0};  // capture: gaps in V4L2 sequence numbers
   std::atomic<std::uint64_t> camera_lost{0};               // capture: the device went away
   std::atomic<bool> camera_available{true};
-  std::atomic<std::uint64_t> frames_scored{0};  // valuation thread
+  std::atomic<std::uint64_t> frames_scored{0};            // valuation thread
+  std::atomic<std::uint64_t> frames_unvalued_at_stop{0};  // valuation: queued when stopped
   std::atomic<std::uint64_t> frames_degenerate{0};
   std::atomic<std::uint64_t> frames_selected{0};       // spool thread: durable
   std::atomic<std::uint64_t> frames_lost_to_pause{0};  // selected while paused: not stored

@@ -295,6 +295,20 @@ void Pipeline::ValuationLoop() {
   while (s.ok()) {
     Beat(kValuation);
     while (auto back = spool_returns_.TryPop()) free_jpegs_.push_back(*back);
+    // A stop (not the end of a file): the frames still queued are let go
+    // instead of each going through the backbone, so stopping takes at most
+    // the frame in hand, however slow the backbone (an emulated CPU took
+    // 17 s a frame). Nothing accepted is lost: a frame counts once stored,
+    // and the frames already valued are still finalised below.
+    // acquire: pairs with RequestStop's release store.
+    if (stop_requested_.load(std::memory_order_acquire)) {
+      while (auto slot = to_valuation_.TryPop()) {
+        pool_.Release(*slot);
+        counters_.frames_unvalued_at_stop.fetch_add(1, std::memory_order_relaxed);
+      }
+      slot_freed_notify_.Notify();
+      break;
+    }
     if (auto slot = to_valuation_.TryPop()) {
       s = ValueFrame(*slot);
       continue;

@@ -5,10 +5,12 @@
 #   systemd-analyze security --offline=true   overall exposure <= 2.0
 #   journalctl --update-catalog       the catalog compiles into a temporary root
 #   docs/man                          every config key documented; groff -ww clean
-#   unit_test.sh SOURCE_DIR FRAMESCOPED
+#   framescope-oracle.service         the same: verify clean, exposure <= 2.0
+#   unit_test.sh SOURCE_DIR FRAMESCOPED FRAMESCOPE_ORACLE
 set -eu
 src=$1
 framescoped=$2
+oracle=$3
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 # verify wants ExecStart= to exist: point it at the binary just built.
@@ -21,6 +23,16 @@ score=$(systemd-analyze security --offline=true --no-pager "$work/framescope.ser
 [ -n "$score" ] || { echo "no exposure score"; exit 1; }
 echo "exposure $score"
 awk -v s="$score" 'BEGIN { exit !(s <= 2.0) }' || { echo "exposure $score > 2.0"; exit 1; }
+# The oracle's unit, the same way.
+sed "s|/usr/bin/framescope-oracle|$oracle|" "$src/packaging/framescope-oracle.service" \
+  >"$work/framescope-oracle.service"
+out=$(systemd-analyze verify --man=no "$work/framescope-oracle.service" 2>&1) || {
+  echo "systemd-analyze verify framescope-oracle.service failed:"; echo "$out"; exit 1; }
+if [ -n "$out" ]; then echo "verify complained about framescope-oracle.service:"; echo "$out"; exit 1; fi
+score=$(systemd-analyze security --offline=true --no-pager "$work/framescope-oracle.service" 2>&1 |
+  sed -n 's/.*Overall exposure level for framescope-oracle.service: \([0-9.]*\).*/\1/p')
+echo "oracle exposure $score"
+awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }' || { echo "oracle exposure ${score:-none} > 2.0"; exit 1; }
 # The catalog: compiles, and every MESSAGE_ID the daemon logs is in it.
 mkdir -p "$work/root/usr/lib/systemd/catalog"
 cp "$src/packaging/framescope.catalog" "$work/root/usr/lib/systemd/catalog/"

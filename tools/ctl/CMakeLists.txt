@@ -1,2 +1,3 @@
 add_executable(framescopectl main.cpp)
 target_link_libraries(framescopectl PRIVATE framescope_ipc framescope_config framescope_warnings)
+install(TARGETS framescopectl RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -3,3 +3,4 @@ target_link_libraries(framescope-eval PRIVATE framescope_valuation framescope_ha
   framescope_warnings)
 target_compile_definitions(framescope-eval PRIVATE
   FRAMESCOPE_DEFAULT_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/share/framescope/models")
+install(TARGETS framescope-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -11,6 +11,9 @@ if(FRAMESCOPE_MODEL_TARBALL)
     WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
     COMMENT "Converting TF.js models to ONNX")
   add_custom_target(models ALL DEPENDS ${models})
+  # The framescope-models package; the license is the npm package's own.
+  install(FILES ${models} ${FRAMESCOPE_MODELS_DIR}/LICENSE.human-models
+          DESTINATION ${CMAKE_INSTALL_DATADIR}/framescope/models)
 else()
   message(STATUS "FRAMESCOPE_MODEL_TARBALL not set: models are not built (tools/models/fetch)")
 endif()

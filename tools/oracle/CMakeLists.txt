@@ -5,3 +5,4 @@ target_compile_definitions(framescope-oracle PRIVATE
 add_executable(framescope-oracle-load load.cpp)
 target_link_libraries(framescope-oracle-load PRIVATE framescope_oracle opencv_videoio opencv_imgcodecs
   framescope_warnings)
+install(TARGETS framescope-oracle RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
