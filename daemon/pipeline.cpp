@@ -15,14 +15,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::int64_t SteadyNs(std::chrono::steady_clock::time_point t) {
+std::int64_t SteadyNs(Clock::time_point t) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
 }
 
-std::int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
-      .count();
-}
+std::int64_t NowNs() { return SteadyNs(Clock::now()); }
 
 void StoreMax(std::atomic<std::uint64_t>& a, std::uint64_t v) {
   std::uint64_t cur = a.load(std::memory_order_relaxed);
