@@ -19,7 +19,9 @@ std::int64_t SteadyNs(Clock::time_point t) {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
 }
 
-std::int64_t NowNs() { return SteadyNs(Clock::now()); }
+std::int64_t NowNs() {
+  return SteadyNs(Clock::now());
+}
 
 void StoreMax(std::atomic<std::uint64_t>& a, std::uint64_t v) {
   std::uint64_t cur = a.load(std::memory_order_relaxed);
