@@ -12,7 +12,7 @@
 #include <map>
 #include <optional>
 
-#include "durable_file.h"
+#include "framescope/base/durable_file.h"
 #include "sqlite.h"
 
 namespace framescope::store {

@@ -83,13 +83,18 @@ TEST(Models, NanoDetDetectsPeopleInVtest) {
   EXPECT_GE(frames_with_people, 7);
 }
 
-TEST(Models, BackboneGivesA720dFeatureAtAnySizeDivisibleBy32) {
+// The map has no reduction in it, so it follows the input size exactly (a
+// ReduceMean in the graph would be imported with the declared size fixed).
+TEST(Models, BackboneGivesAStride16MapOf528ChannelsAtAnySizeDivisibleBy32) {
   auto net = cv::dnn::readNetFromONNX(kModels + "/centernet-backbone.onnx");
   cv::Mat f = Frames()[0];
-  for (int size : {224, 320}) {
-    net.setInput(cv::dnn::blobFromImage(f, 1.0, cv::Size(size, size), cv::Scalar(), true, false));
-    cv::Mat out = net.forward("features");
-    EXPECT_EQ(out.total(), 720u) << size;
+  for (cv::Size size : {cv::Size(384, 288), cv::Size(320, 240), cv::Size(224, 224)}) {
+    net.setInput(cv::dnn::blobFromImage(f, 1.0, size, cv::Scalar(), true, false));
+    cv::Mat out = net.forward("feature_map");
+    ASSERT_EQ(out.dims, 4) << size;
+    EXPECT_EQ(out.size[1], 528) << size;
+    EXPECT_EQ(out.size[2], size.height / 16) << size;
+    EXPECT_EQ(out.size[3], size.width / 16) << size;
   }
 }
 

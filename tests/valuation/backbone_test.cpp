@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <opencv2/core.hpp>
 
 #include "framescope/hal/source.h"
 
@@ -12,18 +13,18 @@ namespace {
 
 const char* kVtest = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
-TEST(Backbone, DefaultModelGives720FiniteFeaturesThatTrackTheScene) {
+TEST(Backbone, DefaultModelGives528FiniteFeaturesThatTrackTheScene) {
   config::BackboneConfig c;
   auto b = Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
   ASSERT_TRUE(b.ok()) << b.status().message();
-  EXPECT_EQ(b->dim(), 720u);
+  EXPECT_EQ(b->dim(), 528u);
   config::CameraConfig cam;
   cam.source = kVtest;
   cam.pace = "max";
   auto src = hal::OpenSource(cam);
   ASSERT_TRUE(src.ok());
   hal::Frame f;
-  std::vector<float> a(720), next(720), later(720);
+  std::vector<float> a(528), next(528), later(528);
   ASSERT_TRUE((*src)->Read(f).ok());
   ASSERT_TRUE(b->Extract(f.bgr, a).ok());
   ASSERT_TRUE((*src)->Read(f).ok());
@@ -44,6 +45,28 @@ TEST(Backbone, DefaultModelGives720FiniteFeaturesThatTrackTheScene) {
   // later the people have moved.
   EXPECT_GT(cosine(a, next), 0.98);
   EXPECT_LT(cosine(a, later), cosine(a, next));
+}
+
+// The head of learning/ reads the map the feature is pooled from.
+TEST(Backbone, FeatureMapIsTheStride16MapTheFeaturePools) {
+  config::BackboneConfig c;
+  auto b = Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
+  ASSERT_TRUE(b.ok()) << b.status().message();
+  cv::Mat frame(576, 768, CV_8UC3);
+  cv::randu(frame, 0, 255);
+  std::vector<float> pooled(b->dim());
+  ASSERT_TRUE(b->Extract(frame, pooled).ok());
+  const cv::Mat& map = b->feature_map();
+  ASSERT_EQ(map.dims, 4);
+  EXPECT_EQ(map.size[1], 528);
+  EXPECT_EQ(map.size[2], 288 / 16);
+  EXPECT_EQ(map.size[3], 384 / 16);
+  const std::size_t cells = 18 * 24;
+  for (std::size_t ch : {0u, 100u, 527u}) {
+    double sum = 0;
+    for (std::size_t k = 0; k < cells; ++k) sum += double(map.ptr<float>()[ch * cells + k]);
+    EXPECT_NEAR(sum / double(cells), double(pooled[ch]), 1e-4) << ch;
+  }
 }
 
 TEST(Backbone, MissingModelNamesTheKeyAndPath) {

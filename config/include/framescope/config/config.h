@@ -37,9 +37,9 @@ struct CameraConfig {
 
 struct BackboneConfig {
   std::string model = "centernet-backbone.onnx";  // relative: to the models directory
-  std::int64_t input_width = 224;
-  std::int64_t input_height = 224;
-  std::string output = "features";
+  std::int64_t input_width = 384;
+  std::int64_t input_height = 288;
+  std::string output = "feature_map";
   std::vector<double> mean = {0, 0, 0};
   double scale = 1.0;
   bool swap_rb = true;  // the default backbone wants RGB; OpenCV decodes BGR

@@ -1,12 +1,13 @@
 // Backbone features through OpenCV DNN: one forward pass per frame, the
-// configured output layer globally average-pooled to a d-vector.
+// configured output layer globally average-pooled to a d-vector. The map
+// before pooling stays readable until the next pass: the on-vehicle
+// detection head (learning/) reads it, so one pass serves both.
 //
 // Load errors name the key and the file: a missing model, a file that is not
 // a model OpenCV can read, an output layer the model does not have.
 //
 // valuation.backbone.model = "builtin:thumbnail" needs no model: the feature
-// is the frame shrunk to 16 x 15 pixels (d = 720, the default backbone's
-// width). It is the "backbone excluded" case of BM_Pipeline and a cheap
+// is the frame shrunk to 16 x 15 pixels (d = 720). It is the "backbone excluded" case of BM_Pipeline and a cheap
 // stand-in on boxes without a model; it sees colour and layout, not objects.
 // Thread-safety: one thread per Backbone (OpenCV's Net is not reentrant).
 #pragma once
@@ -31,6 +32,12 @@ class Backbone {
   // forward pass is its own.
   Status Extract(const cv::Mat& bgr, std::span<float> out);
 
+  // The configured output of the last successful Extract, NCHW float
+  // [1, dim(), H, W] (H = W = 1 for an already pooled output); empty for
+  // builtin:thumbnail and before the first Extract. It is the backbone's
+  // buffer: valid until the next Extract, read it on this thread.
+  const cv::Mat& feature_map() const { return outputs_.empty() ? empty_ : outputs_[0]; }
+
   std::size_t dim() const { return dim_; }
   const std::string& model_path() const { return path_; }
 
@@ -42,6 +49,7 @@ class Backbone {
   cv::Mat blob_;
   std::vector<cv::Mat> outputs_;
   std::vector<cv::String> output_names_;
+  cv::Mat empty_;
   std::size_t dim_ = 0;
   bool thumbnail_ = false;
 };

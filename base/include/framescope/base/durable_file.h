@@ -1,4 +1,5 @@
-// Private: crash-safe file writes in a directory.
+// Crash-safe file writes in a directory (the store's spool, the model
+// registry, the trainer's checkpoints).
 #pragma once
 
 #include <cstdint>
@@ -8,7 +9,7 @@
 #include "framescope/base/status.h"
 #include "framescope/base/unique_fd.h"
 
-namespace framescope::store {
+namespace framescope {
 
 // Writes `bytes` to dir/name so that after a crash at any moment the file is
 // either absent or complete: write to ".name.tmp", fsync, rename, fsync the
@@ -19,7 +20,11 @@ Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::stri
 // Opens a directory for *at() calls, creating it (mode 0750) if missing.
 Result<UniqueFd> OpenDir(const std::string& path);
 
+// WriteFileDurably for a whole path: opens the parent directory, writes
+// the file there.
+Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes);
+
 inline constexpr const char* kTempPrefix = ".";
 inline constexpr const char* kTempSuffix = ".tmp";
 
-}  // namespace framescope::store
+}  // namespace framescope

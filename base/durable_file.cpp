@@ -1,4 +1,4 @@
-#include "durable_file.h"
+#include "framescope/base/durable_file.h"
 
 #include <fcntl.h>
 #include <sys/stat.h>
@@ -6,7 +6,7 @@
 
 #include <cerrno>
 
-namespace framescope::store {
+namespace framescope {
 namespace {
 
 Status FileError(const std::string& what, int err) {
@@ -58,4 +58,15 @@ Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::stri
   return Status::Ok();
 }
 
-}  // namespace framescope::store
+Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes) {
+  const auto slash = path.rfind('/');
+  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
+  if (name.empty()) return InvalidArgument("'" + path + "' names a directory, not a file");
+  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd < 0) return ErrnoStatus("cannot open directory '" + dir + "'", errno);
+  UniqueFd dir_fd(fd);
+  return WriteFileDurably(dir_fd.get(), dir, name, bytes);
+}
+
+}  // namespace framescope

@@ -1,0 +1,216 @@
+#include "framescope/learning/trainer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <sstream>
+
+#include "framescope/base/durable_file.h"
+
+namespace framescope::learning {
+namespace {
+
+constexpr float kAlpha = 2.0f;  // focal exponent on the probability
+constexpr float kBeta = 4.0f;   // down-weighting of negatives near a centre
+constexpr float kBeta1 = 0.9f, kBeta2 = 0.999f, kAdamEps = 1e-8f;
+constexpr float kProbEps = 1e-6f;
+
+nlohmann::json Flat(const Eigen::MatrixXf& m) {
+  return std::vector<float>(m.data(), m.data() + m.size());
+}
+
+Status Unflat(const nlohmann::json& j, const std::string& where, const char* name,
+              Eigen::Index rows, Eigen::Index cols, Eigen::MatrixXf& out) {
+  const auto it = j.find(name);
+  if (it == j.end() || !it->is_array() || it->size() != static_cast<std::size_t>(rows * cols))
+    return Corrupt(where + ": '" + name + "' is missing or has the wrong size");
+  out.resize(rows, cols);
+  for (Eigen::Index i = 0; i < rows * cols; ++i) {
+    const auto& x = (*it)[static_cast<std::size_t>(i)];
+    if (!x.is_number()) return Corrupt(where + ": '" + name + "' holds a non-number");
+    out.data()[i] = x.get<float>();
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+HeadTrainer::HeadTrainer(DetectionHead head, TrainOptions options)
+    : head_(std::move(head)), options_(options), rng_(options.seed) {
+  m_w_ = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
+  v_w_ = m_w_;
+  m_b_ = Eigen::VectorXf::Zero(head_.bias().size());
+  v_b_ = m_b_;
+}
+
+double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
+                               Eigen::VectorXf* grad_b) const {
+  const int k_count = head_.classes();
+  const Eigen::Map<const Eigen::MatrixXf> f(e.map.data, static_cast<Eigen::Index>(e.map.cells()),
+                                            e.map.channels);
+  standardised_ = (f.rowwise() - head_.mean().transpose()) * head_.inv_std().asDiagonal();
+  logits_.noalias() = head_.weights() * standardised_.transpose();
+  logits_.colwise() += head_.bias();
+  const Targets& t = *e.targets;
+  const bool want_grad = grad_w != nullptr;
+  if (want_grad) grad_z_.setZero(logits_.rows(), logits_.cols());
+  double loss = 0;
+  // Focal loss on every heatmap cell: positives -(1-p)^a log p, negatives
+  // -(1-y)^b p^a log(1-p); d/dz through p' = p (1 - p).
+  for (Eigen::Index cell = 0; cell < logits_.cols(); ++cell) {
+    for (int k = 0; k < k_count; ++k) {
+      const float z = logits_(k, cell);
+      const float p = std::clamp(1.0f / (1.0f + std::exp(-z)), kProbEps, 1 - kProbEps);
+      const float y = t.heat(k, cell);
+      float l, g;
+      if (y >= 1.0f) {
+        const float q = 1 - p;
+        l = -std::pow(q, kAlpha) * std::log(p);
+        g = kAlpha * p * std::pow(q, kAlpha) * std::log(p) - std::pow(q, kAlpha + 1);
+      } else {
+        const float neg = std::pow(1 - y, kBeta);
+        l = -neg * std::pow(p, kAlpha) * std::log(1 - p);
+        g = -neg * (kAlpha * std::pow(p, kAlpha) * (1 - p) * std::log(1 - p) - std::pow(p, kAlpha + 1));
+      }
+      loss += static_cast<double>(l);
+      if (want_grad) grad_z_(k, cell) = g;
+    }
+  }
+  const float weight[4] = {options_.size_weight, options_.size_weight, options_.offset_weight,
+                           options_.offset_weight};
+  for (const RegressionTarget& r : t.regression) {
+    for (int i = 0; i < DetectionHead::kRegressions; ++i) {
+      const float d = logits_(k_count + i, r.cell) - r.value[i];
+      loss += static_cast<double>(weight[i] * std::abs(d));
+      if (want_grad) grad_z_(k_count + i, r.cell) += weight[i] * static_cast<float>((d > 0) - (d < 0));
+    }
+  }
+  if (want_grad) {
+    grad_w->noalias() += grad_z_ * standardised_;
+    *grad_b += grad_z_.rowwise().sum();
+  }
+  return loss;
+}
+
+double HeadTrainer::Loss(std::span<const Example> examples) const {
+  double loss = 0;
+  int objects = 0;
+  for (const Example& e : examples) {
+    loss += Accumulate(e, nullptr, nullptr);
+    objects += e.targets->positives;
+  }
+  return loss / std::max(1, objects);
+}
+
+double HeadTrainer::Gradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                             Eigen::VectorXf& grad_b) const {
+  grad_w = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
+  grad_b = Eigen::VectorXf::Zero(head_.bias().size());
+  double loss = 0;
+  int objects = 0;
+  for (const Example& e : examples) {
+    loss += Accumulate(e, &grad_w, &grad_b);
+    objects += e.targets->positives;
+  }
+  const float norm = 1.0f / static_cast<float>(std::max(1, objects));
+  grad_w *= norm;
+  grad_b *= norm;
+  return loss * static_cast<double>(norm);
+}
+
+double HeadTrainer::Step(std::span<const Example> examples) {
+  if (examples.empty()) return 0;
+  std::vector<std::size_t> order(examples.size());
+  std::iota(order.begin(), order.end(), 0);
+  const std::size_t batch = std::min(order.size(), static_cast<std::size_t>(std::max(1, options_.batch)));
+  // Partial Fisher-Yates: the first `batch` entries are a uniform sample.
+  for (std::size_t i = 0; i < batch; ++i) {
+    std::uniform_int_distribution<std::size_t> pick(i, order.size() - 1);
+    std::swap(order[i], order[pick(rng_)]);
+  }
+  Eigen::MatrixXf grad_w = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
+  Eigen::VectorXf grad_b = Eigen::VectorXf::Zero(head_.bias().size());
+  double loss = 0;
+  int objects = 0;
+  for (std::size_t i = 0; i < batch; ++i) {
+    const Example& e = examples[order[i]];
+    loss += Accumulate(e, &grad_w, &grad_b);
+    objects += e.targets->positives;
+  }
+  const float norm = 1.0f / static_cast<float>(std::max(1, objects));
+  grad_w *= norm;
+  grad_b *= norm;
+  ++step_;
+  const float c1 = 1 - std::pow(kBeta1, static_cast<float>(step_));
+  const float c2 = 1 - std::pow(kBeta2, static_cast<float>(step_));
+  const float lr = options_.learning_rate;
+  m_w_ = kBeta1 * m_w_ + (1 - kBeta1) * grad_w;
+  v_w_ = kBeta2 * v_w_ + (1 - kBeta2) * grad_w.cwiseAbs2();
+  m_b_ = kBeta1 * m_b_ + (1 - kBeta1) * grad_b;
+  v_b_ = kBeta2 * v_b_ + (1 - kBeta2) * grad_b.cwiseAbs2();
+  auto& w = head_.weights();
+  w *= 1 - lr * options_.weight_decay;
+  w.array() -= lr * (m_w_.array() / c1) / ((v_w_.array() / c2).sqrt() + kAdamEps);
+  head_.bias().array() -= lr * (m_b_.array() / c1) / ((v_b_.array() / c2).sqrt() + kAdamEps);
+  head_.Fold();
+  return loss * static_cast<double>(norm);
+}
+
+Status HeadTrainer::SaveCheckpoint(const std::string& path) const {
+  nlohmann::json j;
+  j["format"] = "framescope-head-checkpoint";
+  j["version"] = 1;
+  j["step"] = step_;
+  j["seed"] = options_.seed;
+  std::ostringstream rng;
+  rng << rng_;
+  j["rng"] = rng.str();
+  j["weights"] = Flat(head_.weights());
+  j["bias"] = Flat(head_.bias());
+  j["m_w"] = Flat(m_w_);
+  j["v_w"] = Flat(v_w_);
+  j["m_b"] = Flat(m_b_);
+  j["v_b"] = Flat(v_b_);
+  const std::string text = j.dump() + "\n";
+  return WriteFileDurably(
+      path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+}
+
+Status HeadTrainer::LoadCheckpoint(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return NotFound("cannot open checkpoint '" + path + "'");
+  std::stringstream text;
+  text << in.rdbuf();
+  const auto j = nlohmann::json::parse(text.str(), nullptr, false);
+  if (j.is_discarded() || !j.is_object() || j.value("format", "") != "framescope-head-checkpoint")
+    return Corrupt(path + ": not a framescope head checkpoint");
+  if (!j.contains("step") || !j["step"].is_number_integer() || j["step"].get<int>() < 0)
+    return Corrupt(path + ": 'step' must be a non-negative integer");
+  if (j.value("seed", std::uint64_t{0}) != options_.seed)
+    return InvalidArgument(path + ": made with another seed; resume with the same options");
+  const Eigen::Index rows = head_.weights().rows(), cols = head_.weights().cols();
+  Eigen::MatrixXf w, b, mw, vw, mb, vb;
+  FS_RETURN_IF_ERROR(Unflat(j, path, "weights", rows, cols, w));
+  FS_RETURN_IF_ERROR(Unflat(j, path, "bias", rows, 1, b));
+  FS_RETURN_IF_ERROR(Unflat(j, path, "m_w", rows, cols, mw));
+  FS_RETURN_IF_ERROR(Unflat(j, path, "v_w", rows, cols, vw));
+  FS_RETURN_IF_ERROR(Unflat(j, path, "m_b", rows, 1, mb));
+  FS_RETURN_IF_ERROR(Unflat(j, path, "v_b", rows, 1, vb));
+  std::istringstream rng(j.value("rng", ""));
+  std::mt19937_64 restored;
+  if (!(rng >> restored)) return Corrupt(path + ": 'rng' is not a generator state");
+  head_.weights() = w;
+  head_.bias() = b.col(0);
+  m_w_ = mw;
+  v_w_ = vw;
+  m_b_ = mb.col(0);
+  v_b_ = vb.col(0);
+  rng_ = restored;
+  step_ = j["step"].get<int>();
+  head_.Fold();
+  return Status::Ok();
+}
+
+}  // namespace framescope::learning

@@ -1,0 +1,161 @@
+#include "framescope/learning/trainer.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include "framescope/learning/average_precision.h"
+
+namespace framescope::learning {
+namespace {
+
+// Synthetic frames: a 12 x 9 grid of 16 channels. Channel 0 lights up at a
+// person's centre cell, channel 1 at a car's; channels 2-3 carry the log
+// size everywhere, 4-5 the centre offset; the rest is noise. A linear head
+// can learn all of it; a fresh one knows none of it.
+struct Synthetic {
+  std::vector<std::vector<float>> maps;
+  std::vector<std::vector<Box>> boxes;
+  std::vector<Targets> targets;
+  std::vector<Example> examples;
+};
+
+constexpr int kC = 16, kGw = 12, kGh = 9, kFw = 384, kFh = 288;  // 32-pixel cells
+
+Synthetic Make(int frames, std::uint64_t seed) {
+  Synthetic s;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> noise(0, 0.1f);
+  std::uniform_int_distribution<int> gx(1, kGw - 2), gy(1, kGh - 2), count(0, 3);
+  std::uniform_real_distribution<float> frac(0.2f, 0.8f), size(1.0f, 2.0f);
+  const std::vector<int> classes = {0, 2};
+  for (int f = 0; f < frames; ++f) {
+    std::vector<float> map(static_cast<std::size_t>(kC * kGw * kGh));
+    for (auto& v : map) v = noise(rng);
+    std::vector<Box> boxes;
+    const int n = count(rng);
+    for (int i = 0; i < n; ++i) {
+      const int x = gx(rng), y = gy(rng), cls = i % 2 ? 2 : 0;
+      const float ox = frac(rng), oy = frac(rng), w = size(rng), h = size(rng) * 1.5f;
+      const int cell = y * kGw + x;
+      auto at = [&](int ch) -> float& { return map[static_cast<std::size_t>(ch * kGw * kGh + cell)]; };
+      at(cls == 0 ? 0 : 1) += 1;
+      at(2) = std::log(w);
+      at(3) = std::log(h);
+      at(4) = ox;
+      at(5) = oy;
+      const float cx = (static_cast<float>(x) + ox) * 32, cy = (static_cast<float>(y) + oy) * 32;
+      boxes.push_back({cls, 1, cx - w * 16, cy - h * 16, cx + w * 16, cy + h * 16});
+    }
+    s.maps.push_back(std::move(map));
+    s.boxes.push_back(boxes);
+    s.targets.push_back(EncodeTargets(s.boxes.back(), classes, kGw, kGh, kFw, kFh));
+  }
+  for (int f = 0; f < frames; ++f)
+    s.examples.push_back({{s.maps[static_cast<std::size_t>(f)].data(), kC, kGh, kGw},
+                          &s.targets[static_cast<std::size_t>(f)]});
+  return s;
+}
+
+DetectionHead Fresh() {
+  return DetectionHead::Fresh({0, 2}, Eigen::VectorXf::Zero(kC), Eigen::VectorXf::Ones(kC),
+                              {"synthetic", "map", kFw, kFh});
+}
+
+double MeanAp(const DetectionHead& head, const Synthetic& s) {
+  std::vector<std::vector<Box>> dets;
+  Eigen::MatrixXf scratch;
+  DecodeOptions o;
+  o.score_threshold = 0.05f;
+  for (const auto& e : s.examples) dets.push_back(head.Detect(e.map, kFw, kFh, o, scratch));
+  return (AveragePrecision(dets, s.boxes, 0).ap + AveragePrecision(dets, s.boxes, 2).ap) / 2;
+}
+
+TEST(HeadTrainer, LearnsSyntheticObjectsAndGeneralises) {
+  auto train = Make(200, 1), test = Make(60, 2);
+  TrainOptions o;
+  o.learning_rate = 0.05f;
+  HeadTrainer t(Fresh(), o);
+  const double before = t.Loss(train.examples);
+  EXPECT_LT(MeanAp(t.head(), test), 0.05) << "a fresh head detects nothing";
+  for (int i = 0; i < 300; ++i) t.Step(train.examples);
+  const double after = t.Loss(train.examples);
+  EXPECT_LT(after, before / 3) << before << " -> " << after;
+  EXPECT_GT(MeanAp(t.head(), test), 0.9);
+  EXPECT_EQ(t.step(), 300);
+}
+
+TEST(HeadTrainer, ResumingFromACheckpointTakesTheSameSteps) {
+  auto train = Make(50, 3);
+  TrainOptions o;
+  o.batch = 8;
+  o.seed = 42;
+  HeadTrainer straight(Fresh(), o);
+  for (int i = 0; i < 20; ++i) straight.Step(train.examples);
+
+  char tmpl[] = "/tmp/trainer_test.XXXXXX";
+  const std::string dir = mkdtemp(tmpl);
+  HeadTrainer first(Fresh(), o);
+  for (int i = 0; i < 10; ++i) first.Step(train.examples);
+  ASSERT_TRUE(first.SaveCheckpoint(dir + "/checkpoint.json").ok());
+  HeadTrainer resumed(Fresh(), o);
+  ASSERT_TRUE(resumed.LoadCheckpoint(dir + "/checkpoint.json").ok());
+  EXPECT_EQ(resumed.step(), 10);
+  for (int i = 0; i < 10; ++i) resumed.Step(train.examples);
+  EXPECT_EQ(resumed.head().weights(), straight.head().weights());
+  EXPECT_EQ(resumed.head().bias(), straight.head().bias());
+
+  // Another seed, or another head's shape, is refused.
+  TrainOptions other = o;
+  other.seed = 43;
+  HeadTrainer wrong_seed(Fresh(), other);
+  EXPECT_FALSE(wrong_seed.LoadCheckpoint(dir + "/checkpoint.json").ok());
+  HeadTrainer wrong_shape(DetectionHead::Fresh({0}, Eigen::VectorXf::Zero(kC), Eigen::VectorXf::Ones(kC),
+                                               {"synthetic", "map", kFw, kFh}),
+                          o);
+  auto s = wrong_shape.LoadCheckpoint(dir + "/checkpoint.json");
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("'weights'"), std::string::npos) << s.message();
+  std::system(("rm -rf " + dir).c_str());
+}
+
+// The analytic gradient of focal + L1 against central differences of the
+// loss, on biases and weights of every output kind.
+TEST(HeadTrainer, GradientMatchesFiniteDifferences) {
+  auto s = Make(6, 5);
+  auto head = Fresh();
+  std::mt19937_64 rng(9);
+  std::normal_distribution<float> w(0, 0.3f);
+  for (Eigen::Index i = 0; i < head.weights().size(); ++i) head.weights().data()[i] = w(rng);
+  head.Fold();
+  HeadTrainer t(head, TrainOptions{});
+  Eigen::MatrixXf gw;
+  Eigen::VectorXf gb;
+  t.Gradient(s.examples, gw, gb);
+  auto loss_with = [&](auto&& change) {
+    DetectionHead h = head;
+    change(h);
+    h.Fold();
+    return HeadTrainer(h, TrainOptions{}).Loss(s.examples);
+  };
+  const float eps = 1e-2f;
+  // (output, channel): heat of both classes, then log w and dx.
+  for (auto [o, c] : {std::pair{0, 0}, {1, 1}, {0, 7}, {2, 2}, {4, 4}}) {
+    const double numeric = (loss_with([&](DetectionHead& h) { h.weights()(o, c) += eps; }) -
+                            loss_with([&](DetectionHead& h) { h.weights()(o, c) -= eps; })) /
+                           (2 * static_cast<double>(eps));
+    EXPECT_NEAR(gw(o, c), numeric, 2e-2 + 2e-2 * std::abs(numeric)) << o << "," << c;
+  }
+  for (int o : {0, 1}) {
+    const double numeric = (loss_with([&](DetectionHead& h) { h.bias()(o) += eps; }) -
+                            loss_with([&](DetectionHead& h) { h.bias()(o) -= eps; })) /
+                           (2 * static_cast<double>(eps));
+    EXPECT_NEAR(gb(o), numeric, 2e-2 + 2e-2 * std::abs(numeric)) << o;
+  }
+}
+
+}  // namespace
+}  // namespace framescope::learning
