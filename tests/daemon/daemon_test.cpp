@@ -312,7 +312,7 @@ TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
     return v;
   };
   EXPECT_EQ(scalar("SELECT rows FROM reference"), 50);
-  EXPECT_EQ(scalar("SELECT dim FROM reference"), 720);
+  EXPECT_EQ(scalar("SELECT dim FROM reference"), 528);
   // First run: the first 50 frames had no reference yet (mmd 0).
   EXPECT_GT(scalar("SELECT count(*) FROM frames WHERE seq < 50 AND mmd = 0"), 0);
   ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);

@@ -291,11 +291,11 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   std::string human;
   EXPECT_EQ(Ctl("status", &human), 0);
   EXPECT_NE(human.find("selection: block-topk at rate 0.1"), std::string::npos) << human;
-  // profile build: the frozen reservoir (256 frames of 720-d features) as a
+  // profile build: the frozen reservoir (256 frames of 528-d features) as a
   // profile file that valuation.mmd.profile takes.
   auto profile = CtlJson("profile build");
   EXPECT_EQ(profile["frames"], 256);
-  EXPECT_EQ(profile["dim"], 720);
+  EXPECT_EQ(profile["dim"], 528);
   {
     std::ifstream in(profile["path"].get<std::string>());
     std::string line;
@@ -306,7 +306,7 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
         commas = static_cast<int>(std::count(line.begin(), line.end(), ','));
       }
     EXPECT_EQ(lines, 256);
-    EXPECT_EQ(commas, 719);
+    EXPECT_EQ(commas, 527);
   }
   // Exit codes scripts rely on.
   EXPECT_EQ(Ctl("flush"), 4) << "no oracle configured: not available";

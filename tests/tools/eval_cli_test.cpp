@@ -278,7 +278,7 @@ TEST(EvalProfile, BuildsAReferenceThatScoreAndTheConfigRead) {
       cells.push_back(c);
       sq += std::stod(c) * std::stod(c);
     }
-    ASSERT_EQ(cells.size(), 720u);
+    ASSERT_EQ(cells.size(), 528u);
     EXPECT_NEAR(sq, 1.0, 1e-5) << "unit features";
   }
   EXPECT_EQ(rows, 40);
