@@ -1,0 +1,315 @@
+// framescope-train: trains the on-vehicle detection head on a dataset
+// manifest, at the lowest CPU and I/O priority, resumable. The contract
+// (arguments, files, progress lines, exit codes) is docs/learning.md; a
+// user's own trainer that keeps it can replace this one
+// (learning.trainer).
+#include <signal.h>
+#include <sys/resource.h>
+#include <sys/signalfd.h>
+#include <sys/stat.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "framescope/base/durable_file.h"
+#include "framescope/base/unique_fd.h"
+#include "framescope/learning/head.h"
+#include "framescope/learning/manifest.h"
+#include "framescope/learning/trainer.h"
+#include "framescope/valuation/backbone.h"
+
+namespace {
+
+using namespace framescope;
+
+// sysexits.h: the codes a caller can act on (docs/learning.md).
+constexpr int kDone = 0;
+constexpr int kUsage = 64;       // EX_USAGE
+constexpr int kDataError = 65;   // EX_DATAERR: the manifest or the current model is bad
+constexpr int kNoInput = 66;     // EX_NOINPUT: an image cannot be read
+constexpr int kCantCreate = 73;  // EX_CANTCREAT: the output directory
+constexpr int kStopped = 75;     // EX_TEMPFAIL: stopped on request; run again to resume
+
+void Usage(std::FILE* to) {
+  std::fputs(
+      "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--steps N]\n"
+      "                        [--batch N] [--learning-rate X] [--seed N] [--checkpoint-every N]\n"
+      "                        [--models-dir DIR] [--classes 0,2] [--backbone FILE]\n"
+      "                        [--input WxH] [--output LAYER]\n"
+      "\n"
+      "Trains the detection head on the manifest's \"train\" lines (JSON lines,\n"
+      "docs/learning.md), warm-started from DIR/head.json of --model (else a fresh\n"
+      "head for --classes on --backbone at --input), and writes --out/head.json.\n"
+      "Checkpoints to --out/checkpoint.json; SIGTERM stops after the current step\n"
+      "(exit 75) and the same command resumes. Exit codes: 0 done, 64 usage,\n"
+      "65 bad manifest or model, 66 unreadable image, 73 output, 75 stopped, 1 other.\n",
+      to);
+}
+
+struct Args {
+  std::string manifest, out, model, models_dir;
+  int steps = 100, batch = 16, checkpoint_every = 10;
+  float learning_rate = 1e-3f;
+  std::uint64_t seed = 1;
+  std::vector<int> classes = {0, 2};
+  std::string backbone = "centernet-backbone.onnx", output = "feature_map";
+  int input_width = 384, input_height = 288;
+};
+
+bool ParseInt(const char* s, long lo, long hi, long& out) {
+  char* end = nullptr;
+  errno = 0;
+  out = std::strtol(s, &end, 10);
+  return errno == 0 && end != s && *end == '\0' && out >= lo && out <= hi;
+}
+
+// Returns a usage error message, or "" when the arguments are good.
+std::string Parse(int argc, char** argv, Args& a) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (flag == "--help" || flag == "-h") return "help";
+    if (i + 1 >= argc) return flag + " needs a value";
+    const char* v = argv[++i];
+    long n = 0;
+    if (flag == "--manifest") {
+      a.manifest = v;
+    } else if (flag == "--out") {
+      a.out = v;
+    } else if (flag == "--model") {
+      a.model = v;
+    } else if (flag == "--models-dir") {
+      a.models_dir = v;
+    } else if (flag == "--steps") {
+      if (!ParseInt(v, 1, 1000000, n)) return "--steps = " + std::string(v) + ": must be 1..1000000";
+      a.steps = static_cast<int>(n);
+    } else if (flag == "--batch") {
+      if (!ParseInt(v, 1, 4096, n)) return "--batch = " + std::string(v) + ": must be 1..4096";
+      a.batch = static_cast<int>(n);
+    } else if (flag == "--checkpoint-every") {
+      if (!ParseInt(v, 1, 1000000, n)) return "--checkpoint-every = " + std::string(v) + ": must be >= 1";
+      a.checkpoint_every = static_cast<int>(n);
+    } else if (flag == "--seed") {
+      if (!ParseInt(v, 0, 0x7fffffffL, n)) return "--seed = " + std::string(v) + ": must be a non-negative integer";
+      a.seed = static_cast<std::uint64_t>(n);
+    } else if (flag == "--learning-rate") {
+      char* end = nullptr;
+      a.learning_rate = std::strtof(v, &end);
+      if (end == v || *end || !(a.learning_rate > 0) || a.learning_rate > 1)
+        return "--learning-rate = " + std::string(v) + ": must be in (0, 1]";
+    } else if (flag == "--classes") {
+      a.classes.clear();
+      std::string s = v;
+      for (std::size_t p = 0; p <= s.size();) {
+        const std::size_t q = std::min(s.find(',', p), s.size());
+        if (!ParseInt(s.substr(p, q - p).c_str(), 0, 1000, n))
+          return "--classes = " + s + ": must be comma-separated class ids";
+        a.classes.push_back(static_cast<int>(n));
+        p = q + 1;
+      }
+    } else if (flag == "--backbone") {
+      a.backbone = v;
+    } else if (flag == "--output") {
+      a.output = v;
+    } else if (flag == "--input") {
+      int w = 0, h = 0;
+      char tail = 0;
+      if (std::sscanf(v, "%dx%d%c", &w, &h, &tail) != 2 || w < 32 || h < 32 || w % 32 || h % 32)
+        return "--input = " + std::string(v) + ": must be WxH, multiples of 32";
+      a.input_width = w;
+      a.input_height = h;
+    } else {
+      return "unknown flag " + flag;
+    }
+  }
+  if (a.manifest.empty()) return "--manifest is required";
+  if (a.out.empty()) return "--out is required";
+  return "";
+}
+
+// The lowest CPU and I/O priority: nice 19, the idle I/O class. The daemon
+// sets both in the child before exec as well, so a plug-in trainer gets them.
+void LowerPriority() {
+  ::setpriority(PRIO_PROCESS, 0, 19);
+  constexpr int kIoprioWhoProcess = 1, kIoprioClassIdle = 3, kIoprioClassShift = 13;
+  ::syscall(SYS_ioprio_set, kIoprioWhoProcess, 0, kIoprioClassIdle << kIoprioClassShift);
+}
+
+void Say(const std::string& line) {
+  std::fputs((line + "\n").c_str(), stdout);
+  std::fflush(stdout);
+}
+
+int Fail(int code, const std::string& message) {
+  std::fprintf(stderr, "framescope-train: %s\n", message.c_str());
+  return code;
+}
+
+std::string Fixed(double x, int digits = 4) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
+  return buf;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args args;
+  const std::string usage = Parse(argc, argv, args);
+  if (usage == "help") {
+    Usage(stdout);
+    return kDone;
+  }
+  if (!usage.empty()) {
+    std::fprintf(stderr, "framescope-train: %s\n", usage.c_str());
+    Usage(stderr);
+    return kUsage;
+  }
+  if (args.models_dir.empty()) {
+    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
+    args.models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
+  }
+  LowerPriority();
+  // SIGTERM and SIGINT are read between steps, through a signalfd: no
+  // handler, no global flag.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  sigprocmask(SIG_BLOCK, &stop_signals, nullptr);
+  UniqueFd stop_fd(::signalfd(-1, &stop_signals, SFD_NONBLOCK | SFD_CLOEXEC));
+  auto stop_requested = [&] {
+    signalfd_siginfo info;
+    return stop_fd.valid() && ::read(stop_fd.get(), &info, sizeof info) == sizeof info;
+  };
+
+  const auto t0 = std::chrono::steady_clock::now();
+  auto manifest = learning::ReadManifest(args.manifest);
+  if (!manifest.ok()) return Fail(kDataError, manifest.status().message());
+  std::vector<const learning::ManifestEntry*> train;
+  for (const auto& e : *manifest)
+    if (e.split == learning::Split::kTrain) train.push_back(&e);
+  if (train.empty()) return Fail(kDataError, args.manifest + ": no \"train\" lines");
+
+  std::optional<learning::DetectionHead> current;
+  if (!args.model.empty()) {
+    auto h = learning::DetectionHead::Load(args.model + "/head.json");
+    if (!h.ok()) return Fail(kDataError, "--model: " + h.status().message());
+    current = std::move(*h);
+  }
+  learning::BackboneInfo info = current ? current->backbone()
+                                        : learning::BackboneInfo{args.backbone, args.output,
+                                                                 args.input_width, args.input_height};
+  config::BackboneConfig bc;
+  bc.model = info.model;
+  bc.output = info.output;
+  bc.input_width = info.input_width;
+  bc.input_height = info.input_height;
+  auto backbone = valuation::Backbone::Load(bc, args.models_dir);
+  if (!backbone.ok()) return Fail(kDataError, backbone.status().message());
+  const std::vector<int> classes = current ? current->class_ids() : args.classes;
+
+  // Features once per frame: the backbone is frozen.
+  std::vector<std::vector<float>> maps(train.size());
+  std::vector<learning::Targets> targets(train.size());
+  int channels = 0, grid_h = 0, grid_w = 0;
+  std::vector<float> pooled(backbone->dim());
+  for (std::size_t i = 0; i < train.size(); ++i) {
+    const auto& e = *train[i];
+    cv::Mat bgr = cv::imread(e.image, cv::IMREAD_COLOR);
+    if (bgr.empty()) return Fail(kNoInput, "cannot read image '" + e.image + "' (frame " + std::to_string(e.frame_id) + ")");
+    auto s = backbone->Extract(bgr, pooled);
+    if (!s.ok()) return Fail(1, e.image + ": " + s.message());
+    const cv::Mat& map = backbone->feature_map();
+    if (map.dims != 4) return Fail(kDataError, "backbone output '" + info.output + "' is not a map");
+    channels = map.size[1];
+    grid_h = map.size[2];
+    grid_w = map.size[3];
+    maps[i].assign(map.ptr<float>(), map.ptr<float>() + map.total());
+    targets[i] = learning::EncodeTargets(e.boxes, classes, grid_w, grid_h, bgr.cols, bgr.rows);
+    if (stop_requested()) {
+      Say("stopped step=0");
+      return kStopped;
+    }
+  }
+  if (current && current->channels() != channels)
+    return Fail(kDataError, "--model: head reads " + std::to_string(current->channels()) +
+                                " channels, the backbone gives " + std::to_string(channels));
+  if (!current) {
+    // Standardisation from every cell of the training set, fixed for good.
+    Eigen::VectorXd sum = Eigen::VectorXd::Zero(channels), sq = Eigen::VectorXd::Zero(channels);
+    double cells = 0;
+    for (const auto& m : maps) {
+      const Eigen::Map<const Eigen::MatrixXf> f(m.data(), grid_h * grid_w, channels);
+      sum += f.cast<double>().colwise().sum().transpose();
+      sq += f.cast<double>().array().square().colwise().sum().matrix().transpose();
+      cells += grid_h * grid_w;
+    }
+    const Eigen::VectorXd mean = sum / cells;
+    const Eigen::VectorXd var = (sq / cells - mean.array().square().matrix()).cwiseMax(0.0);
+    current = learning::DetectionHead::Fresh(classes, mean.cast<float>(), var.cwiseSqrt().cast<float>(), info);
+  }
+  std::vector<learning::Example> examples;
+  for (std::size_t i = 0; i < maps.size(); ++i)
+    examples.push_back({{maps[i].data(), channels, grid_h, grid_w}, &targets[i]});
+
+  if (::mkdir(args.out.c_str(), 0750) != 0 && errno != EEXIST)
+    return Fail(kCantCreate, "cannot create '" + args.out + "': " + std::strerror(errno));
+  const std::string checkpoint = args.out + "/checkpoint.json";
+  learning::TrainOptions options;
+  options.learning_rate = args.learning_rate;
+  options.batch = args.batch;
+  options.seed = args.seed;
+  learning::HeadTrainer trainer(*current, options);
+  if (::access(checkpoint.c_str(), F_OK) == 0) {
+    auto s = trainer.LoadCheckpoint(checkpoint);
+    if (!s.ok()) return Fail(kDataError, "cannot resume: " + s.message() + " (delete it to start over)");
+    Say("resumed step=" + std::to_string(trainer.step()));
+  }
+  const double first_loss = trainer.Loss(examples);
+  Say("start frames=" + std::to_string(examples.size()) + " steps=" + std::to_string(args.steps) +
+      " loss=" + Fixed(first_loss));
+  while (trainer.step() < args.steps) {
+    const double loss = trainer.Step(examples);
+    const int step = trainer.step();
+    if (step % args.checkpoint_every == 0 || step == args.steps) {
+      auto s = trainer.SaveCheckpoint(checkpoint);
+      if (!s.ok()) return Fail(kCantCreate, s.message());
+      Say("progress step=" + std::to_string(step) + " steps=" + std::to_string(args.steps) +
+          " loss=" + Fixed(loss));
+    }
+    if (stop_requested()) {
+      auto s = trainer.SaveCheckpoint(checkpoint);
+      if (!s.ok()) return Fail(kCantCreate, s.message());
+      Say("stopped step=" + std::to_string(step));
+      return kStopped;
+    }
+  }
+  const double last_loss = trainer.Loss(examples);
+  auto s = trainer.head().Save(args.out + "/head.json");
+  if (!s.ok()) return Fail(kCantCreate, s.message());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const std::string summary = nlohmann::json{{"frames", examples.size()},
+                                             {"steps", trainer.step()},
+                                             {"loss_before", first_loss},
+                                             {"loss_after", last_loss},
+                                             {"seconds", seconds}}
+                                  .dump() + "\n";
+  s = WriteFileDurably(args.out + "/train.json",
+                       std::span(reinterpret_cast<const std::uint8_t*>(summary.data()), summary.size()));
+  if (!s.ok()) return Fail(kCantCreate, s.message());
+  ::unlink(checkpoint.c_str());
+  Say("done steps=" + std::to_string(trainer.step()) + " loss=" + Fixed(last_loss) +
+      " head=" + args.out + "/head.json");
+  return kDone;
+}
