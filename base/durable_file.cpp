@@ -60,7 +60,9 @@ Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::stri
 
 Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes) {
   const auto slash = path.rfind('/');
-  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  const std::string dir = slash == std::string::npos ? "."
+                          : slash == 0               ? "/"
+                                                     : path.substr(0, slash);
   const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
   if (name.empty()) return InvalidArgument("'" + path + "' names a directory, not a file");
   int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);

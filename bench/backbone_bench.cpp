@@ -1,4 +1,4 @@
-// BM_Backbone: one forward pass of the default backbone at 224 x 224 on a
+// BM_Backbone: one forward pass of the default backbone (384 x 288, the stride-16 map) on a
 // real frame of vtest.avi, the cost every frame pays before valuation.
 #include <benchmark/benchmark.h>
 

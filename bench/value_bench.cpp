@@ -82,10 +82,10 @@ void BM_FrameValue(benchmark::State& state) {
 }
 
 // Flat in stream length: the cost per frame of streams of 1k, 10k and 100k
-// frames (d = 720, w = 5, each run a fresh scorer). Equal ns_per_frame
+// frames (d = 528, the default backbone, w = 5, each run a fresh scorer). Equal ns_per_frame
 // across the three means nothing grows with the stream.
 void BM_FrameValueStream(benchmark::State& state) {
-  const std::size_t d = 720;
+  const std::size_t d = 528;
   const auto frames = static_cast<std::uint64_t>(state.range(0));
   framescope::config::ValuationConfig c;
   c.mmd.kernel = "linear";
@@ -131,7 +131,7 @@ void BM_FrameMmd(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_FrameValue)->ArgsProduct({{128, 720, 2048}, {3, 5, 9}})->ArgNames({"d", "w"});
+BENCHMARK(BM_FrameValue)->ArgsProduct({{128, 528, 2048}, {3, 5, 9}})->ArgNames({"d", "w"});
 BENCHMARK(BM_FrameValueStream)
     ->Arg(1000)
     ->Arg(10000)
@@ -139,4 +139,4 @@ BENCHMARK(BM_FrameValueStream)
     ->ArgName("frames")
     ->UseManualTime()
     ->Iterations(3);
-BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {720}})->ArgNames({"kernel", "d"});
+BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {528}})->ArgNames({"kernel", "d"});

@@ -21,8 +21,8 @@ nlohmann::json Array(const Eigen::VectorXf& v) {
 }
 
 // Reads a float array of exactly `n` finite numbers from field `name`.
-Status ReadArray(const nlohmann::json& j, const std::string& where, const char* name,
-                 std::size_t n, Eigen::VectorXf& out) {
+Status ReadArray(const nlohmann::json& j, const std::string& where, const char* name, std::size_t n,
+                 Eigen::VectorXf& out) {
   const auto it = j.find(name);
   if (it == j.end() || !it->is_array())
     return Corrupt(where + ": '" + name + "' is missing or not an array");
@@ -39,7 +39,9 @@ Status ReadArray(const nlohmann::json& j, const std::string& where, const char* 
   return Status::Ok();
 }
 
-float Sigmoid(float z) { return 1.0f / (1.0f + std::exp(-z)); }
+float Sigmoid(float z) {
+  return 1.0f / (1.0f + std::exp(-z));
+}
 
 }  // namespace
 
@@ -97,8 +99,9 @@ Result<DetectionHead> DetectionHead::Load(const std::string& path) {
   FS_RETURN_IF_ERROR(ReadArray(j, path, "bias", outputs, h.bias_));
   Eigen::VectorXf flat;
   FS_RETURN_IF_ERROR(ReadArray(j, path, "weights", outputs * channels, flat));
-  h.weights_ = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-      flat.data(), static_cast<Eigen::Index>(outputs), static_cast<Eigen::Index>(channels));
+  h.weights_ =
+      Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+          flat.data(), static_cast<Eigen::Index>(outputs), static_cast<Eigen::Index>(channels));
   h.Fold();
   return h;
 }
@@ -168,8 +171,10 @@ std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_w
         const float base = static_cast<float>(k_count);
         const auto row = [&](int r) { return logits(static_cast<Eigen::Index>(base) + r, cell); };
         // Sizes are clamped to the frame so a wild logit cannot overflow.
-        const float w = std::min(std::exp(std::min(row(0), 8.0f)), static_cast<float>(grid_width)) * sx;
-        const float h = std::min(std::exp(std::min(row(1), 8.0f)), static_cast<float>(grid_height)) * sy;
+        const float w =
+            std::min(std::exp(std::min(row(0), 8.0f)), static_cast<float>(grid_width)) * sx;
+        const float h =
+            std::min(std::exp(std::min(row(1), 8.0f)), static_cast<float>(grid_height)) * sy;
         const float cx = (static_cast<float>(x) + std::clamp(row(2), 0.0f, 1.0f)) * sx;
         const float cy = (static_cast<float>(y) + std::clamp(row(3), 0.0f, 1.0f)) * sy;
         Box b;
@@ -186,8 +191,8 @@ std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_w
   return Nms(std::move(boxes), options.nms_iou, options.max_detections);
 }
 
-std::vector<Box> DetectionHead::Detect(const FeatureMapView& map, int frame_width,
-                                       int frame_height, const DecodeOptions& options,
+std::vector<Box> DetectionHead::Detect(const FeatureMapView& map, int frame_width, int frame_height,
+                                       const DecodeOptions& options,
                                        Eigen::MatrixXf& scratch) const {
   if (map.empty() || map.channels != channels()) return {};
   Forward(map, scratch);

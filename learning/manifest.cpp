@@ -27,8 +27,12 @@ std::string FormatManifestLine(const ManifestEntry& e) {
   j["height"] = e.height;
   nlohmann::json boxes = nlohmann::json::array();
   for (const Box& b : e.boxes)
-    boxes.push_back(
-        {{"class", b.class_id}, {"score", b.score}, {"x1", b.x1}, {"y1", b.y1}, {"x2", b.x2}, {"y2", b.y2}});
+    boxes.push_back({{"class", b.class_id},
+                     {"score", b.score},
+                     {"x1", b.x1},
+                     {"y1", b.y1},
+                     {"x2", b.x2},
+                     {"y2", b.y2}});
   j["boxes"] = std::move(boxes);
   return j.dump();
 }
@@ -72,7 +76,8 @@ Result<std::vector<ManifestEntry>> ReadManifest(const std::string& path) {
     } else if (split == "validation") {
       e.split = Split::kValidation;
     } else {
-      return LineError(path, line, "'split' = \"" + split + "\": must be \"train\" or \"validation\"");
+      return LineError(path, line,
+                       "'split' = \"" + split + "\": must be \"train\" or \"validation\"");
     }
     e.phase = j["phase"].get<int>();
     e.width = j["width"].get<int>();

@@ -44,9 +44,9 @@ int ReplayTotal(int n_new, double replay_share) {
 std::vector<std::int64_t> PickReplay(std::span<const ReplayCandidate> candidates, int count,
                                      std::mt19937_64& rng) {
   std::vector<ReplayCandidate> pool(candidates.begin(), candidates.end());
-  std::stable_sort(pool.begin(), pool.end(), [](const ReplayCandidate& a, const ReplayCandidate& b) {
-    return a.value > b.value;
-  });
+  std::stable_sort(
+      pool.begin(), pool.end(),
+      [](const ReplayCandidate& a, const ReplayCandidate& b) { return a.value > b.value; });
   if (count <= 0) return {};
   pool.resize(std::min(pool.size(), 2 * static_cast<std::size_t>(count)));
   std::shuffle(pool.begin(), pool.end(), rng);

@@ -53,7 +53,8 @@ Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, 
       }
     }
     const int cell = iy * grid_width + ix;
-    float& area = owner_area[static_cast<std::size_t>(cell) * classes.size() + static_cast<std::size_t>(k)];
+    float& area =
+        owner_area[static_cast<std::size_t>(cell) * classes.size() + static_cast<std::size_t>(k)];
     RegressionTarget target;
     target.cell = cell;
     target.class_index = k;

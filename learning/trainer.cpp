@@ -72,7 +72,8 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
       } else {
         const float neg = std::pow(1 - y, kBeta);
         l = -neg * std::pow(p, kAlpha) * std::log(1 - p);
-        g = -neg * (kAlpha * std::pow(p, kAlpha) * (1 - p) * std::log(1 - p) - std::pow(p, kAlpha + 1));
+        g = -neg *
+            (kAlpha * std::pow(p, kAlpha) * (1 - p) * std::log(1 - p) - std::pow(p, kAlpha + 1));
       }
       loss += static_cast<double>(l);
       if (want_grad) grad_z_(k, cell) = g;
@@ -84,7 +85,8 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
     for (int i = 0; i < DetectionHead::kRegressions; ++i) {
       const float d = logits_(k_count + i, r.cell) - r.value[i];
       loss += static_cast<double>(weight[i] * std::abs(d));
-      if (want_grad) grad_z_(k_count + i, r.cell) += weight[i] * static_cast<float>((d > 0) - (d < 0));
+      if (want_grad)
+        grad_z_(k_count + i, r.cell) += weight[i] * static_cast<float>((d > 0) - (d < 0));
     }
   }
   if (want_grad) {
@@ -124,7 +126,8 @@ double HeadTrainer::Step(std::span<const Example> examples) {
   if (examples.empty()) return 0;
   std::vector<std::size_t> order(examples.size());
   std::iota(order.begin(), order.end(), 0);
-  const std::size_t batch = std::min(order.size(), static_cast<std::size_t>(std::max(1, options_.batch)));
+  const std::size_t batch =
+      std::min(order.size(), static_cast<std::size_t>(std::max(1, options_.batch)));
   // Partial Fisher-Yates: the first `batch` entries are a uniform sample.
   for (std::size_t i = 0; i < batch; ++i) {
     std::uniform_int_distribution<std::size_t> pick(i, order.size() - 1);

@@ -12,7 +12,9 @@
 namespace framescope::learning {
 namespace {
 
-BackboneInfo Info() { return {"centernet-backbone.onnx", "feature_map", 384, 288}; }
+BackboneInfo Info() {
+  return {"centernet-backbone.onnx", "feature_map", 384, 288};
+}
 
 std::string TempDir() {
   char tmpl[] = "/tmp/head_test.XXXXXX";
@@ -61,7 +63,7 @@ TEST(Head, DecodesAPlantedPeakIntoItsBox) {
   // Grid 4 x 3, channels x cells row-major.
   std::vector<float> map(3 * 12, 0.0f);
   const int cell = 1 * 4 + 2;
-  map[0 * 12 + cell] = 1.0f;                // person here
+  map[0 * 12 + cell] = 1.0f;  // person here
   for (int c = 0; c < 12; ++c) map[1 * 12 + c] = std::log(2.0f), map[2 * 12 + c] = std::log(1.5f);
   FeatureMapView view{map.data(), 3, 3, 4};
   Eigen::MatrixXf scratch;
@@ -95,7 +97,8 @@ TEST(Head, StandardisationIsPartOfTheHead) {
 }
 
 TEST(Head, SaveAndLoadRoundTripExactly) {
-  Eigen::VectorXf mean = Eigen::VectorXf::LinSpaced(5, -1, 1), sd = Eigen::VectorXf::Constant(5, 0.3f);
+  Eigen::VectorXf mean = Eigen::VectorXf::LinSpaced(5, -1, 1),
+                  sd = Eigen::VectorXf::Constant(5, 0.3f);
   auto head = DetectionHead::Fresh({0, 2}, mean, sd, Info());
   head.weights().setRandom();
   head.bias().setRandom();
@@ -138,7 +141,9 @@ TEST(Head, LoadNamesTheFileAndTheField) {
 }
 
 TEST(Nms, DropsOverlapsOfTheSameClassOnly) {
-  std::vector<Box> boxes = {{0, 0.5f, 0, 0, 10, 10}, {0, 0.9f, 1, 0, 11, 10}, {2, 0.8f, 0, 0, 10, 10},
+  std::vector<Box> boxes = {{0, 0.5f, 0, 0, 10, 10},
+                            {0, 0.9f, 1, 0, 11, 10},
+                            {2, 0.8f, 0, 0, 10, 10},
                             {0, 0.7f, 50, 50, 60, 60}};
   auto kept = Nms(boxes, 0.5f, 100);
   ASSERT_EQ(kept.size(), 3u);

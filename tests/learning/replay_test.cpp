@@ -26,7 +26,8 @@ TEST(Replay, WorkedExampleOfValuationMd) {
   ASSERT_EQ(counts.size(), 3u);
   EXPECT_EQ(counts, (std::vector<int>{40, 58, 82}));
   const int about[3] = {39, 58, 83};
-  for (int i = 0; i < 3; ++i) EXPECT_LE(std::abs(counts[static_cast<std::size_t>(i)] - about[i]), 1);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_LE(std::abs(counts[static_cast<std::size_t>(i)] - about[i]), 1);
 }
 
 TEST(Replay, CountsSumExactlyAndFavourRecentPhases) {

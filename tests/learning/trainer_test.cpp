@@ -41,7 +41,9 @@ Synthetic Make(int frames, std::uint64_t seed) {
       const int x = gx(rng), y = gy(rng), cls = i % 2 ? 2 : 0;
       const float ox = frac(rng), oy = frac(rng), w = size(rng), h = size(rng) * 1.5f;
       const int cell = y * kGw + x;
-      auto at = [&](int ch) -> float& { return map[static_cast<std::size_t>(ch * kGw * kGh + cell)]; };
+      auto at = [&](int ch) -> float& {
+        return map[static_cast<std::size_t>(ch * kGw * kGh + cell)];
+      };
       at(cls == 0 ? 0 : 1) += 1;
       at(2) = std::log(w);
       at(3) = std::log(h);
@@ -113,9 +115,10 @@ TEST(HeadTrainer, ResumingFromACheckpointTakesTheSameSteps) {
   other.seed = 43;
   HeadTrainer wrong_seed(Fresh(), other);
   EXPECT_FALSE(wrong_seed.LoadCheckpoint(dir + "/checkpoint.json").ok());
-  HeadTrainer wrong_shape(DetectionHead::Fresh({0}, Eigen::VectorXf::Zero(kC), Eigen::VectorXf::Ones(kC),
-                                               {"synthetic", "map", kFw, kFh}),
-                          o);
+  HeadTrainer wrong_shape(
+      DetectionHead::Fresh({0}, Eigen::VectorXf::Zero(kC), Eigen::VectorXf::Ones(kC),
+                           {"synthetic", "map", kFw, kFh}),
+      o);
   auto s = wrong_shape.LoadCheckpoint(dir + "/checkpoint.json");
   EXPECT_FALSE(s.ok());
   EXPECT_NE(s.message().find("'weights'"), std::string::npos) << s.message();

@@ -57,13 +57,15 @@ Run Train(const std::vector<std::string>& args, const std::string& stop_after_li
   Run r;
   std::thread errs([&] {
     char buf[4096];
-    for (ssize_t n; (n = ::read(err_pipe[0], buf, sizeof buf)) > 0;) r.err.append(buf, static_cast<std::size_t>(n));
+    for (ssize_t n; (n = ::read(err_pipe[0], buf, sizeof buf)) > 0;)
+      r.err.append(buf, static_cast<std::size_t>(n));
   });
   char buf[4096];
   bool stopped = false;
   for (ssize_t n; (n = ::read(out_pipe[0], buf, sizeof buf)) > 0;) {
     r.out.append(buf, static_cast<std::size_t>(n));
-    if (!stop_after_line.empty() && !stopped && r.out.find("\n" + stop_after_line) != std::string::npos) {
+    if (!stop_after_line.empty() && !stopped &&
+        r.out.find("\n" + stop_after_line) != std::string::npos) {
       ::kill(pid, SIGTERM);
       stopped = true;
     }
@@ -80,7 +82,8 @@ Run Train(const std::vector<std::string>& args, const std::string& stop_after_li
 std::vector<Box> Labels(oracle::Detector& det, const cv::Mat& frame) {
   std::vector<Box> out;
   for (const auto& d : det.Detect(frame))
-    if (d.class_id == 0 || d.class_id == 2) out.push_back({d.class_id, d.score, d.x1, d.y1, d.x2, d.y2});
+    if (d.class_id == 0 || d.class_id == 2)
+      out.push_back({d.class_id, d.score, d.x1, d.y1, d.x2, d.y2});
   return out;
 }
 
@@ -135,7 +138,8 @@ class TrainCli : public ::testing::Test {
       cv::Mat f = cv::imread(e.image);
       EXPECT_TRUE(bb->Extract(f, pooled).ok());
       const cv::Mat& m = bb->feature_map();
-      dets.push_back(head.Detect({m.ptr<float>(), m.size[1], m.size[2], m.size[3]}, f.cols, f.rows, o, scratch));
+      dets.push_back(head.Detect({m.ptr<float>(), m.size[1], m.size[2], m.size[3]}, f.cols, f.rows,
+                                 o, scratch));
       truth.push_back(e.boxes);
     }
     return AveragePrecision(dets, truth, 0).ap;
@@ -163,7 +167,8 @@ TEST_F(TrainCli, TrainsAHeadThatFindsPeopleInFramesItNeverSaw) {
   std::printf("MEASURE held-out person AP@50 after 300 steps on 160 frames: %.3f\n", ap);
   EXPECT_GT(ap, 0.35);
   // A fresh head (zero weights) finds nothing: the AP above was learned.
-  auto fresh = DetectionHead::Fresh({0, 2}, head->mean(), head->inv_std().cwiseInverse(), head->backbone());
+  auto fresh =
+      DetectionHead::Fresh({0, 2}, head->mean(), head->inv_std().cwiseInverse(), head->backbone());
   EXPECT_LT(HeldOutPersonAp(fresh), 0.01);
 
   // Warm start: 50 more steps from that head keep (or improve) it.
@@ -177,8 +182,9 @@ TEST_F(TrainCli, TrainsAHeadThatFindsPeopleInFramesItNeverSaw) {
 }
 
 TEST_F(TrainCli, StoppedRunResumesToTheSameHead) {
-  const std::vector<std::string> common = {"--manifest", dir_ + "/manifest.jsonl", "--steps", "60",
-                                           "--checkpoint-every", "10", "--seed", "5"};
+  const std::vector<std::string> common = {
+      "--manifest", dir_ + "/manifest.jsonl", "--steps", "60", "--checkpoint-every", "10", "--seed",
+      "5"};
   auto with_out = [&](const std::string& out) {
     auto a = common;
     a.push_back("--out");
@@ -201,12 +207,12 @@ TEST_F(TrainCli, StoppedRunResumesToTheSameHead) {
 }
 
 TEST_F(TrainCli, BadInputGetsItsExitCodeAndANamedError) {
-  {
-    std::ofstream(dir_ + "/bad.jsonl") << FormatManifestLine(train_[0]) << "\n{\"image\": 3}\n";
-  }
+  { std::ofstream(dir_ + "/bad.jsonl") << FormatManifestLine(train_[0]) << "\n{\"image\": 3}\n"; }
   auto r = Train({"--manifest", dir_ + "/bad.jsonl", "--out", dir_ + "/bad"});
   EXPECT_EQ(r.exit_code, 65);
-  EXPECT_NE(r.err.find(dir_ + "/bad.jsonl:2: 'image' is missing or has the wrong type"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(dir_ + "/bad.jsonl:2: 'image' is missing or has the wrong type"),
+            std::string::npos)
+      << r.err;
 
   ManifestEntry missing = train_[0];
   missing.image = dir_ + "/no-such.jpg";

@@ -17,8 +17,8 @@
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <optional>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -91,16 +91,19 @@ std::string Parse(int argc, char** argv, Args& a) {
     } else if (flag == "--models-dir") {
       a.models_dir = v;
     } else if (flag == "--steps") {
-      if (!ParseInt(v, 1, 1000000, n)) return "--steps = " + std::string(v) + ": must be 1..1000000";
+      if (!ParseInt(v, 1, 1000000, n))
+        return "--steps = " + std::string(v) + ": must be 1..1000000";
       a.steps = static_cast<int>(n);
     } else if (flag == "--batch") {
       if (!ParseInt(v, 1, 4096, n)) return "--batch = " + std::string(v) + ": must be 1..4096";
       a.batch = static_cast<int>(n);
     } else if (flag == "--checkpoint-every") {
-      if (!ParseInt(v, 1, 1000000, n)) return "--checkpoint-every = " + std::string(v) + ": must be >= 1";
+      if (!ParseInt(v, 1, 1000000, n))
+        return "--checkpoint-every = " + std::string(v) + ": must be >= 1";
       a.checkpoint_every = static_cast<int>(n);
     } else if (flag == "--seed") {
-      if (!ParseInt(v, 0, 0x7fffffffL, n)) return "--seed = " + std::string(v) + ": must be a non-negative integer";
+      if (!ParseInt(v, 0, 0x7fffffffL, n))
+        return "--seed = " + std::string(v) + ": must be a non-negative integer";
       a.seed = static_cast<std::uint64_t>(n);
     } else if (flag == "--learning-rate") {
       char* end = nullptr;
@@ -207,9 +210,10 @@ int main(int argc, char** argv) {
     if (!h.ok()) return Fail(kDataError, "--model: " + h.status().message());
     current = std::move(*h);
   }
-  learning::BackboneInfo info = current ? current->backbone()
-                                        : learning::BackboneInfo{args.backbone, args.output,
-                                                                 args.input_width, args.input_height};
+  learning::BackboneInfo info =
+      current
+          ? current->backbone()
+          : learning::BackboneInfo{args.backbone, args.output, args.input_width, args.input_height};
   config::BackboneConfig bc;
   bc.model = info.model;
   bc.output = info.output;
@@ -227,11 +231,14 @@ int main(int argc, char** argv) {
   for (std::size_t i = 0; i < train.size(); ++i) {
     const auto& e = *train[i];
     cv::Mat bgr = cv::imread(e.image, cv::IMREAD_COLOR);
-    if (bgr.empty()) return Fail(kNoInput, "cannot read image '" + e.image + "' (frame " + std::to_string(e.frame_id) + ")");
+    if (bgr.empty())
+      return Fail(kNoInput,
+                  "cannot read image '" + e.image + "' (frame " + std::to_string(e.frame_id) + ")");
     auto s = backbone->Extract(bgr, pooled);
     if (!s.ok()) return Fail(1, e.image + ": " + s.message());
     const cv::Mat& map = backbone->feature_map();
-    if (map.dims != 4) return Fail(kDataError, "backbone output '" + info.output + "' is not a map");
+    if (map.dims != 4)
+      return Fail(kDataError, "backbone output '" + info.output + "' is not a map");
     channels = map.size[1];
     grid_h = map.size[2];
     grid_w = map.size[3];
@@ -257,7 +264,8 @@ int main(int argc, char** argv) {
     }
     const Eigen::VectorXd mean = sum / cells;
     const Eigen::VectorXd var = (sq / cells - mean.array().square().matrix()).cwiseMax(0.0);
-    current = learning::DetectionHead::Fresh(classes, mean.cast<float>(), var.cwiseSqrt().cast<float>(), info);
+    current = learning::DetectionHead::Fresh(classes, mean.cast<float>(),
+                                             var.cwiseSqrt().cast<float>(), info);
   }
   std::vector<learning::Example> examples;
   for (std::size_t i = 0; i < maps.size(); ++i)
@@ -273,7 +281,8 @@ int main(int argc, char** argv) {
   learning::HeadTrainer trainer(*current, options);
   if (::access(checkpoint.c_str(), F_OK) == 0) {
     auto s = trainer.LoadCheckpoint(checkpoint);
-    if (!s.ok()) return Fail(kDataError, "cannot resume: " + s.message() + " (delete it to start over)");
+    if (!s.ok())
+      return Fail(kDataError, "cannot resume: " + s.message() + " (delete it to start over)");
     Say("resumed step=" + std::to_string(trainer.step()));
   }
   const double first_loss = trainer.Loss(examples);
@@ -298,15 +307,18 @@ int main(int argc, char** argv) {
   const double last_loss = trainer.Loss(examples);
   auto s = trainer.head().Save(args.out + "/head.json");
   if (!s.ok()) return Fail(kCantCreate, s.message());
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const std::string summary = nlohmann::json{{"frames", examples.size()},
                                              {"steps", trainer.step()},
                                              {"loss_before", first_loss},
                                              {"loss_after", last_loss},
                                              {"seconds", seconds}}
-                                  .dump() + "\n";
-  s = WriteFileDurably(args.out + "/train.json",
-                       std::span(reinterpret_cast<const std::uint8_t*>(summary.data()), summary.size()));
+                                  .dump() +
+                              "\n";
+  s = WriteFileDurably(
+      args.out + "/train.json",
+      std::span(reinterpret_cast<const std::uint8_t*>(summary.data()), summary.size()));
   if (!s.ok()) return Fail(kCantCreate, s.message());
   ::unlink(checkpoint.c_str());
   Say("done steps=" + std::to_string(trainer.step()) + " loss=" + Fixed(last_loss) +

@@ -11,7 +11,9 @@ struct FeatureMapView {
   int channels = 0;
   int height = 0;  // grid rows
   int width = 0;   // grid columns
-  std::size_t cells() const { return static_cast<std::size_t>(height) * static_cast<std::size_t>(width); }
+  std::size_t cells() const {
+    return static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  }
   bool empty() const { return data == nullptr || channels <= 0 || height <= 0 || width <= 0; }
 };
 

@@ -26,9 +26,9 @@ struct ManifestEntry {
   std::int64_t frame_id = 0;
   std::string image;  // absolute path of the JPEG
   Split split = Split::kTrain;
-  int phase = 0;      // 1-based learning phase the frame was labelled in
+  int phase = 0;  // 1-based learning phase the frame was labelled in
   bool replay = false;
-  double value = 0;   // the frame's value when it was selected
+  double value = 0;  // the frame's value when it was selected
   int width = 0, height = 0;
   std::vector<Box> boxes;
 };

@@ -25,7 +25,7 @@ struct RegressionTarget {
 struct Targets {
   Eigen::MatrixXf heat;  // classes x cells, in [0, 1]
   std::vector<RegressionTarget> regression;
-  int positives = 0;     // cells where heat == 1
+  int positives = 0;  // cells where heat == 1
 };
 
 // classes: the head's class ids, in its order.

@@ -7,9 +7,9 @@
 // a model OpenCV can read, an output layer the model does not have.
 //
 // valuation.backbone.model = "builtin:thumbnail" needs no model: the feature
-// is the frame shrunk to 16 x 15 pixels (d = 720). It is the "backbone excluded" case of BM_Pipeline and a cheap
-// stand-in on boxes without a model; it sees colour and layout, not objects.
-// Thread-safety: one thread per Backbone (OpenCV's Net is not reentrant).
+// is the frame shrunk to 16 x 15 pixels (d = 720). It is the "backbone excluded" case of
+// BM_Pipeline and a cheap stand-in on boxes without a model; it sees colour and layout, not
+// objects. Thread-safety: one thread per Backbone (OpenCV's Net is not reentrant).
 #pragma once
 
 #include <opencv2/core/mat.hpp>
@@ -34,7 +34,7 @@ class Backbone {
 
   // The configured output of the last successful Extract, NCHW float
   // [1, dim(), H, W] (H = W = 1 for an already pooled output); empty for
-  // builtin:thumbnail and before the first Extract. It is the backbone's
+  // builtin:thumbnail (before the first Extract: the load-time probe's). It is the backbone's
   // buffer: valid until the next Extract, read it on this thread.
   const cv::Mat& feature_map() const { return outputs_.empty() ? empty_ : outputs_[0]; }
 
