@@ -71,4 +71,9 @@ Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> b
   return WriteFileDurably(dir_fd.get(), dir, name, bytes);
 }
 
+Status WriteFileDurably(const std::string& path, std::string_view text) {
+  return WriteFileDurably(
+      path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+}
+
 }  // namespace framescope

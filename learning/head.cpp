@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
+#include "framescope/base/boxes.h"
 #include "framescope/base/durable_file.h"
+#include "json_file.h"
 
 namespace framescope::learning {
 namespace {
@@ -60,12 +60,9 @@ DetectionHead DetectionHead::Fresh(std::vector<int> classes, const Eigen::Vector
 }
 
 Result<DetectionHead> DetectionHead::Load(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return NotFound("cannot open head file '" + path + "'");
-  std::stringstream text;
-  text << in.rdbuf();
-  const auto j = nlohmann::json::parse(text.str(), nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object()) return Corrupt(path + ": not a JSON object");
+  auto read = ReadJsonObject(path, "head file");
+  if (!read.ok()) return read.status();
+  const nlohmann::json& j = *read;
   if (j.value("format", "") != kFormat)
     return Corrupt(path + ": 'format' is not \"" + std::string(kFormat) + "\"");
   if (!j.contains("version") || !j["version"].is_number_integer() ||
@@ -123,8 +120,7 @@ Status DetectionHead::Save(const std::string& path) const {
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rm = weights_;
   j["weights"] = Array(Eigen::Map<const Eigen::VectorXf>(rm.data(), rm.size()));
   const std::string text = j.dump() + "\n";
-  return WriteFileDurably(
-      path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+  return WriteFileDurably(path, text);
 }
 
 void DetectionHead::Fold() {
@@ -202,18 +198,8 @@ std::vector<Box> DetectionHead::Detect(const FeatureMapView& map, int frame_widt
 std::vector<Box> Nms(std::vector<Box> boxes, float iou, int max_boxes) {
   std::stable_sort(boxes.begin(), boxes.end(),
                    [](const Box& a, const Box& b) { return a.score > b.score; });
-  std::vector<Box> kept;
-  for (const Box& b : boxes) {
-    if (static_cast<int>(kept.size()) >= max_boxes) break;
-    bool keep = true;
-    for (const Box& k : kept)
-      if (k.class_id == b.class_id && Iou(k, b) > iou) {
-        keep = false;
-        break;
-      }
-    if (keep) kept.push_back(b);
-  }
-  return kept;
+  ClassWiseNms(boxes, iou, static_cast<std::size_t>(std::max(0, max_boxes)));
+  return boxes;
 }
 
 }  // namespace framescope::learning

@@ -40,8 +40,7 @@ std::string FormatManifestLine(const ManifestEntry& e) {
 Status WriteManifest(const std::string& path, const std::vector<ManifestEntry>& entries) {
   std::string text;
   for (const auto& e : entries) text += FormatManifestLine(e) + "\n";
-  return WriteFileDurably(
-      path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+  return WriteFileDurably(path, text);
 }
 
 Result<std::vector<ManifestEntry>> ReadManifest(const std::string& path) {

@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <sstream>
 
 #include "framescope/base/durable_file.h"
+#include "json_file.h"
 
 namespace framescope::learning {
 namespace {
@@ -39,6 +39,7 @@ Status Unflat(const nlohmann::json& j, const std::string& where, const char* nam
 
 HeadTrainer::HeadTrainer(DetectionHead head, TrainOptions options)
     : head_(std::move(head)), options_(options), rng_(options.seed) {
+  head_.Fold();  // Accumulate runs the head's folded forward pass
   m_w_ = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
   v_w_ = m_w_;
   m_b_ = Eigen::VectorXf::Zero(head_.bias().size());
@@ -48,11 +49,8 @@ HeadTrainer::HeadTrainer(DetectionHead head, TrainOptions options)
 double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
                                Eigen::VectorXf* grad_b) const {
   const int k_count = head_.classes();
-  const Eigen::Map<const Eigen::MatrixXf> f(e.map.data, static_cast<Eigen::Index>(e.map.cells()),
-                                            e.map.channels);
-  standardised_ = (f.rowwise() - head_.mean().transpose()) * head_.inv_std().asDiagonal();
-  logits_.noalias() = head_.weights() * standardised_.transpose();
-  logits_.colwise() += head_.bias();
+  // The head's own forward pass (Step keeps its folded weights current).
+  head_.Forward(e.map, logits_);
   const Targets& t = *e.targets;
   const bool want_grad = grad_w != nullptr;
   if (want_grad) grad_z_.setZero(logits_.rows(), logits_.cols());
@@ -90,8 +88,14 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
     }
   }
   if (want_grad) {
-    grad_w->noalias() += grad_z_ * standardised_;
-    *grad_b += grad_z_.rowwise().sum();
+    // dL/dW = dZ ((F - 1 m^T) diag(s)) = (dZ F - (dZ 1) m^T) diag(s): the
+    // standardised map is never formed.
+    const Eigen::Map<const Eigen::MatrixXf> f(e.map.data, static_cast<Eigen::Index>(e.map.cells()),
+                                              e.map.channels);
+    const Eigen::VectorXf row_sums = grad_z_.rowwise().sum();
+    grad_w->noalias() +=
+        (grad_z_ * f - row_sums * head_.mean().transpose()) * head_.inv_std().asDiagonal();
+    *grad_b += row_sums;
   }
   return loss;
 }
@@ -133,18 +137,12 @@ double HeadTrainer::Step(std::span<const Example> examples) {
     std::uniform_int_distribution<std::size_t> pick(i, order.size() - 1);
     std::swap(order[i], order[pick(rng_)]);
   }
-  Eigen::MatrixXf grad_w = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
-  Eigen::VectorXf grad_b = Eigen::VectorXf::Zero(head_.bias().size());
-  double loss = 0;
-  int objects = 0;
-  for (std::size_t i = 0; i < batch; ++i) {
-    const Example& e = examples[order[i]];
-    loss += Accumulate(e, &grad_w, &grad_b);
-    objects += e.targets->positives;
-  }
-  const float norm = 1.0f / static_cast<float>(std::max(1, objects));
-  grad_w *= norm;
-  grad_b *= norm;
+  std::vector<Example> drawn;
+  drawn.reserve(batch);
+  for (std::size_t i = 0; i < batch; ++i) drawn.push_back(examples[order[i]]);
+  Eigen::MatrixXf grad_w;
+  Eigen::VectorXf grad_b;
+  const double loss = Gradient(drawn, grad_w, grad_b);
   ++step_;
   const float c1 = 1 - std::pow(kBeta1, static_cast<float>(step_));
   const float c2 = 1 - std::pow(kBeta2, static_cast<float>(step_));
@@ -158,7 +156,7 @@ double HeadTrainer::Step(std::span<const Example> examples) {
   w.array() -= lr * (m_w_.array() / c1) / ((v_w_.array() / c2).sqrt() + kAdamEps);
   head_.bias().array() -= lr * (m_b_.array() / c1) / ((v_b_.array() / c2).sqrt() + kAdamEps);
   head_.Fold();
-  return loss * static_cast<double>(norm);
+  return loss;
 }
 
 Status HeadTrainer::SaveCheckpoint(const std::string& path) const {
@@ -177,17 +175,14 @@ Status HeadTrainer::SaveCheckpoint(const std::string& path) const {
   j["m_b"] = Flat(m_b_);
   j["v_b"] = Flat(v_b_);
   const std::string text = j.dump() + "\n";
-  return WriteFileDurably(
-      path, std::span(reinterpret_cast<const std::uint8_t*>(text.data()), text.size()));
+  return WriteFileDurably(path, text);
 }
 
 Status HeadTrainer::LoadCheckpoint(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return NotFound("cannot open checkpoint '" + path + "'");
-  std::stringstream text;
-  text << in.rdbuf();
-  const auto j = nlohmann::json::parse(text.str(), nullptr, false);
-  if (j.is_discarded() || !j.is_object() || j.value("format", "") != "framescope-head-checkpoint")
+  auto read = ReadJsonObject(path, "checkpoint");
+  if (!read.ok()) return read.status();
+  const nlohmann::json& j = *read;
+  if (j.value("format", "") != "framescope-head-checkpoint")
     return Corrupt(path + ": not a framescope head checkpoint");
   if (!j.contains("step") || !j["step"].is_number_integer() || j["step"].get<int>() < 0)
     return Corrupt(path + ": 'step' must be a non-negative integer");

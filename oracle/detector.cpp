@@ -8,6 +8,8 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "framescope/base/boxes.h"
+
 namespace framescope::oracle {
 namespace {
 
@@ -75,12 +77,7 @@ Result<std::unique_ptr<Detector>> Detector::Load(const DetectorOptions& options)
 }
 
 float Iou(const Detection& a, const Detection& b) {
-  const float iw = std::min(a.x2, b.x2) - std::max(a.x1, b.x1);
-  const float ih = std::min(a.y2, b.y2) - std::max(a.y1, b.y1);
-  if (iw <= 0 || ih <= 0) return 0;
-  const float inter = iw * ih;
-  const float uni = (a.x2 - a.x1) * (a.y2 - a.y1) + (b.x2 - b.x1) * (b.y2 - b.y1) - inter;
-  return uni > 0 ? inter / uni : 0;
+  return BoxIou(a, b);
 }
 
 std::vector<Detection> Detector::Detect(const cv::Mat& bgr) {
@@ -134,14 +131,10 @@ std::vector<Detection> Detector::Detect(const cv::Mat& bgr) {
     d.y1 = std::clamp(d.y1 * sy, 0.0f, hgt);
     d.y2 = std::clamp(d.y2 * sy, 0.0f, hgt);
     if (d.x2 <= d.x1 || d.y2 <= d.y1) continue;
-    bool keep = true;  // class-wise NMS; `out` is best first
-    for (const Detection& k : out)
-      if (k.class_id == d.class_id && Iou(k, d) > o.nms_iou) {
-        keep = false;
-        break;
-      }
-    if (keep) out.push_back(d);
+    out.push_back(d);
   }
+  // `out` is best first; max_detections already applied before NMS.
+  ClassWiseNms(out, o.nms_iou, out.size());
   return out;
 }
 

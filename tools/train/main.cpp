@@ -316,9 +316,7 @@ int main(int argc, char** argv) {
                                              {"seconds", seconds}}
                                   .dump() +
                               "\n";
-  s = WriteFileDurably(
-      args.out + "/train.json",
-      std::span(reinterpret_cast<const std::uint8_t*>(summary.data()), summary.size()));
+  s = WriteFileDurably(args.out + "/train.json", summary);
   if (!s.ok()) return Fail(kCantCreate, s.message());
   ::unlink(checkpoint.c_str());
   Say("done steps=" + std::to_string(trainer.step()) + " loss=" + Fixed(last_loss) +

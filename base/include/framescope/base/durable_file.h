@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 
 #include "framescope/base/status.h"
 #include "framescope/base/unique_fd.h"
@@ -23,6 +24,7 @@ Result<UniqueFd> OpenDir(const std::string& path);
 // WriteFileDurably for a whole path: opens the parent directory, writes
 // the file there.
 Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes);
+Status WriteFileDurably(const std::string& path, std::string_view text);
 
 inline constexpr const char* kTempPrefix = ".";
 inline constexpr const char* kTempSuffix = ".tmp";

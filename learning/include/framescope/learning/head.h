@@ -76,6 +76,9 @@ class DetectionHead {
   // Boxes in the pixels of a frame_width x frame_height frame, best first.
   std::vector<Box> Decode(const Eigen::MatrixXf& logits, int grid_width, int grid_height,
                           int frame_width, int frame_height, const DecodeOptions& options) const;
+  // Forward then Decode. A map of another width than channels() (a head
+  // made for another backbone) gives no boxes rather than reading out of
+  // bounds; callers check channels() when they pair a head with a backbone.
   std::vector<Box> Detect(const FeatureMapView& map, int frame_width, int frame_height,
                           const DecodeOptions& options, Eigen::MatrixXf& scratch) const;
 

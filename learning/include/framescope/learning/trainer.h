@@ -66,7 +66,7 @@ class HeadTrainer {
   Eigen::VectorXf m_b_, v_b_;
   std::mt19937_64 rng_;
   // Scratch reused across steps.
-  mutable Eigen::MatrixXf logits_, grad_z_, standardised_;
+  mutable Eigen::MatrixXf logits_, grad_z_;
 };
 
 }  // namespace framescope::learning
