@@ -81,4 +81,25 @@ Status Exec(sqlite3* db, const char* sql, const std::string& what) {
   return SqliteError(nullptr, rc, what + ": " + msg);
 }
 
+Result<DbHandle> OpenMigrated(const std::string& dir, std::int64_t schema_version,
+                              const std::string& who) {
+  const std::string path = dir + "/framescope.db";
+  sqlite3* raw = nullptr;
+  // No SQLITE_OPEN_CREATE: the store must exist already.
+  int rc =
+      sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
+  DbHandle db(raw);
+  if (rc != SQLITE_OK) return SqliteError(raw, rc, who + ": cannot open '" + path + "'");
+  sqlite3_busy_timeout(raw, 5000);
+  FS_RETURN_IF_ERROR(Exec(raw, "PRAGMA synchronous = FULL", who + ": '" + path + "'"));
+  auto version = Stmt::Prepare(raw, "PRAGMA user_version");
+  if (!version.ok()) return version.status();
+  FS_RETURN_IF_ERROR(version->Step(who + ": schema version").status());
+  if (version->Int(0) != schema_version)
+    return InvalidArgument(who + ": '" + path + "' has schema version " +
+                           std::to_string(version->Int(0)) + ", expected " +
+                           std::to_string(schema_version));
+  return db;
+}
+
 }  // namespace framescope::store

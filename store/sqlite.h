@@ -37,6 +37,7 @@ class Stmt {
   // Steps once: true with a row, false when done.
   Result<bool> Step(const std::string& what);
   std::int64_t Int(int col) const { return sqlite3_column_int64(stmt_.get(), col); }
+  bool IsNull(int col) const { return sqlite3_column_type(stmt_.get(), col) == SQLITE_NULL; }
   double Real(int col) const { return sqlite3_column_double(stmt_.get(), col); }
   std::string Text(int col) const;
   std::span<const std::uint8_t> Blob(int col) const;
@@ -53,5 +54,23 @@ class Stmt {
 
 // Runs SQL without results (schema, pragmas).
 Status Exec(sqlite3* db, const char* sql, const std::string& what);
+
+// Runs `body` (returning Status) inside BEGIN IMMEDIATE ... COMMIT; rolls
+// back when the body or the commit fails.
+template <typename F>
+Status InTransaction(sqlite3* db, const std::string& what, F&& body) {
+  FS_RETURN_IF_ERROR(Exec(db, "BEGIN IMMEDIATE", what));
+  Status s = body();
+  if (s.ok()) s = Exec(db, "COMMIT", what);
+  if (!s.ok()) (void)Exec(db, "ROLLBACK", "rollback");
+  return s;
+}
+
+// A second connection to store.dir's database, which Store::Open created
+// and migrated: read-write, never created, synchronous = FULL, a 5 s busy
+// wait; refused unless its schema version is `schema_version`. `who`
+// prefixes the errors ("uplink", "models").
+Result<DbHandle> OpenMigrated(const std::string& dir, std::int64_t schema_version,
+                              const std::string& who);
 
 }  // namespace framescope::store

@@ -80,6 +80,27 @@ CREATE TABLE labels (
 );
 CREATE INDEX labels_by_frame ON labels (frame_id);
 )sql",
+    // 3: the learning loop (issue 7): model versions.
+    R"sql(
+CREATE TABLE models (
+  version           INTEGER PRIMARY KEY,
+  created_at        INTEGER NOT NULL,
+  state             TEXT NOT NULL CHECK (state IN ('candidate', 'active', 'rejected', 'retired')),
+  parent            INTEGER REFERENCES models (version),
+  phase             INTEGER NOT NULL,
+  dir               TEXT NOT NULL UNIQUE,
+  last_upload_id    INTEGER NOT NULL,
+  train_frames      INTEGER NOT NULL,
+  replay_frames     INTEGER NOT NULL,
+  validation_frames INTEGER NOT NULL,
+  map50             REAL,
+  parent_map50      REAL,
+  metrics           TEXT,
+  note              TEXT
+);
+CREATE UNIQUE INDEX models_one_active ON models (state) WHERE state = 'active';
+CREATE INDEX frames_by_upload ON frames (upload_id) WHERE state = 'labeled';
+)sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
 

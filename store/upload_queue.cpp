@@ -13,17 +13,6 @@ class UploadQueue::Impl {
   DbHandle db;
   std::optional<Stmt> count_pending, select_pending, claim, insert_upload, set_state, delete_labels,
       insert_label;
-
-  // Runs `body` inside BEGIN IMMEDIATE ... COMMIT; rolls back on error.
-  template <typename F>
-  Status InTransaction(const std::string& what, F&& body) {
-    sqlite3* h = db.get();
-    FS_RETURN_IF_ERROR(Exec(h, "BEGIN IMMEDIATE", what));
-    Status s = body();
-    if (s.ok()) s = Exec(h, "COMMIT", what);
-    if (!s.ok()) (void)Exec(h, "ROLLBACK", "rollback");
-    return s;
-  }
 };
 
 UploadQueue::UploadQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -32,23 +21,10 @@ UploadQueue::~UploadQueue() = default;
 Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir) {
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
-  const std::string path = dir + "/framescope.db";
-  sqlite3* raw = nullptr;
-  // No SQLITE_OPEN_CREATE: the store must exist already.
-  int rc =
-      sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
-  impl->db.reset(raw);
-  if (rc != SQLITE_OK) return SqliteError(raw, rc, "uplink: cannot open '" + path + "'");
-  sqlite3* db = raw;
-  sqlite3_busy_timeout(db, 5000);
-  FS_RETURN_IF_ERROR(Exec(db, "PRAGMA synchronous = FULL", "uplink: '" + path + "'"));
-  auto version = Stmt::Prepare(db, "PRAGMA user_version");
-  if (!version.ok()) return version.status();
-  FS_RETURN_IF_ERROR(version->Step("uplink: schema version").status());
-  if (version->Int(0) != Store::kSchemaVersion)
-    return InvalidArgument("uplink: '" + path + "' has schema version " +
-                           std::to_string(version->Int(0)) + ", expected " +
-                           std::to_string(Store::kSchemaVersion));
+  auto opened = OpenMigrated(dir, Store::kSchemaVersion, "uplink");
+  if (!opened.ok()) return opened.status();
+  impl->db = std::move(opened).value();
+  sqlite3* db = impl->db.get();
   struct {
     std::optional<Stmt>* slot;
     const char* sql;
@@ -81,7 +57,7 @@ Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir) {
 Result<std::vector<PendingFrame>> UploadQueue::Claim(std::size_t max_frames) {
   Impl& m = *impl_;
   std::vector<PendingFrame> out;
-  Status s = m.InTransaction("uplink: claiming frames", [&]() -> Status {
+  Status s = InTransaction(m.db.get(), "uplink: claiming frames", [&]() -> Status {
     Stmt& sel = *m.select_pending;
     sel.Bind(1, static_cast<std::int64_t>(max_frames));
     while (true) {
@@ -121,7 +97,7 @@ Result<std::int64_t> UploadQueue::Finish(const UploadRecord& u,
                         : rejected > 0           ? "rejected"
                                                  : "retry";
   std::int64_t upload_id = 0;
-  Status s = m.InTransaction("uplink: recording an upload", [&]() -> Status {
+  Status s = InTransaction(m.db.get(), "uplink: recording an upload", [&]() -> Status {
     Stmt& up = *m.insert_upload;
     up.Bind(1, u.started_at_ms)
         .Bind(2, static_cast<std::int64_t>(frames.size()))

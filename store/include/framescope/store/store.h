@@ -81,7 +81,7 @@ class Store {
 
   // All rows, oldest first (tests and tools; not for the hot path).
   Result<std::vector<StoredFrame>> List();
-  static constexpr int kSchemaVersion = 2;
+  static constexpr int kSchemaVersion = 3;
 
  private:
   class Impl;
