@@ -37,6 +37,13 @@ std::string NonEmpty(const std::string& v) {
   return v.empty() ? "must not be empty" : "";
 }
 
+std::string TimeWindow(const std::string& v) {
+  int from = 0, to = 0;
+  return v.empty() || ParseTimeWindow(v, from, to)
+             ? ""
+             : "must be \"HH:MM-HH:MM\" (00:00 to 23:59, two different times)";
+}
+
 #define FS_KEY(path, field, doc, check)                         \
   Key {                                                         \
     path, doc, [](Config& c) -> Ref { return &c.field; }, check \
@@ -265,6 +272,8 @@ const Key kKeys[] = {
     FS_KEY("oracle.client_key", oracle.client_key, "client private key (PEM) for mTLS", nullptr),
 
     // [learning]
+    FS_KEY("learning.enabled", learning.enabled,
+           "run the on-vehicle detector and retrain it in idle windows", nullptr),
     FS_KEY("learning.classes", learning.classes, "COCO class ids the on-vehicle head detects",
            [](const Config& c) -> std::string {
              if (c.learning.classes.empty()) return "must name at least one class";
@@ -272,6 +281,16 @@ const Key kKeys[] = {
                if (v < 0 || v > 79) return "every id must be a COCO class in [0, 79]";
              return "";
            }),
+    FS_KEY("learning.head", learning.head,
+           "model directory (head.json) to start from when the store has no active model, e.g. "
+           "from framescope-eval bootstrap; empty: the first retrain trains a fresh head",
+           nullptr),
+    FS_KEY("learning.detect_every", learning.detect_every,
+           "run the head on every n-th scored frame",
+           [](const Config& c) { return IntRange(c.learning.detect_every, 1, 1000); }),
+    FS_KEY("learning.score_threshold", learning.score_threshold,
+           "lowest heatmap score the head reports as an object",
+           [](const Config& c) { return UnitInterval(c.learning.score_threshold); }),
     FS_KEY("learning.replay_gamma", learning.replay_gamma,
            "replay weight of phase i in phase p: gamma^(p - i)",
            [](const Config& c) { return UnitInterval(c.learning.replay_gamma); }),
@@ -280,6 +299,53 @@ const Key kKeys[] = {
              double v = c.learning.replay_share;
              return v >= 0 && v < 1 ? "" : "must be in [0, 1)";
            }),
+    FS_KEY("learning.min_new_labels", learning.min_new_labels,
+           "labelled frames since the last retrain needed to start one",
+           [](const Config& c) { return IntRange(c.learning.min_new_labels, 1, 1000000); }),
+    FS_KEY("learning.validation_share", learning.validation_share,
+           "share of each phase's labelled frames held out for validation, never trained on",
+           [](const Config& c) -> std::string {
+             double v = c.learning.validation_share;
+             return v > 0 && v < 1 ? "" : "must be in (0, 1)";
+           }),
+    FS_KEY("learning.max_regression", learning.max_regression,
+           "AP@50 a candidate may lose against the active model and still be promoted",
+           [](const Config& c) -> std::string {
+             double v = c.learning.max_regression;
+             return v >= 0 && v <= 1 ? "" : "must be in [0, 1]";
+           }),
+    FS_KEY("learning.steps", learning.steps, "trainer steps per retrain (the paper: 100)",
+           [](const Config& c) { return IntRange(c.learning.steps, 1, 1000000); }),
+    FS_KEY("learning.batch", learning.batch, "frames per trainer step",
+           [](const Config& c) { return IntRange(c.learning.batch, 1, 4096); }),
+    FS_KEY("learning.learning_rate", learning.learning_rate, "the trainer's Adam step size",
+           [](const Config& c) { return Positive(c.learning.learning_rate); }),
+    FS_KEY("learning.trainer", learning.trainer,
+           "trainer command (docs/learning.md); empty: framescope-train next to framescoped",
+           [](const Config& c) -> std::string {
+             return c.learning.trainer.empty() || c.learning.trainer[0] == '/'
+                        ? ""
+                        : "must be an absolute path";
+           }),
+    FS_KEY("learning.max_train_frames", learning.max_train_frames,
+           "most frames in one training set (new and replay; bounds the trainer's memory)",
+           [](const Config& c) { return IntRange(c.learning.max_train_frames, 10, 100000); }),
+    FS_KEY("learning.idle.no_frames_s", learning.idle.no_frames_s,
+           "parked: no camera frame for this long",
+           [](const Config& c) { return IntRange(c.learning.idle.no_frames_s, 1, 86400); }),
+    FS_KEY("learning.idle.on_source_end", learning.idle.on_source_end,
+           "a file source that has ended (camera.at_end = \"idle\") counts as parked", nullptr),
+    FS_KEY("learning.idle.max_load", learning.idle.max_load,
+           "1-minute load average (/proc/loadavg) must be below this",
+           [](const Config& c) { return Positive(c.learning.idle.max_load); }),
+    FS_KEY("learning.idle.require_mains", learning.idle.require_mains,
+           "retrain only on mains power (/sys/class/power_supply)", nullptr),
+    FS_KEY("learning.idle.window", learning.idle.window,
+           "local time window \"HH:MM-HH:MM\" (may wrap midnight); empty: any time",
+           [](const Config& c) { return TimeWindow(c.learning.idle.window); }),
+    FS_KEY("learning.idle.min_duration_s", learning.idle.min_duration_s,
+           "how long every condition must hold before a retrain starts",
+           [](const Config& c) { return IntRange(c.learning.idle.min_duration_s, 0, 86400); }),
 
     // [control]
     FS_KEY("control.socket", control.socket, "Unix socket of framescopectl",

@@ -1,42 +1,24 @@
 #include "counters.h"
 
-#include <cinttypes>
 #include <cstdio>
 
 namespace framescope::daemon {
 
 std::string Counters::Format() const {
-  auto get = [](const std::atomic<std::uint64_t>& a) { return a.load(std::memory_order_relaxed); };
-  const std::uint64_t scored = get(frames_scored), selected = get(frames_selected);
-  char buf[2048];
-  std::snprintf(
-      buf, sizeof buf,
-      "frames_captured %" PRIu64 "\nframes_skipped_overrun %" PRIu64
-      "\nframes_skipped_score_every %" PRIu64 "\nframes_corrupt %" PRIu64
-      "\nframes_dropped_by_driver %" PRIu64 "\ncamera_lost %" PRIu64 "\nframes_scored %" PRIu64
-      "\nframes_unvalued_at_stop %" PRIu64 "\nframes_degenerate %" PRIu64
-      "\nframes_selected %" PRIu64 "\nframes_lost_to_pause %" PRIu64 "\nspool_bytes %" PRIu64
-      "\nselection_paused_ms %" PRIu64
-      "\ncapture_to_score_ms_mean %.1f\ncapture_to_score_ms_max %.1f"
-      "\nscore_to_durable_ms_mean %.1f\nscore_to_durable_ms_max %.1f"
-      "\ncapture_to_durable_ms_mean %.1f\ncapture_to_durable_ms_max %.1f\n",
-      get(frames_captured), get(frames_skipped_overrun), get(frames_skipped_score_every),
-      get(frames_corrupt), get(frames_dropped_by_driver), get(camera_lost), scored,
-      get(frames_unvalued_at_stop), get(frames_degenerate), selected, get(frames_lost_to_pause),
-      get(spool_bytes), get(selection_paused_ms),
-      scored
-          ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)
-          : 0.0,
-      1e-6 * static_cast<double>(get(capture_to_score_ns_max)),
-      selected
-          ? 1e-6 * static_cast<double>(get(score_to_durable_ns_sum)) / static_cast<double>(selected)
-          : 0.0,
-      1e-6 * static_cast<double>(get(score_to_durable_ns_max)),
-      selected ? 1e-6 * static_cast<double>(get(capture_to_durable_ns_sum)) /
-                     static_cast<double>(selected)
-               : 0.0,
-      1e-6 * static_cast<double>(get(capture_to_durable_ns_max)));
-  return buf;
+  std::string out;
+  char buf[160];
+  const nlohmann::json all = ToJson();
+  for (auto it = all.begin(); it != all.end(); ++it) {
+    const std::string& name = it.key();
+    const nlohmann::json& v = it.value();
+    if (v.is_boolean()) continue;  // states, not counters
+    if (v.is_number_float())
+      std::snprintf(buf, sizeof buf, "%s %.1f\n", name.c_str(), v.get<double>());
+    else
+      std::snprintf(buf, sizeof buf, "%s %s\n", name.c_str(), v.dump().c_str());
+    out += buf;
+  }
+  return out;
 }
 
 nlohmann::json Counters::ToJson() const {
@@ -72,6 +54,10 @@ nlohmann::json Counters::ToJson() const {
                       static_cast<double>(selected)
                 : 0.0},
       {"capture_to_durable_ms_max", 1e-6 * static_cast<double>(get(capture_to_durable_ns_max))},
+      {"source_ended", source_ended.load(std::memory_order_relaxed)},
+      {"frames_detected", get(frames_detected)},
+      {"objects_detected", get(objects_detected)},
+      {"detector_model_version", get(detector_model_version)},
   };
 }
 

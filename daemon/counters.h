@@ -31,6 +31,10 @@ struct Counters {
   std::atomic<std::uint64_t> score_to_durable_ns_max{0};
   std::atomic<std::uint64_t> capture_to_durable_ns_sum{0};  // spool thread
   std::atomic<std::uint64_t> capture_to_durable_ns_max{0};
+  std::atomic<bool> source_ended{false};  // capture: a file source at its end (at_end = "idle")
+  std::atomic<std::uint64_t> frames_detected{0};         // valuation: frames the head ran on
+  std::atomic<std::uint64_t> objects_detected{0};        // valuation: boxes it found in them
+  std::atomic<std::uint64_t> detector_model_version{0};  // valuation: the version it ran last
 
   // One line per counter, "name value", for logs.
   std::string Format() const;

@@ -19,5 +19,11 @@ inline constexpr const char* kMsgConfigRejected = "3041c01d98bc409b9846a5cb8f531
 inline constexpr const char* kMsgWatchdogWithheld = "f12871ef81b844a0a4176887b22d39d1";
 inline constexpr const char* kMsgCameraLost = "561e38248267476da7995c9c19acbc4b";
 inline constexpr const char* kMsgCameraBack = "0d5b3e7d4b55436ba84c1b2cc5549823";
+inline constexpr const char* kMsgRetrainStarted = "7d2832848d214ef7bccfcd08afb7c9b2";
+inline constexpr const char* kMsgRetrainPaused = "f26e5515eb46471ea35d56a94c671ac2";
+inline constexpr const char* kMsgRetrainFailed = "02e0091d242b4219bc88af307eb3bc44";
+inline constexpr const char* kMsgModelPromoted = "c5a74d2e395b47f89d2e7639b26c8ace";
+inline constexpr const char* kMsgModelRejected = "d0830a39a61d428ab7474ea4ca8f90b8";
+inline constexpr const char* kMsgModelRolledBack = "63537f2db0b446478460cf622e6946c7";
 
 }  // namespace framescope::daemon

@@ -11,8 +11,8 @@ namespace framescope::daemon {
 namespace {
 
 bool IsGauge(const std::string& name) {
-  return name == "spool_bytes" || name == "frames_pending" || name.ends_with("_mean") ||
-         name.ends_with("_max");
+  return name == "spool_bytes" || name == "frames_pending" || name == "detector_model_version" ||
+         name.ends_with("_mean") || name.ends_with("_max");
 }
 
 void Append(std::string& out, const std::string& name, const nlohmann::json& v) {

@@ -219,6 +219,7 @@ void Pipeline::Fail(Status s) {
 void Pipeline::CaptureLoop() {
   const auto every = static_cast<std::uint64_t>(config_.valuation.score_every);
   const bool wait_for_slots = config_.camera.pace == "max";
+  const bool file_source = config_.camera.source.rfind("v4l2:", 0) != 0;
   std::uint64_t read = 0;
   std::optional<ipc::SlotIndex> slot;  // held across failed reads: only valuation releases slots
   // acquire: pairs with RequestStop's release store (nothing else to see; cheap).
@@ -236,6 +237,10 @@ void Pipeline::CaptureLoop() {
     counters_.frames_corrupt.store(sc.corrupt, std::memory_order_relaxed);
     counters_.frames_dropped_by_driver.store(sc.dropped, std::memory_order_relaxed);
     NoteCameraChanges(sc);
+    // A file source idles at its end (at_end = "idle"): the learning
+    // thread's idle windows count that as parked.
+    if (file_source)
+      counters_.source_ended.store(s.code() == Code::kUnavailable, std::memory_order_relaxed);
     if (s.code() == Code::kCorrupt || s.code() == Code::kUnavailable) continue;
     if (s.code() == Code::kEndOfStream) break;
     if (!s.ok()) {
@@ -362,6 +367,7 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
   last_segment_ = frame.segment;
 
   FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_));
+  Detect(frame);
   for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
   pending_slots_[(pending_head_ + pending_count_) % pending_slots_.size()] = slot;
   ++pending_count_;
@@ -378,6 +384,29 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
     reference_ready_.store(true, std::memory_order_release);
   }
   return Status::Ok();
+}
+
+// The head reads the map the backbone just made: one forward pass serves
+// the valuation and the detector.
+void Pipeline::Detect(const hal::Frame& frame) {
+  if (detect_countdown_ > 0) {
+    --detect_countdown_;
+    return;
+  }
+  // acquire: pairs with SetDetector's release store.
+  const std::shared_ptr<const DetectorModel> model = detector_.load(std::memory_order_acquire);
+  const cv::Mat& map = backbone_.feature_map();
+  if (!model || map.dims != 4) return;
+  detect_countdown_ = static_cast<std::uint64_t>(config_.learning.detect_every - 1);
+  learning::DecodeOptions options;
+  options.score_threshold = static_cast<float>(config_.learning.score_threshold);
+  const learning::FeatureMapView view{map.ptr<float>(), map.size[1], map.size[2], map.size[3]};
+  const auto boxes =
+      model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
+  counters_.frames_detected.fetch_add(1, std::memory_order_relaxed);
+  counters_.objects_detected.fetch_add(boxes.size(), std::memory_order_relaxed);
+  counters_.detector_model_version.store(static_cast<std::uint64_t>(model->version),
+                                         std::memory_order_relaxed);
 }
 
 store::FrameRecord Pipeline::RecordOf(const valuation::FrameScore& s,

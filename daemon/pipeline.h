@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "counters.h"
+#include "detector_model.h"
 #include "framescope/base/status.h"
 #include "framescope/config/config.h"
 #include "framescope/hal/source.h"
@@ -92,6 +93,14 @@ class Pipeline {
   // The next frame scored (not degenerate) is selected whatever the policy.
   void SelectNext() { select_next_.store(true, std::memory_order_relaxed); }
   config::SelectionConfig selection() const;  // the policy and budgets in effect
+  // The on-vehicle detector the valuation thread runs on every
+  // learning.detect_every-th scored frame (nullptr: none). It takes the new
+  // model before its next frame; capture never stops.
+  void SetDetector(std::shared_ptr<const DetectorModel> model) {
+    // release: the model was fully built before; pairs with the valuation
+    // thread's acquire load.
+    detector_.store(std::move(model), std::memory_order_release);
+  }
   const store::ReconcileReport& reconcile_report() const { return store_->reconcile_report(); }
   std::size_t pool_slots() const { return pool_.size(); }
 
@@ -127,6 +136,7 @@ class Pipeline {
 
   // Valuation-thread helpers.
   Status ValueFrame(ipc::SlotIndex slot);
+  void Detect(const hal::Frame& frame);
   Status Deliver(const valuation::FrameScore& score);
   Status Decide(const valuation::Decision& d, const valuation::FrameScore* score,
                 ipc::SlotIndex slot);
@@ -186,6 +196,9 @@ class Pipeline {
   // thread takes it with an acquire exchange that pairs with SwapSelection's
   // release exchange, so it sees the selector fully built.
   std::atomic<valuation::Selector*> next_selector_{nullptr};
+  std::atomic<std::shared_ptr<const DetectorModel>> detector_;
+  std::uint64_t detect_countdown_ = 0;        // valuation thread
+  Eigen::MatrixXf detect_scratch_;            // valuation thread: the head's logits, reused
   std::atomic<bool> operator_paused_{false};  // relaxed: a flag read per frame, orders nothing
   std::atomic<bool> select_next_{false};      // relaxed: as above
   std::size_t held_capacity_ = 0;             // held_.size(), fixed at Create

@@ -28,6 +28,18 @@ using Json = nlohmann::json;
 // frame's work (pipeline), or once a second / once per request (uplink).
 constexpr milliseconds kPipelineDeadline{10000};
 constexpr milliseconds kControlDeadline{10000};
+// The learning thread beats every 200 ms, and per frame while it validates.
+constexpr milliseconds kLearningDeadline{30000};
+
+// learning.trainer, or the framescope-train installed next to framescoped.
+std::string TrainerPath(const config::LearningConfig& l) {
+  if (!l.trainer.empty()) return l.trainer;
+  char self[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) return "/usr/bin/framescope-train";
+  std::string path(self, static_cast<std::size_t>(n));
+  return path.substr(0, path.rfind('/')) + "/framescope-train";
+}
 
 std::uint64_t Get(const std::atomic<std::uint64_t>& a) {
   return a.load(std::memory_order_relaxed);
@@ -83,6 +95,25 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
       },
       &s->uplink_stats_.bytes_up_beyond_jpegs);
   FS_RETURN_IF_ERROR(s->StartUplink(config));
+  if (config.learning.enabled && config.valuation.backbone.model == "builtin:thumbnail") {
+    Log(kNotice,
+        "learning off: the on-vehicle detector needs a CNN backbone "
+        "(valuation.backbone.model = \"builtin:thumbnail\" has no feature map)");
+  } else if (config.learning.enabled) {
+    Learner::Options o;
+    o.learning = config.learning;
+    o.backbone = config.valuation.backbone;
+    o.store_dir = config.store.dir;
+    o.models_dir = models_dir;
+    o.trainer = TrainerPath(config.learning);
+    Pipeline* p = s->pipeline_.get();
+    o.frames_captured = [p] { return Get(p->counters().frames_captured); };
+    o.source_ended = [p] { return p->counters().source_ended.load(std::memory_order_relaxed); };
+    o.install = [p](std::shared_ptr<const DetectorModel> m) { p->SetDetector(std::move(m)); };
+    auto learner = Learner::Create(std::move(o));
+    if (!learner.ok()) return learner.status();
+    s->learner_ = std::move(learner).value();
+  }
   auto control = ControlServer::Create(
       config.control.socket, [raw](const ipc::ControlRequest& r) { return raw->Handle(r); });
   if (!control.ok()) return control.status();
@@ -183,6 +214,7 @@ int Service::Run(int signal_fd) {
     std::lock_guard lock(uplink_mu_);
     if (uplink_) uplink_->Start();
   }
+  if (learner_) learner_->Start();
   control_->Start();
   // The camera is open, the store reconciled, the socket listening.
   notify_.Ready();
@@ -236,6 +268,7 @@ int Service::Run(int signal_fd) {
       Log(kNotice, "%s: stopping the camera, draining",
           strsignal(static_cast<int>(info.ssi_signo)));
       pipeline_->RequestStop();
+      if (learner_) learner_->RequestStop();  // a trainer checkpoints meanwhile
       // An upload in flight is cancelled; its frames stay pending on disk.
       std::lock_guard lock(uplink_mu_);
       if (uplink_) uplink_->RequestStop();
@@ -245,6 +278,11 @@ int Service::Run(int signal_fd) {
       Log(kWarning, "second signal: exiting without draining");
       ::_exit(1);
     }
+  }
+  if (learner_) {
+    // Before the pipeline goes: the learning thread may still swap its model.
+    learner_->RequestStop();
+    learner_->Join();
   }
   pipeline_->Join();
   control_->Stop();
@@ -381,6 +419,9 @@ void Service::Tick(bool force) {
   const std::int64_t now_ns = now.time_since_epoch().count();
   if (stuck.empty() && now_ns - control_->last_beat_ns() > kControlDeadline.count() * 1000000)
     stuck = "control";
+  if (stuck.empty() && learner_ && !learner_->Finished() &&
+      now_ns - learner_->last_beat_ns() > kLearningDeadline.count() * 1000000)
+    stuck = "learning";
   {
     std::lock_guard lock(uplink_mu_);
     const auto deadline_ns =
@@ -423,7 +464,7 @@ std::string Service::StatusLine() const {
                std::to_string(Get(uplink_stats_.frames_pending)) + " pending";
   }
   std::snprintf(line, sizeof line,
-                "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, model none",
+                "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, %s",
                 pipeline_->paused()                                   ? "paused,"
                 : !c.camera_available.load(std::memory_order_relaxed) ? "camera lost, reopening;"
                 : Get(c.frames_captured) == 0                         ? "starting,"
@@ -432,7 +473,8 @@ std::string Service::StatusLine() const {
                 fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
                 static_cast<unsigned long long>(selected),
                 scored ? 100.0 * static_cast<double>(selected) / static_cast<double>(scored) : 0.0,
-                MiB(Get(c.spool_bytes)).c_str(), uplink.c_str());
+                MiB(Get(c.spool_bytes)).c_str(), uplink.c_str(),
+                learner_ ? learner_->StatusWord().c_str() : "learning off");
   return line;
 }
 
@@ -488,7 +530,7 @@ Json Service::StatusJson() const {
                   {"socket_activated", control_->socket_activated()},
                   {"requests_served", control_->requests_served()},
                   {"requests_refused", control_->requests_refused()}};
-  j["model"] = nullptr;  // the learning loop (a later issue) fills this in
+  j["model"] = learner_ ? learner_->StatusJson() : Json(nullptr);
   j["counters"] = StatsJson();
   return j;
 }
@@ -526,8 +568,27 @@ ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
       return fail("failed", "the reload did not finish within 20 s");
     if (last_reload_.rfind("ok", 0) != 0) return fail("failed", last_reload_);
     reply.result = {{"outcome", last_reload_}};
-  } else if (cmd == "model-list" || cmd == "model-rollback") {
-    return fail("unavailable", "no model registry in this daemon yet (the learning loop)");
+  } else if (cmd == "retrain" || cmd == "model-list" || cmd == "model-rollback") {
+    if (!learner_)
+      return fail("unavailable",
+                  "learning is off (learning.enabled = false, or the thumbnail backbone)");
+    if (cmd == "retrain") {
+      learner_->RequestRetrain();
+      Log(kNotice, "retrain asked by the operator");
+      reply.result = learner_->StatusJson();
+      reply.result["requested"] = true;
+    } else if (cmd == "model-list") {
+      auto list = learner_->ListModels();
+      if (!list.ok()) return fail("failed", list.status().message());
+      reply.result = std::move(list).value();
+    } else {
+      const auto v = r.args.find("version");
+      if (v == r.args.end() || !v->is_number_integer() || v->get<std::int64_t>() <= 0)
+        return fail("bad_request", "model-rollback needs {\"version\": N}, N >= 1");
+      auto done = learner_->Rollback(v->get<std::int64_t>());
+      if (!done.ok()) return fail("failed", done.status().message());
+      reply.result = std::move(done).value();
+    }
   } else if (cmd == "profile-build") {
     // The frozen FL-MMD reservoir, as a profile file other vehicles can use
     // (valuation.mmd.profile), written into the state directory.

@@ -1,11 +1,12 @@
-// framescoped as a service: owns the pipeline, the uplink and the control
-// server, and runs the main thread's loop (daemon(7), sd_notify(3)):
+// framescoped as a service: owns the pipeline, the uplink, the learning
+// thread (learner.h) and the control server, and runs the main thread's loop (daemon(7),
+// sd_notify(3)):
 //
 //   signals   SIGTERM/SIGINT: STOPPING=1, stop the camera, drain, exit;
 //             a second one exits at once. SIGHUP: RELOADING=1, reload, READY=1.
 //   every 1 s STATUS= line; the metrics
 //   watchdog  WATCHDOG=1 at half of WatchdogSec=, only while every thread
-//             (capture, valuation, spool, uplink, control) beat within its
+//             (capture, valuation, spool, uplink, control, learning) beat within its
 //             deadline: a stuck thread makes systemd restart the service
 //   READY=1   once the camera, the store and the control socket are up
 //
@@ -28,6 +29,7 @@
 #include "control_server.h"
 #include "framescope/config/config.h"
 #include "framescope/oracle/uplink.h"
+#include "learner.h"
 #include "pipeline.h"
 #include "systemd_notify.h"
 
@@ -63,6 +65,7 @@ class Service {
   mutable std::mutex uplink_mu_;      // guards uplink_ (replaced by a reload)
   std::unique_ptr<oracle::Uplink> uplink_;
   std::unique_ptr<ControlServer> control_;
+  std::unique_ptr<Learner> learner_;  // null when learning is off; its calls are thread-safe
   SystemdNotify notify_;
   std::chrono::steady_clock::time_point started_;
   // Reload requested over the control socket: the main thread does it and

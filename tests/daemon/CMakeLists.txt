@@ -14,3 +14,8 @@ framescope_test(service_test SOURCES service_test.cpp LIBS framescope_ipc frames
 target_compile_definitions(service_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
 add_dependencies(service_test framescoped framescopectl)
+framescope_test(idle_monitor_test SOURCES idle_monitor_test.cpp LIBS framescope_daemon LABELS unit)
+framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS framescope_daemon
+  LABELS unit)
+framescope_test(training_set_test SOURCES training_set_test.cpp
+  LIBS framescope_daemon opencv_imgcodecs LABELS unit)

@@ -11,6 +11,7 @@
 
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <vector>
@@ -34,7 +35,9 @@ constexpr const char* kUsageText =
     "  flush             upload what is pending now\n"
     "  reload            reload the config file (as systemctl reload)\n"
     "  profile build     write the frozen FL-MMD reference as a profile file\n"
-    "  model list | model rollback\n"
+    "  retrain           retrain the detector now, without waiting for an idle window\n"
+    "  model list        the detector's versions, their AP@50 and state\n"
+    "  model rollback VERSION   make an earlier version active again\n"
     "exit codes: 0 ok, 1 failed, 2 usage, 3 daemon unreachable, 4 not available\n";
 
 int Usage(const std::string& why) {
@@ -44,7 +47,8 @@ int Usage(const std::string& why) {
 }
 
 // One request, one response line; at most 10 s.
-int Call(const std::string& path, const std::string& command, std::string& response) {
+int Call(const std::string& path, const std::string& command, const Json& args,
+         std::string& response) {
   sockaddr_un addr{};
   if (path.size() >= sizeof addr.sun_path) {
     std::fprintf(stderr, "framescopectl: socket path too long: %s\n", path.c_str());
@@ -58,7 +62,7 @@ int Call(const std::string& path, const std::string& command, std::string& respo
                  std::strerror(errno));
     return kUnreachable;
   }
-  const std::string request = framescope::ipc::EncodeControlRequest(command);
+  const std::string request = framescope::ipc::EncodeControlRequest(command, args);
   if (::send(fd.get(), request.data(), request.size(), MSG_NOSIGNAL) !=
       static_cast<ssize_t>(request.size())) {
     std::fprintf(stderr, "framescopectl: %s: %s\n", path.c_str(), std::strerror(errno));
@@ -101,12 +105,36 @@ void PrintStatus(const Json& s) {
   const Json& up = s["uplink"];
   std::printf("uplink:    %s%s%s\n", up.value("state", "").c_str(),
               up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str());
-  std::printf("model:     %s\n", s["model"].is_null() ? "none" : s["model"].dump().c_str());
+  const Json& m = s["model"];
+  if (m.is_null()) {
+    std::printf("model:     learning off\n");
+  } else {
+    const Json& v = m["active_version"];
+    std::printf("model:     %s; %s; idle: %s\n", v.is_null() ? "none" : ("v" + v.dump()).c_str(),
+                m.value("state", "").c_str(), m.value("idle", "").c_str());
+  }
   std::printf("counters:\n");
   for (const auto& [k, v] : s["counters"].items())
     if (!v.is_object()) std::printf("  %-28s %s\n", k.c_str(), v.dump().c_str());
   for (const auto& [k, v] : s["counters"]["uplink"].items())
     std::printf("  %-28s %s\n", k.c_str(), v.dump().c_str());
+}
+
+std::string Ap(const Json& v) {
+  if (!v.is_number()) return "-";
+  char b[16];
+  std::snprintf(b, sizeof b, "%.3f", v.get<double>());
+  return b;
+}
+
+void PrintModels(const Json& r) {
+  std::printf("%-8s %-10s %-6s %-7s %-8s %-7s %-8s %s\n", "VERSION", "STATE", "PHASE", "FRAMES",
+              "REPLAYED", "MAP50", "PREVIOUS", "NOTE");
+  for (const auto& v : r["versions"])
+    std::printf("%-8lld %-10s %-6lld %-7lld %-8lld %-7s %-8s %s\n", v.value("version", 0LL),
+                v.value("state", "").c_str(), v.value("phase", 0LL), v.value("train_frames", 0LL),
+                v.value("replay_frames", 0LL), Ap(v["map50"]).c_str(),
+                Ap(v["parent_map50"]).c_str(), v.value("note", "").c_str());
 }
 
 }  // namespace
@@ -136,9 +164,10 @@ int main(int argc, char** argv) {
   }
   if (words.empty()) return Usage("no command");
   std::string command = words[0];
-  const std::size_t expected =
-      command == "select" || command == "profile" || command == "model" ? 2 : 1;
+  std::size_t expected = command == "select" || command == "profile" || command == "model" ? 2 : 1;
+  if (command == "model" && words.size() > 1 && words[1] == "rollback") expected = 3;
   if (words.size() != expected) return Usage("wrong arguments for '" + command + "'");
+  Json args = Json::object();
   if (command == "select") {
     if (words[1] != "now") return Usage("select takes 'now'");
     command = "select-now";
@@ -147,14 +176,22 @@ int main(int argc, char** argv) {
     command = "profile-build";
   } else if (command == "model") {
     if (words[1] != "list" && words[1] != "rollback")
-      return Usage("model takes 'list' or 'rollback'");
+      return Usage("model takes 'list' or 'rollback VERSION'");
+    if (words[1] == "rollback") {
+      char* end = nullptr;
+      const long long v = std::strtoll(words[2].c_str(), &end, 10);
+      if (words[2].empty() || *end != '\0' || v <= 0)
+        return Usage("model rollback VERSION: '" + words[2] + "' is not a version number");
+      args["version"] = v;
+    }
     command = "model-" + words[1];
   } else if (command != "status" && command != "stats" && command != "pause" &&
-             command != "resume" && command != "flush" && command != "reload") {
+             command != "resume" && command != "flush" && command != "reload" &&
+             command != "retrain") {
     return Usage("unknown command '" + command + "'");
   }
   std::string line;
-  if (int rc = Call(socket, command, line); rc != kOk) return rc;
+  if (int rc = Call(socket, command, args, line); rc != kOk) return rc;
   auto r = framescope::ipc::ParseControlResponse(line);
   if (!r.ok()) {
     if (json) std::printf("%s\n", line.c_str());
@@ -170,6 +207,8 @@ int main(int argc, char** argv) {
       if (!v.is_object()) std::printf("%s %s\n", k.c_str(), v.dump().c_str());
     for (const auto& [k, v] : (*r)["uplink"].items())
       std::printf("%s %s\n", k.c_str(), v.dump().c_str());
+  } else if (command == "model-list") {
+    PrintModels(*r);
   } else {
     for (const auto& [k, v] : r->items()) std::printf("%s: %s\n", k.c_str(), v.dump().c_str());
   }

@@ -101,10 +101,33 @@ struct OracleConfig {
   std::string client_key;
 };
 
+// When the vehicle may retrain (every enabled condition, for min_duration_s).
+struct IdleConfig {
+  std::int64_t no_frames_s = 60;  // parked: no camera frame for this long
+  bool on_source_end = true;      // a file source that ended (at_end = "idle") counts as parked
+  double max_load = 1.5;          // 1-minute load average below this
+  bool require_mains = false;     // on mains power (/sys/class/power_supply)
+  std::string window;             // "HH:MM-HH:MM" local time, may wrap midnight; empty: any time
+  std::int64_t min_duration_s = 30;
+};
+
 struct LearningConfig {
+  bool enabled = true;  // the learning thread (detect, retrain, swap)
   std::vector<std::int64_t> classes = {0, 2};
+  std::string head;  // a model directory with head.json to start from; empty: none
+  std::int64_t detect_every = 1;  // run the head on every n-th scored frame
+  double score_threshold = 0.3;
   double replay_gamma = 0.7;
   double replay_share = 0.3;
+  std::int64_t min_new_labels = 50;
+  double validation_share = 0.2;
+  double max_regression = 0.02;  // AP@50 the candidate may lose against the active model
+  std::int64_t steps = 100;
+  std::int64_t batch = 16;
+  double learning_rate = 1e-3;
+  std::string trainer;  // empty: the framescope-train next to framescoped
+  std::int64_t max_train_frames = 400;
+  IdleConfig idle;
 };
 
 struct ControlConfig {
@@ -141,6 +164,13 @@ struct Config {
 // line, in the returned error; `display_name` is what messages call the file.
 Result<Config> LoadFile(const std::string& path);
 Result<Config> LoadString(const std::string& toml, const std::string& display_name);
+
+// learning.idle.window: "HH:MM-HH:MM" as minutes since midnight. False when
+// malformed, out of range, or from == to (an empty window). from > to wraps
+// midnight ("22:00-06:00").
+bool ParseTimeWindow(const std::string& text, int& from_min, int& to_min);
+// Whether minute-of-day `now_min` is in [from_min, to_min), wrapping midnight.
+bool InTimeWindow(int now_min, int from_min, int to_min);
 
 // The effective configuration as TOML, every key with its value.
 std::string ToToml(const Config& config);

@@ -1,0 +1,63 @@
+#include "framescope/base/jpeg_size.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <vector>
+
+#include "framescope/base/unique_fd.h"
+
+namespace framescope {
+
+Result<ImageSize> JpegSize(std::span<const std::uint8_t> b) {
+  if (b.size() < 4 || b[0] != 0xFF || b[1] != 0xD8) return Corrupt("not a JPEG (no SOI marker)");
+  std::size_t i = 2;
+  while (i + 4 <= b.size()) {
+    if (b[i] != 0xFF) return Corrupt("JPEG: no marker at byte " + std::to_string(i));
+    const std::uint8_t m = b[i + 1];
+    if (m == 0xFF) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (m == 0xD9 || m == 0xDA) break;  // end of image, start of scan: no frame header came
+    if ((m >= 0xD0 && m <= 0xD7) || m == 0x01) {  // markers without a length
+      i += 2;
+      continue;
+    }
+    const std::size_t len = (static_cast<std::size_t>(b[i + 2]) << 8) | b[i + 3];
+    if (len < 2) return Corrupt("JPEG: segment length " + std::to_string(len));
+    // SOF0..SOF15 but DHT (C4), JPG (C8) and DAC (CC).
+    if (m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC) {
+      if (i + 9 > b.size()) break;
+      ImageSize s;
+      s.height = (b[i + 5] << 8) | b[i + 6];
+      s.width = (b[i + 7] << 8) | b[i + 8];
+      if (s.width == 0 || s.height == 0) return Corrupt("JPEG: frame header with size 0");
+      return s;
+    }
+    i += 2 + len;
+  }
+  return Corrupt("JPEG: no frame header (SOF) before the scan or the end of the data");
+}
+
+Result<ImageSize> JpegFileSize(const std::string& path) {
+  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!fd.valid()) return NotFound("cannot open '" + path + "': " + std::strerror(errno));
+  std::vector<std::uint8_t> head(256 * 1024);
+  std::size_t got = 0;
+  while (got < head.size()) {
+    const ssize_t n = ::read(fd.get(), head.data() + got, head.size() - got);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return NotFound("cannot read '" + path + "': " + std::strerror(errno));
+    if (n == 0) break;
+    got += static_cast<std::size_t>(n);
+  }
+  head.resize(got);
+  auto s = JpegSize(head);
+  if (!s.ok()) return Corrupt(path + ": " + s.status().message());
+  return s;
+}
+
+}  // namespace framescope

@@ -1,0 +1,90 @@
+#include "validation.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+
+#include "framescope/learning/average_precision.h"
+
+namespace framescope::daemon {
+namespace {
+
+std::optional<double> MeanAp(std::span<const std::vector<learning::Box>> detections,
+                             std::span<const std::vector<learning::Box>> truth,
+                             const std::vector<int>& classes, std::map<int, double>* per_class) {
+  double sum = 0;
+  int n = 0;
+  for (int c : classes) {
+    const auto r = learning::AveragePrecision(detections, truth, c, 0.5f);
+    if (!r.defined) continue;
+    if (per_class) (*per_class)[c] = r.ap;
+    sum += r.ap;
+    ++n;
+  }
+  if (n == 0) return std::nullopt;
+  return sum / n;
+}
+
+HeadScores Score(const std::vector<std::vector<learning::Box>>& detections,
+                 const std::vector<std::vector<learning::Box>>& truth,
+                 const std::vector<int>& phases, const std::vector<int>& classes) {
+  HeadScores s;
+  s.map50 = MeanAp(detections, truth, classes, &s.ap50);
+  for (int p : std::set<int>(phases.begin(), phases.end())) {
+    std::vector<std::vector<learning::Box>> d, t;
+    for (std::size_t i = 0; i < phases.size(); ++i)
+      if (phases[i] == p) {
+        d.push_back(detections[i]);
+        t.push_back(truth[i]);
+      }
+    if (auto m = MeanAp(d, t, classes, nullptr)) s.phase_map50[p] = *m;
+  }
+  return s;
+}
+
+}  // namespace
+
+nlohmann::json HeadScores::ToJson() const {
+  nlohmann::json j;
+  j["map50"] = map50 ? nlohmann::json(*map50) : nlohmann::json(nullptr);
+  j["ap50"] = nlohmann::json::object();
+  for (const auto& [c, ap] : ap50) j["ap50"][std::to_string(c)] = ap;
+  j["phase_map50"] = nlohmann::json::object();
+  for (const auto& [p, m] : phase_map50) j["phase_map50"][std::to_string(p)] = m;
+  return j;
+}
+
+Result<ValidationReport> Validate(const std::vector<learning::ManifestEntry>& frames,
+                                  const learning::DetectionHead& candidate,
+                                  const learning::DetectionHead* active,
+                                  valuation::Backbone& backbone, float score_threshold,
+                                  const std::function<bool()>& keep_going) {
+  learning::DecodeOptions decode;
+  decode.score_threshold = score_threshold;
+  std::vector<std::vector<learning::Box>> truth, by_candidate, by_active;
+  std::vector<int> phases;
+  std::vector<float> pooled(backbone.dim());
+  Eigen::MatrixXf scratch;
+  for (const auto& e : frames) {
+    if (e.split != learning::Split::kValidation) continue;
+    if (keep_going && !keep_going()) return Unavailable("validation stopped");
+    const cv::Mat bgr = cv::imread(e.image, cv::IMREAD_COLOR);
+    if (bgr.empty())
+      return NotFound("validation: cannot read '" + e.image + "' (frame " +
+                      std::to_string(e.frame_id) + ")");
+    FS_RETURN_IF_ERROR(backbone.Extract(bgr, pooled));
+    const cv::Mat& m = backbone.feature_map();
+    if (m.dims != 4) return InvalidArgument("validation: the backbone gives no feature map");
+    const learning::FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
+    by_candidate.push_back(candidate.Detect(view, bgr.cols, bgr.rows, decode, scratch));
+    if (active) by_active.push_back(active->Detect(view, bgr.cols, bgr.rows, decode, scratch));
+    truth.push_back(e.boxes);
+    phases.push_back(e.phase);
+  }
+  ValidationReport r;
+  r.frames = static_cast<int>(truth.size());
+  r.candidate = Score(by_candidate, truth, phases, candidate.class_ids());
+  if (active) r.active = Score(by_active, truth, phases, candidate.class_ids());
+  return r;
+}
+
+}  // namespace framescope::daemon
