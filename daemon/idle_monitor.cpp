@@ -43,6 +43,8 @@ bool IdleMonitor::Update(const IdleSample& s) {
     why = "on battery";
   } else if (have_window_ && !config::InTimeWindow(s.local_minute, window_from_, window_to_)) {
     why = "outside " + config_.window;
+  } else if (s.labels_in_flight > 0) {
+    why = std::to_string(s.labels_in_flight) + " frames still being labelled";
   }
   if (!why.empty()) {
     since_.reset();

@@ -133,7 +133,8 @@ Learner::Learner(Options options)
       models_root_(options_.store_dir + "/models"),
       training_dir_(models_root_ + "/training"),
       idle_(options_.learning.idle),
-      rng_(static_cast<std::uint64_t>(UnixMs())) {}
+      rng_(options_.learning.seed > 0 ? static_cast<std::uint64_t>(options_.learning.seed)
+                                      : static_cast<std::uint64_t>(UnixMs())) {}
 
 Learner::~Learner() {
   RequestStop();
@@ -280,6 +281,7 @@ void Learner::Loop() {
       s.load1 = ReadLoadAverage(options_.loadavg_path);
       s.on_mains = ReadMainsPower(options_.power_supply_dir);
       s.local_minute = LocalMinuteOfDay(std::chrono::system_clock::now());
+      s.labels_in_flight = options_.labels_in_flight ? options_.labels_in_flight() : 0;
       idle_now_ = idle_.Update(s);
       std::lock_guard lock(mu_);
       idle_reason_ = idle_.reason();
@@ -350,8 +352,13 @@ void Learner::Loop() {
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     if (trainer_->Poll() == kTrainerStopped) {
+      int step = 0;
+      {
+        std::lock_guard lock(mu_);
+        step = step_;
+      }
       Log(kNotice, "learning: the trainer checkpointed at step %d; the next start resumes it",
-          step_);
+          step);
     } else {
       Log(kWarning,
           "learning: the trainer did not stop within 10 s; killed (it resumes from "
@@ -428,7 +435,7 @@ Status Learner::MaybeStartRetrain(bool asked) {
     for (const auto& v : *versions)
       if (v.version == active_->version) job.parent_dir = options_.store_dir + "/" + v.dir;
   }
-  job.seed = rng_();
+  job.seed = rng_() >> 33;  // 31 bits: any trainer parses it as a non-negative int
   job.new_frames = set.new_frames;
   job.replay_frames = set.replay_frames;
   job.validation_frames = set.validation_frames;

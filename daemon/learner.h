@@ -66,6 +66,9 @@ class Learner {
     // The pipeline's capture count and "the file source ended" flag.
     std::function<std::uint64_t()> frames_captured;
     std::function<bool()> source_ended;
+    // Frames waiting for labels while the oracle is reachable (0 when it is
+    // not, or there is no oracle): a retrain waits for them.
+    std::function<std::uint64_t()> labels_in_flight;
     // Swaps the model the valuation thread runs (nullptr: none).
     std::function<void(std::shared_ptr<const DetectorModel>)> install;
     std::string loadavg_path = "/proc/loadavg";

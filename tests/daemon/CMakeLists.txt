@@ -19,3 +19,10 @@ framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS frame
   LABELS unit)
 framescope_test(training_set_test SOURCES training_set_test.cpp
   LIBS framescope_daemon opencv_imgcodecs LABELS unit)
+framescope_test(learning_e2e_test SOURCES learning_e2e_test.cpp
+  LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs nlohmann_json::nlohmann_json
+  LABELS unit)
+target_compile_definitions(learning_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
+  FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
+  FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
+add_dependencies(learning_e2e_test framescoped framescope-oracle framescope-train framescopectl)

@@ -73,6 +73,18 @@ TEST(IdleMonitor, FramesArrivingUnlessTheFileSourceEnded) {
   EXPECT_EQ(strict.reason(), "frames arriving");
 }
 
+TEST(IdleMonitor, WaitsForLabelsInFlight) {
+  auto c = Config();
+  c.min_duration_s = 0;
+  IdleMonitor m(c);
+  IdleSample s = Parked(Clock::now());
+  s.labels_in_flight = 12;
+  EXPECT_FALSE(m.Update(s));
+  EXPECT_EQ(m.reason(), "12 frames still being labelled");
+  s.labels_in_flight = 0;
+  EXPECT_TRUE(m.Update(s));
+}
+
 TEST(IdleMonitor, UnreadableLoadIsBusy) {
   IdleMonitor m(Config());
   IdleSample s = Parked(Clock::now());

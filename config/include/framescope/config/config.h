@@ -127,6 +127,7 @@ struct LearningConfig {
   double learning_rate = 1e-3;
   std::string trainer;  // empty: the framescope-train next to framescoped
   std::int64_t max_train_frames = 400;
+  std::int64_t seed = 0;  // replay draws and trainer seeds; 0: from the clock
   IdleConfig idle;
 };
 

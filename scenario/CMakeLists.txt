@@ -1,0 +1,2 @@
+framescope_module(scenario SOURCES transform.cpp DEPS framescope_base opencv_core)
+target_link_libraries(framescope_scenario PRIVATE opencv_imgproc opencv_imgcodecs)

@@ -1,0 +1,50 @@
+// Photometric conditions applied to frames (docs/conditions.md): the
+// project's own "dusk", "fog" and the like, built from a chain of simple,
+// documented steps, so that a test or an evaluation scenario can shift the
+// domain of real footage on purpose.
+//
+// Syntax: steps separated by commas, each "name:value", applied in order:
+//   gain:G      every channel times G (G > 0)                     gain:0.45
+//   gamma:Y     255 * (p / 255)^Y; Y > 1 darkens the mid-tones    gamma:1.6
+//   noise:S     additive Gaussian noise, sigma S grey levels       noise:10
+//   haze:A      contrast towards grey 180: p * (1 - A) + 180 * A  haze:0.6
+//   blur:S      Gaussian blur, sigma S pixels                      blur:1.5
+//   jpeg:Q      JPEG re-encode at quality Q (1..100)               jpeg:30
+//   tint:B/G/R  per-channel gains (OpenCV's BGR order)             tint:1.1/1/0.8
+// Results saturate to 0..255. Noise comes from the caller's generator, so
+// a chain applied with the same seed gives the same frames.
+// Thread-safety: a const Transform may be shared; Apply uses only its
+// arguments.
+#pragma once
+
+#include <opencv2/core/mat.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "framescope/base/status.h"
+
+namespace framescope::scenario {
+
+class Transform {
+ public:
+  // Errors name the step and what it needs: "transform 'gamma:x' (step 2):
+  // gamma needs a number > 0". An empty string is the identity.
+  static Result<Transform> Parse(const std::string& text);
+
+  // REQUIRES: bgr is 8-bit, 3 channels. In place.
+  Status Apply(cv::Mat& bgr, std::mt19937_64& rng) const;
+  bool identity() const { return steps_.empty(); }
+  const std::string& text() const { return text_; }
+
+ private:
+  enum class Kind { kGain, kGamma, kNoise, kHaze, kBlur, kJpeg, kTint };
+  struct Step {
+    Kind kind;
+    double value[3];
+  };
+  std::vector<Step> steps_;
+  std::string text_;
+};
+
+}  // namespace framescope::scenario
