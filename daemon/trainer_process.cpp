@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -17,7 +18,13 @@ constexpr std::size_t kMaxLine = 4096;
 
 // In the child, between fork and exec: async-signal-safe calls only (the
 // daemon has other threads, whose locks the child may have copied held).
-[[noreturn]] void ExecChild(char* const* argv, int out_fd) {
+[[noreturn]] void ExecChild(char* const* argv, int out_fd, pid_t parent) {
+  // A daemon killed with -9 takes its trainer with it (SIGTERM: it
+  // checkpoints first), so the restarted daemon's trainer never races an
+  // orphan on the same directory. The "parent" is the forking thread: the
+  // learning thread, which lives as long as the trainer it owns.
+  ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+  if (::getppid() != parent) ::_exit(75);  // it died before prctl
   sigset_t none;
   sigemptyset(&none);
   ::sigprocmask(SIG_SETMASK, &none, nullptr);
@@ -49,9 +56,10 @@ Result<std::unique_ptr<TrainerProcess>> TrainerProcess::Spawn(
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return ErrnoStatus("trainer: pipe", errno);
   UniqueFd read_end(fds[0]), write_end(fds[1]);
+  const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) return ErrnoStatus("trainer: fork", errno);
-  if (pid == 0) ExecChild(args.data(), write_end.get());
+  if (pid == 0) ExecChild(args.data(), write_end.get(), parent);
   write_end.Reset();
   ::fcntl(read_end.get(), F_SETFL, ::fcntl(read_end.get(), F_GETFL) | O_NONBLOCK);
   return std::unique_ptr<TrainerProcess>(new TrainerProcess(pid, std::move(read_end)));

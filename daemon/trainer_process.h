@@ -2,7 +2,10 @@
 // fork, then in the child the lowest CPU and I/O priority (nice 19, the idle
 // I/O class), the default signal mask and dispositions (the daemon blocks
 // SIGTERM for its signalfd), stdout a pipe to the daemon, stderr the
-// daemon's (the journal), every other descriptor closed; then exec.
+// daemon's (the journal), every other descriptor closed, and SIGTERM when
+// the thread that spawned it ends (PR_SET_PDEATHSIG: kill -9 of the daemon
+// stops its trainer too, which checkpoints); then exec. Spawn from the
+// thread that will own the child for its whole life.
 //
 // Ownership: a TrainerProcess owns the child. Destroying one whose child
 // still runs kills it (SIGKILL) and reaps it, so no trainer outlives the

@@ -26,3 +26,5 @@ target_compile_definitions(learning_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:
   FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
   FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
 add_dependencies(learning_e2e_test framescoped framescope-oracle framescope-train framescopectl)
+framescope_test(learner_test SOURCES learner_test.cpp
+  LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)

@@ -77,6 +77,22 @@ TEST(TrainerProcess, DestroyingKillsAndReaps) {
   EXPECT_NE(::kill(pid, 0), 0) << "the child outlived its owner or was left a zombie";
 }
 
+TEST(TrainerProcess, ItStopsWhenTheThreadThatSpawnedItEnds) {
+  // As when the daemon is killed with -9: the trainer gets SIGTERM, not orphaned.
+  std::unique_ptr<TrainerProcess> p;
+  std::thread([&] {
+    auto spawned = TrainerProcess::Spawn(
+        {"/bin/sh", "-c", "trap 'exit 75' TERM; while :; do sleep 0.05; done"});
+    ASSERT_TRUE(spawned.ok());
+    p = std::move(spawned).value();
+    std::this_thread::sleep_for(200ms);  // the shell has set its trap
+  }).join();
+  ASSERT_TRUE(p);
+  std::vector<std::string> lines;
+  const int code = Finish(*p, lines);
+  EXPECT_TRUE(code == 75 || code == 128 + SIGTERM) << code;  // trapped, or not yet
+}
+
 TEST(TrainerProcess, ErrorsNameTheCommand) {
   auto relative = TrainerProcess::Spawn({"framescope-train"});
   ASSERT_FALSE(relative.ok());
