@@ -15,9 +15,9 @@
 
 #include "framescope/base/durable_file.h"
 #include "framescope/learning/manifest.h"
+#include "framescope/learning/validation.h"
 #include "log.h"
 #include "message_ids.h"
-#include "validation.h"
 
 namespace framescope::daemon {
 namespace {
@@ -197,7 +197,7 @@ Status Learner::ImportInitialHead() {
   r.note = "imported from " + dir;
   auto version = registry_->Add(r);
   if (!version.ok()) return version.status();
-  FS_RETURN_IF_ERROR(registry_->Promote(*version, "learning.head"));
+  FS_RETURN_IF_ERROR(registry_->Promote(*version, r.note));
   LogEvent(kNotice, kMsgModelPromoted,
            {{"FRAMESCOPE_MODEL_VERSION", std::to_string(*version)}, {"FRAMESCOPE_PHASE", "0"}},
            "model v%lld promoted: the initial head from learning.head = %s",
@@ -537,7 +537,7 @@ Status Learner::FinishRetrain(int exit_code) {
   // the job as it was, and the next start validates again.
   std::optional<learning::DetectionHead> candidate;
   std::string failure;
-  ValidationReport report;
+  learning::ValidationReport report;
   if (exit_code != 0) {
     failure = "the trainer exited with status " + std::to_string(exit_code);
   } else {
@@ -560,7 +560,7 @@ Status Learner::FinishRetrain(int exit_code) {
       if (!b.ok()) return b.status();
       backbone_.emplace(std::move(b).value());
     }
-    auto r = Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
+    auto r = learning::Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
                       static_cast<float>(options_.learning.score_threshold), [this] {
                         Beat();
                         return !stop_.load(std::memory_order_relaxed);

@@ -1,3 +1,4 @@
 framescope_module(learning
-  SOURCES box.cpp average_precision.cpp replay.cpp targets.cpp head.cpp trainer.cpp manifest.cpp json_file.cpp
-  DEPS framescope_base Eigen3::Eigen nlohmann_json::nlohmann_json)
+  SOURCES box.cpp average_precision.cpp replay.cpp targets.cpp head.cpp trainer.cpp manifest.cpp json_file.cpp validation.cpp
+  DEPS framescope_base framescope_valuation Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(framescope_learning PRIVATE opencv_imgcodecs)

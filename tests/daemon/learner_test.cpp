@@ -100,8 +100,9 @@ class LearnerTest : public ::testing::Test {
     ASSERT_TRUE(queue_->Finish({1700000000000, 100, 10, 5, 200, "oracle-1", ""}, outcomes).ok());
   }
 
-  void StartLearner() {
+  void StartLearner(const std::string& head = "") {
     Learner::Options o;
+    o.learning.head = head;
     o.learning.min_new_labels = 30;
     o.learning.validation_share = 0.2;
     o.learning.steps = 30;
@@ -226,6 +227,43 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("head.json"), std::string::npos) << bad.status().message();
   EXPECT_EQ(learner_->StatusJson()["active_version"], 1);
+}
+
+TEST_F(LearnerTest, ImportsLearningHeadAsTheFirstVersion) {
+  StartLearner(Path("trainer"));
+  EXPECT_EQ(Installed(), std::vector<std::int64_t>{1});
+  auto list = learner_->ListModels();
+  ASSERT_TRUE(list.ok());
+  ASSERT_EQ((*list)["versions"].size(), 1u);
+  EXPECT_EQ((*list)["versions"][0]["phase"], 0);
+  EXPECT_EQ((*list)["versions"][0]["note"], "imported from " + Path("trainer"));
+  learner_.reset();
+  StartLearner(Path("trainer"));  // once: the store has an active version now
+  EXPECT_EQ((*learner_->ListModels())["versions"].size(), 1u);
+  learner_.reset();
+
+  // A head made for another backbone is refused, naming the key.
+  framescope::learning::BackboneInfo other{"centernet-backbone.onnx", "feature_map", 512, 384};
+  fs::create_directories(Path("other"));
+  ASSERT_TRUE(framescope::learning::DetectionHead::Fresh({0}, Eigen::VectorXf::Zero(528),
+                                                         Eigen::VectorXf::Ones(528), other)
+                  .Save(Path("other/head.json"))
+                  .ok());
+  TempDir fresh("framescope-learner-other");
+  Learner::Options o;
+  framescope::config::StoreConfig sc;
+  sc.dir = fresh.path();
+  ASSERT_TRUE(store::Store::Open(sc).ok());
+  o.learning.head = Path("other");
+  o.store_dir = fresh.path();
+  o.models_dir = FRAMESCOPE_MODELS_DIR;
+  auto refused = Learner::Create(o);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("learning.head = \"" + Path("other") +
+                                            "\": it was made for backbone"),
+            std::string::npos)
+      << refused.status().message();
+  EXPECT_NE(refused.status().message().find("at 512x384"), std::string::npos);
 }
 
 TEST_F(LearnerTest, ARestartResumesTheJobOnDisk) {

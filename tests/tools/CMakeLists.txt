@@ -1,6 +1,8 @@
-framescope_test(eval_cli_test SOURCES eval_cli_test.cpp LIBS framescope_config Eigen3::Eigen LABELS unit)
-target_compile_definitions(eval_cli_test PRIVATE FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
-add_dependencies(eval_cli_test framescope-eval)
+framescope_test(eval_cli_test SOURCES eval_cli_test.cpp
+  LIBS framescope_config Eigen3::Eigen nlohmann_json::nlohmann_json LABELS unit)
+target_compile_definitions(eval_cli_test PRIVATE FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>"
+  FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>")
+add_dependencies(eval_cli_test framescope-eval framescope-train)
 framescope_test(train_cli_test SOURCES train_cli_test.cpp
   LIBS framescope_learning framescope_valuation framescope_oracle opencv_videoio opencv_imgcodecs
   LABELS unit)

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <sstream>
 #include <string>
@@ -297,6 +298,39 @@ TEST(EvalProfile, BuildsAReferenceThatScoreAndTheConfigRead) {
   for (std::size_t i = 1; i < scored.size(); ++i) EXPECT_GT(std::stod(scored[i][4]), 0) << i;
 
   r = Eval("profile build --video /nonexistent.avi --out " + out + " " + kModels);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cannot open '/nonexistent.avi'"), std::string::npos) << r.err;
+}
+
+TEST(EvalBootstrap, TrainsAFirstHeadOnFootageTheOracleLabels) {
+  const std::string out = ::testing::TempDir() + "/bootstrap-model";
+  const std::string vtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+  Ran r = Eval("bootstrap --video " + vtest + " --every 8 --max-frames 80 --steps 150 --out " +
+               out + " --trainer " + FRAMESCOPE_TRAIN + " " + kModels);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_NE(r.out.find("use it: [learning] head = \"" + out + "\""), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("done steps=150"), std::string::npos) << "the trainer ran: " << r.out;
+  std::ifstream summary_file(out + "/bootstrap.json");
+  const auto summary = nlohmann::json::parse(summary_file, nullptr, false);
+  ASSERT_TRUE(summary.is_object());
+  EXPECT_EQ(summary["frames"], 80);
+  EXPECT_EQ(summary["validation_frames"], 16);  // every 5th, evenly spaced
+  EXPECT_GT(summary["labels"].get<int>(), 80 * 3) << "vtest has several people per frame";
+  // A working detector: held-out person AP@50 against the oracle's labels.
+  EXPECT_GT(summary["validation"]["ap50"]["0"].get<double>(), 0.3) << summary.dump();
+  std::ifstream manifest(out + "/data/manifest.jsonl");
+  int lines = 0;
+  for (std::string l; std::getline(manifest, l);) lines += !l.empty();
+  EXPECT_EQ(lines, 80);
+
+  r = Eval("bootstrap --video " + vtest);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("give --out and exactly one of --video or --images"), std::string::npos)
+      << r.err;
+  r = Eval("bootstrap --video " + vtest + " --every 0 --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--every = 0: must be an integer >= 1"), std::string::npos) << r.err;
+  r = Eval("bootstrap --video /nonexistent.avi --out " + out + " " + kModels);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cannot open '/nonexistent.avi'"), std::string::npos) << r.err;
 }

@@ -1,6 +1,7 @@
-add_executable(framescope-eval main.cpp score_command.cpp profile_command.cpp progress.cpp)
+add_executable(framescope-eval main.cpp score_command.cpp profile_command.cpp bootstrap_command.cpp
+  progress.cpp)
 target_link_libraries(framescope-eval PRIVATE framescope_valuation framescope_hal framescope_config
-  framescope_warnings)
+  framescope_learning framescope_oracle opencv_imgcodecs framescope_warnings)
 target_compile_definitions(framescope-eval PRIVATE
   FRAMESCOPE_DEFAULT_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/share/framescope/models")
 install(TARGETS framescope-eval RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

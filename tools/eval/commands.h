@@ -6,5 +6,7 @@ namespace framescope::tools {
 int ScoreCommand(int argc, char** argv);
 // framescope-eval profile build ...
 int ProfileCommand(int argc, char** argv);
+// framescope-eval bootstrap ...
+int BootstrapCommand(int argc, char** argv);
 
 }  // namespace framescope::tools

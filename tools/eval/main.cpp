@@ -13,6 +13,9 @@ void Usage(std::FILE* to) {
       "[--models-dir DIR]\n"
       "       framescope-eval profile build --video PATH|--images DIR --out PROFILE [--config "
       "FILE]\n"
+      "       framescope-eval bootstrap --video PATH|--images DIR --out MODEL [--every N] "
+      "[--max-frames N]\n"
+      "                 [--steps N] [--validation-share S] [--trainer PATH] [--config FILE]\n"
       "\n"
       "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
       "        --features  one feature vector per line (comma-separated floats, frame order)\n"
@@ -26,7 +29,13 @@ void Usage(std::FILE* to) {
       "\n"
       "profile build  a FL-MMD reference from target-domain footage: a uniform sample of\n"
       "        valuation.mmd.reservoir unit backbone features, as a feature CSV for\n"
-      "        valuation.mmd.profile or --reference\n",
+      "        valuation.mmd.profile or --reference\n"
+      "\n"
+      "bootstrap  the first on-vehicle head, for learning.head: every N-th frame (at most\n"
+      "        --max-frames, default 400) labelled by the oracle's detector in-process,\n"
+      "        trained with framescope-train (--steps, default 300), validated on an evenly\n"
+      "        spaced --validation-share (default 0.2); MODEL/head.json, MODEL/bootstrap.json,\n"
+      "        the frames and manifest in MODEL/data/\n",
       to);
 }
 
@@ -41,6 +50,8 @@ int main(int argc, char** argv) {
     return framescope::tools::ScoreCommand(argc - 2, argv + 2);
   if (std::strcmp(argv[1], "profile") == 0)
     return framescope::tools::ProfileCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "bootstrap") == 0)
+    return framescope::tools::BootstrapCommand(argc - 2, argv + 2);
   std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
   Usage(stderr);
   return 2;

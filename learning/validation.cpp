@@ -1,20 +1,20 @@
-#include "validation.h"
+#include "framescope/learning/validation.h"
 
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
 #include "framescope/learning/average_precision.h"
 
-namespace framescope::daemon {
+namespace framescope::learning {
 namespace {
 
-std::optional<double> MeanAp(std::span<const std::vector<learning::Box>> detections,
-                             std::span<const std::vector<learning::Box>> truth,
+std::optional<double> MeanAp(std::span<const std::vector<Box>> detections,
+                             std::span<const std::vector<Box>> truth,
                              const std::vector<int>& classes, std::map<int, double>* per_class) {
   double sum = 0;
   int n = 0;
   for (int c : classes) {
-    const auto r = learning::AveragePrecision(detections, truth, c, 0.5f);
+    const auto r = AveragePrecision(detections, truth, c, 0.5f);
     if (!r.defined) continue;
     if (per_class) (*per_class)[c] = r.ap;
     sum += r.ap;
@@ -24,13 +24,13 @@ std::optional<double> MeanAp(std::span<const std::vector<learning::Box>> detecti
   return sum / n;
 }
 
-HeadScores Score(const std::vector<std::vector<learning::Box>>& detections,
-                 const std::vector<std::vector<learning::Box>>& truth,
-                 const std::vector<int>& phases, const std::vector<int>& classes) {
+HeadScores Score(const std::vector<std::vector<Box>>& detections,
+                 const std::vector<std::vector<Box>>& truth, const std::vector<int>& phases,
+                 const std::vector<int>& classes) {
   HeadScores s;
   s.map50 = MeanAp(detections, truth, classes, &s.ap50);
   for (int p : std::set<int>(phases.begin(), phases.end())) {
-    std::vector<std::vector<learning::Box>> d, t;
+    std::vector<std::vector<Box>> d, t;
     for (std::size_t i = 0; i < phases.size(); ++i)
       if (phases[i] == p) {
         d.push_back(detections[i]);
@@ -53,19 +53,18 @@ nlohmann::json HeadScores::ToJson() const {
   return j;
 }
 
-Result<ValidationReport> Validate(const std::vector<learning::ManifestEntry>& frames,
-                                  const learning::DetectionHead& candidate,
-                                  const learning::DetectionHead* active,
+Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
+                                  const DetectionHead& candidate, const DetectionHead* active,
                                   valuation::Backbone& backbone, float score_threshold,
                                   const std::function<bool()>& keep_going) {
-  learning::DecodeOptions decode;
+  DecodeOptions decode;
   decode.score_threshold = score_threshold;
-  std::vector<std::vector<learning::Box>> truth, by_candidate, by_active;
+  std::vector<std::vector<Box>> truth, by_candidate, by_active;
   std::vector<int> phases;
   std::vector<float> pooled(backbone.dim());
   Eigen::MatrixXf scratch;
   for (const auto& e : frames) {
-    if (e.split != learning::Split::kValidation) continue;
+    if (e.split != Split::kValidation) continue;
     if (keep_going && !keep_going()) return Unavailable("validation stopped");
     const cv::Mat bgr = cv::imread(e.image, cv::IMREAD_COLOR);
     if (bgr.empty())
@@ -74,7 +73,7 @@ Result<ValidationReport> Validate(const std::vector<learning::ManifestEntry>& fr
     FS_RETURN_IF_ERROR(backbone.Extract(bgr, pooled));
     const cv::Mat& m = backbone.feature_map();
     if (m.dims != 4) return InvalidArgument("validation: the backbone gives no feature map");
-    const learning::FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
+    const FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
     by_candidate.push_back(candidate.Detect(view, bgr.cols, bgr.rows, decode, scratch));
     if (active) by_active.push_back(active->Detect(view, bgr.cols, bgr.rows, decode, scratch));
     truth.push_back(e.boxes);
@@ -87,4 +86,4 @@ Result<ValidationReport> Validate(const std::vector<learning::ManifestEntry>& fr
   return r;
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::learning

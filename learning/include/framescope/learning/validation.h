@@ -1,8 +1,9 @@
 // Validation of a candidate head against the active one (docs/learning.md,
-// "Promotion"): both run on the same held-out frames, through the same
+// "Promotion"; the daemon's learning thread and framescope-eval bootstrap):
+// both run on the same held-out frames, through the same
 // frozen backbone; AP@50 per class (learning/average_precision.h), then the
 // mean over the classes that have ground truth, overall and per phase.
-// Thread-safety: one thread (the learning thread, which owns `backbone`).
+// Thread-safety: one thread per `backbone` (the caller owns it).
 #pragma once
 
 #include <functional>
@@ -16,7 +17,7 @@
 #include "framescope/learning/manifest.h"
 #include "framescope/valuation/backbone.h"
 
-namespace framescope::daemon {
+namespace framescope::learning {
 
 struct HeadScores {
   std::map<int, double> ap50;         // class -> AP@50, classes with ground truth only
@@ -35,10 +36,9 @@ struct ValidationReport {
 // called between frames (the caller's heartbeat and stop check): false
 // stops with kUnavailable. A frame whose JPEG cannot be read is an error
 // that names it.
-Result<ValidationReport> Validate(const std::vector<learning::ManifestEntry>& frames,
-                                  const learning::DetectionHead& candidate,
-                                  const learning::DetectionHead* active,
+Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
+                                  const DetectionHead& candidate, const DetectionHead* active,
                                   valuation::Backbone& backbone, float score_threshold,
                                   const std::function<bool()>& keep_going);
 
-}  // namespace framescope::daemon
+}  // namespace framescope::learning

@@ -1,0 +1,259 @@
+// framescope-eval bootstrap: the first head, from source-domain footage
+// labelled by the oracle's detector, so that a fresh install starts with a
+// working on-vehicle detector (learning.head = OUT).
+//
+//   1. every --every-th frame, at most --max-frames, is JPEG-encoded into
+//      OUT/data/ and labelled by oracle::Detector (the code framescope-oracle
+//      serves, run in-process on the JPEG it would receive);
+//   2. OUT/data/manifest.jsonl holds them (docs/learning.md), an evenly
+//      spaced --validation-share as "validation";
+//   3. the trainer (framescope-train, or --trainer) trains a fresh head into
+//      OUT for --steps steps;
+//   4. the head is validated on the held-out frames (AP@50 per class, as the
+//      daemon's promotion does) and OUT/bootstrap.json records it.
+// Frames are written as they come: memory does not grow with the footage.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "framescope/base/durable_file.h"
+#include "framescope/config/config.h"
+#include "framescope/hal/source.h"
+#include "framescope/learning/manifest.h"
+#include "framescope/learning/replay.h"
+#include "framescope/learning/validation.h"
+#include "framescope/oracle/detector.h"
+#include "framescope/valuation/backbone.h"
+#include "progress.h"
+
+namespace framescope::tools {
+namespace {
+
+constexpr const char* kUsage =
+    "bootstrap: usage: bootstrap --video PATH|--images DIR --out DIR [--every N] "
+    "[--max-frames N] [--steps N] [--validation-share S] [--trainer PATH] [--config FILE] "
+    "[--models-dir DIR]";
+
+int Fail(const Status& s) {
+  std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
+  return s.code() == Code::kInvalidArgument ? 2 : 1;
+}
+
+bool PositiveInt(const std::string& s, long long& out) {
+  char* end = nullptr;
+  out = std::strtoll(s.c_str(), &end, 10);
+  return !s.empty() && *end == '\0' && out > 0;
+}
+
+// framescope-train installed next to this binary (or in the build tree's tools/train).
+std::string DefaultTrainer() {
+  char self[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) return "/usr/bin/framescope-train";
+  const std::filesystem::path dir = std::filesystem::path(std::string(self, n)).parent_path();
+  for (const auto& p : {dir / "framescope-train", dir.parent_path() / "train/framescope-train"})
+    if (::access(p.c_str(), X_OK) == 0) return p.string();
+  return (dir / "framescope-train").string();
+}
+
+// Runs argv with our stdout and stderr; its exit code (128 + signal if killed).
+int RunTrainer(const std::vector<std::string>& argv) {
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  std::fflush(stdout);
+  const pid_t pid = ::fork();
+  if (pid < 0) return 1;
+  if (pid == 0) {
+    ::execv(args[0], args.data());
+    std::fprintf(stderr, "framescope-eval: cannot run the trainer '%s': %s\n", args[0],
+                 std::strerror(errno));
+    ::_exit(127);
+  }
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+}  // namespace
+
+int BootstrapCommand(int argc, char** argv) {
+  std::string video, images, out, config_path, models_dir, trainer = DefaultTrainer();
+  long long every = 1, max_frames = 400, steps = 300;
+  double validation_share = 0.2;
+  for (int i = 0; i < argc; ++i) {
+    const std::string flag = argv[i];
+    if (i + 1 >= argc) return Fail(InvalidArgument("bootstrap: " + flag + " needs a value"));
+    const std::string v = argv[++i];
+    if (flag == "--video") {
+      video = v;
+    } else if (flag == "--images") {
+      images = v;
+    } else if (flag == "--out") {
+      out = v;
+    } else if (flag == "--config") {
+      config_path = v;
+    } else if (flag == "--models-dir") {
+      models_dir = v;
+    } else if (flag == "--trainer") {
+      trainer = v;
+    } else if (flag == "--every" || flag == "--max-frames" || flag == "--steps") {
+      long long n = 0;
+      if (!PositiveInt(v, n))
+        return Fail(
+            InvalidArgument("bootstrap: " + flag + " = " + v + ": must be an integer >= 1"));
+      (flag == "--every" ? every : flag == "--steps" ? steps : max_frames) = n;
+    } else if (flag == "--validation-share") {
+      char* end = nullptr;
+      validation_share = std::strtod(v.c_str(), &end);
+      if (v.empty() || *end != '\0' || !(validation_share > 0 && validation_share < 1))
+        return Fail(
+            InvalidArgument("bootstrap: --validation-share = " + v + ": must be in (0, 1)"));
+    } else {
+      return Fail(InvalidArgument("bootstrap: unknown flag '" + flag + "'\n" + kUsage));
+    }
+  }
+  if (video.empty() == images.empty() || out.empty())
+    return Fail(InvalidArgument(std::string("bootstrap: give --out and exactly one of --video or "
+                                            "--images\n") +
+                                kUsage));
+  if (models_dir.empty()) {
+    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
+    models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
+  }
+  config::Config cfg;
+  if (!config_path.empty()) {
+    auto loaded = config::LoadFile(config_path);
+    if (!loaded.ok()) return Fail(loaded.status());
+    cfg = *loaded;
+  }
+  cfg.camera.source = video.empty() ? "images:" + images : "file:" + video;
+  cfg.camera.pace = "max";
+  cfg.camera.at_end = "exit";
+  auto source = hal::OpenSource(cfg.camera);
+  if (!source.ok()) return Fail(source.status());
+  oracle::DetectorOptions d;
+  d.model_path = models_dir + "/centernet.onnx";
+  auto detector = oracle::Detector::Load(d);
+  if (!detector.ok()) return Fail(detector.status());
+  const std::string data = out + "/data";
+  std::error_code ec;
+  std::filesystem::create_directories(data, ec);
+  if (ec) return Fail(IoError("cannot create '" + data + "': " + ec.message()));
+
+  // 1. Frames and their labels.
+  std::vector<learning::ManifestEntry> entries;
+  hal::Frame frame;
+  Progress progress;
+  std::uint64_t index = 0;
+  std::size_t labels = 0;
+  std::vector<std::uint8_t> jpeg;
+  char name[32];
+  while (entries.size() < static_cast<std::size_t>(max_frames)) {
+    Status s = (*source)->Read(frame);
+    if (s.code() == Code::kEndOfStream) break;
+    if (s.code() == Code::kCorrupt) continue;
+    if (!s.ok()) return Fail(s);
+    if (index++ % static_cast<std::uint64_t>(every) != 0) continue;
+    if (!cv::imencode(".jpg", frame.bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90}))
+      return Fail(Internal("bootstrap: JPEG encode failed"));
+    auto found = (*detector)->DetectEncoded(jpeg);
+    if (!found.ok()) return Fail(found.status());
+    learning::ManifestEntry e;
+    e.frame_id = static_cast<std::int64_t>(entries.size() + 1);
+    std::snprintf(name, sizeof name, "/%06lld.jpg", static_cast<long long>(e.frame_id));
+    e.image = std::filesystem::absolute(data + name).string();
+    if (Status w = WriteFileDurably(e.image, jpeg); !w.ok()) return Fail(w);
+    e.width = frame.bgr.cols;
+    e.height = frame.bgr.rows;
+    for (const auto& det : *found)
+      for (std::int64_t c : cfg.learning.classes)
+        if (det.class_id == c)
+          e.boxes.push_back(
+              {static_cast<std::int32_t>(det.class_id), det.score, det.x1, det.y1, det.x2, det.y2});
+    labels += e.boxes.size();
+    entries.push_back(std::move(e));
+    progress.Update(entries.size(),
+                    static_cast<double>(entries.size()) / static_cast<double>(max_frames));
+  }
+  if (entries.size() < 5)
+    return Fail(InvalidArgument("bootstrap: only " + std::to_string(entries.size()) +
+                                " frames; a head needs at least 5"));
+  for (std::size_t i : learning::EvenlySpaced(entries.size(), validation_share))
+    entries[i].split = learning::Split::kValidation;
+  const std::string manifest = data + "/manifest.jsonl";
+  if (Status w = learning::WriteManifest(manifest, entries); !w.ok()) return Fail(w);
+  std::fprintf(stderr, "framescope-eval: bootstrap: %zu frames, %zu labels of classes",
+               entries.size(), labels);
+  for (std::int64_t c : cfg.learning.classes)
+    std::fprintf(stderr, " %lld", static_cast<long long>(c));
+  std::fprintf(stderr, " by %s; training\n", (*detector)->version().c_str());
+
+  // 2. The trainer.
+  const auto& b = cfg.valuation.backbone;
+  std::string classes;
+  for (std::int64_t c : cfg.learning.classes)
+    classes += (classes.empty() ? "" : ",") + std::to_string(c);
+  const int rc = RunTrainer({trainer,
+                             "--manifest",
+                             manifest,
+                             "--out",
+                             out,
+                             "--steps",
+                             std::to_string(steps),
+                             "--batch",
+                             std::to_string(cfg.learning.batch),
+                             "--classes",
+                             classes,
+                             "--models-dir",
+                             models_dir,
+                             "--backbone",
+                             b.model,
+                             "--output",
+                             b.output,
+                             "--input",
+                             std::to_string(b.input_width) + "x" + std::to_string(b.input_height),
+                             "--seed",
+                             "1"});
+  if (rc != 0) {
+    std::fprintf(stderr, "framescope-eval: bootstrap: the trainer exited with status %d\n", rc);
+    return rc;
+  }
+
+  // 3. Validation on the held-out frames.
+  auto head = learning::DetectionHead::Load(out + "/head.json");
+  if (!head.ok()) return Fail(head.status());
+  auto backbone = valuation::Backbone::Load(b, models_dir);
+  if (!backbone.ok()) return Fail(backbone.status());
+  auto report = learning::Validate(entries, *head, nullptr, *backbone,
+                                   static_cast<float>(cfg.learning.score_threshold), nullptr);
+  if (!report.ok()) return Fail(report.status());
+  const nlohmann::json summary = {{"frames", entries.size()},
+                                  {"validation_frames", report->frames},
+                                  {"labels", labels},
+                                  {"labelled_by", (*detector)->version()},
+                                  {"steps", steps},
+                                  {"source", cfg.camera.source},
+                                  {"validation", report->candidate.ToJson()}};
+  if (Status w = WriteFileDurably(out + "/bootstrap.json", summary.dump(2) + "\n"); !w.ok())
+    return Fail(w);
+  std::printf("bootstrap: %s/head.json, %d held-out frames, AP@50", out.c_str(), report->frames);
+  for (const auto& [c, ap] : report->candidate.ap50) std::printf(" class %d %.3f", c, ap);
+  if (report->candidate.map50) std::printf(", mean %.3f", *report->candidate.map50);
+  std::printf("\nuse it: [learning] head = \"%s\"\n",
+              std::filesystem::absolute(out).string().c_str());
+  return 0;
+}
+
+}  // namespace framescope::tools
