@@ -204,9 +204,11 @@ const Key kKeys[] = {
 
     // [selection]
     FS_KEY("selection.policy", selection.policy,
-           "\"block-topk\", \"threshold\", \"random\" or \"periodic\"",
+           "\"block-topk\", \"threshold\", \"random\", \"periodic\", or the detector "
+           "baselines \"event\" and \"density\" (they need learning.enabled and a model)",
            [](const Config& c) {
-             return OneOf(c.selection.policy, {"block-topk", "threshold", "random", "periodic"});
+             return OneOf(c.selection.policy,
+                          {"block-topk", "threshold", "random", "periodic", "event", "density"});
            }),
     FS_KEY("selection.rate", selection.rate, "share of frames selected",
            [](const Config& c) { return UnitInterval(c.selection.rate); }),
@@ -330,16 +332,17 @@ const Key kKeys[] = {
     FS_KEY("learning.max_train_frames", learning.max_train_frames,
            "most frames in one training set (new and replay; bounds the trainer's memory)",
            [](const Config& c) { return IntRange(c.learning.max_train_frames, 10, 100000); }),
-    FS_KEY("learning.seed", learning.seed,
-           "seed of the replay draws and the trainer (reproducible retrains); 0: from the clock",
-           [](const Config& c) -> std::string { return c.learning.seed >= 0 ? "" : "must be >= 0"; }),
+    FS_KEY(
+        "learning.seed", learning.seed,
+        "seed of the replay draws and the trainer (reproducible retrains); 0: from the clock",
+        [](const Config& c) -> std::string { return c.learning.seed >= 0 ? "" : "must be >= 0"; }),
     FS_KEY("learning.idle.no_frames_s", learning.idle.no_frames_s,
            "parked: no camera frame for this long",
            [](const Config& c) { return IntRange(c.learning.idle.no_frames_s, 1, 86400); }),
     FS_KEY("learning.idle.on_source_end", learning.idle.on_source_end,
            "a file source that has ended (camera.at_end = \"idle\") counts as parked", nullptr),
     FS_KEY("learning.idle.max_load", learning.idle.max_load,
-           "1-minute load average (/proc/loadavg) must be below this",
+           "1-minute load average (as in /proc/loadavg) must be below this",
            [](const Config& c) { return Positive(c.learning.idle.max_load); }),
     FS_KEY("learning.idle.require_mains", learning.idle.require_mains,
            "retrain only on mains power (/sys/class/power_supply)", nullptr),

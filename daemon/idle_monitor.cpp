@@ -1,6 +1,7 @@
 #include "idle_monitor.h"
 
 #include <dirent.h>
+#include <sys/sysinfo.h>
 
 #include <cstdio>
 #include <ctime>
@@ -63,6 +64,11 @@ bool IdleMonitor::Update(const IdleSample& s) {
 }
 
 std::optional<double> ReadLoadAverage(const std::string& path) {
+  if (path.empty()) {
+    struct sysinfo info {};
+    if (::sysinfo(&info) != 0) return std::nullopt;
+    return static_cast<double>(info.loads[0]) / static_cast<double>(1 << SI_LOAD_SHIFT);
+  }
   std::ifstream in(path);
   double load = 0;
   if (!(in >> load)) return std::nullopt;

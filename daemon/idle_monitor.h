@@ -3,7 +3,7 @@
 // min_duration_s:
 //   parked     no camera frame for no_frames_s, or (on_source_end) a file
 //              source that has ended and idles (camera.at_end = "idle")
-//   load       the 1-minute load average (/proc/loadavg) below max_load
+//   load       the 1-minute load average (sysinfo(2)) below max_load
 //   mains      (require_mains) on mains power: a power supply of type
 //              "Mains" or "USB" online. A box that reports no supply at all
 //              (most edge boxes on vehicle DC) counts as mains; one that
@@ -53,8 +53,10 @@ class IdleMonitor {
   std::string reason_ = "not sampled yet";
 };
 
-// The first field of /proc/loadavg; nullopt when unreadable.
-std::optional<double> ReadLoadAverage(const std::string& path = "/proc/loadavg");
+// The 1-minute load average: from sysinfo(2) when `path` is empty (the
+// unit's ProcSubset=pid hides /proc/loadavg), else the first field of the
+// file at `path` (a file laid out as /proc/loadavg); nullopt when unreadable.
+std::optional<double> ReadLoadAverage(const std::string& path = "");
 // See the header comment; `dir` is /sys/class/power_supply.
 std::optional<bool> ReadMainsPower(const std::string& dir = "/sys/class/power_supply");
 // Minutes since local midnight (localtime_r, so TZ applies).

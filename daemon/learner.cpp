@@ -560,11 +560,12 @@ Status Learner::FinishRetrain(int exit_code) {
       if (!b.ok()) return b.status();
       backbone_.emplace(std::move(b).value());
     }
-    auto r = learning::Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
-                      static_cast<float>(options_.learning.score_threshold), [this] {
-                        Beat();
-                        return !stop_.load(std::memory_order_relaxed);
-                      });
+    auto r =
+        learning::Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
+                           static_cast<float>(options_.learning.score_threshold), [this] {
+                             Beat();
+                             return !stop_.load(std::memory_order_relaxed);
+                           });
     if (!r.ok()) {
       if (r.status().code() == Code::kUnavailable) return Status::Ok();  // stopping
       return r.status();

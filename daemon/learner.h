@@ -71,7 +71,7 @@ class Learner {
     std::function<std::uint64_t()> labels_in_flight;
     // Swaps the model the valuation thread runs (nullptr: none).
     std::function<void(std::shared_ptr<const DetectorModel>)> install;
-    std::string loadavg_path = "/proc/loadavg";
+    std::string loadavg_path;  // empty: sysinfo(2); tests give a file
     std::string power_supply_dir = "/sys/class/power_supply";
   };
 

@@ -109,6 +109,7 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
   jpegs_.resize(buffers);
   for (std::uint32_t i = 0; i < buffers; ++i) free_jpegs_.push_back(i);
   pending_slots_.resize(pool_.size());
+  slot_detections_.resize(pool_.size());
   held_.resize(selector_->max_held() + 1);
   held_capacity_ = held_.size();
   selection_ = config.selection;
@@ -367,7 +368,7 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
   last_segment_ = frame.segment;
 
   FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_));
-  Detect(frame);
+  Detect(slot);
   for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
   pending_slots_[(pending_head_ + pending_count_) % pending_slots_.size()] = slot;
   ++pending_count_;
@@ -388,7 +389,10 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
 
 // The head reads the map the backbone just made: one forward pass serves
 // the valuation and the detector.
-void Pipeline::Detect(const hal::Frame& frame) {
+void Pipeline::Detect(ipc::SlotIndex slot) {
+  const hal::Frame& frame = pool_[slot];
+  // A frame the head skips keeps the last count and has no change.
+  slot_detections_[slot] = {last_objects_, 0};
   if (detect_countdown_ > 0) {
     --detect_countdown_;
     return;
@@ -401,10 +405,19 @@ void Pipeline::Detect(const hal::Frame& frame) {
   learning::DecodeOptions options;
   options.score_threshold = static_cast<float>(config_.learning.score_threshold);
   const learning::FeatureMapView view{map.ptr<float>(), map.size[1], map.size[2], map.size[3]};
-  const auto boxes =
-      model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
+  auto boxes = model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
+  // Changes are counted within a segment: after a gap, loop or reopen the
+  // scene before is not the scene now.
+  const std::uint64_t segment = frame.segment + segment_bump_;
+  const int changes =
+      segment == previous_boxes_segment_ ? learning::ObjectChanges(previous_boxes_, boxes) : 0;
+  last_objects_ = static_cast<int>(boxes.size());
+  slot_detections_[slot] = {last_objects_, changes};
+  previous_boxes_ = std::move(boxes);  // at most DecodeOptions::max_detections
+  previous_boxes_segment_ = segment;
   counters_.frames_detected.fetch_add(1, std::memory_order_relaxed);
-  counters_.objects_detected.fetch_add(boxes.size(), std::memory_order_relaxed);
+  counters_.objects_detected.fetch_add(static_cast<std::uint64_t>(last_objects_),
+                                       std::memory_order_relaxed);
   counters_.detector_model_version.store(static_cast<std::uint64_t>(model->version),
                                          std::memory_order_relaxed);
 }
@@ -470,6 +483,8 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
   valuation::Candidate c{score.seq, score.value, score.stream_time,
                          frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
                          !score.degenerate && !paused};
+  c.objects = slot_detections_[slot].objects;
+  c.object_changes = slot_detections_[slot].changes;
   decisions_.clear();
   selector_->Offer(c, decisions_);
   bool decided = false;

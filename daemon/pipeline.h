@@ -136,7 +136,8 @@ class Pipeline {
 
   // Valuation-thread helpers.
   Status ValueFrame(ipc::SlotIndex slot);
-  void Detect(const hal::Frame& frame);
+  // Runs the head (when due) on the frame in `slot`; records what it saw.
+  void Detect(ipc::SlotIndex slot);
   Status Deliver(const valuation::FrameScore& score);
   Status Decide(const valuation::Decision& d, const valuation::FrameScore* score,
                 ipc::SlotIndex slot);
@@ -197,7 +198,18 @@ class Pipeline {
   // release exchange, so it sees the selector fully built.
   std::atomic<valuation::Selector*> next_selector_{nullptr};
   std::atomic<std::shared_ptr<const DetectorModel>> detector_;
-  std::uint64_t detect_countdown_ = 0;        // valuation thread
+  std::uint64_t detect_countdown_ = 0;  // valuation thread
+  // Valuation thread: per pool slot, the objects the head found in that
+  // frame and how many changed since the frame it ran on before (the
+  // event and density policies' input); the previous frame's boxes.
+  struct SlotDetections {
+    int objects = 0;
+    int changes = 0;
+  };
+  std::vector<SlotDetections> slot_detections_;
+  std::vector<learning::Box> previous_boxes_;
+  std::uint64_t previous_boxes_segment_ = ~std::uint64_t{0};  // none yet
+  int last_objects_ = 0;
   Eigen::MatrixXf detect_scratch_;            // valuation thread: the head's logits, reused
   std::atomic<bool> operator_paused_{false};  // relaxed: a flag read per frame, orders nothing
   std::atomic<bool> select_next_{false};      // relaxed: as above

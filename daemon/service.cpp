@@ -119,6 +119,14 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
     if (!learner.ok()) return learner.status();
     s->learner_ = std::move(learner).value();
   }
+  const std::string& policy = config.selection.policy;
+  if ((policy == "event" || policy == "density") &&
+      (!s->learner_ || s->learner_->StatusJson()["active_version"].is_null()))
+    Log(kWarning,
+        "selection.policy = \"%s\" ranks frames by the on-vehicle detector, and there is no "
+        "model yet (learning off, or no learning.head): every frame counts 0 objects until the "
+        "first retrain, so each block selects its earliest frames",
+        policy.c_str());
   auto control = ControlServer::Create(
       config.control.socket, [raw](const ipc::ControlRequest& r) { return raw->Handle(r); });
   if (!control.ok()) return control.status();

@@ -1,5 +1,5 @@
-// The four policies of VALUATION.md. The event and density baselines need the
-// on-vehicle detector and arrive with it (learning issue).
+// The policies of VALUATION.md. The event and density baselines rank by what
+// the on-vehicle detector saw (Candidate::objects, object_changes).
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -14,8 +14,12 @@ namespace {
 // With N = the phase length this is the paper's procedure exactly.
 class BlockTopK final : public Selector {
  public:
-  explicit BlockTopK(const config::SelectionConfig& c)
-      : rate_(c.rate),
+  // What a block's frames are ranked by.
+  enum class Rank { kValue, kObjects, kObjectChanges };
+
+  BlockTopK(const config::SelectionConfig& c, Rank rank)
+      : rank_(rank),
+        rate_(c.rate),
         block_(static_cast<std::size_t>(c.block_frames)),
         k_(static_cast<std::size_t>(
             std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
@@ -29,13 +33,13 @@ class BlockTopK final : public Selector {
     if (!c.eligible || k_ == 0) {
       out.push_back({c.seq, false});
     } else if (heap_.size() < k_) {
-      heap_.push_back(c);
+      heap_.push_back(Ranked(c));
       std::push_heap(heap_.begin(), heap_.end(), Better);
-    } else if (Better(c, heap_.front())) {
+    } else if (Better(Ranked(c), heap_.front())) {
       // Better than the worst kept frame: that one is out, for good.
       std::pop_heap(heap_.begin(), heap_.end(), Better);
       out.push_back({heap_.back().seq, false});
-      heap_.back() = c;
+      heap_.back() = Ranked(c);
       std::push_heap(heap_.begin(), heap_.end(), Better);
     } else {
       out.push_back({c.seq, false});
@@ -48,6 +52,15 @@ class BlockTopK final : public Selector {
   Budget& budget() override { return budget_; }
 
  private:
+  // The candidate with `value` replaced by what this policy ranks by (the
+  // selection itself never reads the value after ranking).
+  Candidate Ranked(const Candidate& c) const {
+    Candidate r = c;
+    if (rank_ == Rank::kObjects) r.value = c.objects;
+    if (rank_ == Rank::kObjectChanges) r.value = c.object_changes;
+    return r;
+  }
+
   // Used as the heap's "less": the heap's front (its largest element) is then
   // the worst kept candidate. Ties go to the earlier frame, so results do not
   // depend on heap internals.
@@ -72,6 +85,7 @@ class BlockTopK final : public Selector {
     in_block_ = 0;
   }
 
+  Rank rank_;
   double rate_;
   std::size_t block_, k_;
   std::size_t in_block_ = 0;
@@ -182,7 +196,12 @@ class Periodic final : public Selector {
 
 Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c) {
   if (!(c.rate > 0 && c.rate <= 1)) return InvalidArgument("selection.rate: must be in (0, 1]");
-  if (c.policy == "block-topk") return std::unique_ptr<Selector>(new BlockTopK(c));
+  if (c.policy == "block-topk")
+    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kValue));
+  if (c.policy == "density")
+    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjects));
+  if (c.policy == "event")
+    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjectChanges));
   if (c.policy == "threshold") return std::unique_ptr<Selector>(new Threshold(c));
   if (c.policy == "random") return std::unique_ptr<Selector>(new RandomPolicy(c));
   if (c.policy == "periodic") return std::unique_ptr<Selector>(new Periodic(c));

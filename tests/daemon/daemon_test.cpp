@@ -278,8 +278,19 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   std::string log = dir.path() + "/log.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
   EXPECT_TRUE(WaitForLog(log, "selection paused", std::chrono::seconds(40))) << Slurp(log);
-  EXPECT_NE(Slurp(log).find("No space left on device"), std::string::npos) << Slurp(log);
-  std::size_t rows_when_full = RowsIn(store_dir);
+  // Whichever write meets the full disk first: a JPEG (ENOSPC) or the row
+  // after it (SQLite's "database or disk is full"); which one depends on how
+  // many frames fit, so on the pace the machine kept.
+  const std::string when_full = Slurp(log);
+  EXPECT_TRUE(when_full.find("No space left on device") != std::string::npos ||
+              when_full.find("database or disk is full") != std::string::npos)
+      << when_full;
+  // Counted read-only: opening the store would reconcile, which writes.
+  auto rows_in = [&] {
+    return static_cast<std::size_t>(std::stoul(framescope::testing::QueryText(
+        store_dir + "/framescope.db", "SELECT count(*) FROM frames")));
+  };
+  std::size_t rows_when_full = rows_in();
   EXPECT_GT(rows_when_full, 5u);
   ASSERT_EQ(std::system(("mount -o remount,size=96m " + store_dir).c_str()), 0);
   EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(10))) << Slurp(log);
@@ -288,7 +299,8 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);
   std::string text = Slurp(log);
   EXPECT_EQ(Count(text, "selection paused"), 1u) << "logged once per episode";
-  EXPECT_GT(RowsIn(store_dir), rows_when_full) << "selection resumed";
+  EXPECT_GT(rows_in(), rows_when_full) << "selection resumed";
+  EXPECT_EQ(RowsIn(store_dir), rows_in()) << "the store opens and reconciles to the same rows";
   EXPECT_EQ(IntegrityCheck(store_dir + "/framescope.db"), "ok");
   std::system(("umount " + store_dir).c_str());
 }

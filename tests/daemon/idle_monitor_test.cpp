@@ -146,7 +146,11 @@ TEST(IdleReadings, LoadAverageFile) {
   Write(dir.path() + "/loadavg", "0.42 0.30 0.20 1/123 4567\n");
   EXPECT_DOUBLE_EQ(*framescope::daemon::ReadLoadAverage(dir.path() + "/loadavg"), 0.42);
   EXPECT_FALSE(framescope::daemon::ReadLoadAverage(dir.path() + "/missing"));
-  EXPECT_GT(*framescope::daemon::ReadLoadAverage(), -1.0);  // this machine's
+  // This machine's, from sysinfo(2): the same figure as /proc/loadavg.
+  const double mine = *framescope::daemon::ReadLoadAverage();
+  const double proc = *framescope::daemon::ReadLoadAverage("/proc/loadavg");
+  EXPECT_GE(mine, 0.0);
+  EXPECT_NEAR(mine, proc, 0.5);
 }
 
 TEST(IdleReadings, PowerSupplyDirectory) {

@@ -310,7 +310,15 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   }
   // Exit codes scripts rely on.
   EXPECT_EQ(Ctl("flush"), 4) << "no oracle configured: not available";
-  EXPECT_EQ(Ctl("model list"), 4);
+  // The learning thread: no model yet, and nothing to roll back to.
+  const auto models = CtlJson("model list");
+  EXPECT_TRUE(models["active"].is_null()) << models.dump();
+  EXPECT_TRUE(models["versions"].empty()) << models.dump();
+  EXPECT_EQ(Ctl("model rollback 5", &human), 1) << human;
+  EXPECT_EQ(Ctl("model rollback five"), 2);
+  EXPECT_EQ(Ctl("model rollback"), 2);
+  EXPECT_EQ(Ctl("retrain", &human), 0) << human;
+  EXPECT_TRUE(CtlJson("status")["model"]["active_version"].is_null());
   EXPECT_EQ(Ctl("frobnicate"), 2);
   EXPECT_EQ(Ctl("pause", &human), 0) << human;
   EXPECT_TRUE(CtlJson("status")["selection"]["paused_by_operator"].get<bool>());

@@ -78,4 +78,20 @@ TEST(AveragePrecision, NoDetectionsIsZero) {
 }
 
 }  // namespace
+TEST(ObjectChanges, CountsWhatAppearedAndDisappeared) {
+  const std::vector<Box> before = {
+      {0, 1, 0, 0, 10, 10}, {0, 1, 20, 0, 30, 10}, {2, 1, 50, 50, 90, 80}};
+  EXPECT_EQ(ObjectChanges(before, before), 0);
+  // The first person moved a little (IoU 0.67 >= 0.5), the second left, the
+  // car is now a person at the same place (another class: one gone, one new).
+  const std::vector<Box> after = {{0, 1, 2, 0, 12, 10}, {0, 1, 50, 50, 90, 80}};
+  EXPECT_EQ(ObjectChanges(before, after), 3);
+  EXPECT_EQ(ObjectChanges({}, after), 2);
+  EXPECT_EQ(ObjectChanges(before, {}), 3);
+  // One to one: two boxes on one earlier box match once.
+  const std::vector<Box> one = {{0, 1, 0, 0, 10, 10}};
+  const std::vector<Box> two = {{0, 1, 0, 0, 10, 10}, {0, 1, 1, 0, 11, 10}};
+  EXPECT_EQ(ObjectChanges(one, two), 1);
+}
+
 }  // namespace framescope::learning

@@ -87,6 +87,38 @@ TEST(BlockTopK, ReproducesTheVtestCountOfTheIssue) {
   EXPECT_EQ(Count(Decide(**s, Random(795, 3))), 80u);  // 30 + 30 + ceil(19.5)
 }
 
+// The detector baselines rank a block by what the head saw, ignoring the
+// value, and select the same share as block-topk.
+TEST(DetectorBaselines, DensityTakesTheMostObjectsAndEventTheMostChanges) {
+  for (const char* policy : {"density", "event"}) {
+    auto c = Policy(policy, 0.2);
+    c.block_frames = 10;
+    auto s = MakeSelector(c);
+    ASSERT_TRUE(s.ok()) << policy;
+    std::map<std::uint64_t, bool> decided;
+    std::vector<Decision> out;
+    for (std::uint64_t i = 0; i < 20; ++i) {
+      Candidate cand{i, /*value=*/-static_cast<double>(i), std::chrono::milliseconds(100 * i), 0,
+                     true};
+      // Frames 3 and 14 are crowded; frames 6 and 17 are where people came and went.
+      cand.objects = i == 3 || i == 14 ? 9 : 2;
+      cand.object_changes = i == 6 || i == 17 ? 4 : (i == 3 || i == 14 ? 1 : 0);
+      (*s)->Offer(cand, out);
+    }
+    (*s)->Flush(out);
+    for (const auto& d : out) decided[d.seq] = d.selected;
+    ASSERT_EQ(decided.size(), 20u);
+    EXPECT_EQ(Count(decided), 4u) << policy;  // ceil(0.2 * 10) per block
+    const bool density = std::string(policy) == "density";
+    EXPECT_TRUE(decided[density ? 3 : 6]) << policy;
+    EXPECT_TRUE(decided[density ? 14 : 17]) << policy;
+    // The second pick of each block: density ties at 2 objects go to the
+    // earliest frame (0, 10); event's next is the crowded frame's change.
+    EXPECT_TRUE(decided[density ? 0 : 3]) << policy;
+    EXPECT_TRUE(decided[density ? 10 : 14]) << policy;
+  }
+}
+
 TEST(Selectors, IneligibleFramesAreNeverSelected) {
   for (const char* name : {"block-topk", "threshold", "random", "periodic"}) {
     auto s = MakeSelector(Policy(name, 1.0));

@@ -2,6 +2,12 @@
 // budget"). Every policy, FrameScope's and the baselines', sits behind one
 // interface, so the daemon can run any of them and the evaluation can compare.
 //
+// Policies: block-topk (by value), threshold, random, periodic, and the
+// detector baselines: density (block-topk by object count) and event
+// (block-topk by objects appeared or disappeared). The baselines select the
+// same ceil(rate * N) frames a block as block-topk, so every policy is
+// compared at the same rate.
+//
 // Protocol: Offer() each final frame in order; every offered frame receives
 // exactly one Decision, now or later (block-topk decides a block's winners at
 // the block's end). Flush() decides everything still held.
@@ -33,6 +39,12 @@ struct Candidate {
   std::chrono::nanoseconds stream_time{0};
   std::uint64_t jpeg_bytes = 0;  // 0 when not known (offline scoring of features)
   bool eligible = true;          // false for degenerate frames: never selected
+  // The on-vehicle detector's view (the event and density baselines): the
+  // objects it found in this frame, and how many appeared or disappeared
+  // since the frame it ran on before (learning::ObjectChanges). 0 when it
+  // did not run.
+  int objects = 0;
+  int object_changes = 0;
 };
 
 struct Decision {
