@@ -45,19 +45,46 @@ Result<ImageSize> JpegSize(std::span<const std::uint8_t> b) {
 Result<ImageSize> JpegFileSize(const std::string& path) {
   UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (!fd.valid()) return NotFound("cannot open '" + path + "': " + std::strerror(errno));
-  std::vector<std::uint8_t> head(256 * 1024);
-  std::size_t got = 0;
-  while (got < head.size()) {
-    const ssize_t n = ::read(fd.get(), head.data() + got, head.size() - got);
-    if (n < 0 && errno == EINTR) continue;
+  // Walks the markers with small reads, skipping segment bodies (an EXIF
+  // thumbnail can be 64 KiB): a few hundred bytes read per file, however
+  // large the JPEG, for the thousands a training set names.
+  std::vector<std::uint8_t> head;
+  std::uint8_t buf[16];
+  off_t at = 0;
+  for (int markers = 0; markers < 256; ++markers) {
+    const ssize_t n = ::pread(fd.get(), buf, sizeof buf, at);
     if (n < 0) return NotFound("cannot read '" + path + "': " + std::strerror(errno));
-    if (n == 0) break;
-    got += static_cast<std::size_t>(n);
+    if (at == 0) {
+      if (n < 4 || buf[0] != 0xFF || buf[1] != 0xD8)
+        return Corrupt(path + ": not a JPEG (no SOI marker)");
+      at = 2;
+      continue;
+    }
+    if (n < 4) break;
+    if (buf[0] != 0xFF) return Corrupt(path + ": JPEG: no marker at byte " + std::to_string(at));
+    const std::uint8_t m = buf[1];
+    if (m == 0xFF) {  // fill byte
+      ++at;
+      continue;
+    }
+    if (m == 0xD9 || m == 0xDA) break;
+    if ((m >= 0xD0 && m <= 0xD7) || m == 0x01) {
+      at += 2;
+      continue;
+    }
+    if (m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC) {
+      // The frame header: SOI, then this segment, parsed by JpegSize.
+      head = {0xFF, 0xD8};
+      head.insert(head.end(), buf, buf + n);
+      auto s = JpegSize(head);
+      if (!s.ok()) return Corrupt(path + ": " + s.status().message());
+      return s;
+    }
+    const off_t len = (static_cast<off_t>(buf[2]) << 8) | buf[3];
+    if (len < 2) return Corrupt(path + ": JPEG: segment length " + std::to_string(len));
+    at += 2 + len;
   }
-  head.resize(got);
-  auto s = JpegSize(head);
-  if (!s.ok()) return Corrupt(path + ": " + s.status().message());
-  return s;
+  return Corrupt(path + ": JPEG: no frame header (SOF) before the scan or the end of the data");
 }
 
 }  // namespace framescope

@@ -585,7 +585,7 @@ Status Learner::FinishRetrain(int exit_code) {
   rec.phase = job.phase;
   rec.dir = "models/" + name;
   rec.last_upload_id = job.last_upload_id;
-  rec.train_frames = job.new_frames + job.replay_frames;
+  rec.train_frames = job.new_frames;  // the schema's meaning: new frames only
   rec.replay_frames = job.replay_frames;
   rec.validation_frames = job.validation_frames;
   const double margin = options_.learning.max_regression;
@@ -661,8 +661,8 @@ Status Learner::FinishRetrain(int exit_code) {
             {"FRAMESCOPE_PHASE", phase},
             {"FRAMESCOPE_MAP50", Fixed3(rec.map50)},
             {"FRAMESCOPE_ACTIVE_MAP50", Fixed3(rec.parent_map50)}},
-           "model v%s of phase %s promoted (%s), replacing %s; %lld training frames (%lld "
-           "replayed), %d validation frames",
+           "model v%s of phase %s promoted (%s), replacing %s; trained on %lld new and %lld "
+           "replayed frames, judged on %d validation frames",
            v.c_str(), phase.c_str(), decision.c_str(),
            previous ? ("v" + std::to_string(previous)).c_str() : "none",
            static_cast<long long>(rec.train_frames), static_cast<long long>(rec.replay_frames),

@@ -34,7 +34,8 @@ using framescope::daemon::DetectorModel;
 using framescope::daemon::Learner;
 
 constexpr const char* kTrainer = R"(#!/bin/sh
-# A trainer of one's own (docs/learning.md): 30 steps of 0.1 s.
+# A trainer of one's own (docs/learning.md): 60 steps of 0.1 s, long enough
+# for an idle window to close in the middle even on a busy machine.
 echo "$*" >> "$(dirname "$0")/calls"
 out=""
 while [ $# -gt 0 ]; do [ "$1" = "--out" ] && out="$2"; shift; done
@@ -42,12 +43,12 @@ while [ $# -gt 0 ]; do [ "$1" = "--out" ] && out="$2"; shift; done
 step=0
 if [ -f "$out/checkpoint" ]; then step=$(cat "$out/checkpoint"); echo "resumed step=$step"; fi
 trap 'echo $step > "$out/checkpoint"; echo "stopped step=$step"; exit 75' TERM
-while [ $step -lt 30 ]; do
-  step=$((step + 1)); echo "progress step=$step steps=30"; sleep 0.1
+while [ $step -lt 60 ]; do
+  step=$((step + 1)); echo "progress step=$step steps=60"; sleep 0.1
 done
 cp "$(dirname "$0")/head.json" "$out/head.json"
 echo '{"steps": 30}' > "$out/train.json"
-echo "done steps=30"
+echo "done steps=60"
 )";
 
 class LearnerTest : public ::testing::Test {
@@ -179,7 +180,7 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
       << State();
   const int paused_at = std::stoi(Slurp(Path("store/models/training/checkpoint")));
   EXPECT_GT(paused_at, 0);
-  EXPECT_LT(paused_at, 30);
+  EXPECT_LT(paused_at, 60);
   EXPECT_TRUE(Installed().empty());
   // Parked again: it resumes from the checkpoint and finishes.
   ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 60s))

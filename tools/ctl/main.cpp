@@ -128,7 +128,7 @@ std::string Ap(const Json& v) {
 }
 
 void PrintModels(const Json& r) {
-  std::printf("%-8s %-10s %-6s %-7s %-8s %-7s %-8s %s\n", "VERSION", "STATE", "PHASE", "FRAMES",
+  std::printf("%-8s %-10s %-6s %-7s %-8s %-7s %-8s %s\n", "VERSION", "STATE", "PHASE", "NEW",
               "REPLAYED", "MAP50", "PREVIOUS", "NOTE");
   for (const auto& v : r["versions"])
     std::printf("%-8lld %-10s %-6lld %-7lld %-8lld %-7s %-8s %s\n", v.value("version", 0LL),

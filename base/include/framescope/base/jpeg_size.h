@@ -19,7 +19,8 @@ struct ImageSize {
 // kCorrupt (naming what is wrong) when `bytes` is not a JPEG or its header
 // ends before a frame header.
 Result<ImageSize> JpegSize(std::span<const std::uint8_t> bytes);
-// Reads at most the first 256 KiB of `path`; kNotFound when it cannot be opened.
+// The same from a file, reading only the segment headers up to the frame
+// header; kNotFound when it cannot be opened or read.
 Result<ImageSize> JpegFileSize(const std::string& path);
 
 }  // namespace framescope
