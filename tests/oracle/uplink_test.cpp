@@ -249,7 +249,11 @@ class UplinkTest : public ::testing::Test {
     EXPECT_EQ(Q("SELECT count(*) FROM frames"), std::to_string(expected_.size()));
   }
 
-  bool AllDone() { return Count("pending") == 0 && Count("uploading") == 0; }
+  // One query: two would race a batch going from 'uploading' back to
+  // 'pending' (a refused batch retried one by one) between them.
+  bool AllDone() {
+    return Q("SELECT count(*) FROM frames WHERE state IN ('pending', 'uploading')") == "0";
+  }
 
   TestPki pki_;
   TempDir dir_;
