@@ -18,6 +18,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "../support/net.h"
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
@@ -28,6 +29,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using framescope::testing::Eventually;
+using framescope::testing::FreePort;
 using framescope::testing::QueryText;
 using framescope::testing::Slurp;
 using framescope::testing::TempDir;
@@ -46,18 +48,6 @@ const char* const kNames[] = {"original", "dusk", "fog"};
 // How much AP@50 on the first condition a promoted head may lose against
 // the head it replaced (docs/learning.md, "What the loop keeps").
 constexpr double kForgettingMargin = 0.10;
-
-int FreePort() {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
 
 // stdout of a command (framescopectl), and its exit code.
 std::string RunCommand(const std::string& command, int* rc = nullptr) {

@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "../support/net.h"
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
@@ -25,6 +26,7 @@ namespace {
 
 using namespace std::chrono_literals;
 using framescope::testing::Eventually;
+using framescope::testing::FreePort;
 using framescope::testing::QueryText;
 using framescope::testing::Slurp;
 using framescope::testing::TempDir;
@@ -35,18 +37,6 @@ namespace fs = std::filesystem;
 
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
-
-int FreePort() {
-  int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
 
 class OracleE2E : public ::testing::Test {
  protected:

@@ -1,4 +1,4 @@
-add_executable(framescope-eval main.cpp score_command.cpp profile_command.cpp bootstrap_command.cpp
+add_executable(framescope-eval main.cpp score_command.cpp profile_command.cpp bootstrap_command.cpp footage.cpp
   progress.cpp)
 target_link_libraries(framescope-eval PRIVATE framescope_valuation framescope_hal framescope_config
   framescope_learning framescope_oracle opencv_imgcodecs framescope_warnings)

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "footage.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
 #include "framescope/hal/source.h"
@@ -128,21 +129,11 @@ int BootstrapCommand(int argc, char** argv) {
     return Fail(InvalidArgument(std::string("bootstrap: give --out and exactly one of --video or "
                                             "--images\n") +
                                 kUsage));
-  if (models_dir.empty()) {
-    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
-    models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
-  }
-  config::Config cfg;
-  if (!config_path.empty()) {
-    auto loaded = config::LoadFile(config_path);
-    if (!loaded.ok()) return Fail(loaded.status());
-    cfg = *loaded;
-  }
-  cfg.camera.source = video.empty() ? "images:" + images : "file:" + video;
-  cfg.camera.pace = "max";
-  cfg.camera.at_end = "exit";
-  auto source = hal::OpenSource(cfg.camera);
-  if (!source.ok()) return Fail(source.status());
+  auto footage = OpenFootage(video, images, config_path, models_dir);
+  if (!footage.ok()) return Fail(footage.status());
+  const config::Config& cfg = footage->config;
+  models_dir = footage->models_dir;
+  auto& source = footage->source;
   oracle::DetectorOptions d;
   d.model_path = models_dir + "/centernet.onnx";
   auto detector = oracle::Detector::Load(d);
@@ -161,7 +152,7 @@ int BootstrapCommand(int argc, char** argv) {
   std::vector<std::uint8_t> jpeg;
   char name[32];
   while (entries.size() < static_cast<std::size_t>(max_frames)) {
-    Status s = (*source)->Read(frame);
+    Status s = source->Read(frame);
     if (s.code() == Code::kEndOfStream) break;
     if (s.code() == Code::kCorrupt) continue;
     if (!s.ok()) return Fail(s);

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "footage.h"
 #include "framescope/config/config.h"
 #include "framescope/hal/source.h"
 #include "framescope/valuation/backbone.h"
@@ -66,21 +67,11 @@ int ProfileCommand(int argc, char** argv) {
   if (video.empty() == images.empty() || out.empty())
     return Fail(InvalidArgument(
         "profile build: give --out and exactly one of --video PATH or --images DIR"));
-  if (models_dir.empty()) {
-    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
-    models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
-  }
-  config::Config cfg;
-  if (!config_path.empty()) {
-    auto loaded = config::LoadFile(config_path);
-    if (!loaded.ok()) return Fail(loaded.status());
-    cfg = *loaded;
-  }
-  cfg.camera.source = video.empty() ? "images:" + images : "file:" + video;
-  cfg.camera.pace = "max";
-  cfg.camera.at_end = "exit";
-  auto source = hal::OpenSource(cfg.camera);
-  if (!source.ok()) return Fail(source.status());
+  auto footage = OpenFootage(video, images, config_path, models_dir);
+  if (!footage.ok()) return Fail(footage.status());
+  const config::Config& cfg = footage->config;
+  models_dir = footage->models_dir;
+  auto& source = footage->source;
   auto backbone = valuation::Backbone::Load(cfg.valuation.backbone, models_dir);
   if (!backbone.ok()) return Fail(backbone.status());
 
@@ -93,7 +84,7 @@ int ProfileCommand(int argc, char** argv) {
   Progress progress;
   std::uint64_t seen = 0, degenerate = 0;
   while (true) {
-    Status s = (*source)->Read(frame);
+    Status s = source->Read(frame);
     if (s.code() == Code::kEndOfStream) break;
     if (s.code() == Code::kCorrupt) continue;
     if (!s.ok()) return Fail(s);
@@ -113,7 +104,7 @@ int ProfileCommand(int argc, char** argv) {
       std::uniform_int_distribution<std::uint64_t> pick(0, seen - 1);
       if (auto j = pick(rng); j < n) sample[j] = feature;
     }
-    const std::uint64_t expected = (*source)->frames_expected();
+    const std::uint64_t expected = source->frames_expected();
     progress.Update(seen,
                     expected ? static_cast<double>(seen) / static_cast<double>(expected) : -1);
   }
