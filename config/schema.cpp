@@ -136,11 +136,12 @@ const Key kKeys[] = {
              return OneOf(c.valuation.dynamics, {"paper", "value"});
            }),
     FS_KEY("valuation.kappa", valuation.kappa,
-           "\"auto\" (running mean(MMD) / mean(TNTK)) or a fixed number > 0",
+           "\"auto\" (running mean(MMD) / mean(TNTK)) or a fixed number >= 0 (0: FL-MMD alone)",
            [](const Config& c) -> std::string {
-             return !c.valuation.kappa || Positive(*c.valuation.kappa).empty()
+             return !c.valuation.kappa ||
+                            (std::isfinite(*c.valuation.kappa) && *c.valuation.kappa >= 0)
                         ? ""
-                        : "must be \"auto\" or a number > 0";
+                        : "must be \"auto\" or a number >= 0";
            }),
     FS_KEY("valuation.kappa_ewma_alpha", valuation.kappa_ewma_alpha,
            "smoothing of the running means behind kappa = \"auto\"",

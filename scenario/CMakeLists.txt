@@ -1,2 +1,2 @@
-framescope_module(scenario SOURCES transform.cpp DEPS framescope_base opencv_core)
-target_link_libraries(framescope_scenario PRIVATE opencv_imgproc opencv_imgcodecs)
+framescope_module(scenario SOURCES transform.cpp scenario.cpp DEPS framescope_base framescope_config opencv_core)
+target_link_libraries(framescope_scenario PRIVATE opencv_imgproc opencv_imgcodecs PkgConfig::TOMLPP)

@@ -44,7 +44,9 @@ Result<Transform> Transform::Parse(const std::string& text) {
     };
     const std::size_t colon = step.find(':');
     if (colon == std::string::npos)
-      return fail("expected name:value, with name gain, gamma, noise, haze, blur, jpeg or tint");
+      return fail(
+          "expected name:value, with name gain, gamma, noise, haze, blur, jpeg, tint, rain, crop "
+          "or flip");
     const std::string name = step.substr(0, colon), arg = step.substr(colon + 1);
     Step s{};
     double v = 0;
@@ -55,6 +57,20 @@ Result<Transform> Transform::Parse(const std::string& text) {
         if (!Number(parts[c], s.value[c]) || s.value[c] < 0)
           return fail("tint gains must be numbers >= 0");
       s.kind = Kind::kTint;
+    } else if (name == "crop") {
+      const auto parts = Split(arg, '/');
+      if (parts.size() != 4) return fail("crop needs X/Y/W/H as fractions, e.g. crop:0.5/0/0.5/1");
+      for (int c = 0; c < 4; ++c)
+        if (!Number(parts[c], s.value[c]) || s.value[c] < 0 || s.value[c] > 1)
+          return fail("crop fractions must be in [0, 1]");
+      if (s.value[2] <= 0 || s.value[3] <= 0 || s.value[0] + s.value[2] > 1 + 1e-9 ||
+          s.value[1] + s.value[3] > 1 + 1e-9)
+        return fail("crop region must be inside the frame and not empty (X + W <= 1, Y + H <= 1)");
+      s.kind = Kind::kCrop;
+    } else if (name == "flip") {
+      if (arg != "h" && arg != "v") return fail("flip needs h (left-right) or v (top-bottom)");
+      s.kind = Kind::kFlip;
+      s.value[0] = arg == "h" ? 1 : 0;
     } else if (!Number(arg, v)) {
       return fail(name + " needs a number");
     } else if (name == "gain" || name == "gamma") {
@@ -66,14 +82,17 @@ Result<Transform> Transform::Parse(const std::string& text) {
     } else if (name == "haze") {
       if (v < 0 || v > 1) return fail("haze needs an amount in [0, 1]");
       s.kind = Kind::kHaze;
+    } else if (name == "rain") {
+      if (v < 0 || v > 100) return fail("rain needs a density in [0, 100] streaks per 10,000 px");
+      s.kind = Kind::kRain;
     } else if (name == "jpeg") {
       if (v < 1 || v > 100 || v != std::floor(v)) return fail("jpeg needs a quality 1..100");
       s.kind = Kind::kJpeg;
     } else {
       return fail("unknown step '" + name +
-                  "' (known: gain, gamma, noise, haze, blur, jpeg, tint)");
+                  "' (known: gain, gamma, noise, haze, blur, jpeg, tint, rain, crop, flip)");
     }
-    if (s.kind != Kind::kTint) s.value[0] = v;
+    if (s.kind != Kind::kTint && s.kind != Kind::kCrop && s.kind != Kind::kFlip) s.value[0] = v;
     t.steps_.push_back(s);
   }
   return t;
@@ -127,6 +146,38 @@ Status Transform::Apply(cv::Mat& bgr, std::mt19937_64& rng) const {
         cv::multiply(bgr, cv::Scalar(s.value[0], s.value[1], s.value[2]), bgr);
         break;
       }
+      case Kind::kRain: {
+        // Streaks are drawn on a black layer and added, so they brighten
+        // what is under them (and saturate) rather than paint it over.
+        const double area = static_cast<double>(bgr.rows) * bgr.cols;
+        const auto streaks = static_cast<long>(std::lround(s.value[0] * area / 10000));
+        if (streaks == 0) break;
+        cv::Mat layer(bgr.size(), CV_8UC3, cv::Scalar::all(0));
+        std::uniform_int_distribution<int> x(0, bgr.cols - 1), y(0, bgr.rows - 1), len(8, 20);
+        const double slant = std::tan(15.0 * CV_PI / 180);
+        for (long i = 0; i < streaks; ++i) {
+          const cv::Point a(x(rng), y(rng));
+          const int l = len(rng);
+          const cv::Point b(a.x + static_cast<int>(std::lround(l * slant)), a.y + l);
+          cv::line(layer, a, b, cv::Scalar::all(70), 1, cv::LINE_8);
+        }
+        cv::add(bgr, layer, bgr);
+        break;
+      }
+      case Kind::kCrop: {
+        const int x0 = static_cast<int>(std::lround(s.value[0] * bgr.cols));
+        const int y0 = static_cast<int>(std::lround(s.value[1] * bgr.rows));
+        const int w = std::max(1, std::min(bgr.cols - x0, static_cast<int>(std::lround(
+                                                              s.value[2] * bgr.cols))));
+        const int h = std::max(1, std::min(bgr.rows - y0, static_cast<int>(std::lround(
+                                                              s.value[3] * bgr.rows))));
+        if (x0 >= bgr.cols || y0 >= bgr.rows) return InvalidArgument("transform: empty crop");
+        bgr = bgr(cv::Rect(x0, y0, w, h)).clone();
+        break;
+      }
+      case Kind::kFlip:
+        cv::flip(bgr, bgr, s.value[0] == 1 ? 1 : 0);
+        break;
     }
   }
   return Status::Ok();

@@ -94,7 +94,10 @@ TEST(Config, KappaIsAutoOrAPositiveNumber) {
   auto n = Load("[valuation]\nkappa = 2\n");
   ASSERT_TRUE(n.ok());
   EXPECT_DOUBLE_EQ(*n->valuation.kappa, 2.0);
-  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n").find("must be \"auto\" or a number > 0"),
+  auto zero = Load("[valuation]\nkappa = 0\n");  // FL-MMD alone (framescope:mmd-only)
+  ASSERT_TRUE(zero.ok());
+  EXPECT_EQ(*zero->valuation.kappa, 0.0);
+  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n").find("must be \"auto\" or a number >= 0"),
             std::string::npos);
   EXPECT_NE(ErrorOf("[valuation]\nkappa = \"big\"\n").find("expected \"auto\" or a number"),
             std::string::npos);

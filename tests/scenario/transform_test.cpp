@@ -64,6 +64,40 @@ TEST(Transform, BlurAndJpegChangeDetailOnly) {
   EXPECT_EQ(q.size(), noisy.size());
 }
 
+TEST(Transform, CropAndFlipMoveThePixels) {
+  cv::Mat m(40, 100, CV_8UC3, cv::Scalar::all(0));
+  m(cv::Rect(50, 0, 50, 40)).setTo(cv::Scalar(255, 0, 0));  // right half blue
+  const cv::Mat right = Applied("crop:0.5/0/0.5/1", m.clone());
+  EXPECT_EQ(right.size(), cv::Size(50, 40));
+  EXPECT_EQ(right.at<cv::Vec3b>(20, 0), cv::Vec3b(255, 0, 0));
+  EXPECT_EQ(right.at<cv::Vec3b>(39, 49), cv::Vec3b(255, 0, 0));
+  const cv::Mat top_left = Applied("crop:0/0/0.25/0.5", m.clone());
+  EXPECT_EQ(top_left.size(), cv::Size(25, 20));
+  EXPECT_EQ(cv::countNonZero(top_left.reshape(1)), 0);
+  const cv::Mat mirrored = Applied("flip:h", m.clone());
+  EXPECT_EQ(mirrored.at<cv::Vec3b>(0, 0), cv::Vec3b(255, 0, 0));
+  EXPECT_EQ(mirrored.at<cv::Vec3b>(0, 99), cv::Vec3b(0, 0, 0));
+  cv::Mat rows(40, 100, CV_8UC3, cv::Scalar::all(0));
+  rows.row(0).setTo(cv::Scalar::all(9));
+  EXPECT_EQ(Applied("flip:v", rows).at<cv::Vec3b>(39, 5), cv::Vec3b(9, 9, 9));
+}
+
+TEST(Transform, RainAddsBrightStreaksAtItsDensity) {
+  const cv::Mat rained = Applied("rain:4", Grey(100), 3);
+  EXPECT_EQ(rained.size(), Grey(100).size());
+  // 4 streaks per 10,000 px on 4,800 px: 2 streaks of 8..20 px (+70 each, so
+  // 170 or, where they cross, 240); nothing gets darker.
+  const int bright = cv::countNonZero(rained.reshape(1) > 100) / 3;
+  EXPECT_GE(bright, 2 * 8);
+  EXPECT_LE(bright, 2 * 21);
+  double lo = 0, hi = 0;
+  cv::minMaxLoc(rained.reshape(1), &lo, &hi);
+  EXPECT_EQ(lo, 100);
+  EXPECT_GE(hi, 170);
+  EXPECT_EQ(cv::norm(rained, Applied("rain:4", Grey(100), 3), cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(Applied("rain:0", Grey(100)), Grey(100), cv::NORM_INF), 0);
+}
+
 TEST(Transform, ErrorsNameTheStep) {
   auto expect = [](const std::string& text, const std::string& part) {
     auto t = Transform::Parse(text);
@@ -77,6 +111,10 @@ TEST(Transform, ErrorsNameTheStep) {
   expect("jpeg:0", "jpeg needs a quality 1..100");
   expect("tint:1/1", "tint needs three gains");
   expect("blur", "expected name:value");
+  expect("crop:0.5/0/0.6/1", "crop region must be inside the frame");
+  expect("crop:0/0/1", "crop needs X/Y/W/H");
+  expect("flip:x", "flip needs h (left-right) or v (top-bottom)");
+  expect("rain:-1", "rain needs a density");
 }
 
 }  // namespace

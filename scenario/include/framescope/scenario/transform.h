@@ -11,8 +11,13 @@
 //   blur:S      Gaussian blur, sigma S pixels                      blur:1.5
 //   jpeg:Q      JPEG re-encode at quality Q (1..100)               jpeg:30
 //   tint:B/G/R  per-channel gains (OpenCV's BGR order)             tint:1.1/1/0.8
-// Results saturate to 0..255. Noise comes from the caller's generator, so
-// a chain applied with the same seed gives the same frames.
+//   rain:D      D bright streaks per 10,000 pixels, 1 px wide, 8 to
+//               20 px long, slanting 15 degrees, +70 grey levels     rain:4
+//   crop:X/Y/W/H  the region at X, Y of size W x H, each a fraction
+//               of the frame (the frame gets smaller)           crop:0.5/0/0.5/1
+//   flip:h|v    mirror left-right (h) or top-bottom (v)            flip:h
+// Results saturate to 0..255. Noise and rain come from the caller's
+// generator, so a chain applied with the same seed gives the same frames.
 // Thread-safety: a const Transform may be shared; Apply uses only its
 // arguments.
 #pragma once
@@ -38,10 +43,10 @@ class Transform {
   const std::string& text() const { return text_; }
 
  private:
-  enum class Kind { kGain, kGamma, kNoise, kHaze, kBlur, kJpeg, kTint };
+  enum class Kind { kGain, kGamma, kNoise, kHaze, kBlur, kJpeg, kTint, kRain, kCrop, kFlip };
   struct Step {
     Kind kind;
-    double value[3];
+    double value[4];
   };
   std::vector<Step> steps_;
   std::string text_;
