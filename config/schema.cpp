@@ -205,11 +205,13 @@ const Key kKeys[] = {
 
     // [selection]
     FS_KEY("selection.policy", selection.policy,
-           "\"block-topk\", \"threshold\", \"random\", \"periodic\", or the detector "
-           "baselines \"event\" and \"density\" (they need learning.enabled and a model)",
+           "\"block-topk\", \"threshold\", \"random\" (each frame with probability rate), "
+           "\"block-random\" (exactly block-topk's count a block, at random), \"periodic\", or "
+           "the detector baselines \"event\" and \"density\" (they need learning.enabled and a "
+           "model)",
            [](const Config& c) {
-             return OneOf(c.selection.policy,
-                          {"block-topk", "threshold", "random", "periodic", "event", "density"});
+             return OneOf(c.selection.policy, {"block-topk", "threshold", "random", "block-random",
+                                               "periodic", "event", "density"});
            }),
     FS_KEY("selection.rate", selection.rate, "share of frames selected",
            [](const Config& c) { return UnitInterval(c.selection.rate); }),

@@ -45,6 +45,26 @@ float Sigmoid(float z) {
 
 }  // namespace
 
+DetectionHead DetectionHead::FreshFromMaps(std::vector<int> classes,
+                                           std::span<const FeatureMapView> maps,
+                                           BackboneInfo backbone) {
+  const int channels = maps.empty() ? 0 : maps.front().channels;
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(channels), sq = Eigen::VectorXd::Zero(channels);
+  double cells = 0;
+  for (const auto& m : maps) {
+    const Eigen::Map<const Eigen::MatrixXf> f(m.data, static_cast<Eigen::Index>(m.cells()),
+                                              channels);
+    sum += f.cast<double>().colwise().sum().transpose();
+    sq += f.cast<double>().array().square().colwise().sum().matrix().transpose();
+    cells += static_cast<double>(m.cells());
+  }
+  const Eigen::VectorXd mean = sum / std::max(1.0, cells);
+  const Eigen::VectorXd var =
+      (sq / std::max(1.0, cells) - mean.array().square().matrix()).cwiseMax(0.0);
+  return Fresh(std::move(classes), mean.cast<float>(), var.cwiseSqrt().cast<float>(),
+               std::move(backbone));
+}
+
 DetectionHead DetectionHead::Fresh(std::vector<int> classes, const Eigen::VectorXf& mean,
                                    const Eigen::VectorXf& stddev, BackboneInfo backbone) {
   DetectionHead h;

@@ -24,9 +24,11 @@ std::optional<double> MeanAp(std::span<const std::vector<Box>> detections,
   return sum / n;
 }
 
-HeadScores Score(const std::vector<std::vector<Box>>& detections,
-                 const std::vector<std::vector<Box>>& truth, const std::vector<int>& phases,
-                 const std::vector<int>& classes) {
+}  // namespace
+
+HeadScores ScoreDetections(std::span<const std::vector<Box>> detections,
+                           std::span<const std::vector<Box>> truth, std::span<const int> phases,
+                           const std::vector<int>& classes) {
   HeadScores s;
   s.map50 = MeanAp(detections, truth, classes, &s.ap50);
   for (int p : std::set<int>(phases.begin(), phases.end())) {
@@ -40,8 +42,6 @@ HeadScores Score(const std::vector<std::vector<Box>>& detections,
   }
   return s;
 }
-
-}  // namespace
 
 nlohmann::json HeadScores::ToJson() const {
   nlohmann::json j;
@@ -81,8 +81,8 @@ Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
   }
   ValidationReport r;
   r.frames = static_cast<int>(truth.size());
-  r.candidate = Score(by_candidate, truth, phases, candidate.class_ids());
-  if (active) r.active = Score(by_active, truth, phases, candidate.class_ids());
+  r.candidate = ScoreDetections(by_candidate, truth, phases, candidate.class_ids());
+  if (active) r.active = ScoreDetections(by_active, truth, phases, candidate.class_ids());
   return r;
 }
 

@@ -368,7 +368,11 @@ Result<Method> ParseMethod(const std::string& text) {
 Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) const {
   config.selection.rate = rate;
   config.selection.seed = seed;
-  config.selection.policy = family == "framescope" ? "block-topk" : family;
+  // random as block-random: exactly the count every block policy selects,
+  // so that no method gets more labels by chance.
+  config.selection.policy = family == "framescope" ? "block-topk"
+                            : family == "random"   ? "block-random"
+                                                   : family;
   auto& v = config.valuation;
   if (variant == "value") v.dynamics = "value";
   if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only") v.dynamics = "paper";

@@ -98,6 +98,17 @@ Result<Transform> Transform::Parse(const std::string& text) {
   return t;
 }
 
+Transform Transform::Geometric() const {
+  Transform g;
+  const auto texts = Split(text_, ',');
+  for (std::size_t i = 0; i < steps_.size(); ++i) {
+    if (steps_[i].kind != Kind::kCrop && steps_[i].kind != Kind::kFlip) continue;
+    g.steps_.push_back(steps_[i]);
+    g.text_ += (g.text_.empty() ? "" : ",") + texts[i];
+  }
+  return g;
+}
+
 Status Transform::Apply(cv::Mat& bgr, std::mt19937_64& rng) const {
   if (bgr.type() != CV_8UC3) return InvalidArgument("transform: the frame is not 8-bit BGR");
   for (const Step& s : steps_) {

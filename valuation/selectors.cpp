@@ -15,10 +15,11 @@ namespace {
 class BlockTopK final : public Selector {
  public:
   // What a block's frames are ranked by.
-  enum class Rank { kValue, kObjects, kObjectChanges };
+  enum class Rank { kValue, kObjects, kObjectChanges, kRandom };
 
   BlockTopK(const config::SelectionConfig& c, Rank rank)
       : rank_(rank),
+        rng_(static_cast<std::uint64_t>(c.seed)),
         rate_(c.rate),
         block_(static_cast<std::size_t>(c.block_frames)),
         k_(static_cast<std::size_t>(
@@ -30,16 +31,17 @@ class BlockTopK final : public Selector {
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
     ++in_block_;
     last_time_ = c.stream_time;
+    const Candidate ranked = Ranked(c);
     if (!c.eligible || k_ == 0) {
       out.push_back({c.seq, false});
     } else if (heap_.size() < k_) {
-      heap_.push_back(Ranked(c));
+      heap_.push_back(ranked);
       std::push_heap(heap_.begin(), heap_.end(), Better);
-    } else if (Better(Ranked(c), heap_.front())) {
+    } else if (Better(ranked, heap_.front())) {
       // Better than the worst kept frame: that one is out, for good.
       std::pop_heap(heap_.begin(), heap_.end(), Better);
       out.push_back({heap_.back().seq, false});
-      heap_.back() = Ranked(c);
+      heap_.back() = ranked;
       std::push_heap(heap_.begin(), heap_.end(), Better);
     } else {
       out.push_back({c.seq, false});
@@ -53,11 +55,13 @@ class BlockTopK final : public Selector {
 
  private:
   // The candidate with `value` replaced by what this policy ranks by (the
-  // selection itself never reads the value after ranking).
-  Candidate Ranked(const Candidate& c) const {
+  // selection itself never reads the value after ranking). The random key
+  // is drawn for every offered frame: same stream and seed, same picks.
+  Candidate Ranked(const Candidate& c) {
     Candidate r = c;
     if (rank_ == Rank::kObjects) r.value = c.objects;
     if (rank_ == Rank::kObjectChanges) r.value = c.object_changes;
+    if (rank_ == Rank::kRandom) r.value = uniform_(rng_);
     return r;
   }
 
@@ -86,6 +90,8 @@ class BlockTopK final : public Selector {
   }
 
   Rank rank_;
+  std::mt19937_64 rng_;
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double rate_;
   std::size_t block_, k_;
   std::size_t in_block_ = 0;
@@ -200,6 +206,8 @@ Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c)
     return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kValue));
   if (c.policy == "density")
     return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjects));
+  if (c.policy == "block-random")
+    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kRandom));
   if (c.policy == "event")
     return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjectChanges));
   if (c.policy == "threshold") return std::unique_ptr<Selector>(new Threshold(c));

@@ -82,6 +82,18 @@ TEST(Transform, CropAndFlipMoveThePixels) {
   EXPECT_EQ(Applied("flip:v", rows).at<cv::Vec3b>(39, 5), cv::Vec3b(9, 9, 9));
 }
 
+TEST(Transform, GeometricKeepsOnlyCropAndFlip) {
+  const Transform t = Transform::Parse("gain:0.5,crop:0.5/0/0.5/1,noise:9,flip:h").value();
+  const Transform g = t.Geometric();
+  EXPECT_EQ(g.text(), "crop:0.5/0/0.5/1,flip:h");
+  cv::Mat m(40, 100, CV_8UC3, cv::Scalar::all(200));
+  std::mt19937_64 rng(1);
+  ASSERT_TRUE(g.Apply(m, rng).ok());
+  EXPECT_EQ(m.size(), cv::Size(50, 40));
+  EXPECT_EQ(m.at<cv::Vec3b>(3, 3), cv::Vec3b(200, 200, 200));  // no gain, no noise
+  EXPECT_TRUE(Transform::Parse("gain:2,noise:3").value().Geometric().identity());
+}
+
 TEST(Transform, RainAddsBrightStreaksAtItsDensity) {
   const cv::Mat rained = Applied("rain:4", Grey(100), 3);
   EXPECT_EQ(rained.size(), Grey(100).size());

@@ -120,7 +120,7 @@ TEST(DetectorBaselines, DensityTakesTheMostObjectsAndEventTheMostChanges) {
 }
 
 TEST(Selectors, IneligibleFramesAreNeverSelected) {
-  for (const char* name : {"block-topk", "threshold", "random", "periodic"}) {
+  for (const char* name : {"block-topk", "threshold", "random", "block-random", "periodic"}) {
     auto s = MakeSelector(Policy(name, 1.0));
     std::vector<Decision> out;
     for (std::uint64_t i = 0; i < 50; ++i) (*s)->Offer({i, 1e9, {}, 0, false}, out);
@@ -154,6 +154,31 @@ TEST(RandomPolicy, KeepsTheRateAndIsReproducible) {
   EXPECT_EQ(da, db);
   double share = static_cast<double>(Count(da)) / 20000;
   EXPECT_NEAR(share, 0.2, 0.015);
+}
+
+TEST(BlockRandom, SelectsBlockTopKsCountAtRandomAndReproducibly) {
+  auto c = Policy("block-random", 0.05);
+  c.block_frames = 100;
+  auto a = MakeSelector(c), b = MakeSelector(c);
+  const auto values = Random(1050, 8);  // ten blocks and a short one of 50
+  const auto da = Decide(**a, values), db = Decide(**b, values);
+  EXPECT_EQ(da, db);
+  // Exactly ceil(0.05 * 100) = 5 a block, and ceil(0.05 * 50) = 3 in the last.
+  for (std::uint64_t block = 0; block <= 10; ++block) {
+    std::size_t n = 0;
+    for (const auto& [seq, sel] : da) n += sel && seq / 100 == block;
+    EXPECT_EQ(n, block < 10 ? 5u : 3u) << "block " << block;
+  }
+  // Not by value: the picks are not the block's top values.
+  auto top = MakeSelector([&] {
+    auto t = c;
+    t.policy = "block-topk";
+    return t;
+  }());
+  EXPECT_NE(Decide(**top, values), da);
+  c.seed = 2;
+  auto other = MakeSelector(c);
+  EXPECT_NE(Decide(**other, values), da);
 }
 
 TEST(Periodic, SelectsEveryKthFrame) {

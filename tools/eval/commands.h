@@ -8,5 +8,9 @@ int ScoreCommand(int argc, char** argv);
 int ProfileCommand(int argc, char** argv);
 // framescope-eval bootstrap ...
 int BootstrapCommand(int argc, char** argv);
+// framescope-eval run --scenario FILE --out DIR ...
+int RunCommand(int argc, char** argv);
+// framescope-eval merge --out DIR RUN_DIR...
+int MergeCommand(int argc, char** argv);
 
 }  // namespace framescope::tools

@@ -16,6 +16,9 @@ void Usage(std::FILE* to) {
       "       framescope-eval bootstrap --video PATH|--images DIR --out MODEL [--every N] "
       "[--max-frames N]\n"
       "                 [--steps N] [--validation-share S] [--trainer PATH] [--config FILE]\n"
+      "       framescope-eval run --scenario FILE --out DIR [--cache DIR] [--only METHOD:RATE:SEED]...\n"
+      "                 [--jobs N] [--models-dir DIR] [--no-report]\n"
+      "       framescope-eval merge --out DIR [--no-report] RUN_DIR...\n"
       "\n"
       "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
       "        --features  one feature vector per line (comma-separated floats, frame order)\n"
@@ -35,7 +38,15 @@ void Usage(std::FILE* to) {
       "        --max-frames, default 400) labelled by the oracle's detector in-process,\n"
       "        trained with framescope-train (--steps, default 300), validated on an evenly\n"
       "        spaced --validation-share (default 0.2); MODEL/head.json, MODEL/bootstrap.json,\n"
-      "        the frames and manifest in MODEL/data/\n",
+      "        the frames and manifest in MODEL/data/\n"
+      "\n"
+      "run     an evaluation scenario (docs/evaluation.md): every method, rate and seed it\n"
+      "        names, through the daemon's valuation, selection, replay, trainer and\n"
+      "        validation; DIR/results.csv, DIR/report.md, DIR/plots/*.png. Frames, features\n"
+      "        and oracle labels are cached in --cache (default DIR/cache); --only runs one\n"
+      "        arm (repeatable), --jobs arms at once (default: the CPUs)\n"
+      "\n"
+      "merge   joins runs of one scenario (say, one --only arm each) into DIR and reports\n",
       to);
 }
 
@@ -52,6 +63,9 @@ int main(int argc, char** argv) {
     return framescope::tools::ProfileCommand(argc - 2, argv + 2);
   if (std::strcmp(argv[1], "bootstrap") == 0)
     return framescope::tools::BootstrapCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "run") == 0) return framescope::tools::RunCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "merge") == 0)
+    return framescope::tools::MergeCommand(argc - 2, argv + 2);
   std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
   Usage(stderr);
   return 2;

@@ -254,18 +254,9 @@ int main(int argc, char** argv) {
                                 " channels, the backbone gives " + std::to_string(channels));
   if (!current) {
     // Standardisation from every cell of the training set, fixed for good.
-    Eigen::VectorXd sum = Eigen::VectorXd::Zero(channels), sq = Eigen::VectorXd::Zero(channels);
-    double cells = 0;
-    for (const auto& m : maps) {
-      const Eigen::Map<const Eigen::MatrixXf> f(m.data(), grid_h * grid_w, channels);
-      sum += f.cast<double>().colwise().sum().transpose();
-      sq += f.cast<double>().array().square().colwise().sum().matrix().transpose();
-      cells += grid_h * grid_w;
-    }
-    const Eigen::VectorXd mean = sum / cells;
-    const Eigen::VectorXd var = (sq / cells - mean.array().square().matrix()).cwiseMax(0.0);
-    current = learning::DetectionHead::Fresh(classes, mean.cast<float>(),
-                                             var.cwiseSqrt().cast<float>(), info);
+    std::vector<learning::FeatureMapView> views;
+    for (const auto& m : maps) views.push_back({m.data(), channels, grid_h, grid_w});
+    current = learning::DetectionHead::FreshFromMaps(classes, views, info);
   }
   std::vector<learning::Example> examples;
   for (std::size_t i = 0; i < maps.size(); ++i)

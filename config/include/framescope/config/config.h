@@ -70,7 +70,7 @@ struct ValuationConfig {
 };
 
 struct SelectionConfig {
-  std::string policy = "block-topk";  // block-topk | threshold | random | periodic
+  std::string policy = "block-topk";  // block-topk | threshold | random | block-random | periodic | event | density
   double rate = 0.10;
   std::int64_t block_frames = 300;
   std::int64_t frames_per_hour = 0;        // 0: no limit

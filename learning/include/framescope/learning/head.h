@@ -23,6 +23,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,11 @@ class DetectionHead {
   // and `stddev` (per channel; a stddev below 1e-3 counts as 1e-3).
   static DetectionHead Fresh(std::vector<int> classes, const Eigen::VectorXf& mean,
                              const Eigen::VectorXf& stddev, BackboneInfo backbone);
+  // A fresh head standardised by the mean and standard deviation of each
+  // channel over every cell of `maps` (framescope-train's first head).
+  // REQUIRES: maps non-empty, all of the same channel count.
+  static DetectionHead FreshFromMaps(std::vector<int> classes,
+                                     std::span<const FeatureMapView> maps, BackboneInfo backbone);
 
   // Reads and checks a head file (JSON, docs/learning.md): every error names
   // the file and the field.

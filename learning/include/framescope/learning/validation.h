@@ -10,6 +10,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "framescope/base/status.h"
@@ -31,6 +32,14 @@ struct ValidationReport {
   HeadScores candidate;
   std::optional<HeadScores> active;  // nullopt when there is no active model
 };
+
+// AP@50 of detections against truth, frame by frame (the same index in
+// both), per class of `classes` with ground truth, their mean, and the mean
+// per phase (phases[i] is frame i's). What Validate computes once it has
+// run the heads; the evaluation calls it on detections from cached maps.
+HeadScores ScoreDetections(std::span<const std::vector<Box>> detections,
+                           std::span<const std::vector<Box>> truth, std::span<const int> phases,
+                           const std::vector<int>& classes);
 
 // `frames` are validation lines (others are ignored). `keep_going` is
 // called between frames (the caller's heartbeat and stop check): false

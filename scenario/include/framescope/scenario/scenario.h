@@ -40,7 +40,8 @@ struct Method {
   std::string variant;
   std::vector<std::pair<std::string, std::string>> overrides;  // valuation key, value
 
-  // REQUIRES: a method from ParseMethod. Sets selection.policy, rate and
+  // REQUIRES: a method from ParseMethod. Sets selection.policy (random is
+  // block-random: the same count a block as the others), rate and
   // seed, the variant's valuation keys and the overrides, then checks the
   // result as the daemon would check its config file.
   Status ApplyTo(config::Config& config, double rate, std::int64_t seed) const;

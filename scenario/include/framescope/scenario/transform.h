@@ -40,6 +40,9 @@ class Transform {
   // REQUIRES: bgr is 8-bit, 3 channels. In place.
   Status Apply(cv::Mat& bgr, std::mt19937_64& rng) const;
   bool identity() const { return steps_.empty(); }
+  // The chain's geometric steps only (crop, flip), in order: the frame as
+  // the scene would look without the condition (ground truth is taken on it).
+  Transform Geometric() const;
   const std::string& text() const { return text_; }
 
  private:

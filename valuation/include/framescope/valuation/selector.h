@@ -2,11 +2,12 @@
 // budget"). Every policy, FrameScope's and the baselines', sits behind one
 // interface, so the daemon can run any of them and the evaluation can compare.
 //
-// Policies: block-topk (by value), threshold, random, periodic, and the
-// detector baselines: density (block-topk by object count) and event
-// (block-topk by objects appeared or disappeared). The baselines select the
-// same ceil(rate * N) frames a block as block-topk, so every policy is
-// compared at the same rate.
+// Policies: block-topk (by value), threshold, random (each frame with
+// probability rate), block-random (block-topk by a random key: exactly its
+// count a block), periodic, and the detector baselines: density (block-topk
+// by object count) and event (block-topk by objects appeared or
+// disappeared). The block policies select the same ceil(rate * N) frames a
+// block as block-topk, so they are compared at exactly the same rate.
 //
 // Protocol: Offer() each final frame in order; every offered frame receives
 // exactly one Decision, now or later (block-topk decides a block's winners at

@@ -1,0 +1,264 @@
+#include "arm.h"
+
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+#include <unordered_map>
+
+#include "framescope/learning/validation.h"
+#include "framescope/valuation/selector.h"
+#include "framescope/valuation/temporal_scorer.h"
+#include "training_set.h"
+
+namespace framescope::tools {
+namespace {
+
+// FNV-1a, 64 bits: a digest to compare arms by, not a security measure.
+class Digest {
+ public:
+  void Add(const void* p, std::size_t n) {
+    const auto* b = static_cast<const unsigned char*>(p);
+    for (std::size_t i = 0; i < n; ++i) h_ = (h_ ^ b[i]) * 1099511628211ULL;
+  }
+  std::string Hex() const {
+    char buf[17];
+    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h_));
+    return buf;
+  }
+
+ private:
+  std::uint64_t h_ = 1469598103934665603ULL;
+};
+
+std::int64_t FrameId(int phase, std::size_t index) {
+  return static_cast<std::int64_t>(phase) * 10'000'000 + static_cast<std::int64_t>(index);
+}
+
+std::int64_t FileSize(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 ? static_cast<std::int64_t>(st.st_size) : 0;
+}
+
+}  // namespace
+
+std::string ArmSpec::Slug() const {
+  std::string s;
+  for (char c : method.name) s += (c == ':' || c == '/' || c == '=') ? '-' : c;
+  char tail[64];
+  std::snprintf(tail, sizeof tail, "_r%g_s%lld", rate, static_cast<long long>(seed));
+  return s + tail;
+}
+
+Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& prepared,
+                         const ArmSpec& arm, const std::string& arm_dir) {
+  config::Config config = sc.config;
+  FS_RETURN_IF_ERROR(arm.method.ApplyTo(config, arm.rate, arm.seed));
+  std::error_code ec;
+  std::filesystem::create_directories(arm_dir, ec);
+  if (ec) return IoError("cannot create '" + arm_dir + "': " + ec.message());
+
+  auto ref_set = valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim);
+  if (!ref_set.ok()) return ref_set.status();
+  auto reference = valuation::MmdReference::FromProfile(config.valuation.mmd, *ref_set);
+  if (!reference.ok()) return reference.status();
+  auto scorer =
+      valuation::TemporalScorer::Create(config.valuation, prepared.dim, std::move(*reference));
+  if (!scorer.ok()) return scorer.status();
+
+  const bool detects = arm.method.family == "event" || arm.method.family == "density";
+  learning::DecodeOptions decode;
+  decode.score_threshold = static_cast<float>(config.learning.score_threshold);
+  learning::DetectionHead head = prepared.initial_head;
+  head.Fold();
+  config::LearningConfig learning = config.learning;
+  learning.validation_share = 0;  // held out by the scenario, not from the selected frames
+
+  std::vector<daemon::Phase> labelled;  // every phase so far, as the store would have them
+  std::unordered_map<std::int64_t, FrameRef> by_id;
+  std::vector<valuation::FrameScore> scores;
+  scores.reserve(scorer->max_final_per_call());
+  std::vector<valuation::Decision> decisions;
+  std::vector<double> feature(prepared.dim);
+  Eigen::MatrixXf scratch;
+  std::uint64_t seq = 0;
+  ArmResult result;
+
+  // The head on every held-out frame of every phase: AP@50 into `r`, the
+  // boxes returned (the bootstrap resamples the last phase's).
+  auto validate = [&](const learning::DetectionHead& h, int number, ResultRow& r) {
+    std::vector<std::vector<learning::Box>> detections, truth;
+    std::vector<int> phases;
+    for (std::size_t q = 0; q < prepared.phases.size(); ++q) {
+      const PreparedPhase& vp = prepared.phases[q];
+      for (std::size_t k = 0; k < vp.validation.size(); ++k) {
+        const FrameRef& f = vp.validation[k];
+        detections.push_back(h.Detect(f.segment->Map(f.index), f.segment->width,
+                                      f.segment->height, decode, scratch));
+        truth.push_back(vp.truth[k]);
+        phases.push_back(static_cast<int>(q + 1));
+      }
+    }
+    const auto all = learning::ScoreDetections(detections, truth, phases, h.class_ids());
+    std::vector<std::vector<learning::Box>> seen_d, seen_t;
+    std::vector<int> seen_p;
+    for (std::size_t k = 0; k < phases.size(); ++k)
+      if (phases[k] <= number) {
+        seen_d.push_back(detections[k]);
+        seen_t.push_back(truth[k]);
+        seen_p.push_back(phases[k]);
+      }
+    const auto seen = learning::ScoreDetections(seen_d, seen_t, seen_p, h.class_ids());
+    for (int c : h.class_ids()) {
+      auto it = all.ap50.find(c);
+      r.ap50[ClassName(c)] = it == all.ap50.end() ? std::nan("") : it->second;
+    }
+    r.map50 = all.map50.value_or(std::nan(""));
+    auto it = all.phase_map50.find(number);
+    r.map50_phase = it == all.phase_map50.end() ? std::nan("") : it->second;
+    r.map50_seen = number == 0 ? std::nan("") : seen.map50.value_or(std::nan(""));
+    r.scenario = sc.name;
+    r.method = arm.method.name;
+    r.rate = arm.rate;
+    r.seed = arm.seed;
+    r.phase = number;
+    return detections;
+  };
+
+  // Phase 0: the first head, before any retrain.
+  {
+    ResultRow r;
+    validate(head, 0, r);
+    r.phase_name = "initial";
+    result.rows.push_back(std::move(r));
+  }
+
+  for (std::size_t p = 0; p < prepared.phases.size(); ++p) {
+    const PreparedPhase& pp = prepared.phases[p];
+    const int number = static_cast<int>(p + 1);
+    config::SelectionConfig selection = config.selection;
+    selection.seed = arm.seed * 1000 + number;
+    auto selector = valuation::MakeSelector(selection);
+    if (!selector.ok()) return selector.status();
+    decisions.reserve((*selector)->max_decisions_per_call());
+
+    // 1. Stream: valuation, the head's view, selection.
+    const std::uint64_t first_seq = seq + 1;
+    std::vector<int> objects(pp.stream.size(), 0), changes(pp.stream.size(), 0);
+    std::vector<bool> selected(pp.stream.size(), false);
+    Digest stream_digest;
+    std::vector<learning::Box> previous;
+    std::uint64_t previous_segment = 0;
+    std::int64_t detect_countdown = 0;
+    int last_objects = 0;
+    auto decide = [&] {
+      for (const auto& d : decisions)
+        if (d.selected) selected[d.seq - first_seq] = true;
+      decisions.clear();
+    };
+    auto offer = [&] {
+      for (const auto& s : scores) {
+        const std::size_t i = s.seq - first_seq;
+        const FrameRef& f = pp.stream[i];
+        valuation::Candidate c{s.seq, s.value, s.stream_time, f.segment->jpeg_bytes[f.index],
+                               !s.degenerate};
+        c.objects = objects[i];
+        c.object_changes = changes[i];
+        (*selector)->Offer(c, decisions);
+        decide();
+      }
+      scores.clear();
+    };
+    for (std::size_t i = 0; i < pp.stream.size(); ++i) {
+      const FrameRef& f = pp.stream[i];
+      const auto row = f.segment->Pooled(f.index);
+      stream_digest.Add(row.data(), row.size() * sizeof(float));
+      if (detects) {
+        // As Pipeline::Detect: every detect_every-th frame; a skipped frame
+        // keeps the last count and has no change; changes within a segment.
+        objects[i] = last_objects;
+        if (detect_countdown > 0) {
+          --detect_countdown;
+        } else {
+          detect_countdown = config.learning.detect_every - 1;
+          auto boxes = head.Detect(f.segment->Map(f.index), f.segment->width, f.segment->height,
+                                   decode, scratch);
+          changes[i] =
+              f.segment_id == previous_segment ? learning::ObjectChanges(previous, boxes) : 0;
+          last_objects = objects[i] = static_cast<int>(boxes.size());
+          previous = std::move(boxes);
+          previous_segment = f.segment_id;
+        }
+      }
+      std::copy(row.begin(), row.end(), feature.begin());
+      ++seq;
+      const auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(
+          1e9 * static_cast<double>(seq) / std::max(1.0, f.segment->fps)));
+      FS_RETURN_IF_ERROR(scorer->Push(seq, f.segment_id, t, feature, scores));
+      offer();
+    }
+    scorer->EndSegment(scores);
+    offer();
+    (*selector)->Flush(decisions);
+    decide();
+
+    // 2. Labels, as the store keeps them.
+    daemon::Phase phase{number, {}};
+    Digest selected_digest;
+    ResultRow r;
+    for (std::size_t i = 0; i < pp.stream.size(); ++i) {
+      const FrameLabels& l = pp.stream_labels[i];
+      r.filter_cloud_bytes_up += l.bytes_up;
+      if (!selected[i]) continue;
+      store::LabeledFrame lf;
+      lf.id = FrameId(number, i);
+      lf.jpeg_path = pp.stream[i].segment->Jpeg(pp.stream[i].index);
+      lf.value = pp.stream_value[i];
+      for (const auto& b : l.boxes)
+        lf.labels.push_back({b.class_id, b.score, b.x1, b.y1, b.x2, b.y2});
+      by_id[lf.id] = pp.stream[i];
+      phase.frames.push_back(std::move(lf));
+      selected_digest.Add(&i, sizeof i);
+      ++r.frames_selected;
+      r.bytes_up += l.bytes_up;
+      r.bytes_down += l.bytes_down;
+    }
+    labelled.push_back(std::move(phase));
+
+    // 3. Retrain on the daemon's training set.
+    std::mt19937_64 rng(static_cast<std::uint64_t>(arm.seed) * 7919 + number);
+    const daemon::TrainingSet set = daemon::BuildTrainingSet(labelled, learning, rng);
+    std::vector<TrainExample> examples;
+    for (const auto& e : set.entries) {
+      if (e.split != learning::Split::kTrain) continue;
+      const FrameRef& f = by_id.at(e.frame_id);
+      examples.push_back({f.segment->Map(f.index), f.segment->width, f.segment->height, e.boxes});
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    head = TrainHead(std::move(head), examples, learning, learning.steps,
+                     static_cast<std::uint64_t>(arm.seed) * 1000 + number);
+    r.train_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const std::string head_path = arm_dir + "/head-p" + std::to_string(number) + ".json";
+    FS_RETURN_IF_ERROR(head.Save(head_path));
+
+    // 4. Validation on every held-out frame.
+    std::vector<std::vector<learning::Box>> detections = validate(head, number, r);
+    r.phase_name = pp.name;
+    r.frames_streamed = static_cast<std::int64_t>(pp.stream.size());
+    r.train_frames = set.new_frames + set.replay_frames;
+    r.replay_frames = set.replay_frames;
+    r.filter_cloud_bytes_down = r.bytes_down;
+    r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
+    r.train_cloud_bytes_down = FileSize(head_path);
+    r.stream_digest = stream_digest.Hex();
+    r.selected_digest = selected_digest.Hex();
+    result.rows.push_back(std::move(r));
+    if (p + 1 == prepared.phases.size()) result.final_detections = std::move(detections);
+  }
+  return result;
+}
+
+}  // namespace framescope::tools

@@ -1,0 +1,512 @@
+#include "report.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <random>
+#include <set>
+#include <sstream>
+
+#include "arm.h"
+#include "evaluation_files.h"
+#include "framescope/base/durable_file.h"
+#include "framescope/learning/average_precision.h"
+
+namespace framescope::tools {
+namespace {
+
+constexpr int kResamples = 1000;
+
+struct Stats {
+  double mean = std::nan(""), sd = std::nan("");
+  int n = 0;
+};
+
+Stats Of(const std::vector<double>& xs) {
+  Stats s;
+  double sum = 0;
+  for (double x : xs)
+    if (!std::isnan(x)) {
+      sum += x;
+      ++s.n;
+    }
+  if (s.n == 0) return s;
+  s.mean = sum / s.n;
+  double sq = 0;
+  for (double x : xs)
+    if (!std::isnan(x)) sq += (x - s.mean) * (x - s.mean);
+  s.sd = s.n > 1 ? std::sqrt(sq / (s.n - 1)) : 0;
+  return s;
+}
+
+std::string F3(double x) {
+  if (std::isnan(x)) return "-";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3f", x);
+  return b;
+}
+std::string MeanSd(const Stats& s) {
+  if (s.n == 0) return "-";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.3f ± %.4f", s.mean, s.sd);
+  return b;
+}
+std::string Bytes(double b) {
+  char out[32];
+  if (b >= 1 << 20)
+    std::snprintf(out, sizeof out, "%.1f MiB", b / (1 << 20));
+  else if (b >= 1024)
+    std::snprintf(out, sizeof out, "%.1f KiB", b / 1024);
+  else
+    std::snprintf(out, sizeof out, "%.0f B", b);
+  return out;
+}
+std::string Rate(double r) {
+  char b[16];
+  std::snprintf(b, sizeof b, "%g%%", 100 * r);
+  return b;
+}
+
+bool IsFrameScope(const std::string& method) { return method.rfind("framescope", 0) == 0; }
+
+double MeanAp(std::span<const std::vector<learning::Box>> d,
+              std::span<const std::vector<learning::Box>> t, const std::vector<int>& classes) {
+  double sum = 0;
+  int n = 0;
+  for (int c : classes) {
+    const auto r = learning::AveragePrecision(d, t, c, 0.5f);
+    if (!r.defined) continue;
+    sum += r.ap;
+    ++n;
+  }
+  return n ? sum / n : std::nan("");
+}
+
+// Rows indexed by (method, rate, seed) -> phase -> row.
+using Key = std::tuple<std::string, double, std::int64_t>;
+
+struct Index {
+  std::map<Key, std::map<int, const ResultRow*>> arms;
+  std::vector<std::string> methods;  // in first-seen order
+  std::vector<double> rates;
+  std::vector<std::int64_t> seeds;
+  int phases = 0;
+  std::map<int, std::string> phase_names;
+};
+
+Index Build(const std::vector<ResultRow>& rows) {
+  Index ix;
+  std::set<double> rates;
+  std::set<std::int64_t> seeds;
+  for (const auto& r : rows) {
+    ix.arms[{r.method, r.rate, r.seed}][r.phase] = &r;
+    if (std::find(ix.methods.begin(), ix.methods.end(), r.method) == ix.methods.end())
+      ix.methods.push_back(r.method);
+    rates.insert(r.rate);
+    seeds.insert(r.seed);
+    ix.phases = std::max(ix.phases, r.phase);
+    ix.phase_names[r.phase] = r.phase_name;
+  }
+  ix.rates.assign(rates.begin(), rates.end());
+  ix.seeds.assign(seeds.begin(), seeds.end());
+  return ix;
+}
+
+// A column of one method at one rate over seeds, at phase p.
+template <class Get>
+Stats Column(const Index& ix, const std::string& m, double rate, int p, Get get) {
+  std::vector<double> xs;
+  for (auto s : ix.seeds) {
+    auto it = ix.arms.find({m, rate, s});
+    if (it == ix.arms.end()) continue;
+    auto jt = it->second.find(p);
+    if (jt != it->second.end()) xs.push_back(get(*jt->second));
+  }
+  return Of(xs);
+}
+
+bool HaveGnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
+
+std::string Quote(const std::string& s) {
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\\\"") : std::string(1, c);
+  return q + "\"";
+}
+
+// Writes data and script, runs gnuplot; false when it failed.
+bool Plot(const std::string& dir, const std::string& name, const std::string& data,
+          const std::string& script) {
+  const std::string base = dir + "/plots/" + name;
+  std::ofstream(base + ".dat") << data;
+  std::ofstream(base + ".gp") << "set terminal pngcairo size 900,560 font 'sans,11'\n"
+                              << "set output " << Quote(base + ".png") << "\n"
+                              << "set termoption noenhanced\n"
+                              << "set datafile separator '\\t'\nset key outside right\n"
+                              << "set grid\n"
+                              << script;
+  const std::string cmd = "gnuplot " + Quote(base + ".gp") + " 2>" + Quote(base + ".log");
+  return std::system(cmd.c_str()) == 0;
+}
+
+}  // namespace
+
+std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows) {
+  std::vector<std::string> out;
+  const Index ix = Build(rows);
+  // 1. The same frames: per phase one stream digest and one count.
+  bool same = true;
+  for (int p = 1; p <= ix.phases; ++p) {
+    std::set<std::string> digests;
+    for (const auto& r : rows)
+      if (r.phase == p) digests.insert(r.stream_digest + "/" + std::to_string(r.frames_streamed));
+    if (digests.size() > 1) {
+      same = false;
+      out.push_back("VIOLATED: phase " + std::to_string(p) + ": arms streamed " +
+                    std::to_string(digests.size()) + " different frame sequences");
+    }
+  }
+  if (same) out.push_back("ok: every arm streamed the same frames in every phase");
+  // 2. The rate: per phase, ceil over selection blocks can add at most a
+  // frame a block, so within 1 / block_frames plus one frame a phase.
+  bool at_rate = true;
+  for (const auto& r : rows) {
+    if (r.phase == 0) continue;  // the first head: nothing streamed yet
+    const double share = static_cast<double>(r.frames_selected) / std::max<std::int64_t>(1, r.frames_streamed);
+    const double tolerance = r.method == "random" ? 0.35 * r.rate + 2.0 / r.frames_streamed
+                                                  : 0.02 + 2.0 / r.frames_streamed;
+    if (std::abs(share - r.rate) > tolerance) {
+      at_rate = false;
+      char b[200];
+      std::snprintf(b, sizeof b, "VIOLATED: %s rate %g seed %lld phase %d selected %.3f",
+                    r.method.c_str(), r.rate, static_cast<long long>(r.seed), r.phase, share);
+      out.push_back(b);
+    }
+  }
+  if (at_rate) out.push_back("ok: every arm selected each phase at its stated rate");
+  // 3. The 100% arm: the same selections and the same accuracy for every method.
+  bool full_same = true, any_full = false;
+  for (auto s : ix.seeds)
+    for (int p = 1; p <= ix.phases; ++p) {
+      std::set<std::string> seen;
+      for (const auto& r : rows)
+        if (r.rate == 1.0 && r.seed == s && r.phase == p) {
+          any_full = true;
+          seen.insert(r.selected_digest + "/" + F3(r.map50));
+        }
+      if (seen.size() > 1) {
+        full_same = false;
+        out.push_back("VIOLATED: the 100% arm differs between methods at seed " +
+                      std::to_string(s) + ", phase " + std::to_string(p));
+      }
+    }
+  if (any_full && full_same)
+    out.push_back("ok: at 100% every method selected the same frames and reached the same AP@50");
+  return out;
+}
+
+BootstrapInterval PairedBootstrap(const std::vector<std::vector<std::vector<learning::Box>>>& a,
+                                  const std::vector<std::vector<std::vector<learning::Box>>>& b,
+                                  const std::vector<std::vector<learning::Box>>& truth,
+                                  const std::vector<int>& classes, int resamples,
+                                  std::uint64_t seed) {
+  BootstrapInterval bi;
+  const std::size_t pairs = std::min(a.size(), b.size());
+  if (pairs == 0 || truth.empty()) return bi;
+  double delta = 0;
+  for (std::size_t s = 0; s < pairs; ++s)
+    delta += MeanAp(a[s], truth, classes) - MeanAp(b[s], truth, classes);
+  bi.delta = delta / static_cast<double>(pairs);
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<std::size_t> pick(0, truth.size() - 1);
+  std::vector<std::size_t> idx(truth.size());
+  std::vector<std::vector<learning::Box>> ra(truth.size()), rb(truth.size()), rt(truth.size());
+  std::vector<double> diffs;
+  for (int k = 0; k < resamples; ++k) {
+    for (auto& i : idx) i = pick(rng);
+    for (std::size_t i = 0; i < idx.size(); ++i) rt[i] = truth[idx[i]];
+    double d = 0;
+    for (std::size_t s = 0; s < pairs; ++s) {
+      for (std::size_t i = 0; i < idx.size(); ++i) {
+        ra[i] = a[s][idx[i]];
+        rb[i] = b[s][idx[i]];
+      }
+      d += MeanAp(ra, rt, classes) - MeanAp(rb, rt, classes);
+    }
+    if (!std::isnan(d)) diffs.push_back(d / static_cast<double>(pairs));
+  }
+  if (diffs.empty()) return bi;
+  std::sort(diffs.begin(), diffs.end());
+  auto at = [&](double q) {
+    return diffs[std::min(diffs.size() - 1, static_cast<std::size_t>(q * (diffs.size() - 1) + 0.5))];
+  };
+  bi.low = at(0.025);
+  bi.high = at(0.975);
+  bi.resamples = static_cast<int>(diffs.size());
+  return bi;
+}
+
+Status WriteReport(const std::string& dir) {
+  std::vector<std::string> classes;
+  auto rows = ReadResults(dir + "/results.csv", classes);
+  if (!rows.ok()) return rows.status();
+  auto validation = ReadValidation(dir + "/validation.json");
+  if (!validation.ok()) return validation.status();
+  const Index ix = Build(*rows);
+  if (ix.phases == 0) return InvalidArgument(dir + "/results.csv: no rows");
+  const int last = ix.phases;
+  std::ostringstream md;
+  const std::string scenario = rows->front().scenario;
+  md << "# Evaluation: " << scenario << "\n\n";
+  md << "Methods " << ix.methods.size() << ", rates";
+  for (double r : ix.rates) md << " " << Rate(r);
+  md << ", seeds " << ix.seeds.size() << ", phases " << ix.phases << ", held-out frames "
+     << validation->truth.size() << ". Ground truth: "
+     << (validation->truth_source == "dataset"
+             ? "the dataset's own boxes"
+             : "the oracle's labels on each held-out frame before the phase's condition "
+               "(only its crop and flip applied)")
+     << (validation->oracle_version.empty() ? "" : "; oracle " + validation->oracle_version)
+     << ". AP@50 is the mean over the classes with ground truth (";
+  for (std::size_t i = 0; i < classes.size(); ++i) md << (i ? ", " : "") << classes[i];
+  md << "), on every phase's held-out frames.\n\n";
+
+  md << "## Invariants\n\n";
+  for (const auto& line : CheckInvariants(*rows)) md << "- " << line << "\n";
+
+  // Table 2: after the last phase.
+  md << "\n## AP@50 after the last phase (mean ± sd over seeds)\n\n";
+  for (double rate : ix.rates) {
+    md << "### Rate " << Rate(rate) << "\n\n| method | AP@50 |";
+    for (const auto& c : classes) md << " " << c << " |";
+    md << " AP@50 on phases seen | frames selected a phase |\n| --- | --- |";
+    for (std::size_t i = 0; i < classes.size(); ++i) md << " --- |";
+    md << " --- | --- |\n";
+    for (const auto& m : ix.methods) {
+      const Stats s = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; });
+      if (s.n == 0) continue;
+      md << "| " << m << " | " << MeanSd(s) << " |";
+      for (const auto& c : classes)
+        md << " "
+           << MeanSd(Column(ix, m, rate, last, [&](const ResultRow& r) { return r.ap50.at(c); }))
+           << " |";
+      std::vector<double> sel;
+      for (int p = 1; p <= ix.phases; ++p)
+        sel.push_back(Column(ix, m, rate, p, [](const ResultRow& r) {
+                        return static_cast<double>(r.frames_selected);
+                      }).mean);
+      md << " " << MeanSd(Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50_seen; }))
+         << " | " << F3(Of(sel).mean) << " |\n";
+    }
+    md << "\n";
+  }
+
+  // Paired bootstrap against the best other method, per rate below 100%.
+  md << "## Paired bootstrap: FrameScope variant minus the best other method\n\n"
+     << "95% interval of the difference in AP@50 after the last phase, B = " << kResamples
+     << " resamples of the " << validation->truth.size()
+     << " held-out frames, paired over the same frames and seeds.\n\n"
+     << "| rate | variant | best other | Δ AP@50 | 95% interval |\n| --- | --- | --- | --- | --- |\n";
+  auto detections = [&](const std::string& m, double rate)
+      -> std::vector<std::vector<std::vector<learning::Box>>> {
+    std::vector<std::vector<std::vector<learning::Box>>> out;
+    for (auto s : ix.seeds) {
+      if (!ix.arms.count({m, rate, s})) continue;
+      ArmSpec spec;
+      spec.method.name = m;
+      spec.rate = rate;
+      spec.seed = s;
+      auto d = ReadDetections(dir + "/arms/" + spec.Slug() + "/detections.json");
+      if (d.ok() && d->size() == validation->truth.size()) out.push_back(std::move(*d));
+    }
+    return out;
+  };
+  bool any_bootstrap = false;
+  for (double rate : ix.rates) {
+    if (rate >= 1.0) continue;
+    std::string best;
+    double best_ap = -1;
+    for (const auto& m : ix.methods) {
+      if (IsFrameScope(m)) continue;
+      const double ap = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
+      if (!std::isnan(ap) && ap > best_ap) {
+        best_ap = ap;
+        best = m;
+      }
+    }
+    if (best.empty()) continue;
+    const auto base = detections(best, rate);
+    for (const auto& m : ix.methods) {
+      if (!IsFrameScope(m)) continue;
+      const auto ours = detections(m, rate);
+      if (ours.empty() || base.empty()) continue;
+      const auto bi = PairedBootstrap(ours, base, validation->truth, validation->classes,
+                                      kResamples, 20251213);
+      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(bi.delta) << " | ["
+         << F3(bi.low) << ", " << F3(bi.high) << "]"
+         << (bi.low > 0 ? " above 0" : bi.high < 0 ? " below 0" : " crosses 0") << " |\n";
+      any_bootstrap = true;
+    }
+  }
+  if (!any_bootstrap) md << "| - | (needs a FrameScope variant and another method below 100%) | | | |\n";
+
+  // Fig. 6: after each phase.
+  md << "\n## AP@50 after each phase (mean over seeds)\n\n";
+  for (double rate : ix.rates) {
+    md << "### Rate " << Rate(rate) << "\n\n| method |";
+    for (int p = 0; p <= ix.phases; ++p)
+      md << " " << p << " " << (ix.phase_names.count(p) ? ix.phase_names.at(p) : "") << " |";
+    md << "\n| --- |";
+    for (int p = 0; p <= ix.phases; ++p) md << " --- |";
+    md << "\n";
+    for (const auto& m : ix.methods) {
+      if (Column(ix, m, rate, 1, [](const ResultRow& r) { return r.map50; }).n == 0) continue;
+      md << "| " << m << " |";
+      for (int p = 0; p <= ix.phases; ++p)
+        md << " " << F3(Column(ix, m, rate, p, [](const ResultRow& r) { return r.map50; }).mean)
+           << " |";
+      md << "\n";
+    }
+    md << "\n";
+  }
+
+  // Fig. 7: against the rate, and the share of the 100% arm.
+  md << "## AP@50 after the last phase against the rate\n\n| method |";
+  for (double r : ix.rates) md << " " << Rate(r) << " |";
+  md << "\n| --- |";
+  for (std::size_t i = 0; i < ix.rates.size(); ++i) md << " --- |";
+  md << "\n";
+  for (const auto& m : ix.methods) {
+    md << "| " << m << " |";
+    const double full = Column(ix, m, 1.0, last, [](const ResultRow& r) { return r.map50; }).mean;
+    for (double rate : ix.rates) {
+      const double ap = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
+      md << " " << F3(ap);
+      if (!std::isnan(full) && full > 0 && rate < 1.0 && !std::isnan(ap))
+        md << " (" << static_cast<int>(std::lround(100 * ap / full)) << "% of 100%)";
+      md << " |";
+    }
+    md << "\n";
+  }
+
+  // Table 3: bytes per phase.
+  md << "\n## Bytes on the wire per phase (mean over phases and seeds, measured)\n\n"
+     << "| rate | method | on-vehicle up | on-vehicle down | filter-on-cloud up | "
+        "filter-on-cloud down | train-on-cloud up | train-on-cloud down | uplink saved |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  for (double rate : ix.rates)
+    for (const auto& m : ix.methods) {
+      std::vector<double> up, down, fu, fd, tu, td;
+      for (auto s : ix.seeds) {
+        auto it = ix.arms.find({m, rate, s});
+        if (it == ix.arms.end()) continue;
+        for (const auto& [p, r] : it->second) {
+          if (p == 0) continue;
+          up.push_back(static_cast<double>(r->bytes_up));
+          down.push_back(static_cast<double>(r->bytes_down));
+          fu.push_back(static_cast<double>(r->filter_cloud_bytes_up));
+          fd.push_back(static_cast<double>(r->filter_cloud_bytes_down));
+          tu.push_back(static_cast<double>(r->train_cloud_bytes_up));
+          td.push_back(static_cast<double>(r->train_cloud_bytes_down));
+        }
+      }
+      if (up.empty()) continue;
+      const double u = Of(up).mean, f = Of(fu).mean;
+      md << "| " << Rate(rate) << " | " << m << " | " << Bytes(u) << " | " << Bytes(Of(down).mean)
+         << " | " << Bytes(f) << " | " << Bytes(Of(fd).mean) << " | " << Bytes(Of(tu).mean)
+         << " | " << Bytes(Of(td).mean) << " | "
+         << (f > 0 ? std::to_string(static_cast<int>(std::lround(100 * (1 - u / f)))) + "%" : "-")
+         << " |\n";
+    }
+
+  // Plots.
+  std::error_code ec;
+  std::filesystem::create_directories(dir + "/plots", ec);
+  md << "\n## Plots\n\n";
+  if (!HaveGnuplot()) {
+    md << "gnuplot is not installed (apt install gnuplot-nox): no plots.\n";
+  } else {
+    std::vector<std::string> made;
+    for (double rate : ix.rates) {
+      if (rate >= 1.0) continue;
+      std::ostringstream data, plot;
+      data << "phase";
+      for (const auto& m : ix.methods) data << "\t" << m;
+      data << "\n";
+      for (int p = 0; p <= ix.phases; ++p) {
+        data << p;
+        for (const auto& m : ix.methods) {
+          const double v = Column(ix, m, rate, p, [](const ResultRow& r) { return r.map50; }).mean;
+          data << "\t" << (std::isnan(v) ? "NaN" : F3(v));
+        }
+        data << "\n";
+      }
+      const std::string name = "ap-per-phase-r" + F3(rate);
+      plot << "set title " << Quote(scenario + ": AP@50 after each phase, rate " + Rate(rate))
+           << "\nset xlabel 'phase (0: the first head)'\nset ylabel 'AP@50'\nset xrange [-0.2:"
+           << ix.phases + 0.2 << "]\nset xtics 1\nplot for [i=2:" << ix.methods.size() + 1 << "] "
+           << Quote(dir + "/plots/" + name + ".dat")
+           << " using 1:i with linespoints lw 2 title columnheader(i)\n";
+      if (Plot(dir, name, data.str(), plot.str())) made.push_back(name);
+    }
+    {
+      std::ostringstream data, plot;
+      data << "rate";
+      for (const auto& m : ix.methods) data << "\t" << m;
+      data << "\n";
+      for (double rate : ix.rates) {
+        data << 100 * rate;
+        for (const auto& m : ix.methods) {
+          const double v = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
+          data << "\t" << (std::isnan(v) ? "NaN" : F3(v));
+        }
+        data << "\n";
+      }
+      plot << "set title " << Quote(scenario + ": AP@50 after the last phase against the rate")
+           << "\nset xlabel 'sampling rate (%)'\nset ylabel 'AP@50'\nset logscale x\n"
+           << "plot for [i=2:" << ix.methods.size() + 1 << "] "
+           << Quote(dir + "/plots/ap-vs-rate.dat")
+           << " using 1:i with linespoints lw 2 title columnheader(i)\n";
+      if (Plot(dir, "ap-vs-rate", data.str(), plot.str())) made.push_back("ap-vs-rate");
+    }
+    {
+      // Uplink per phase at the lowest rate below 100%: on-vehicle for each
+      // method against filter- and train-on-cloud (every frame up).
+      double rate = ix.rates.front();
+      std::ostringstream data, plot;
+      data << "phase";
+      for (const auto& m : ix.methods) data << "\t" << m << " (on-vehicle)";
+      data << "\tfilter- or train-on-cloud\n";
+      for (int p = 1; p <= ix.phases; ++p) {
+        data << p;
+        double cloud = 0;
+        for (const auto& m : ix.methods) {
+          data << "\t"
+               << F3(Column(ix, m, rate, p, [](const ResultRow& r) {
+                       return static_cast<double>(r.bytes_up) / (1 << 20);
+                     }).mean);
+          cloud = std::max(cloud, Column(ix, m, rate, p, [](const ResultRow& r) {
+                                    return static_cast<double>(r.filter_cloud_bytes_up) / (1 << 20);
+                                  }).mean);
+        }
+        data << "\t" << F3(cloud) << "\n";
+      }
+      plot << "set title " << Quote(scenario + ": uplink per phase, rate " + Rate(rate))
+           << "\nset xlabel 'phase'\nset ylabel 'MiB up'\nset style data histograms\n"
+           << "set style fill solid 0.8 border -1\nset boxwidth 0.9\nset logscale y\n"
+           << "plot for [i=2:" << ix.methods.size() + 2 << "] "
+           << Quote(dir + "/plots/uplink.dat") << " using i:xtic(1) title columnheader(i)\n";
+      if (Plot(dir, "uplink", data.str(), plot.str())) made.push_back("uplink");
+    }
+    for (const auto& name : made) md << "![" << name << "](plots/" << name << ".png)\n\n";
+    if (made.empty()) md << "gnuplot failed: see plots/*.log.\n";
+  }
+  return WriteFileDurably(dir + "/report.md", md.str());
+}
+
+}  // namespace framescope::tools
