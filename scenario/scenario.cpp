@@ -4,6 +4,8 @@
 // experiment without anyone noticing.
 #include "framescope/scenario/scenario.h"
 
+#include "framescope/scenario/bdd100k.h"
+
 #include <toml++/toml.h>
 
 #include <cmath>
@@ -160,7 +162,15 @@ class Parser {
       Error(1, "[scenario]: missing (it names the scenario, its seeds, rates and methods)");
       return;
     }
-    OnlyKeys(*t, "scenario", {"name", "seeds", "rates", "methods", "config"});
+    OnlyKeys(*t, "scenario", {"name", "seeds", "rates", "methods", "config", "reference"});
+    if (auto r = String(*t, "scenario", "reference")) {
+      if (*r != "stream" && *r != "source_domain")
+        Error(*t->get("reference"), "scenario.reference",
+              "must be \"stream\" (the daemon's reservoir of the first frames, or "
+              "valuation.mmd.profile) or \"source_domain\"");
+      else
+        s.reference = *r;
+    }
     if (auto name = String(*t, "scenario", "name")) {
       if (name->empty() || name->find_first_of("/\\ \t\n") != std::string::npos)
         Error(*t->get("name"), "scenario.name", "must be a non-empty word (no spaces or slashes)");
@@ -245,7 +255,30 @@ class Parser {
   void ReadValidation(const toml::table& root, Scenario& s) {
     const toml::table* t = root["validation"].as_table();
     if (!t) return;
-    OnlyKeys(*t, "validation", {"share", "chunk_frames", "ground_truth"});
+    OnlyKeys(*t, "validation", {"share", "chunk_frames", "ground_truth", "segment"});
+    ground_truth_given_ = t->get("ground_truth") != nullptr;
+    if (const toml::node* n = t->get("segment")) {
+      const toml::array* a = n->as_array();
+      if (!a) Error(*n, "validation.segment", "must be an array of tables ([[validation.segment]])");
+      for (std::size_t i = 0; a && i < a->size(); ++i) {
+        const std::string table = "validation.segment[" + std::to_string(i + 1) + "]";
+        const toml::table* st = (*a)[i].as_table();
+        if (!st) {
+          Error((*a)[i], table, "must be a table");
+          continue;
+        }
+        OnlyKeys(*st, table, {"phase", "source", "frames", "transform"});
+        ValidationSegment vs;
+        if (auto phase = Integer(*st, table, "phase", 1)) vs.phase = static_cast<int>(*phase);
+        else if (!st->get("phase"))
+          Error(static_cast<int>(st->source().begin.line), table + ".phase: missing (the phase it counts for)");
+        validation_lines_.push_back(static_cast<int>(st->source().begin.line));
+        if (auto seg = ReadSegment(*st, table, static_cast<int>(st->source().begin.line))) {
+          vs.segment = std::move(*seg);
+          s.validation.segments.push_back(std::move(vs));
+        }
+      }
+    }
     if (const toml::node* n = t->get("share")) {
       auto v = Number(*n);
       if (!v || !(*v > 0 && *v < 1))
@@ -307,6 +340,58 @@ class Parser {
     }
   }
 
+  void ReadBdd100k(const toml::table& root, Scenario& s) {
+    const toml::table* t = root["bdd100k"].as_table();
+    const int line = t ? static_cast<int>(t->source().begin.line) : 1;
+    OnlyKeys(*t, "bdd100k",
+             {"root", "split", "domain", "phases", "validation_videos", "max_videos"});
+    Bdd100kOptions o;
+    if (auto r = String(*t, "bdd100k", "root")) o.root = Path(*r);
+    else if (!t->get("root")) Error(line, "bdd100k.root: missing (the folder holding images/ and labels/)");
+    if (auto v = String(*t, "bdd100k", "split")) o.split = *v;
+    if (auto v = String(*t, "bdd100k", "domain")) o.domain = *v;
+    if (auto v = Integer(*t, "bdd100k", "phases", 1)) o.phases = static_cast<int>(*v);
+    if (auto v = Integer(*t, "bdd100k", "validation_videos", 1))
+      o.validation_videos = static_cast<int>(*v);
+    if (auto v = Integer(*t, "bdd100k", "max_videos", 0)) o.max_videos = static_cast<int>(*v);
+    if (root.get("phase")) Error(line, "[bdd100k] makes the phases: remove the [[phase]] tables");
+    if (!s.validation.segments.empty())
+      Error(line, "[bdd100k] holds out its own records: remove [[validation.segment]]");
+    if (!errors_.empty() || o.root.empty()) return;
+    auto b = LoadBdd100k(o);
+    if (!b.ok()) {
+      Error(line, b.status().message());
+      return;
+    }
+    s.phases = std::move(b->phases);
+    s.validation.segments = std::move(b->validation);
+    if (!ground_truth_given_) s.validation.ground_truth = "dataset";
+  }
+
+  // Checks that need every table read.
+  void CheckWhole(const toml::table& root, Scenario& s) {
+    for (std::size_t i = 0; i < s.validation.segments.size() && i < validation_lines_.size(); ++i)
+      if (s.validation.segments[i].phase > static_cast<int>(s.phases.size()))
+        Error(validation_lines_[i], "validation.segment[" + std::to_string(i + 1) +
+                                        "].phase = " + std::to_string(s.validation.segments[i].phase) +
+                                        ": the scenario has " + std::to_string(s.phases.size()) +
+                                        " phases");
+    if (s.validation.ground_truth != "dataset") return;
+    auto check = [&](const Segment& seg) {
+      if (seg.truth.empty())
+        Error(1, "validation.ground_truth = \"dataset\": " + seg.label +
+                     " has no boxes of its own (only BDD100K records have)");
+      else if (!seg.transform.Geometric().identity())
+        Error(1, "validation.ground_truth = \"dataset\": " + seg.label +
+                     ": a crop or flip would move the dataset's boxes; use ground_truth = \"oracle\"");
+    };
+    for (const auto& v : s.validation.segments) check(v.segment);
+    if (s.validation.segments.empty())
+      for (const auto& p : s.phases)
+        for (const auto& seg : p.segments) check(seg);
+    (void)root;
+  }
+
   Result<Scenario> Finish(Scenario s) {
     if (errors_.empty()) return s;
     std::string all;
@@ -317,6 +402,8 @@ class Parser {
  private:
   std::string name_, base_dir_;
   std::vector<std::string> errors_;
+  bool ground_truth_given_ = false;
+  std::vector<int> validation_lines_;
 };
 
 }  // namespace
@@ -333,14 +420,19 @@ Result<Method> ParseMethod(const std::string& text) {
   static const std::set<std::string> kBaselines = {"random", "periodic", "event", "density"};
   static const std::set<std::string> kVariants = {"paper", "value", "tntk-only", "mmd-only"};
   if (kBaselines.count(m.family)) {
-    if (colon != std::string::npos || slash != std::string::npos)
+    const bool detector = m.family == "event" || m.family == "density";
+    if (slash != std::string::npos ||
+        (colon != std::string::npos && !(detector && m.variant == "oracle")))
       return InvalidArgument("method '" + text + "': " + m.family +
-                             " takes no variant or options");
+                             (detector ? " takes only the variant oracle (the oracle's labels of "
+                                         "every frame instead of the vehicle's head)"
+                                       : " takes no variant or options"));
     return m;
   }
   if (m.family != "framescope")
     return InvalidArgument("method '" + text +
-                           "': unknown (known: random, periodic, event, density, "
+                           "': unknown (known: random, periodic, event, density, event:oracle, "
+                           "density:oracle, "
                            "framescope:paper, framescope:value, framescope:tntk-only, "
                            "framescope:mmd-only)");
   if (!kVariants.count(m.variant))
@@ -419,12 +511,16 @@ Result<Scenario> LoadScenarioString(const std::string& text, const std::string& 
   try {
     const toml::table root = toml::parse(text, display_name);
     parser.OnlyKeys(root, "(top level)",
-                    {"scenario", "source_domain", "validation", "oracle", "phase"});
+                    {"scenario", "source_domain", "validation", "oracle", "phase", "bdd100k"});
     parser.ReadScenario(root, s);
     parser.ReadSourceDomain(root, s);
     parser.ReadValidation(root, s);
     parser.ReadOracle(root, s);
-    parser.ReadPhases(root, s);
+    if (root["bdd100k"].as_table())
+      parser.ReadBdd100k(root, s);
+    else
+      parser.ReadPhases(root, s);
+    parser.CheckWhole(root, s);
   } catch (const toml::parse_error& e) {
     parser.SyntaxError(e);
   }

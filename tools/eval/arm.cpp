@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -61,15 +62,17 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   std::filesystem::create_directories(arm_dir, ec);
   if (ec) return IoError("cannot create '" + arm_dir + "': " + ec.message());
 
-  auto ref_set = valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim);
-  if (!ref_set.ok()) return ref_set.status();
-  auto reference = valuation::MmdReference::FromProfile(config.valuation.mmd, *ref_set);
+  auto reference = MakeReference(config.valuation.mmd, prepared);
   if (!reference.ok()) return reference.status();
   auto scorer =
       valuation::TemporalScorer::Create(config.valuation, prepared.dim, std::move(*reference));
   if (!scorer.ok()) return scorer.status();
 
+  // event and density read a detector on every frame: the vehicle's head,
+  // or (variant oracle) the oracle's labels, which needs every frame up.
   const bool detects = arm.method.family == "event" || arm.method.family == "density";
+  const bool on_oracle = detects && arm.method.variant == "oracle";
+  const std::vector<int> classes(config.learning.classes.begin(), config.learning.classes.end());
   learning::DecodeOptions decode;
   decode.score_threshold = static_cast<float>(config.learning.score_threshold);
   learning::DetectionHead head = prepared.initial_head;
@@ -180,7 +183,17 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
         // As Pipeline::Detect: every detect_every-th frame; a skipped frame
         // keeps the last count and has no change; changes within a segment.
         objects[i] = last_objects;
-        if (detect_countdown > 0) {
+        if (on_oracle) {
+          std::vector<learning::Box> boxes;
+          for (const auto& b : pp.stream_labels[i].boxes)
+            if (std::find(classes.begin(), classes.end(), b.class_id) != classes.end())
+              boxes.push_back(b);
+          changes[i] =
+              f.segment_id == previous_segment ? learning::ObjectChanges(previous, boxes) : 0;
+          last_objects = objects[i] = static_cast<int>(boxes.size());
+          previous = std::move(boxes);
+          previous_segment = f.segment_id;
+        } else if (detect_countdown > 0) {
           --detect_countdown;
         } else {
           detect_countdown = config.learning.detect_every - 1;
@@ -251,6 +264,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     r.train_frames = set.new_frames + set.replay_frames;
     r.replay_frames = set.replay_frames;
     r.filter_cloud_bytes_down = r.bytes_down;
+    // Ranking by the oracle's labels is filtering on the cloud: every frame went up.
+    if (on_oracle) r.bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_down = FileSize(head_path);
     r.stream_digest = stream_digest.Hex();

@@ -68,6 +68,7 @@ Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
   const nlohmann::json j = {{"scenario", sc.name},
                             {"truth_source", prepared.truth_source},
                             {"oracle_version", prepared.oracle_version},
+                            {"reference", prepared.reference},
                             {"classes", sc.config.learning.classes},
                             {"phase_names", names},
                             {"frames", frames}};
@@ -84,6 +85,7 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
   v.scenario = StringField(root, "scenario");
   v.truth_source = StringField(root, "truth_source");
   v.oracle_version = StringField(root, "oracle_version");
+  v.reference = StringField(root, "reference");
   const nlohmann::json& classes = root["classes"];
   for (const auto& c : classes) v.classes.push_back(c.get<int>());
   const nlohmann::json& names = root["phase_names"];

@@ -20,6 +20,7 @@ struct ValidationSet {
   std::string scenario;
   std::string truth_source;  // "oracle" or "dataset"
   std::string oracle_version;
+  std::string reference;  // scenario.reference
   std::vector<int> classes;
   std::vector<std::string> phase_names;
   std::vector<int> phases;  // per frame, 1-based

@@ -4,10 +4,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <unordered_map>
 
 #include "framescope/learning/replay.h"
 #include "framescope/learning/targets.h"
 #include "framescope/learning/trainer.h"
+#include "framescope/valuation/reference_loader.h"
 #include "framescope/valuation/temporal_scorer.h"
 
 namespace framescope::tools {
@@ -36,6 +38,16 @@ std::vector<bool> HeldOut(std::size_t n, double share, std::size_t chunk) {
   for (std::size_t r : learning::EvenlySpaced(runs, share))
     for (std::size_t i = r * chunk; i < std::min(n, (r + 1) * chunk); ++i) held[i] = true;
   return held;
+}
+
+Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
+                                              const PreparedScenario& prepared) {
+  if (prepared.reference == "source_domain") {
+    auto rows = valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim);
+    if (!rows.ok()) return rows.status();
+    return valuation::MmdReference::FromProfile(mmd, *rows);
+  }
+  return valuation::LoadReference(mmd, "", prepared.dim);
 }
 
 learning::DetectionHead TrainHead(learning::DetectionHead head,
@@ -71,8 +83,10 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   auto out = std::make_unique<PreparedScenario>();
   out->dim = backbone->dim();
   out->truth_source = sc.validation.ground_truth;
+  out->reference = sc.reference;
   const std::vector<int> classes = Classes(config.learning);
 
+  std::unordered_map<const PreparedSegment*, const scenario::Segment*> spec_of;
   auto prepare = [&](const scenario::Segment& seg) -> Result<const PreparedSegment*> {
     Say("preparing " + seg.label);
     Progress progress;
@@ -133,7 +147,9 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     }
   }
 
-  // The phases.
+  // The phases. Held out: a share of each phase's frames, or separate
+  // recordings ([[validation.segment]], BDD100K's held-out records).
+  const bool separate = !sc.validation.segments.empty();
   std::uint64_t segment_id = 0;  // camera segments, scenario-wide
   for (const auto& phase : sc.phases) {
     PreparedPhase pp;
@@ -142,13 +158,12 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     for (const auto& seg : phase.segments) {
       auto p = prepare(seg);
       if (!p.ok()) return p.status();
+      spec_of[*p] = &seg;
       for (std::size_t i = 0; i < (*p)->frames; ++i) all.push_back({*p, i, 0});
-      if (sc.validation.ground_truth == "dataset" && seg.truth.empty())
-        return InvalidArgument(sc.path + ": validation.ground_truth = \"dataset\", but " +
-                               seg.label + " has no boxes of its own");
     }
-    const auto held = HeldOut(all.size(), sc.validation.share,
-                              static_cast<std::size_t>(sc.validation.chunk_frames));
+    const auto held = separate ? std::vector<bool>(all.size(), false)
+                               : HeldOut(all.size(), sc.validation.share,
+                                         static_cast<std::size_t>(sc.validation.chunk_frames));
     // A held-out run cuts the stream: the frames on either side are a camera
     // segment each, as a gap in a camera's stream ends its segment.
     for (std::size_t i = 0; i < all.size(); ++i) {
@@ -160,7 +175,7 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
       all[i].segment_id = segment_id;
       pp.stream.push_back(all[i]);
     }
-    if (pp.stream.empty() || pp.validation.empty())
+    if (pp.stream.empty() || (!separate && pp.validation.empty()))
       return InvalidArgument(sc.path + ": phase '" + phase.name + "' has " +
                              std::to_string(all.size()) +
                              " frames: too few to both stream and hold out (validation.share, "
@@ -172,24 +187,47 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     auto labels = labeler.Label(paths, stream_progress);
     if (!labels.ok()) return labels.status();
     pp.stream_labels = std::move(*labels);
+    out->phases.push_back(std::move(pp));
+  }
+  for (const auto& vs : sc.validation.segments) {
+    auto p = prepare(vs.segment);
+    if (!p.ok()) return p.status();
+    spec_of[*p] = &vs.segment;
+    auto& phase = out->phases.at(static_cast<std::size_t>(vs.phase - 1));
+    for (std::size_t i = 0; i < (*p)->frames; ++i) phase.validation.push_back({*p, i, 0});
+  }
+
+  // Ground truth of every held-out frame.
+  std::size_t held_frames = 0;
+  for (auto& pp : out->phases) {
+    held_frames += pp.validation.size();
     if (sc.validation.ground_truth == "oracle") {
       paths.clear();
       for (const auto& f : pp.validation) paths.push_back(f.segment->TruthJpeg(f.index));
-      Say("labelling " + std::to_string(paths.size()) + " held-out frames of phase '" +
-          phase.name + "' (ground truth)");
+      Say("labelling " + std::to_string(paths.size()) + " held-out frames of phase '" + pp.name +
+          "' (ground truth)");
       Progress truth_progress;
       auto truth = labeler.Label(paths, truth_progress);
       if (!truth.ok()) return truth.status();
       for (const auto& t : *truth) pp.truth.push_back(OfClasses(t.boxes, classes));
+      continue;
     }
-    out->phases.push_back(std::move(pp));
+    for (const auto& f : pp.validation) {
+      // The dataset's boxes of this frame (its index in the source).
+      const scenario::Segment& spec = *spec_of.at(f.segment);
+      const auto index = spec.frames.first + static_cast<std::int64_t>(f.index);
+      std::vector<learning::Box> boxes;
+      for (const auto& t : spec.truth)
+        if (t.frame == index)
+          for (const auto& b : t.boxes) boxes.push_back({b.class_id, 1.0f, b.x1, b.y1, b.x2, b.y2});
+      pp.truth.push_back(OfClasses(boxes, classes));
+    }
   }
+  if (held_frames == 0) return InvalidArgument(sc.path + ": no held-out frames to validate on");
   out->oracle_version = labeler.oracle_version();
 
   // Every streamed frame's value under the scenario's config.
-  auto ref_set = valuation::ReferenceSet::FromRows(out->reference_rows, out->dim);
-  if (!ref_set.ok()) return ref_set.status();
-  auto reference = valuation::MmdReference::FromProfile(config.valuation.mmd, *ref_set);
+  auto reference = MakeReference(config.valuation.mmd, *out);
   if (!reference.ok()) return reference.status();
   auto scorer = valuation::TemporalScorer::Create(config.valuation, out->dim, std::move(*reference));
   if (!scorer.ok()) return scorer.status();

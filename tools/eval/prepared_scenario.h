@@ -6,8 +6,8 @@
 //   - the oracle's labels of every streamed frame (what a selected frame is
 //     labelled with), and the ground truth of every held-out frame;
 //   - the first head, trained on the source domain with the oracle's labels;
-//   - the FL-MMD reference: the source domain's pooled features (the
-//     target domain the vehicle should be good at, VALUATION.md);
+//   - the source domain's pooled features, the FL-MMD reference when the
+//     scenario asks for it (scenario.reference = "source_domain");
 //   - every streamed frame's value under the scenario's own valuation
 //     config: what replay ranks by, so that variants differ only in what
 //     they select.
@@ -21,6 +21,7 @@
 
 #include "frame_cache.h"
 #include "framescope/learning/head.h"
+#include "framescope/valuation/mmd.h"
 #include "framescope/scenario/scenario.h"
 #include "labeler.h"
 
@@ -45,7 +46,8 @@ struct PreparedScenario {
   std::vector<std::unique_ptr<PreparedSegment>> segments;  // owns what FrameRefs point at
   std::vector<PreparedPhase> phases;
   learning::DetectionHead initial_head;
-  std::vector<double> reference_rows;  // unit rows, width dim
+  std::string reference;               // scenario.reference
+  std::vector<double> reference_rows;  // the source domain's unit rows, width dim
   std::size_t dim = 0;
   std::string truth_source;    // "oracle" or "dataset", as the report says
   std::string oracle_version;  // the oracle model that labelled
@@ -57,6 +59,12 @@ struct PrepareOptions {
   std::string models_dir;
   LabelerOptions labeler;
 };
+
+// The FL-MMD reference an arm's scorer starts with: the source domain's
+// rows (scenario.reference = "source_domain"), else what the daemon would
+// load: valuation.mmd.profile, or an empty reservoir the stream fills.
+Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
+                                              const PreparedScenario& prepared);
 
 Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& scenario,
                                                   const PrepareOptions& options);

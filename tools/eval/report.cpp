@@ -274,7 +274,12 @@ Status WriteReport(const std::string& dir) {
      << (validation->oracle_version.empty() ? "" : "; oracle " + validation->oracle_version)
      << ". AP@50 is the mean over the classes with ground truth (";
   for (std::size_t i = 0; i < classes.size(); ++i) md << (i ? ", " : "") << classes[i];
-  md << "), on every phase's held-out frames.\n\n";
+  md << "), on every phase's held-out frames. FL-MMD reference: "
+     << (validation->reference == "source_domain"
+             ? "the source domain's frames"
+             : "what the daemon uses (valuation.mmd.profile, else a reservoir of the first "
+               "streamed frames)")
+     << ".\n\n";
 
   md << "## Invariants\n\n";
   for (const auto& line : CheckInvariants(*rows)) md << "- " << line << "\n";

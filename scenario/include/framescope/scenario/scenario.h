@@ -3,12 +3,18 @@
 // which selection methods run at which rates and seeds, where the first
 // head comes from, how validation frames are held out and who labels.
 //
-//   [scenario]      name, seeds, rates, methods, config (a framescope.toml)
+//   [scenario]      name, seeds, rates, methods, config (a framescope.toml),
+//                   reference (the FL-MMD reference: "stream" or "source_domain")
 //   [source_domain] source, frames, transform, every, steps
 //   [validation]    share, chunk_frames, ground_truth
 //   [oracle]        url (empty: framescope-oracle on loopback), ca_file,
 //                   token_file, insecure
 //   [[phase]]       name, source, frames, transform (at least one phase)
+//   [[validation.segment]]  phase, source, frames, transform: held-out
+//                   recordings instead of validation.share
+//   [bdd100k]       root, split, domain, phases, validation_videos,
+//                   max_videos: the phases and held-out records of BDD100K
+//                   MOT 2020 (bdd100k.h) instead of [[phase]]
 //
 // Load reports every problem at once, each naming the file, the line and
 // the key: "time.toml:12: phase[2].transform = "gama:2": transform
@@ -29,7 +35,11 @@
 namespace framescope::scenario {
 
 // One selection method and its variant. Written as
-//   random | periodic | event | density | framescope:VARIANT[/key=value...]
+//   random | periodic | event[:oracle] | density[:oracle] |
+//   framescope:VARIANT[/key=value...]
+// event:oracle and density:oracle rank by the oracle's labels of every
+// frame (the paper's density baseline: it needs every frame up, as
+// filter-on-cloud does), event and density by the vehicle's own head;
 // with VARIANT paper (the paper's dynamics), value (the value-difference
 // dynamics), tntk-only (mu = 0) or mmd-only (kappa = 0), and key one of the
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
@@ -81,6 +91,12 @@ struct Phase {
   std::vector<Segment> segments;  // streamed in order, each its own camera segment
 };
 
+// A recording held out for validation only, counted for one phase.
+struct ValidationSegment {
+  int phase = 1;  // 1-based
+  Segment segment;
+};
+
 struct SourceDomain {
   std::vector<Segment> segments;
   std::int64_t every = 1;    // every n-th frame goes into the first head's training set
@@ -95,6 +111,10 @@ struct Validation {
   // "oracle": the oracle's labels on the frame before the phase's
   // transform; "dataset": the segments' own boxes (every segment must have them).
   std::string ground_truth = "oracle";
+  // Separate recordings instead of a share of each phase ([[validation.segment]]
+  // or the BDD100K loader's held-out records): when given, no frame of a
+  // phase is held out.
+  std::vector<ValidationSegment> segments;
 };
 
 struct OracleSpec {
@@ -111,6 +131,10 @@ struct Scenario {
   std::vector<double> rates = {0.1};
   std::vector<Method> methods;
   std::string config_path;  // empty: the built-in defaults
+  // The FL-MMD reference: "stream", what the daemon does (valuation.mmd.profile
+  // if the config sets one, else a reservoir of the first streamed frames),
+  // or "source_domain" (a profile of the source domain's frames).
+  std::string reference = "stream";
   config::Config config;    // the daemon config every arm starts from
   SourceDomain source_domain;
   Validation validation;

@@ -1,0 +1,314 @@
+// framescope-eval run and merge end to end (docs/evaluation.md): a short
+// scenario on real footage, with the real detector labelling over TLS on
+// loopback (the harness's own framescope-oracle), every method at two
+// rates and two seeds, and the harness's own invariants checked from its
+// results.csv: every method sees the same frames, selects at the stated
+// rate, and the 100% arm is the same for every method. The scenario is
+// written here, with phases and steps the shipped ones do not use (an
+// image folder, jpeg, tint, flip:v, crop), as a user would write one.
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include "results.h"
+
+namespace {
+
+using framescope::tools::ReadResults;
+using framescope::tools::ResultRow;
+
+const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+
+struct Ran {
+  int exit_code;
+  std::string out, err;
+};
+
+Ran Eval(const std::string& args) {
+  const std::string err_path = ::testing::TempDir() + "/eval-run.err";
+  const std::string cmd = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR + " " +
+                          FRAMESCOPE_EVAL + " " + args + " 2>" + err_path;
+  Ran r{};
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int status = ::pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::ifstream e(err_path);
+  std::stringstream s;
+  s << e.rdbuf();
+  r.err = s.str();
+  return r;
+}
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string Dir(const std::string& name) { return ::testing::TempDir() + "/eval-run/" + name; }
+
+// The third phase's footage: vtest frames 300-379 as a folder of PNGs.
+std::string WriteImageFolder() {
+  const std::string dir = Dir("street-pngs");
+  std::filesystem::create_directories(dir);
+  cv::VideoCapture cap(kVtest);
+  cv::Mat frame;
+  for (int i = 0; i < 380 && cap.read(frame); ++i) {
+    if (i < 300) continue;
+    char name[32];
+    std::snprintf(name, sizeof name, "/f%04d.png", i);
+    cv::imwrite(dir + name, frame);
+  }
+  return dir;
+}
+
+constexpr int kStreamed = 60;  // 80 frames a phase, a quarter held out
+
+std::string WriteScenario(const std::string& images) {
+  const std::string path = Dir("someone-elses.toml");
+  std::ofstream(path) << R"([scenario]
+name = "someone-elses"
+seeds = [1, 2]
+rates = [0.25, 1.0]
+methods = ["random", "periodic", "event", "density",
+           "framescope:paper", "framescope:value", "framescope:tntk-only", "framescope:mmd-only"]
+
+[source_domain]
+source = "file:)" << kVtest << R"("
+frames = [600, 720]
+every = 2
+steps = 60
+
+[validation]
+share = 0.25
+chunk_frames = 10
+
+[[phase]]
+name = "overcast"
+source = "file:)" << kVtest << R"("
+frames = [0, 80]
+transform = "tint:0.9/1/1.1,jpeg:35"
+
+[[phase]]
+name = "upside down at dusk"
+source = "file:)" << kVtest << R"("
+frames = [100, 180]
+transform = "flip:v,gain:0.5,gamma:1.5,noise:8"
+
+[[phase]]
+name = "street corner"
+source = "images:)" << images << R"("
+transform = "crop:0.1/0.2/0.8/0.8"
+)";
+  return path;
+}
+
+class EvalRun : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    std::filesystem::remove_all(Dir(""));
+    std::filesystem::create_directories(Dir(""));
+    scenario_ = new std::string(WriteScenario(WriteImageFolder()));
+    first_ = new Ran(Eval("run --scenario " + *scenario_ + " --out " + Dir("full") + " --cache " +
+                          Dir("cache") + " --jobs 2"));
+  }
+  static void TearDownTestSuite() {
+    delete scenario_;
+    delete first_;
+  }
+  static std::vector<ResultRow> Rows(const std::string& dir) {
+    std::vector<std::string> classes;
+    auto rows = ReadResults(dir + "/results.csv", classes);
+    EXPECT_TRUE(rows.ok()) << rows.status().message();
+    return rows.ok() ? *rows : std::vector<ResultRow>{};
+  }
+  static std::string* scenario_;
+  static Ran* first_;
+};
+std::string* EvalRun::scenario_ = nullptr;
+Ran* EvalRun::first_ = nullptr;
+
+TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  EXPECT_NE(first_->err.find("oracle: framescope-oracle on https://127.0.0.1:"), std::string::npos)
+      << first_->err;
+  EXPECT_NE(first_->err.find("arm 32/32"), std::string::npos) << "progress per arm";
+  EXPECT_NE(first_->err.find("left"), std::string::npos) << "time left";
+  const auto rows = Rows(Dir("full"));
+  ASSERT_EQ(rows.size(), 8u * 2 * 2 * 4) << "methods x rates x seeds x (phases + the first head)";
+
+  std::map<int, std::set<std::string>> streams;           // phase -> digests
+  std::map<std::string, std::set<std::string>> full_arm;  // seed/phase -> what the 100% arm got
+  for (const auto& r : rows) {
+    if (r.phase == 0) {
+      EXPECT_EQ(r.frames_selected, 0);
+      EXPECT_GT(r.map50, 0.2) << "the first head detects: " << r.method;
+      continue;
+    }
+    streams[r.phase].insert(r.stream_digest + "/" + std::to_string(r.frames_streamed));
+    EXPECT_EQ(r.frames_streamed, kStreamed) << r.method << " phase " << r.phase;
+    // Every method at exactly its rate: one block of 60 frames selects
+    // ceil(0.25 * 60) = 15, periodic every 4th of 60 = 15.
+    EXPECT_EQ(r.frames_selected, r.rate == 1.0 ? kStreamed : 15)
+        << r.method << " rate " << r.rate << " phase " << r.phase;
+    EXPECT_GE(r.map50, 0);
+    EXPECT_LE(r.map50, 1);
+    EXPECT_GT(r.train_frames, 0);
+    if (r.phase > 1) {
+      EXPECT_GT(r.replay_frames, 0) << "replay from earlier phases";
+    }
+    // Bytes are measured: every frame up for the cloud baselines, the
+    // selected ones for on-vehicle selection.
+    EXPECT_GT(r.bytes_up, 0);
+    EXPECT_GT(r.filter_cloud_bytes_up, r.bytes_up / 2);
+    if (r.rate == 1.0) {
+      EXPECT_EQ(r.bytes_up, r.filter_cloud_bytes_up);
+    }
+    if (r.rate < 1.0) {
+      EXPECT_LT(r.bytes_up, r.filter_cloud_bytes_up / 2);
+      EXPECT_GT(r.bytes_up, r.filter_cloud_bytes_up / 8);
+    }
+    EXPECT_EQ(r.train_cloud_bytes_up, r.filter_cloud_bytes_up);
+    EXPECT_GT(r.train_cloud_bytes_down, 10000) << "a head file is tens of KiB";
+    if (r.rate == 1.0) {
+      char ap[64];
+      std::snprintf(ap, sizeof ap, "%.9f/%.9f", r.map50, r.ap50.at("person"));
+      full_arm[std::to_string(r.seed) + "/" + std::to_string(r.phase)].insert(
+          r.selected_digest + "/" + std::to_string(r.train_frames) + "/" + ap);
+    }
+  }
+  for (const auto& [phase, digests] : streams)
+    EXPECT_EQ(digests.size(), 1u) << "every method saw the same frames in phase " << phase;
+  ASSERT_EQ(full_arm.size(), 2u * 3);
+  for (const auto& [key, got] : full_arm)
+    EXPECT_EQ(got.size(), 1u) << "the 100% arm is the same for every method: " << key;
+  // The selections below 100% differ between methods (else the check above
+  // would prove nothing).
+  std::set<std::string> low;
+  for (const auto& r : rows)
+    if (r.rate < 1.0 && r.phase == 1 && r.seed == 1) low.insert(r.selected_digest);
+  EXPECT_GE(low.size(), 4u);
+
+  const std::string report = Slurp(Dir("full") + "/report.md");
+  for (const char* line : {"- ok: every arm streamed the same frames in every phase",
+                           "- ok: every arm selected each phase at its stated rate",
+                           "- ok: at 100% every method selected the same frames",
+                           "| 25% | framescope:paper |", "| 25% | framescope:mmd-only |",
+                           "Ground truth: the oracle's labels", "## Bytes on the wire per phase"})
+    EXPECT_NE(report.find(line), std::string::npos) << line << "\n" << report;
+  EXPECT_EQ(report.find("VIOLATED"), std::string::npos) << report;
+  for (const char* png : {"ap-per-phase-r0.250.png", "ap-vs-rate.png", "uplink.png"}) {
+    struct stat st {};
+    ASSERT_EQ(::stat((Dir("full") + "/plots/" + png).c_str(), &st), 0) << png << "\n" << report;
+    EXPECT_GT(st.st_size, 5000) << png;
+  }
+}
+
+TEST_F(EvalRun, ASecondRunReadsEverythingFromTheCache) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  const Ran again = Eval("run --scenario " + *scenario_ + " --out " + Dir("again") + " --cache " +
+                         Dir("cache") + " --no-report --only framescope:value:0.25:2");
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(again.err.find("oracle: framescope-oracle on"), std::string::npos)
+      << "no oracle needed: " << again.err;
+  const auto rows = Rows(Dir("again"));
+  ASSERT_EQ(rows.size(), 4u);
+  std::vector<std::string> classes = {"person", "car"};
+  for (const auto& r : Rows(Dir("full")))
+    if (r.method == "framescope:value" && r.rate == 0.25 && r.seed == 2) {
+      auto a = r, b = rows.at(static_cast<std::size_t>(r.phase));
+      a.train_s = b.train_s = 0;
+      EXPECT_EQ(framescope::tools::CsvLine(a, classes), framescope::tools::CsvLine(b, classes))
+          << "the same arm gives the same row";
+    }
+}
+
+TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  const std::string base = "run --scenario " + *scenario_ + " --cache " + Dir("cache") +
+                           " --no-report --only ";
+  ASSERT_EQ(Eval(base + "random:0.25:1 --out " + Dir("job1")).exit_code, 0);
+  ASSERT_EQ(Eval(base + "density:0.25:1 --only framescope:paper:0.25:1 --out " + Dir("job2"))
+                .exit_code,
+            0);
+  const Ran merged = Eval("merge --out " + Dir("merged") + " " + Dir("job1") + " " + Dir("job2"));
+  ASSERT_EQ(merged.exit_code, 0) << merged.err;
+  EXPECT_NE(merged.out.find("merge: 12 rows from 2 runs"), std::string::npos) << merged.out;
+  const auto rows = Rows(Dir("merged"));
+  std::map<std::string, std::string> full;
+  std::vector<std::string> classes = {"person", "car"};
+  auto key = [](const ResultRow& r) {
+    return r.method + "/" + std::to_string(r.rate) + "/" + std::to_string(r.seed) + "/" +
+           std::to_string(r.phase);
+  };
+  for (auto r : Rows(Dir("full"))) {
+    r.train_s = 0;
+    full[key(r)] = framescope::tools::CsvLine(r, classes);
+  }
+  for (auto r : rows) {
+    r.train_s = 0;
+    EXPECT_EQ(framescope::tools::CsvLine(r, classes), full[key(r)]);
+  }
+  EXPECT_NE(Slurp(Dir("merged") + "/report.md").find("| 25% | framescope:paper | "),
+            std::string::npos)
+      << "the bootstrap against the best other method merged";
+  // A run of another scenario does not merge.
+  std::filesystem::create_directories(Dir("alien"));
+  std::ofstream(Dir("alien") + "/validation.json")
+      << R"({"scenario":"x","frames":[{"phase":1,"truth":[]}]})";
+  const Ran alien = Eval("merge --out " + Dir("merged2") + " " + Dir("job1") + " " + Dir("alien"));
+  EXPECT_EQ(alien.exit_code, 2);
+  EXPECT_NE(alien.err.find("differs from the first run's"), std::string::npos) << alien.err;
+}
+
+TEST(EvalRunErrors, BadInputGetsAClearErrorAndNoRun) {
+  const std::string dir = ::testing::TempDir() + "/eval-run-errors";
+  std::filesystem::create_directories(dir);
+  Ran r = Eval("run --scenario /nonexistent.toml --out " + dir);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cannot read scenario file '/nonexistent.toml'"), std::string::npos)
+      << r.err;
+  std::ofstream(dir + "/bad.toml") << "[scenario]\nname = \"x\"\nmethods = [\"best\"]\n";
+  r = Eval("run --scenario " + dir + "/bad.toml --out " + dir);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("bad.toml:3: scenario.methods[0] = \"best\": method 'best': unknown"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("[[phase]]: at least one phase"), std::string::npos) << r.err;
+  std::ofstream(dir + "/ok.toml") << "[scenario]\nname = \"x\"\nmethods = [\"random\"]\n"
+                                  << "[source_domain]\nsource = \"file:" << kVtest << "\"\n"
+                                  << "[[phase]]\nsource = \"file:" << kVtest << "\"\n";
+  r = Eval("run --scenario " + dir + "/ok.toml --out " + dir + " --only random:0.5:1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--only random:0.5:1: rate '0.5' is not one of the scenario's"),
+            std::string::npos)
+      << r.err;
+  r = Eval("run --scenario " + dir + "/ok.toml --out " + dir + " --only event:0.1:1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("the scenario has no method 'event'"), std::string::npos) << r.err;
+  r = Eval("run --scenario " + dir + "/ok.toml --out " + dir + " --frobnicate 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("run: unknown flag '--frobnicate'"), std::string::npos) << r.err;
+  r = Eval("merge --out " + dir + "/m " + dir + "/nothing-here");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("cannot read '" + dir + "/nothing-here/validation.json'"),
+            std::string::npos)
+      << r.err;
+}
+
+}  // namespace
