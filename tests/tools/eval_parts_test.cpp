@@ -126,6 +126,16 @@ TEST(PairedBootstrap, AnIntervalAroundTheRealDifference) {
   EXPECT_EQ(same.delta, 0);
   EXPECT_EQ(same.low, 0);
   EXPECT_EQ(same.high, 0);
+  // Drawn by units of ten frames: the same difference, a wider interval
+  // (six observations, not sixty).
+  std::vector<int> units(60);
+  for (int i = 0; i < 60; ++i) units[i] = i / 10;
+  auto uneven = half;  // misses in whole units: frames of units 0-2 only
+  for (std::size_t i = 0; i < uneven.size(); ++i) uneven[i] = i < 30 ? std::vector<Box>{} : truth[i];
+  const auto by_frame = PairedBootstrap({perfect}, {uneven}, truth, {0}, 1000, 7);
+  const auto by_unit = PairedBootstrap({perfect}, {uneven}, truth, {0}, 1000, 7, units);
+  EXPECT_NEAR(by_unit.delta, by_frame.delta, 1e-12);
+  EXPECT_GT(by_unit.high - by_unit.low, 2 * (by_frame.high - by_frame.low));
   // Seeds pair up: the mean difference over seed pairs.
   const auto two = PairedBootstrap({perfect, half}, {half, half}, truth, {0}, 200, 7);
   EXPECT_NEAR(two.delta, 0.25, 1e-9);

@@ -21,6 +21,8 @@
 #include <sstream>
 #include <string>
 
+#include "../scenario/bdd100k_fixture.h"
+#include "framescope/oracle/detector.h"
 #include "results.h"
 
 namespace {
@@ -80,9 +82,13 @@ std::string WriteImageFolder() {
 constexpr int kStreamed = 60;  // 80 frames a phase, a quarter held out
 
 std::string WriteScenario(const std::string& images) {
+  // A daemon config of its own (relative to the scenario file): short
+  // retrains keep the test quick under the sanitizers.
+  std::ofstream(Dir("short-retrains.toml")) << "[learning]\nsteps = 20\nbatch = 8\n";
   const std::string path = Dir("someone-elses.toml");
   std::ofstream(path) << R"([scenario]
 name = "someone-elses"
+config = "short-retrains.toml"
 seeds = [1, 2]
 rates = [0.25, 1.0]
 methods = ["random", "periodic", "event", "density",
@@ -274,6 +280,72 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
   const Ran alien = Eval("merge --out " + Dir("merged2") + " " + Dir("job1") + " " + Dir("alien"));
   EXPECT_EQ(alien.exit_code, 2);
   EXPECT_NE(alien.err.find("differs from the first run's"), std::string::npos) << alien.err;
+}
+
+// The paper's protocol on a dataset in the BDD100K MOT layout: the loader
+// orders the records into phases and holds out whole records; validation
+// is on the dataset's own boxes. The fixture's frames are vtest's, its
+// boxes what the detector finds on them (a stand-in for human labels).
+TEST(EvalRunBdd100k, ThePapersProtocolOnTheDatasetsOwnBoxes) {
+  const std::string root = Dir("bdd100k");
+  framescope::oracle::DetectorOptions options;
+  options.model_path = std::string(FRAMESCOPE_MODELS_DIR) + "/centernet.onnx";
+  auto detector = framescope::oracle::Detector::Load(options);
+  ASSERT_TRUE(detector.ok()) << detector.status().message();
+  std::vector<framescope::testing::FixtureVideo> videos;
+  const char* times[] = {"night", "daytime", "dawn/dusk", "daytime", "night", "daytime",
+                         "dawn/dusk", "dawn/dusk"};
+  for (int i = 0; i < 8; ++i) videos.push_back({"b" + std::to_string(i), "timeofday", times[i]});
+  std::size_t truth_boxes = 0;
+  framescope::testing::WriteBdd100kFixture(
+      root, videos, 8, kVtest, {384, 288}, [&](int, int, const cv::Mat& image) {
+        std::vector<framescope::testing::FixtureBox> boxes;
+        for (const auto& d : (*detector)->Detect(image))
+          if (d.class_id == 0 || d.class_id == 2)
+            boxes.push_back({d.class_id == 0 ? "pedestrian" : "car", d.x1, d.y1, d.x2, d.y2});
+        truth_boxes += boxes.size();
+        return boxes;
+      });
+  ASSERT_GT(truth_boxes, 64u) << "vtest has people in every frame";
+  const std::string path = Dir("bdd.toml");
+  std::ofstream(path) << R"([scenario]
+name = "bdd-time"
+rates = [0.5]
+methods = ["random", "framescope:paper"]
+[source_domain]
+source = "file:)" << kVtest << R"("
+frames = [600, 680]
+every = 2
+steps = 40
+[bdd100k]
+root = ")" << root << R"("
+domain = "time"
+phases = 3
+validation_videos = 2
+)";
+  const Ran r = Eval("run --scenario " + path + " --out " + Dir("bdd-out") + " --cache " +
+                     Dir("bdd-cache"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string report = Slurp(Dir("bdd-out") + "/report.md");
+  EXPECT_NE(report.find("Ground truth: the dataset's own boxes"), std::string::npos) << report;
+  std::vector<std::string> classes;
+  auto rows = ReadResults(Dir("bdd-out") + "/results.csv", classes);
+  ASSERT_TRUE(rows.ok()) << rows.status().message();
+  ASSERT_EQ(rows->size(), 2u * 4);
+  std::vector<std::string> names;
+  for (const auto& row : *rows) {
+    if (row.method != "random") continue;
+    names.push_back(row.phase_name);
+    if (row.phase > 0) {
+      EXPECT_EQ(row.frames_streamed, 16) << "two records of 8 frames a phase";
+    }
+    EXPECT_GT(row.map50, 0.2) << "the dataset's boxes are the detector's: the head learns them";
+  }
+  EXPECT_EQ(names, (std::vector<std::string>{"initial", "daytime", "daytime + dawn/dusk",
+                                             "dawn/dusk + night"}));
+  const std::string validation = Slurp(Dir("bdd-out") + "/validation.json");
+  EXPECT_NE(validation.find("\"truth_source\":\"dataset\""), std::string::npos);
+  EXPECT_NE(validation.find("b5 (daytime)"), std::string::npos) << "a held-out daytime record";
 }
 
 TEST(EvalRunErrors, BadInputGetsAClearErrorAndNoRun) {

@@ -56,14 +56,24 @@ std::vector<std::string> ClassNames(const scenario::Scenario& sc) {
 Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
                        const PreparedScenario& prepared) {
   nlohmann::json frames = nlohmann::json::array(), names = nlohmann::json::array();
+  // A unit: a run of consecutive held-out frames of one segment.
+  int unit = -1;
+  const PreparedSegment* last_segment = nullptr;
+  std::size_t last_index = 0;
   for (std::size_t p = 0; p < prepared.phases.size(); ++p) {
     const auto& pp = prepared.phases[p];
     names.push_back(pp.name);
-    for (std::size_t k = 0; k < pp.validation.size(); ++k)
+    for (std::size_t k = 0; k < pp.validation.size(); ++k) {
+      const FrameRef& f = pp.validation[k];
+      if (f.segment != last_segment || f.index != last_index + 1) ++unit;
+      last_segment = f.segment;
+      last_index = f.index;
       frames.push_back({{"phase", p + 1},
-                        {"segment", pp.validation[k].segment->label},
-                        {"frame", pp.validation[k].index},
+                        {"unit", unit},
+                        {"segment", f.segment->label},
+                        {"frame", f.index},
                         {"truth", Boxes(pp.truth[k])}});
+    }
   }
   const nlohmann::json j = {{"scenario", sc.name},
                             {"truth_source", prepared.truth_source},
@@ -101,6 +111,8 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
         !f.contains("phase") || !f["phase"].is_number_integer())
       return InvalidArgument(path + ": frames[" + std::to_string(i) + "] is malformed");
     v.phases.push_back(f["phase"].get<int>());
+    v.units.push_back(f.contains("unit") && f["unit"].is_number_integer() ? f["unit"].get<int>()
+                                                                           : static_cast<int>(i));
     v.truth.push_back(std::move(truth));
   }
   return v;

@@ -24,6 +24,7 @@ struct ValidationSet {
   std::vector<int> classes;
   std::vector<std::string> phase_names;
   std::vector<int> phases;  // per frame, 1-based
+  std::vector<int> units;   // per frame: its run of consecutive held-out frames
   std::vector<std::vector<learning::Box>> truth;
 };
 

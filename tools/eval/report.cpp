@@ -214,7 +214,7 @@ BootstrapInterval PairedBootstrap(const std::vector<std::vector<std::vector<lear
                                   const std::vector<std::vector<std::vector<learning::Box>>>& b,
                                   const std::vector<std::vector<learning::Box>>& truth,
                                   const std::vector<int>& classes, int resamples,
-                                  std::uint64_t seed) {
+                                  std::uint64_t seed, const std::vector<int>& units) {
   BootstrapInterval bi;
   const std::size_t pairs = std::min(a.size(), b.size());
   if (pairs == 0 || truth.empty()) return bi;
@@ -222,13 +222,30 @@ BootstrapInterval PairedBootstrap(const std::vector<std::vector<std::vector<lear
   for (std::size_t s = 0; s < pairs; ++s)
     delta += MeanAp(a[s], truth, classes) - MeanAp(b[s], truth, classes);
   bi.delta = delta / static_cast<double>(pairs);
+  // The units to draw from: each a list of frames.
+  std::vector<std::vector<std::size_t>> groups;
+  if (units.size() == truth.size()) {
+    std::map<int, std::size_t> at;
+    for (std::size_t i = 0; i < units.size(); ++i) {
+      auto [it, fresh] = at.emplace(units[i], groups.size());
+      if (fresh) groups.emplace_back();
+      groups[it->second].push_back(i);
+    }
+  } else {
+    for (std::size_t i = 0; i < truth.size(); ++i) groups.push_back({i});
+  }
   std::mt19937_64 rng(seed);
-  std::uniform_int_distribution<std::size_t> pick(0, truth.size() - 1);
-  std::vector<std::size_t> idx(truth.size());
-  std::vector<std::vector<learning::Box>> ra(truth.size()), rb(truth.size()), rt(truth.size());
+  std::uniform_int_distribution<std::size_t> pick(0, groups.size() - 1);
+  std::vector<std::size_t> idx;
+  std::vector<std::vector<learning::Box>> ra, rb, rt;
   std::vector<double> diffs;
   for (int k = 0; k < resamples; ++k) {
-    for (auto& i : idx) i = pick(rng);
+    idx.clear();
+    for (std::size_t g = 0; g < groups.size(); ++g)
+      for (std::size_t i : groups[pick(rng)]) idx.push_back(i);
+    rt.resize(idx.size());
+    ra.resize(idx.size());
+    rb.resize(idx.size());
     for (std::size_t i = 0; i < idx.size(); ++i) rt[i] = truth[idx[i]];
     double d = 0;
     for (std::size_t s = 0; s < pairs; ++s) {
@@ -315,8 +332,13 @@ Status WriteReport(const std::string& dir) {
   md << "## Paired bootstrap: FrameScope variant minus the best other method\n\n"
      << "95% interval of the difference in AP@50 after the last phase, B = " << kResamples
      << " resamples of the " << validation->truth.size()
-     << " held-out frames, paired over the same frames and seeds.\n\n"
-     << "| rate | variant | best other | Δ AP@50 | 95% interval |\n| --- | --- | --- | --- | --- |\n";
+     << " held-out frames, paired over the same frames and seeds: drawn frame by frame (the "
+        "paper's test), and drawn by whole held-out runs ("
+     << std::set<int>(validation->units.begin(), validation->units.end()).size()
+     << " of them). Neighbouring frames are nearly the same picture, so the second is the "
+        "honest one; an interval that crosses 0 means the difference is within the noise.\n\n"
+     << "| rate | variant | best other | Δ AP@50 | 95% interval, frames | 95% interval, runs |\n"
+        "| --- | --- | --- | --- | --- | --- |\n";
   auto detections = [&](const std::string& m, double rate)
       -> std::vector<std::vector<std::vector<learning::Box>>> {
     std::vector<std::vector<std::vector<learning::Box>>> out;
@@ -350,15 +372,21 @@ Status WriteReport(const std::string& dir) {
       if (!IsFrameScope(m)) continue;
       const auto ours = detections(m, rate);
       if (ours.empty() || base.empty()) continue;
-      const auto bi = PairedBootstrap(ours, base, validation->truth, validation->classes,
-                                      kResamples, 20251213);
-      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(bi.delta) << " | ["
-         << F3(bi.low) << ", " << F3(bi.high) << "]"
-         << (bi.low > 0 ? " above 0" : bi.high < 0 ? " below 0" : " crosses 0") << " |\n";
+      const auto frames = PairedBootstrap(ours, base, validation->truth, validation->classes,
+                                          kResamples, 20251213);
+      const auto runs = PairedBootstrap(ours, base, validation->truth, validation->classes,
+                                        kResamples, 20251213, validation->units);
+      auto interval = [](const BootstrapInterval& bi) {
+        return "[" + F3(bi.low) + ", " + F3(bi.high) + "]" +
+               (bi.low > 0 ? " above 0" : bi.high < 0 ? " below 0" : " crosses 0");
+      };
+      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta)
+         << " | " << interval(frames) << " | " << interval(runs) << " |\n";
       any_bootstrap = true;
     }
   }
-  if (!any_bootstrap) md << "| - | (needs a FrameScope variant and another method below 100%) | | | |\n";
+  if (!any_bootstrap)
+    md << "| - | (needs a FrameScope variant and another method below 100%) | | | | |\n";
 
   // Fig. 6: after each phase.
   md << "\n## AP@50 after each phase (mean over seeds)\n\n";

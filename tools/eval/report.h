@@ -33,13 +33,17 @@ struct BootstrapInterval {
   double low = 0, high = 0;
   int resamples = 0;
 };
-// Paired bootstrap of mean AP@50 over `classes`: frames resampled with
-// replacement `resamples` times (seeded), the same draw for both methods
-// and every seed pair; a[s] and b[s] are detections of seed s.
+// Paired bootstrap of mean AP@50 over `classes`: `resamples` draws
+// (seeded) with replacement, the same draw for both methods and every seed
+// pair; a[s] and b[s] are detections of seed s. `units` empty: frames are
+// drawn (the paper's test). Else units[i] is frame i's unit (a run of
+// consecutive held-out frames, a held-out recording) and whole units are
+// drawn: neighbouring frames are nearly the same picture, and drawing them
+// one by one would count one observation many times.
 BootstrapInterval PairedBootstrap(const std::vector<std::vector<std::vector<learning::Box>>>& a,
                                   const std::vector<std::vector<std::vector<learning::Box>>>& b,
                                   const std::vector<std::vector<learning::Box>>& truth,
                                   const std::vector<int>& classes, int resamples,
-                                  std::uint64_t seed);
+                                  std::uint64_t seed, const std::vector<int>& units = {});
 
 }  // namespace framescope::tools
