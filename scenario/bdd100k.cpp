@@ -15,9 +15,9 @@ namespace fs = std::filesystem;
 // the listed ones and before "undefined".
 const std::vector<std::string>& Order(const std::string& domain) {
   static const std::vector<std::string> kScene = {"highway", "residential", "city street",
-                                                  "tunnel", "parking lot", "gas stations"};
-  static const std::vector<std::string> kWeather = {"clear",  "partly cloudy", "overcast",
-                                                    "rainy",  "snowy",         "foggy"};
+                                                  "tunnel",  "parking lot", "gas stations"};
+  static const std::vector<std::string> kWeather = {"clear", "partly cloudy", "overcast",
+                                                    "rainy", "snowy",         "foggy"};
   static const std::vector<std::string> kTime = {"daytime", "dawn/dusk", "night"};
   return domain == "scene" ? kScene : domain == "weather" ? kWeather : kTime;
 }
@@ -141,9 +141,9 @@ Result<Bdd100kScenario> LoadBdd100k(const Bdd100kOptions& o) {
   const std::size_t needed = static_cast<std::size_t>(o.phases + o.validation_videos);
   if (o.phases < 1 || o.validation_videos < 1 || videos.size() < needed)
     return InvalidArgument("bdd100k: " + std::to_string(videos.size()) + " videos in '" +
-                           labels_dir.string() + "'; " + std::to_string(o.phases) +
-                           " phases and " + std::to_string(o.validation_videos) +
-                           " held-out videos need at least " + std::to_string(needed));
+                           labels_dir.string() + "'; " + std::to_string(o.phases) + " phases and " +
+                           std::to_string(o.validation_videos) + " held-out videos need at least " +
+                           std::to_string(needed));
   std::stable_sort(videos.begin(), videos.end(), [&](const Video& a, const Video& b) {
     return Rank(o.domain, a.attribute) < Rank(o.domain, b.attribute);
   });

@@ -4,8 +4,6 @@
 // experiment without anyone noticing.
 #include "framescope/scenario/scenario.h"
 
-#include "framescope/scenario/bdd100k.h"
-
 #include <toml++/toml.h>
 
 #include <cmath>
@@ -14,6 +12,8 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+
+#include "framescope/scenario/bdd100k.h"
 
 namespace framescope::scenario {
 namespace {
@@ -259,7 +259,8 @@ class Parser {
     ground_truth_given_ = t->get("ground_truth") != nullptr;
     if (const toml::node* n = t->get("segment")) {
       const toml::array* a = n->as_array();
-      if (!a) Error(*n, "validation.segment", "must be an array of tables ([[validation.segment]])");
+      if (!a)
+        Error(*n, "validation.segment", "must be an array of tables ([[validation.segment]])");
       for (std::size_t i = 0; a && i < a->size(); ++i) {
         const std::string table = "validation.segment[" + std::to_string(i + 1) + "]";
         const toml::table* st = (*a)[i].as_table();
@@ -269,9 +270,11 @@ class Parser {
         }
         OnlyKeys(*st, table, {"phase", "source", "frames", "transform"});
         ValidationSegment vs;
-        if (auto phase = Integer(*st, table, "phase", 1)) vs.phase = static_cast<int>(*phase);
+        if (auto phase = Integer(*st, table, "phase", 1))
+          vs.phase = static_cast<int>(*phase);
         else if (!st->get("phase"))
-          Error(static_cast<int>(st->source().begin.line), table + ".phase: missing (the phase it counts for)");
+          Error(static_cast<int>(st->source().begin.line),
+                table + ".phase: missing (the phase it counts for)");
         validation_lines_.push_back(static_cast<int>(st->source().begin.line));
         if (auto seg = ReadSegment(*st, table, static_cast<int>(st->source().begin.line))) {
           vs.segment = std::move(*seg);
@@ -346,8 +349,10 @@ class Parser {
     OnlyKeys(*t, "bdd100k",
              {"root", "split", "domain", "phases", "validation_videos", "max_videos"});
     Bdd100kOptions o;
-    if (auto r = String(*t, "bdd100k", "root")) o.root = Path(*r);
-    else if (!t->get("root")) Error(line, "bdd100k.root: missing (the folder holding images/ and labels/)");
+    if (auto r = String(*t, "bdd100k", "root"))
+      o.root = Path(*r);
+    else if (!t->get("root"))
+      Error(line, "bdd100k.root: missing (the folder holding images/ and labels/)");
     if (auto v = String(*t, "bdd100k", "split")) o.split = *v;
     if (auto v = String(*t, "bdd100k", "domain")) o.domain = *v;
     if (auto v = Integer(*t, "bdd100k", "phases", 1)) o.phases = static_cast<int>(*v);
@@ -372,18 +377,19 @@ class Parser {
   void CheckWhole(const toml::table& root, Scenario& s) {
     for (std::size_t i = 0; i < s.validation.segments.size() && i < validation_lines_.size(); ++i)
       if (s.validation.segments[i].phase > static_cast<int>(s.phases.size()))
-        Error(validation_lines_[i], "validation.segment[" + std::to_string(i + 1) +
-                                        "].phase = " + std::to_string(s.validation.segments[i].phase) +
-                                        ": the scenario has " + std::to_string(s.phases.size()) +
-                                        " phases");
+        Error(validation_lines_[i],
+              "validation.segment[" + std::to_string(i + 1) +
+                  "].phase = " + std::to_string(s.validation.segments[i].phase) +
+                  ": the scenario has " + std::to_string(s.phases.size()) + " phases");
     if (s.validation.ground_truth != "dataset") return;
     auto check = [&](const Segment& seg) {
       if (seg.truth.empty())
         Error(1, "validation.ground_truth = \"dataset\": " + seg.label +
                      " has no boxes of its own (only BDD100K records have)");
       else if (!seg.transform.Geometric().identity())
-        Error(1, "validation.ground_truth = \"dataset\": " + seg.label +
-                     ": a crop or flip would move the dataset's boxes; use ground_truth = \"oracle\"");
+        Error(1,
+              "validation.ground_truth = \"dataset\": " + seg.label +
+                  ": a crop or flip would move the dataset's boxes; use ground_truth = \"oracle\"");
     };
     for (const auto& v : s.validation.segments) check(v.segment);
     if (s.validation.segments.empty())

@@ -178,10 +178,10 @@ Status Transform::Apply(cv::Mat& bgr, std::mt19937_64& rng) const {
       case Kind::kCrop: {
         const int x0 = static_cast<int>(std::lround(s.value[0] * bgr.cols));
         const int y0 = static_cast<int>(std::lround(s.value[1] * bgr.rows));
-        const int w = std::max(1, std::min(bgr.cols - x0, static_cast<int>(std::lround(
-                                                              s.value[2] * bgr.cols))));
-        const int h = std::max(1, std::min(bgr.rows - y0, static_cast<int>(std::lround(
-                                                              s.value[3] * bgr.rows))));
+        const int w = std::max(
+            1, std::min(bgr.cols - x0, static_cast<int>(std::lround(s.value[2] * bgr.cols))));
+        const int h = std::max(
+            1, std::min(bgr.rows - y0, static_cast<int>(std::lround(s.value[3] * bgr.rows))));
         if (x0 >= bgr.cols || y0 >= bgr.rows) return InvalidArgument("transform: empty crop");
         bgr = bgr(cv::Rect(x0, y0, w, h)).clone();
         break;

@@ -56,10 +56,11 @@ inline void WriteBdd100kFixture(
       nlohmann::json labels_json = nlohmann::json::array();
       if (boxes)
         for (const auto& b : boxes(static_cast<int>(v), f, image))
-          labels_json.push_back({{"id", std::to_string(labels_json.size())},
-                                 {"category", b.category},
-                                 {"attributes", {{"occluded", false}, {"truncated", false}}},
-                                 {"box2d", {{"x1", b.x1}, {"y1", b.y1}, {"x2", b.x2}, {"y2", b.y2}}}});
+          labels_json.push_back(
+              {{"id", std::to_string(labels_json.size())},
+               {"category", b.category},
+               {"attributes", {{"occluded", false}, {"truncated", false}}},
+               {"box2d", {{"x1", b.x1}, {"y1", b.y1}, {"x2", b.x2}, {"y2", b.y2}}}});
       nlohmann::json frame = {{"name", name},
                               {"videoName", videos[v].name},
                               {"frameIndex", f},

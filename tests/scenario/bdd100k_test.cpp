@@ -27,7 +27,7 @@ std::string Root(const std::string& name) {
 // Video names sort differently from their order by time of day.
 std::vector<FixtureVideo> TimeVideos() {
   std::vector<FixtureVideo> v;
-  const char* values[] = {"night",   "daytime",   "dawn/dusk", "daytime", "night", "daytime",
+  const char* values[] = {"night",   "daytime",   "dawn/dusk", "daytime", "night",    "daytime",
                           "daytime", "dawn/dusk", "night",     "daytime", "dawn/dusk"};
   for (int i = 0; i < 11; ++i) v.push_back({"v" + std::to_string(10 + i), "timeofday", values[i]});
   v.push_back({"v99", "", ""});  // no attributes: undefined, last
@@ -50,8 +50,8 @@ TEST(Bdd100k, OrdersRecordsEasyToHardAndHoldsOutEvenly) {
     order.push_back(r.video);
     values.push_back(r.attribute);
   }
-  EXPECT_EQ(order, (std::vector<std::string>{"v11", "v13", "v15", "v16", "v19", "v12", "v17",
-                                             "v20", "v10", "v14", "v18", "v99"}));
+  EXPECT_EQ(order, (std::vector<std::string>{"v11", "v13", "v15", "v16", "v19", "v12", "v17", "v20",
+                                             "v10", "v14", "v18", "v99"}));
   EXPECT_EQ(values.back(), "undefined");
   // Held out at (2k + 1) * 12 / 6 = 2, 6, 10: one daytime, one dawn/dusk,
   // one night record, in proportion to the whole.
@@ -66,8 +66,10 @@ TEST(Bdd100k, OrdersRecordsEasyToHardAndHoldsOutEvenly) {
     groups.emplace_back();
     for (const auto& s : p.segments) groups.back().push_back(s.label);
   }
-  EXPECT_EQ(groups[0], (std::vector<std::string>{"v11 (daytime)", "v13 (daytime)", "v16 (daytime)"}));
-  EXPECT_EQ(groups[1], (std::vector<std::string>{"v19 (daytime)", "v12 (dawn/dusk)", "v20 (dawn/dusk)"}));
+  EXPECT_EQ(groups[0],
+            (std::vector<std::string>{"v11 (daytime)", "v13 (daytime)", "v16 (daytime)"}));
+  EXPECT_EQ(groups[1],
+            (std::vector<std::string>{"v19 (daytime)", "v12 (dawn/dusk)", "v20 (dawn/dusk)"}));
   EXPECT_EQ(groups[2], (std::vector<std::string>{"v10 (night)", "v14 (night)", "v99 (undefined)"}));
   EXPECT_EQ(b->phases[1].name, "daytime + dawn/dusk");
   // A held-out record counts for the phase its place falls into.
@@ -134,10 +136,12 @@ TEST(Bdd100k, ErrorsNameTheFile) {
   std::ofstream(bad) << "{not json";
   EXPECT_NE(LoadBdd100k(o).status().message().find(bad + ": not a JSON array"), std::string::npos);
   std::ofstream(bad) << R"([{"name": "v13-0000009.jpg", "labels": []}])";
-  EXPECT_NE(LoadBdd100k(o).status().message().find(bad + ": frame 0: image 'v13-0000009.jpg' is not in"),
-            std::string::npos)
+  EXPECT_NE(
+      LoadBdd100k(o).status().message().find(bad + ": frame 0: image 'v13-0000009.jpg' is not in"),
+      std::string::npos)
       << LoadBdd100k(o).status().message();
-  std::ofstream(bad) << R"([{"name": "v13-0000001.jpg", "labels": [{"category": "car", "box2d": {"x1": 1}}]}])";
+  std::ofstream(bad)
+      << R"([{"name": "v13-0000001.jpg", "labels": [{"category": "car", "box2d": {"x1": 1}}]}])";
   EXPECT_NE(LoadBdd100k(o).status().message().find("frame 0: a box2d without numbers"),
             std::string::npos);
 }

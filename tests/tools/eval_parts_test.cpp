@@ -131,7 +131,8 @@ TEST(PairedBootstrap, AnIntervalAroundTheRealDifference) {
   std::vector<int> units(60);
   for (int i = 0; i < 60; ++i) units[i] = i / 10;
   auto uneven = half;  // misses in whole units: frames of units 0-2 only
-  for (std::size_t i = 0; i < uneven.size(); ++i) uneven[i] = i < 30 ? std::vector<Box>{} : truth[i];
+  for (std::size_t i = 0; i < uneven.size(); ++i)
+    uneven[i] = i < 30 ? std::vector<Box>{} : truth[i];
   const auto by_frame = PairedBootstrap({perfect}, {uneven}, truth, {0}, 1000, 7);
   const auto by_unit = PairedBootstrap({perfect}, {uneven}, truth, {0}, 1000, 7, units);
   EXPECT_NEAR(by_unit.delta, by_frame.delta, 1e-12);

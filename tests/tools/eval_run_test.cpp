@@ -62,7 +62,9 @@ std::string Slurp(const std::string& path) {
   return s.str();
 }
 
-std::string Dir(const std::string& name) { return ::testing::TempDir() + "/eval-run/" + name; }
+std::string Dir(const std::string& name) {
+  return ::testing::TempDir() + "/eval-run/" + name;
+}
 
 // The third phase's footage: vtest frames 300-379 as a folder of PNGs.
 std::string WriteImageFolder() {
@@ -95,7 +97,8 @@ methods = ["random", "periodic", "event", "density",
            "framescope:paper", "framescope:value", "framescope:tntk-only", "framescope:mmd-only"]
 
 [source_domain]
-source = "file:)" << kVtest << R"("
+source = "file:)" << kVtest
+                      << R"("
 frames = [600, 720]
 every = 2
 steps = 60
@@ -106,19 +109,22 @@ chunk_frames = 10
 
 [[phase]]
 name = "overcast"
-source = "file:)" << kVtest << R"("
+source = "file:)" << kVtest
+                      << R"("
 frames = [0, 80]
 transform = "tint:0.9/1/1.1,jpeg:35"
 
 [[phase]]
 name = "upside down at dusk"
-source = "file:)" << kVtest << R"("
+source = "file:)" << kVtest
+                      << R"("
 frames = [100, 180]
 transform = "flip:v,gain:0.5,gamma:1.5,noise:8"
 
 [[phase]]
 name = "street corner"
-source = "images:)" << images << R"("
+source = "images:)" << images
+                      << R"("
 transform = "crop:0.1/0.2/0.8/0.8"
 )";
   return path;
@@ -246,12 +252,12 @@ TEST_F(EvalRun, ASecondRunReadsEverythingFromTheCache) {
 
 TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
   ASSERT_EQ(first_->exit_code, 0) << first_->err;
-  const std::string base = "run --scenario " + *scenario_ + " --cache " + Dir("cache") +
-                           " --no-report --only ";
+  const std::string base =
+      "run --scenario " + *scenario_ + " --cache " + Dir("cache") + " --no-report --only ";
   ASSERT_EQ(Eval(base + "random:0.25:1 --out " + Dir("job1")).exit_code, 0);
-  ASSERT_EQ(Eval(base + "density:0.25:1 --only framescope:paper:0.25:1 --out " + Dir("job2"))
-                .exit_code,
-            0);
+  ASSERT_EQ(
+      Eval(base + "density:0.25:1 --only framescope:paper:0.25:1 --out " + Dir("job2")).exit_code,
+      0);
   const Ran merged = Eval("merge --out " + Dir("merged") + " " + Dir("job1") + " " + Dir("job2"));
   ASSERT_EQ(merged.exit_code, 0) << merged.err;
   EXPECT_NE(merged.out.find("merge: 12 rows from 2 runs"), std::string::npos) << merged.out;
@@ -293,8 +299,8 @@ TEST(EvalRunBdd100k, ThePapersProtocolOnTheDatasetsOwnBoxes) {
   auto detector = framescope::oracle::Detector::Load(options);
   ASSERT_TRUE(detector.ok()) << detector.status().message();
   std::vector<framescope::testing::FixtureVideo> videos;
-  const char* times[] = {"night", "daytime", "dawn/dusk", "daytime", "night", "daytime",
-                         "dawn/dusk", "dawn/dusk"};
+  const char* times[] = {"night", "daytime", "dawn/dusk", "daytime",
+                         "night", "daytime", "dawn/dusk", "dawn/dusk"};
   for (int i = 0; i < 8; ++i) videos.push_back({"b" + std::to_string(i), "timeofday", times[i]});
   std::size_t truth_boxes = 0;
   framescope::testing::WriteBdd100kFixture(
@@ -313,7 +319,8 @@ name = "bdd-time"
 rates = [0.5]
 methods = ["random", "framescope:paper"]
 [source_domain]
-source = "file:)" << kVtest << R"("
+source = "file:)" << kVtest
+                      << R"("
 frames = [600, 680]
 every = 2
 steps = 40
@@ -323,8 +330,8 @@ domain = "time"
 phases = 3
 validation_videos = 2
 )";
-  const Ran r = Eval("run --scenario " + path + " --out " + Dir("bdd-out") + " --cache " +
-                     Dir("bdd-cache"));
+  const Ran r =
+      Eval("run --scenario " + path + " --out " + Dir("bdd-out") + " --cache " + Dir("bdd-cache"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string report = Slurp(Dir("bdd-out") + "/report.md");
   EXPECT_NE(report.find("Ground truth: the dataset's own boxes"), std::string::npos) << report;
@@ -378,8 +385,7 @@ TEST(EvalRunErrors, BadInputGetsAClearErrorAndNoRun) {
   EXPECT_NE(r.err.find("run: unknown flag '--frobnicate'"), std::string::npos) << r.err;
   r = Eval("merge --out " + dir + "/m " + dir + "/nothing-here");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("cannot read '" + dir + "/nothing-here/validation.json'"),
-            std::string::npos)
+  EXPECT_NE(r.err.find("cannot read '" + dir + "/nothing-here/validation.json'"), std::string::npos)
       << r.err;
 }
 

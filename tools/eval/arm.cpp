@@ -99,8 +99,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       const PreparedPhase& vp = prepared.phases[q];
       for (std::size_t k = 0; k < vp.validation.size(); ++k) {
         const FrameRef& f = vp.validation[k];
-        detections.push_back(h.Detect(f.segment->Map(f.index), f.segment->width,
-                                      f.segment->height, decode, scratch));
+        detections.push_back(h.Detect(f.segment->Map(f.index), f.segment->width, f.segment->height,
+                                      decode, scratch));
         truth.push_back(vp.truth[k]);
         phases.push_back(static_cast<int>(q + 1));
       }

@@ -112,7 +112,7 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
       return InvalidArgument(path + ": frames[" + std::to_string(i) + "] is malformed");
     v.phases.push_back(f["phase"].get<int>());
     v.units.push_back(f.contains("unit") && f["unit"].is_number_integer() ? f["unit"].get<int>()
-                                                                           : static_cast<int>(i));
+                                                                          : static_cast<int>(i));
     v.truth.push_back(std::move(truth));
   }
   return v;

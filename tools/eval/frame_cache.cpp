@@ -63,7 +63,8 @@ class FloatWriter {
 // A cache file: written plainly, made durable in one syncfs before meta.json.
 Status WriteCacheFile(const std::string& path, const std::vector<std::uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
   out.close();
   return out ? Status::Ok() : ErrnoStatus("cannot write '" + path + "'", errno);
 }
@@ -94,7 +95,8 @@ Result<std::unique_ptr<PreparedSegment>> Load(const std::string& dir) {
     return NotFound("stale cache at '" + dir + "'");
   auto p = std::make_unique<PreparedSegment>();
   p->dir = dir;
-  const auto* label = meta.contains("label") ? meta["label"].get_ptr<const std::string*>() : nullptr;
+  const auto* label =
+      meta.contains("label") ? meta["label"].get_ptr<const std::string*>() : nullptr;
   p->label = label ? *label : "";
   p->frames = meta.value("frames", std::size_t{0});
   p->width = meta.value("width", 0);
@@ -172,15 +174,16 @@ MappedFloats& MappedFloats::operator=(MappedFloats&& o) noexcept {
   return *this;
 }
 
-std::string PreparedSegment::Jpeg(std::size_t i) const { return dir + "/jpeg/" + Name(i); }
-std::string PreparedSegment::TruthJpeg(std::size_t i) const { return dir + "/truth/" + Name(i); }
+std::string PreparedSegment::Jpeg(std::size_t i) const {
+  return dir + "/jpeg/" + Name(i);
+}
+std::string PreparedSegment::TruthJpeg(std::size_t i) const {
+  return dir + "/truth/" + Name(i);
+}
 
-Result<std::unique_ptr<PreparedSegment>> PrepareSegment(const scenario::Segment& segment,
-                                                        const config::Config& config,
-                                                        const std::string& models_dir,
-                                                        valuation::Backbone& backbone,
-                                                        const std::string& cache_dir,
-                                                        Progress& progress) {
+Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
+    const scenario::Segment& segment, const config::Config& config, const std::string& models_dir,
+    valuation::Backbone& backbone, const std::string& cache_dir, Progress& progress) {
   const std::string key = Key(segment, config, models_dir);
   const std::string dir = cache_dir + "/frames/" + key.substr(0, 32);
   if (auto cached = Load(dir); cached.ok()) return cached;
@@ -276,18 +279,12 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(const scenario::Segment&
     if (!d.valid() || ::syncfs(d.get()) != 0)
       return ErrnoStatus("cannot sync the cache '" + dir + "'", errno);
   }
-  const nlohmann::json meta = {{"format", kFormat},
-                               {"label", segment.label},
-                               {"source", segment.source},
-                               {"transform", segment.transform.text()},
-                               {"frames", frames},
-                               {"width", width},
-                               {"height", height},
-                               {"fps", (*source)->fps()},
-                               {"dim", backbone.dim()},
-                               {"channels", channels},
-                               {"grid_height", grid_h},
-                               {"grid_width", grid_w},
+  const nlohmann::json meta = {{"format", kFormat},        {"label", segment.label},
+                               {"source", segment.source}, {"transform", segment.transform.text()},
+                               {"frames", frames},         {"width", width},
+                               {"height", height},         {"fps", (*source)->fps()},
+                               {"dim", backbone.dim()},    {"channels", channels},
+                               {"grid_height", grid_h},    {"grid_width", grid_w},
                                {"jpeg_bytes", sizes}};
   FS_RETURN_IF_ERROR(WriteFileDurably(dir + "/meta.json", meta.dump() + "\n"));
   return Load(dir);

@@ -72,9 +72,7 @@ struct PreparedSegment {
 
   std::string Jpeg(std::size_t i) const;
   std::string TruthJpeg(std::size_t i) const;
-  std::span<const float> Pooled(std::size_t i) const {
-    return {pooled.data() + i * dim, dim};
-  }
+  std::span<const float> Pooled(std::size_t i) const { return {pooled.data() + i * dim, dim}; }
   learning::FeatureMapView Map(std::size_t i) const {
     const std::size_t n = static_cast<std::size_t>(channels) * grid_height * grid_width;
     return {maps.data() + i * n, channels, grid_height, grid_width};
@@ -84,12 +82,9 @@ struct PreparedSegment {
 // Loads the segment from the cache, or prepares it (reads the source,
 // transforms, encodes, runs `backbone`) and then loads it. `config` gives
 // the backbone keys and store.jpeg_quality.
-Result<std::unique_ptr<PreparedSegment>> PrepareSegment(const scenario::Segment& segment,
-                                                        const config::Config& config,
-                                                        const std::string& models_dir,
-                                                        valuation::Backbone& backbone,
-                                                        const std::string& cache_dir,
-                                                        Progress& progress);
+Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
+    const scenario::Segment& segment, const config::Config& config, const std::string& models_dir,
+    valuation::Backbone& backbone, const std::string& cache_dir, Progress& progress);
 
 // Lowercase hex SHA-256 of `bytes`.
 std::string Sha256Hex(std::span<const std::uint8_t> bytes);

@@ -112,8 +112,10 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
       Status failed;
       for (std::size_t k = from; k < to && failed.ok(); ++k) {
         auto bytes = ReadBytes(jpeg_paths[missing[k]]);
-        if (!bytes.ok()) failed = bytes.status();
-        else images.push_back(std::move(*bytes));
+        if (!bytes.ok())
+          failed = bytes.status();
+        else
+          images.push_back(std::move(*bytes));
       }
       for (const auto& im : images) {
         spans.emplace_back(im);
@@ -138,10 +140,11 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
         for (std::size_t k = 0; k < n; ++k) {
           FrameLabels& l = out[missing[from + k]];
           l = {};
-          l.bytes_up = total_bytes ? static_cast<std::int64_t>(
-                                         static_cast<double>(reply.bytes_up) *
-                                         static_cast<double>(images[k].size()) / total_bytes)
-                                   : 0;
+          l.bytes_up =
+              total_bytes
+                  ? static_cast<std::int64_t>(static_cast<double>(reply.bytes_up) *
+                                              static_cast<double>(images[k].size()) / total_bytes)
+                  : 0;
           l.bytes_down = reply.bytes_down / static_cast<std::int64_t>(n);
         }
         for (const auto& d : reply.response.detections) {
@@ -162,8 +165,7 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
       done.fetch_add(to - from);
     }
   };
-  const int threads =
-      std::max(1, std::min<int>(options_.connections, static_cast<int>(batches)));
+  const int threads = std::max(1, std::min<int>(options_.connections, static_cast<int>(batches)));
   std::vector<std::thread> pool;
   for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
   // Progress from this thread while the clients work.

@@ -30,7 +30,9 @@ struct Deleter {
 };
 using PkeyPtr = std::unique_ptr<EVP_PKEY, Deleter<EVP_PKEY, EVP_PKEY_free>>;
 using X509Ptr = std::unique_ptr<X509, Deleter<X509, X509_free>>;
-void FileClose(FILE* f) { std::fclose(f); }
+void FileClose(FILE* f) {
+  std::fclose(f);
+}
 using FilePtr = std::unique_ptr<FILE, Deleter<FILE, FileClose>>;
 
 Status AddExtension(X509* cert, int nid, const char* value) {
@@ -129,8 +131,7 @@ Result<std::unique_ptr<LocalOracle>> LocalOracle::Start(const std::string& dir,
     token += hex;
   }
   {
-    const int fd =
-        ::open(o->token_file_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+    const int fd = ::open(o->token_file_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
     if (fd < 0) return ErrnoStatus("cannot write '" + o->token_file_ + "'", errno);
     const bool ok = ::write(fd, token.data(), token.size()) == static_cast<ssize_t>(token.size());
     ::close(fd);
@@ -139,21 +140,10 @@ Result<std::unique_ptr<LocalOracle>> LocalOracle::Start(const std::string& dir,
   ::unlink(port_file.c_str());
   const std::string binary =
       SiblingBinary("framescope-oracle", "oracle", "/usr/bin/framescope-oracle");
-  std::vector<std::string> args = {binary,
-                                   "--listen",
-                                   "127.0.0.1:0",
-                                   "--port-file",
-                                   port_file,
-                                   "--cert",
-                                   cert,
-                                   "--key",
-                                   key,
-                                   "--token-file",
-                                   o->token_file_,
-                                   "--models-dir",
-                                   models_dir,
-                                   "--workers",
-                                   std::to_string(workers)};
+  std::vector<std::string> args = {
+      binary,         "--listen",     "127.0.0.1:0", "--port-file", port_file,
+      "--cert",       cert,           "--key",       key,           "--token-file",
+      o->token_file_, "--models-dir", models_dir,    "--workers",   std::to_string(workers)};
   std::vector<char*> argv;
   for (auto& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -180,8 +170,8 @@ Result<std::unique_ptr<LocalOracle>> LocalOracle::Start(const std::string& dir,
     int status = 0;
     if (::waitpid(pid, &status, WNOHANG) == pid) {
       o->pid_ = -1;
-      return Unavailable("framescope-oracle (" + binary + ") exited before serving: " +
-                         Slurp(o->log_file_));
+      return Unavailable("framescope-oracle (" + binary +
+                         ") exited before serving: " + Slurp(o->log_file_));
     }
     const std::string port = Slurp(port_file);
     if (!port.empty() && port.back() == '\n' &&

@@ -39,8 +39,7 @@ class LocalOracle {
 
 // A self-signed P-256 certificate for 127.0.0.1 and localhost, valid for
 // `days`, written as PEM to cert_path and key_path (the key mode 0600).
-Status MakeLoopbackCertificate(const std::string& cert_path, const std::string& key_path,
-                               int days);
+Status MakeLoopbackCertificate(const std::string& cert_path, const std::string& key_path, int days);
 
 // A program installed next to this binary (or in the build tree's
 // tools/<subdir>/), else `fallback`.

@@ -27,7 +27,9 @@ std::vector<learning::Box> OfClasses(const std::vector<learning::Box>& boxes,
   return out;
 }
 
-void Say(const std::string& line) { std::fprintf(stderr, "framescope-eval: %s\n", line.c_str()); }
+void Say(const std::string& line) {
+  std::fprintf(stderr, "framescope-eval: %s\n", line.c_str());
+}
 
 }  // namespace
 
@@ -60,8 +62,8 @@ learning::DetectionHead TrainHead(learning::DetectionHead head,
   std::vector<learning::Example> batch;
   batch.reserve(examples.size());
   for (const auto& e : examples)
-    targets.push_back(learning::EncodeTargets(e.boxes, head.class_ids(), e.map.width,
-                                              e.map.height, e.width, e.height));
+    targets.push_back(learning::EncodeTargets(e.boxes, head.class_ids(), e.map.width, e.map.height,
+                                              e.width, e.height));
   for (std::size_t i = 0; i < examples.size(); ++i) batch.push_back({examples[i].map, &targets[i]});
   learning::TrainOptions options;
   options.learning_rate = static_cast<float>(learning.learning_rate);
@@ -90,8 +92,8 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   auto prepare = [&](const scenario::Segment& seg) -> Result<const PreparedSegment*> {
     Say("preparing " + seg.label);
     Progress progress;
-    auto p = PrepareSegment(seg, config, options.models_dir, *backbone, options.cache_dir,
-                            progress);
+    auto p =
+        PrepareSegment(seg, config, options.models_dir, *backbone, options.cache_dir, progress);
     if (!p.ok()) return p.status();
     out->segments.push_back(std::move(*p));
     return out->segments.back().get();
@@ -128,14 +130,13 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     const auto& b = config.valuation.backbone;
     learning::BackboneInfo info{b.model, b.output, static_cast<int>(b.input_width),
                                 static_cast<int>(b.input_height)};
-    out->initial_head =
-        TrainHead(learning::DetectionHead::FreshFromMaps(classes, views, info), examples,
-                  config.learning, sc.source_domain.steps, 1);
+    out->initial_head = TrainHead(learning::DetectionHead::FreshFromMaps(classes, views, info),
+                                  examples, config.learning, sc.source_domain.steps, 1);
     out->initial_head_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // The reference: at most mmd.reservoir of the source frames, evenly spread.
-    const std::size_t n_ref =
-        std::min<std::size_t>(source_frames.size(), static_cast<std::size_t>(config.valuation.mmd.reservoir));
+    const std::size_t n_ref = std::min<std::size_t>(
+        source_frames.size(), static_cast<std::size_t>(config.valuation.mmd.reservoir));
     for (std::size_t k = 0; k < n_ref; ++k) {
       const auto& f = source_frames[k * source_frames.size() / n_ref];
       const auto row = f.segment->Pooled(f.index);
@@ -229,7 +230,8 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   // Every streamed frame's value under the scenario's config.
   auto reference = MakeReference(config.valuation.mmd, *out);
   if (!reference.ok()) return reference.status();
-  auto scorer = valuation::TemporalScorer::Create(config.valuation, out->dim, std::move(*reference));
+  auto scorer =
+      valuation::TemporalScorer::Create(config.valuation, out->dim, std::move(*reference));
   if (!scorer.ok()) return scorer.status();
   std::vector<valuation::FrameScore> scores;
   scores.reserve(scorer->max_final_per_call());

@@ -21,8 +21,8 @@
 
 #include "frame_cache.h"
 #include "framescope/learning/head.h"
-#include "framescope/valuation/mmd.h"
 #include "framescope/scenario/scenario.h"
+#include "framescope/valuation/mmd.h"
 #include "labeler.h"
 
 namespace framescope::tools {
@@ -35,7 +35,7 @@ struct FrameRef {
 
 struct PreparedPhase {
   std::string name;
-  std::vector<FrameRef> stream;           // in order
+  std::vector<FrameRef> stream;            // in order
   std::vector<FrameLabels> stream_labels;  // per stream frame: the oracle's, on the frame as seen
   std::vector<double> stream_value;        // per stream frame: the scenario config's value
   std::vector<FrameRef> validation;

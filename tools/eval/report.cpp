@@ -73,7 +73,9 @@ std::string Rate(double r) {
   return b;
 }
 
-bool IsFrameScope(const std::string& method) { return method.rfind("framescope", 0) == 0; }
+bool IsFrameScope(const std::string& method) {
+  return method.rfind("framescope", 0) == 0;
+}
 
 double MeanAp(std::span<const std::vector<learning::Box>> d,
               std::span<const std::vector<learning::Box>> t, const std::vector<int>& classes) {
@@ -131,7 +133,9 @@ Stats Column(const Index& ix, const std::string& m, double rate, int p, Get get)
   return Of(xs);
 }
 
-bool HaveGnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
+bool HaveGnuplot() {
+  return std::system("command -v gnuplot >/dev/null 2>&1") == 0;
+}
 
 std::string Quote(const std::string& s) {
   std::string q = "\"";
@@ -177,7 +181,8 @@ std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows) {
   bool at_rate = true;
   for (const auto& r : rows) {
     if (r.phase == 0) continue;  // the first head: nothing streamed yet
-    const double share = static_cast<double>(r.frames_selected) / std::max<std::int64_t>(1, r.frames_streamed);
+    const double share =
+        static_cast<double>(r.frames_selected) / std::max<std::int64_t>(1, r.frames_streamed);
     const double tolerance = r.method == "random" ? 0.35 * r.rate + 2.0 / r.frames_streamed
                                                   : 0.02 + 2.0 / r.frames_streamed;
     if (std::abs(share - r.rate) > tolerance) {
@@ -260,7 +265,8 @@ BootstrapInterval PairedBootstrap(const std::vector<std::vector<std::vector<lear
   if (diffs.empty()) return bi;
   std::sort(diffs.begin(), diffs.end());
   auto at = [&](double q) {
-    return diffs[std::min(diffs.size() - 1, static_cast<std::size_t>(q * (diffs.size() - 1) + 0.5))];
+    return diffs[std::min(diffs.size() - 1,
+                          static_cast<std::size_t>(q * (diffs.size() - 1) + 0.5))];
   };
   bi.low = at(0.025);
   bi.high = at(0.975);
@@ -322,7 +328,8 @@ Status WriteReport(const std::string& dir) {
         sel.push_back(Column(ix, m, rate, p, [](const ResultRow& r) {
                         return static_cast<double>(r.frames_selected);
                       }).mean);
-      md << " " << MeanSd(Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50_seen; }))
+      md << " "
+         << MeanSd(Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50_seen; }))
          << " | " << F3(Of(sel).mean) << " |\n";
     }
     md << "\n";
@@ -339,8 +346,8 @@ Status WriteReport(const std::string& dir) {
         "honest one; an interval that crosses 0 means the difference is within the noise.\n\n"
      << "| rate | variant | best other | Δ AP@50 | 95% interval, frames | 95% interval, runs |\n"
         "| --- | --- | --- | --- | --- | --- |\n";
-  auto detections = [&](const std::string& m, double rate)
-      -> std::vector<std::vector<std::vector<learning::Box>>> {
+  auto detections = [&](const std::string& m,
+                        double rate) -> std::vector<std::vector<std::vector<learning::Box>>> {
     std::vector<std::vector<std::vector<learning::Box>>> out;
     for (auto s : ix.seeds) {
       if (!ix.arms.count({m, rate, s})) continue;
@@ -372,16 +379,18 @@ Status WriteReport(const std::string& dir) {
       if (!IsFrameScope(m)) continue;
       const auto ours = detections(m, rate);
       if (ours.empty() || base.empty()) continue;
-      const auto frames = PairedBootstrap(ours, base, validation->truth, validation->classes,
-                                          kResamples, 20251213);
+      const auto frames =
+          PairedBootstrap(ours, base, validation->truth, validation->classes, kResamples, 20251213);
       const auto runs = PairedBootstrap(ours, base, validation->truth, validation->classes,
                                         kResamples, 20251213, validation->units);
       auto interval = [](const BootstrapInterval& bi) {
         return "[" + F3(bi.low) + ", " + F3(bi.high) + "]" +
-               (bi.low > 0 ? " above 0" : bi.high < 0 ? " below 0" : " crosses 0");
+               (bi.low > 0    ? " above 0"
+                : bi.high < 0 ? " below 0"
+                              : " crosses 0");
       };
-      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta)
-         << " | " << interval(frames) << " | " << interval(runs) << " |\n";
+      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta) << " | "
+         << interval(frames) << " | " << interval(runs) << " |\n";
       any_bootstrap = true;
     }
   }
@@ -451,8 +460,8 @@ Status WriteReport(const std::string& dir) {
       if (up.empty()) continue;
       const double u = Of(up).mean, f = Of(fu).mean;
       md << "| " << Rate(rate) << " | " << m << " | " << Bytes(u) << " | " << Bytes(Of(down).mean)
-         << " | " << Bytes(f) << " | " << Bytes(Of(fd).mean) << " | " << Bytes(Of(tu).mean)
-         << " | " << Bytes(Of(td).mean) << " | "
+         << " | " << Bytes(f) << " | " << Bytes(Of(fd).mean) << " | " << Bytes(Of(tu).mean) << " | "
+         << Bytes(Of(td).mean) << " | "
          << (f > 0 ? std::to_string(static_cast<int>(std::lround(100 * (1 - u / f)))) + "%" : "-")
          << " |\n";
     }
@@ -495,7 +504,8 @@ Status WriteReport(const std::string& dir) {
       for (double rate : ix.rates) {
         data << 100 * rate;
         for (const auto& m : ix.methods) {
-          const double v = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
+          const double v =
+              Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
           data << "\t" << (std::isnan(v) ? "NaN" : F3(v));
         }
         data << "\n";
@@ -519,10 +529,9 @@ Status WriteReport(const std::string& dir) {
         data << p;
         double cloud = 0;
         for (const auto& m : ix.methods) {
-          data << "\t"
-               << F3(Column(ix, m, rate, p, [](const ResultRow& r) {
-                       return static_cast<double>(r.bytes_up) / (1 << 20);
-                     }).mean);
+          data << "\t" << F3(Column(ix, m, rate, p, [](const ResultRow& r) {
+                               return static_cast<double>(r.bytes_up) / (1 << 20);
+                             }).mean);
           cloud = std::max(cloud, Column(ix, m, rate, p, [](const ResultRow& r) {
                                     return static_cast<double>(r.filter_cloud_bytes_up) / (1 << 20);
                                   }).mean);
@@ -532,8 +541,8 @@ Status WriteReport(const std::string& dir) {
       plot << "set title " << Quote(scenario + ": uplink per phase, rate " + Rate(rate))
            << "\nset xlabel 'phase'\nset ylabel 'MiB up'\nset style data histograms\n"
            << "set style fill solid 0.8 border -1\nset boxwidth 0.9\nset logscale y\n"
-           << "plot for [i=2:" << ix.methods.size() + 2 << "] "
-           << Quote(dir + "/plots/uplink.dat") << " using i:xtic(1) title columnheader(i)\n";
+           << "plot for [i=2:" << ix.methods.size() + 2 << "] " << Quote(dir + "/plots/uplink.dat")
+           << " using i:xtic(1) title columnheader(i)\n";
       if (Plot(dir, "uplink", data.str(), plot.str())) made.push_back("uplink");
     }
     for (const auto& name : made) md << "![" << name << "](plots/" << name << ".png)\n\n";

@@ -12,10 +12,9 @@ namespace framescope::tools {
 namespace {
 
 // The fixed columns, in order; the class columns ap50_NAME follow "phase_name" ... see Header.
-constexpr const char* kBefore[] = {"scenario",        "method",          "rate",
-                                   "seed",            "phase",           "phase_name",
-                                   "frames_streamed", "frames_selected", "train_frames",
-                                   "replay_frames"};
+constexpr const char* kBefore[] = {
+    "scenario",        "method",          "rate",         "seed",         "phase", "phase_name",
+    "frames_streamed", "frames_selected", "train_frames", "replay_frames"};
 constexpr const char* kAfter[] = {"map50",
                                   "map50_phase",
                                   "map50_seen",
@@ -73,8 +72,8 @@ std::vector<std::string> SplitCsv(const std::string& line) {
 }  // namespace
 
 std::string ClassName(int id) {
-  static const char* kNames[] = {"person", "bicycle", "car", "motorcycle", "airplane",
-                                 "bus",    "train",   "truck"};
+  static const char* kNames[] = {"person",   "bicycle", "car",   "motorcycle",
+                                 "airplane", "bus",     "train", "truck"};
   if (id >= 0 && id < static_cast<int>(std::size(kNames))) return kNames[id];
   return "class" + std::to_string(id);
 }
@@ -90,17 +89,16 @@ std::string CsvHeader(const std::vector<std::string>& classes) {
 std::string CsvLine(const ResultRow& r, const std::vector<std::string>& classes) {
   std::ostringstream o;
   o << Field(r.scenario) << ',' << Field(r.method) << ',' << Num(r.rate) << ',' << r.seed << ','
-    << r.phase << ',' << Field(r.phase_name) << ',' << r.frames_streamed << ','
-    << r.frames_selected << ',' << r.train_frames << ',' << r.replay_frames;
+    << r.phase << ',' << Field(r.phase_name) << ',' << r.frames_streamed << ',' << r.frames_selected
+    << ',' << r.train_frames << ',' << r.replay_frames;
   for (const auto& c : classes) {
     auto it = r.ap50.find(c);
     o << ',' << (it == r.ap50.end() ? "" : Num(it->second));
   }
   o << ',' << Num(r.map50) << ',' << Num(r.map50_phase) << ',' << Num(r.map50_seen) << ','
     << r.bytes_up << ',' << r.bytes_down << ',' << r.filter_cloud_bytes_up << ','
-    << r.filter_cloud_bytes_down << ',' << r.train_cloud_bytes_up << ','
-    << r.train_cloud_bytes_down << ',' << Num(r.train_s) << ',' << r.stream_digest << ','
-    << r.selected_digest;
+    << r.filter_cloud_bytes_down << ',' << r.train_cloud_bytes_up << ',' << r.train_cloud_bytes_down
+    << ',' << Num(r.train_s) << ',' << r.stream_digest << ',' << r.selected_digest;
   return o.str();
 }
 

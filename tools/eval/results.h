@@ -34,8 +34,8 @@ struct ResultRow {
   std::int64_t bytes_up = 0, bytes_down = 0;
   std::int64_t filter_cloud_bytes_up = 0, filter_cloud_bytes_down = 0;
   std::int64_t train_cloud_bytes_up = 0, train_cloud_bytes_down = 0;
-  double train_s = 0;          // the retrain's wall time (cached features)
-  std::string stream_digest;   // of the features the arm consumed this phase
+  double train_s = 0;           // the retrain's wall time (cached features)
+  std::string stream_digest;    // of the features the arm consumed this phase
   std::string selected_digest;  // of the frames it selected
 };
 

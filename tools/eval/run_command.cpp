@@ -55,7 +55,8 @@ std::string Duration(double s) {
 // METHOD:RATE:SEED, the method itself may hold colons (framescope:paper).
 Result<ArmSpec> ParseOnly(const std::string& text, const scenario::Scenario& sc) {
   const std::size_t b = text.rfind(':');
-  const std::size_t a = b == std::string::npos || b == 0 ? std::string::npos : text.rfind(':', b - 1);
+  const std::size_t a =
+      b == std::string::npos || b == 0 ? std::string::npos : text.rfind(':', b - 1);
   if (a == std::string::npos)
     return InvalidArgument("--only " + text + ": must be METHOD:RATE:SEED");
   ArmSpec arm;
@@ -67,7 +68,8 @@ Result<ArmSpec> ParseOnly(const std::string& text, const scenario::Scenario& sc)
       arm.method = m;
       found = true;
     }
-  if (!found) return InvalidArgument("--only " + text + ": the scenario has no method '" + method + "'");
+  if (!found)
+    return InvalidArgument("--only " + text + ": the scenario has no method '" + method + "'");
   char* end = nullptr;
   arm.rate = std::strtod(rate.c_str(), &end);
   bool rate_ok = !rate.empty() && *end == '\0';
@@ -181,10 +183,10 @@ int RunCommand(int argc, char** argv) {
   auto prepared = Prepare(*sc, prep);
   if (!prepared.ok()) return Fail(prepared.status());
   local.reset();  // every label is in the cache now
-  std::fprintf(stderr, "framescope-eval: prepared %zu phases in %s\n", (*prepared)->phases.size(),
-               Duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - t_prepare)
-                            .count())
-                   .c_str());
+  std::fprintf(
+      stderr, "framescope-eval: prepared %zu phases in %s\n", (*prepared)->phases.size(),
+      Duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - t_prepare).count())
+          .c_str());
   if (Status s = WriteValidation(out + "/validation.json", *sc, **prepared); !s.ok())
     return Fail(s);
 
@@ -210,8 +212,8 @@ int RunCommand(int argc, char** argv) {
       ++finished;
       const double spent =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t_arms).count();
-      const double left = spent / static_cast<double>(finished) *
-                          static_cast<double>(arms.size() - finished);
+      const double left =
+          spent / static_cast<double>(finished) * static_cast<double>(arms.size() - finished);
       const double took =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::fprintf(stderr, "framescope-eval: arm %zu/%zu %s rate %g seed %lld: %s in %s, %s left\n",

@@ -30,7 +30,7 @@ struct CameraConfig {
   std::string format = "auto";  // auto | mjpeg | yuyv | nv12
   std::int64_t width = 0;       // 0: the driver's current size
   std::int64_t height = 0;
-  std::int64_t buffers = 4;     // mmap buffers queued to the driver
+  std::int64_t buffers = 4;                   // mmap buffers queued to the driver
   std::int64_t timeout_ms = 2000;             // no frame for this long: the device is lost
   std::int64_t reopen_backoff_max_ms = 5000;  // reopen attempts back off up to this
 };
@@ -70,7 +70,8 @@ struct ValuationConfig {
 };
 
 struct SelectionConfig {
-  std::string policy = "block-topk";  // block-topk | threshold | random | block-random | periodic | event | density
+  // block-topk | threshold | random | block-random | periodic | event | density
+  std::string policy = "block-topk";
   double rate = 0.10;
   std::int64_t block_frames = 300;
   std::int64_t frames_per_hour = 0;        // 0: no limit
@@ -114,7 +115,7 @@ struct IdleConfig {
 struct LearningConfig {
   bool enabled = true;  // the learning thread (detect, retrain, swap)
   std::vector<std::int64_t> classes = {0, 2};
-  std::string head;  // a model directory with head.json to start from; empty: none
+  std::string head;               // a model directory with head.json to start from; empty: none
   std::int64_t detect_every = 1;  // run the head on every n-th scored frame
   double score_threshold = 0.3;
   double replay_gamma = 0.7;

@@ -61,8 +61,8 @@ class DetectionHead {
   // A fresh head standardised by the mean and standard deviation of each
   // channel over every cell of `maps` (framescope-train's first head).
   // REQUIRES: maps non-empty, all of the same channel count.
-  static DetectionHead FreshFromMaps(std::vector<int> classes,
-                                     std::span<const FeatureMapView> maps, BackboneInfo backbone);
+  static DetectionHead FreshFromMaps(std::vector<int> classes, std::span<const FeatureMapView> maps,
+                                     BackboneInfo backbone);
 
   // Reads and checks a head file (JSON, docs/learning.md): every error names
   // the file and the field.

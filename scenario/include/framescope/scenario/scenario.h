@@ -135,7 +135,7 @@ struct Scenario {
   // if the config sets one, else a reservoir of the first streamed frames),
   // or "source_domain" (a profile of the source domain's frames).
   std::string reference = "stream";
-  config::Config config;    // the daemon config every arm starts from
+  config::Config config;  // the daemon config every arm starts from
   SourceDomain source_domain;
   Validation validation;
   OracleSpec oracle;
