@@ -176,15 +176,17 @@ class RandomPolicy final : public Selector {
   Budget budget_;
 };
 
-// Every round(1 / rate)-th frame, starting with the first.
+// Evenly at the rate, starting with the first: frame k when floor(k * rate)
+// steps up (every 1 / rate-th frame when that is a whole number; 0.3 takes
+// frames 0, 4, 7, 10, ...), so the share is exactly the rate at any rate.
 class Periodic final : public Selector {
  public:
-  explicit Periodic(const config::SelectionConfig& c)
-      : period_(std::max<std::uint64_t>(1, static_cast<std::uint64_t>(std::llround(1.0 / c.rate)))),
-        budget_(c) {}
+  explicit Periodic(const config::SelectionConfig& c) : rate_(c.rate), budget_(c) {}
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
-    bool selected =
-        (offered_++ % period_) == 0 && c.eligible && budget_.Allows(c.stream_time, c.jpeg_bytes);
+    const auto k = static_cast<double>(offered_++);
+    const bool due =
+        offered_ == 1 || std::floor(k * rate_ + 1e-9) > std::floor((k - 1) * rate_ + 1e-9);
+    bool selected = due && c.eligible && budget_.Allows(c.stream_time, c.jpeg_bytes);
     if (selected) budget_.Charge(c.jpeg_bytes);
     out.push_back({c.seq, selected});
   }
@@ -193,7 +195,7 @@ class Periodic final : public Selector {
   Budget& budget() override { return budget_; }
 
  private:
-  std::uint64_t period_;
+  double rate_;
   std::uint64_t offered_ = 0;
   Budget budget_;
 };

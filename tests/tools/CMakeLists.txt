@@ -14,3 +14,12 @@ framescope_test(eval_run_test SOURCES eval_run_test.cpp
   nlohmann_json::nlohmann_json LABELS unit)
 target_compile_definitions(eval_run_test PRIVATE FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(eval_run_test framescope-eval framescope-oracle)
+# Two ctest entries from one binary, so ctest -j runs them side by side:
+# the short scenario (and the CLI's errors), and the BDD100K protocol. Each
+# labels a few hundred frames with the real detector: more than the default
+# ten minutes under the sanitizers on a busy 2-core machine.
+set_tests_properties(eval_run_test PROPERTIES TIMEOUT 1500
+  ENVIRONMENT "GTEST_FILTER=EvalRun.*:EvalRunErrors.*")
+add_test(NAME eval_run_bdd100k_test COMMAND eval_run_test)
+set_tests_properties(eval_run_bdd100k_test PROPERTIES LABELS unit TIMEOUT 1500
+  ENVIRONMENT "GTEST_FILTER=EvalRunBdd100k.*")

@@ -148,24 +148,24 @@ TEST(Invariants, HoldOnGoodRowsAndNameEachViolation) {
     for (double rate : {0.1, 1.0})
       for (int p = 0; p <= 2; ++p)
         rows.push_back(Row(m, rate, p, p ? 100 : 0, p ? static_cast<std::int64_t>(rate * 100) : 0));
-  const auto good = CheckInvariants(rows);
+  const auto good = CheckInvariants(rows, 300);
   ASSERT_EQ(good.size(), 3u);
   for (const auto& line : good) EXPECT_EQ(line.rfind("ok: ", 0), 0u) << line;
 
   auto other_frames = rows;
   other_frames[1].stream_digest = "elsewhere";
-  EXPECT_NE(CheckInvariants(other_frames)[0].find("VIOLATED: phase 1"), std::string::npos);
+  EXPECT_NE(CheckInvariants(other_frames, 300)[0].find("VIOLATED: phase 1"), std::string::npos);
   auto too_many = rows;
   too_many[1].frames_selected = 20;  // random at 10% of 100 frames
   bool found = false;
-  for (const auto& l : CheckInvariants(too_many))
+  for (const auto& l : CheckInvariants(too_many, 300))
     found = found || l.find("VIOLATED: random rate 0.1 seed 1 phase 1 selected 0.200") == 0;
   EXPECT_TRUE(found);
   auto full_differs = rows;
   for (auto& r : full_differs)
     if (r.method == "random" && r.rate == 1.0 && r.phase == 2) r.map50 = 0.7;
   found = false;
-  for (const auto& l : CheckInvariants(full_differs))
+  for (const auto& l : CheckInvariants(full_differs, 300))
     found = found || l == "VIOLATED: the 100% arm differs between methods at seed 1, phase 2";
   EXPECT_TRUE(found);
 }

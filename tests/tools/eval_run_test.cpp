@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -38,7 +39,9 @@ struct Ran {
 };
 
 Ran Eval(const std::string& args) {
-  const std::string err_path = ::testing::TempDir() + "/eval-run.err";
+  // Per process: ctest runs this binary twice at once (CMakeLists.txt).
+  const std::string err_path =
+      ::testing::TempDir() + "/eval-run-" + std::to_string(::getpid()) + ".err";
   const std::string cmd = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR + " " +
                           FRAMESCOPE_EVAL + " " + args + " 2>" + err_path;
   Ran r{};
@@ -293,7 +296,8 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
 // is on the dataset's own boxes. The fixture's frames are vtest's, its
 // boxes what the detector finds on them (a stand-in for human labels).
 TEST(EvalRunBdd100k, ThePapersProtocolOnTheDatasetsOwnBoxes) {
-  const std::string root = Dir("bdd100k");
+  std::filesystem::remove_all(BddDir(""));
+  const std::string root = BddDir("bdd100k");
   framescope::oracle::DetectorOptions options;
   options.model_path = std::string(FRAMESCOPE_MODELS_DIR) + "/centernet.onnx";
   auto detector = framescope::oracle::Detector::Load(options);
@@ -313,7 +317,7 @@ TEST(EvalRunBdd100k, ThePapersProtocolOnTheDatasetsOwnBoxes) {
         return boxes;
       });
   ASSERT_GT(truth_boxes, 64u) << "vtest has people in every frame";
-  const std::string path = Dir("bdd.toml");
+  const std::string path = BddDir("bdd.toml");
   std::ofstream(path) << R"([scenario]
 name = "bdd-time"
 rates = [0.5]
@@ -330,13 +334,13 @@ domain = "time"
 phases = 3
 validation_videos = 2
 )";
-  const Ran r =
-      Eval("run --scenario " + path + " --out " + Dir("bdd-out") + " --cache " + Dir("bdd-cache"));
+  const Ran r = Eval("run --scenario " + path + " --out " + BddDir("bdd-out") + " --cache " +
+                     BddDir("bdd-cache"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const std::string report = Slurp(Dir("bdd-out") + "/report.md");
+  const std::string report = Slurp(BddDir("bdd-out") + "/report.md");
   EXPECT_NE(report.find("Ground truth: the dataset's own boxes"), std::string::npos) << report;
   std::vector<std::string> classes;
-  auto rows = ReadResults(Dir("bdd-out") + "/results.csv", classes);
+  auto rows = ReadResults(BddDir("bdd-out") + "/results.csv", classes);
   ASSERT_TRUE(rows.ok()) << rows.status().message();
   ASSERT_EQ(rows->size(), 2u * 4);
   std::vector<std::string> names;
@@ -350,7 +354,7 @@ validation_videos = 2
   }
   EXPECT_EQ(names, (std::vector<std::string>{"initial", "daytime", "daytime + dawn/dusk",
                                              "dawn/dusk + night"}));
-  const std::string validation = Slurp(Dir("bdd-out") + "/validation.json");
+  const std::string validation = Slurp(BddDir("bdd-out") + "/validation.json");
   EXPECT_NE(validation.find("\"truth_source\":\"dataset\""), std::string::npos);
   EXPECT_NE(validation.find("b5 (daytime)"), std::string::npos) << "a held-out daytime record";
 }

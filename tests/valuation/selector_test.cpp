@@ -187,6 +187,14 @@ TEST(Periodic, SelectsEveryKthFrame) {
   for (auto& [seq, sel] : d) EXPECT_EQ(sel, seq % 4 == 0) << seq;
 }
 
+TEST(Periodic, KeepsAnyRateExactly) {
+  auto s = MakeSelector(Policy("periodic", 0.3));
+  auto d = Decide(**s, Random(100, 6));
+  EXPECT_EQ(Count(d), 30u);  // not 34 (every 3rd) or 25 (every 4th)
+  EXPECT_TRUE(d[0] && d[4] && d[7] && d[10]);
+  EXPECT_FALSE(d[1] || d[3] || d[5]);
+}
+
 TEST(Budget, FramesPerHourCapsAnyPolicy) {
   auto c = Policy("random", 1.0);
   c.frames_per_hour = 3600;  // one a second; frames come at 10 a second

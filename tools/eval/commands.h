@@ -12,5 +12,7 @@ int BootstrapCommand(int argc, char** argv);
 int RunCommand(int argc, char** argv);
 // framescope-eval merge --out DIR RUN_DIR...
 int MergeCommand(int argc, char** argv);
+// framescope-eval report DIR
+int ReportCommand(int argc, char** argv);
 
 }  // namespace framescope::tools

@@ -79,6 +79,7 @@ Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
                             {"truth_source", prepared.truth_source},
                             {"oracle_version", prepared.oracle_version},
                             {"reference", prepared.reference},
+                            {"block_frames", sc.config.selection.block_frames},
                             {"classes", sc.config.learning.classes},
                             {"phase_names", names},
                             {"frames", frames}};
@@ -96,6 +97,8 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
   v.truth_source = StringField(root, "truth_source");
   v.oracle_version = StringField(root, "oracle_version");
   v.reference = StringField(root, "reference");
+  if (root.contains("block_frames") && root["block_frames"].is_number_integer())
+    v.block_frames = root["block_frames"].get<std::int64_t>();
   const nlohmann::json& classes = root["classes"];
   for (const auto& c : classes) v.classes.push_back(c.get<int>());
   const nlohmann::json& names = root["phase_names"];

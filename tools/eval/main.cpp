@@ -20,6 +20,7 @@ void Usage(std::FILE* to) {
       "METHOD:RATE:SEED]...\n"
       "                 [--jobs N] [--models-dir DIR] [--no-report]\n"
       "       framescope-eval merge --out DIR [--no-report] RUN_DIR...\n"
+      "       framescope-eval report DIR\n"
       "\n"
       "score   prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected\n"
       "        --features  one feature vector per line (comma-separated floats, frame order)\n"
@@ -47,7 +48,8 @@ void Usage(std::FILE* to) {
       "        and oracle labels are cached in --cache (default DIR/cache); --only runs one\n"
       "        arm (repeatable), --jobs arms at once (default: the CPUs)\n"
       "\n"
-      "merge   joins runs of one scenario (say, one --only arm each) into DIR and reports\n",
+      "merge   joins runs of one scenario (say, one --only arm each) into DIR and reports\n"
+      "report  writes DIR/report.md and DIR/plots/ again from DIR's results\n",
       to);
 }
 
@@ -67,6 +69,8 @@ int main(int argc, char** argv) {
   if (std::strcmp(argv[1], "run") == 0) return framescope::tools::RunCommand(argc - 2, argv + 2);
   if (std::strcmp(argv[1], "merge") == 0)
     return framescope::tools::MergeCommand(argc - 2, argv + 2);
+  if (std::strcmp(argv[1], "report") == 0)
+    return framescope::tools::ReportCommand(argc - 2, argv + 2);
   std::fprintf(stderr, "framescope-eval: unknown command '%s'\n", argv[1]);
   Usage(stderr);
   return 2;

@@ -115,4 +115,12 @@ int MergeCommand(int argc, char** argv) {
   return 0;
 }
 
+int ReportCommand(int argc, char** argv) {
+  if (argc != 1 || std::string(argv[0]).rfind("--", 0) == 0)
+    return Fail(InvalidArgument("report: usage: report DIR (a run's or a merge's output)"));
+  if (Status s = WriteReport(argv[0]); !s.ok()) return Fail(s);
+  std::printf("report: %s/report.md\n", argv[0]);
+  return 0;
+}
+
 }  // namespace framescope::tools

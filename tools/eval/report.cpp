@@ -160,7 +160,8 @@ bool Plot(const std::string& dir, const std::string& name, const std::string& da
 
 }  // namespace
 
-std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows) {
+std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
+                                         std::int64_t block_frames) {
   std::vector<std::string> out;
   const Index ix = Build(rows);
   // 1. The same frames: per phase one stream digest and one count.
@@ -176,15 +177,18 @@ std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows) {
     }
   }
   if (same) out.push_back("ok: every arm streamed the same frames in every phase");
-  // 2. The rate: per phase, ceil over selection blocks can add at most a
-  // frame a block, so within 1 / block_frames plus one frame a phase.
+  // 2. The rate: ceil over selection blocks adds at most a frame a block.
   bool at_rate = true;
   for (const auto& r : rows) {
     if (r.phase == 0) continue;  // the first head: nothing streamed yet
     const double share =
         static_cast<double>(r.frames_selected) / std::max<std::int64_t>(1, r.frames_streamed);
-    const double tolerance = r.method == "random" ? 0.35 * r.rate + 2.0 / r.frames_streamed
-                                                  : 0.02 + 2.0 / r.frames_streamed;
+    // Every policy selects exactly ceil(rate * n) of each block (random is
+    // block-random): a share off by more than a frame a block is a bug.
+    const double blocks = 1 + static_cast<double>(r.frames_streamed) /
+                                  static_cast<double>(std::max<std::int64_t>(1, block_frames));
+    const double tolerance =
+        (blocks + 1) / static_cast<double>(std::max<std::int64_t>(1, r.frames_streamed));
     if (std::abs(share - r.rate) > tolerance) {
       at_rate = false;
       char b[200];
@@ -305,7 +309,8 @@ Status WriteReport(const std::string& dir) {
      << ".\n\n";
 
   md << "## Invariants\n\n";
-  for (const auto& line : CheckInvariants(*rows)) md << "- " << line << "\n";
+  for (const auto& line : CheckInvariants(*rows, validation->block_frames))
+    md << "- " << line << "\n";
 
   // Table 2: after the last phase.
   md << "\n## AP@50 after the last phase (mean ± sd over seeds)\n\n";
@@ -493,7 +498,7 @@ Status WriteReport(const std::string& dir) {
            << "\nset xlabel 'phase (0: the first head)'\nset ylabel 'AP@50'\nset xrange [-0.2:"
            << ix.phases + 0.2 << "]\nset xtics 1\nplot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/" + name + ".dat")
-           << " using 1:i with linespoints lw 2 title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 dt (i <= 9 ? 1 : 2) title columnheader(i)\n";
       if (Plot(dir, name, data.str(), plot.str())) made.push_back(name);
     }
     {
@@ -514,34 +519,41 @@ Status WriteReport(const std::string& dir) {
            << "\nset xlabel 'sampling rate (%)'\nset ylabel 'AP@50'\nset logscale x\n"
            << "plot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/ap-vs-rate.dat")
-           << " using 1:i with linespoints lw 2 title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 dt (i <= 9 ? 1 : 2) title columnheader(i)\n";
       if (Plot(dir, "ap-vs-rate", data.str(), plot.str())) made.push_back("ap-vs-rate");
     }
     {
-      // Uplink per phase at the lowest rate below 100%: on-vehicle for each
-      // method against filter- and train-on-cloud (every frame up).
+      // Uplink and downlink per phase (the paper's Table 3): on-vehicle
+      // selection (the first FrameScope method, else the first method) at
+      // 10% if the scenario has it, else its lowest rate, against
+      // filter-on-cloud and train-on-cloud.
       double rate = ix.rates.front();
-      std::ostringstream data, plot;
-      data << "phase";
-      for (const auto& m : ix.methods) data << "\t" << m << " (on-vehicle)";
-      data << "\tfilter- or train-on-cloud\n";
-      for (int p = 1; p <= ix.phases; ++p) {
-        data << p;
-        double cloud = 0;
-        for (const auto& m : ix.methods) {
-          data << "\t" << F3(Column(ix, m, rate, p, [](const ResultRow& r) {
-                               return static_cast<double>(r.bytes_up) / (1 << 20);
-                             }).mean);
-          cloud = std::max(cloud, Column(ix, m, rate, p, [](const ResultRow& r) {
-                                    return static_cast<double>(r.filter_cloud_bytes_up) / (1 << 20);
-                                  }).mean);
+      for (double r : ix.rates)
+        if (std::abs(r - 0.1) < 1e-9) rate = r;
+      std::string shown = ix.methods.front();
+      for (const auto& m : ix.methods)
+        if (IsFrameScope(m)) {
+          shown = m;
+          break;
         }
-        data << "\t" << F3(cloud) << "\n";
-      }
-      plot << "set title " << Quote(scenario + ": uplink per phase, rate " + Rate(rate))
-           << "\nset xlabel 'phase'\nset ylabel 'MiB up'\nset style data histograms\n"
+      auto mib = [&](int p, std::int64_t ResultRow::*field) {
+        return F3(Column(ix, shown, rate, p, [&](const ResultRow& r) {
+                    return static_cast<double>(r.*field) / (1 << 20);
+                  }).mean);
+      };
+      std::ostringstream data, plot;
+      data << "phase\ton-vehicle (" << shown << ") up\tfilter-on-cloud up\ttrain-on-cloud up"
+           << "\ton-vehicle down\tfilter-on-cloud down\ttrain-on-cloud down\n";
+      for (int p = 1; p <= ix.phases; ++p)
+        data << p << "\t" << mib(p, &ResultRow::bytes_up) << "\t"
+             << mib(p, &ResultRow::filter_cloud_bytes_up) << "\t"
+             << mib(p, &ResultRow::train_cloud_bytes_up) << "\t" << mib(p, &ResultRow::bytes_down)
+             << "\t" << mib(p, &ResultRow::filter_cloud_bytes_down) << "\t"
+             << mib(p, &ResultRow::train_cloud_bytes_down) << "\n";
+      plot << "set title " << Quote(scenario + ": bytes per phase at rate " + Rate(rate))
+           << "\nset xlabel 'phase'\nset ylabel 'MiB'\nset style data histograms\n"
            << "set style fill solid 0.8 border -1\nset boxwidth 0.9\nset logscale y\n"
-           << "plot for [i=2:" << ix.methods.size() + 2 << "] " << Quote(dir + "/plots/uplink.dat")
+           << "plot for [i=2:7] " << Quote(dir + "/plots/uplink.dat")
            << " using i:xtic(1) title columnheader(i)\n";
       if (Plot(dir, "uplink", data.str(), plot.str())) made.push_back("uplink");
     }

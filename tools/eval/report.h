@@ -25,8 +25,10 @@ namespace framescope::tools {
 Status WriteReport(const std::string& dir);
 
 // The invariants, one line each, "ok: ..." or "VIOLATED: ..." (the test
-// suite checks them; the report prints them).
-std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows);
+// suite checks them; the report prints them). `block_frames`: the
+// scenario's selection.block_frames.
+std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
+                                         std::int64_t block_frames);
 
 struct BootstrapInterval {
   double delta = 0;  // AP(a) - AP(b) on the held-out set, averaged over seeds
