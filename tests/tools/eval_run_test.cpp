@@ -69,6 +69,12 @@ std::string Dir(const std::string& name) {
   return ::testing::TempDir() + "/eval-run/" + name;
 }
 
+// The BDD100K test's own folder: the other suite empties eval-run/ when it
+// starts, and ctest runs the two at once.
+std::string BddDir(const std::string& name) {
+  return ::testing::TempDir() + "/eval-run-bdd/" + name;
+}
+
 // The third phase's footage: vtest frames 300-379 as a folder of PNGs.
 std::string WriteImageFolder() {
   const std::string dir = Dir("street-pngs");

@@ -1,5 +1,6 @@
 #include "report.h"
 
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -155,7 +156,9 @@ bool Plot(const std::string& dir, const std::string& name, const std::string& da
                               << "set grid\n"
                               << script;
   const std::string cmd = "gnuplot " + Quote(base + ".gp") + " 2>" + Quote(base + ".log");
-  return std::system(cmd.c_str()) == 0;
+  if (std::system(cmd.c_str()) != 0) return false;
+  struct stat st {};
+  return ::stat((base + ".png").c_str(), &st) == 0 && st.st_size > 0;
 }
 
 }  // namespace
@@ -498,7 +501,7 @@ Status WriteReport(const std::string& dir) {
            << "\nset xlabel 'phase (0: the first head)'\nset ylabel 'AP@50'\nset xrange [-0.2:"
            << ix.phases + 0.2 << "]\nset xtics 1\nplot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/" + name + ".dat")
-           << " using 1:i with linespoints lw 2 dt (i <= 9 ? 1 : 2) title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 pt i title columnheader(i)\n";
       if (Plot(dir, name, data.str(), plot.str())) made.push_back(name);
     }
     {
@@ -519,7 +522,7 @@ Status WriteReport(const std::string& dir) {
            << "\nset xlabel 'sampling rate (%)'\nset ylabel 'AP@50'\nset logscale x\n"
            << "plot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/ap-vs-rate.dat")
-           << " using 1:i with linespoints lw 2 dt (i <= 9 ? 1 : 2) title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 pt i title columnheader(i)\n";
       if (Plot(dir, "ap-vs-rate", data.str(), plot.str())) made.push_back("ap-vs-rate");
     }
     {
