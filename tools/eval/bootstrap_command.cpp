@@ -35,6 +35,7 @@
 #include "framescope/learning/validation.h"
 #include "framescope/oracle/detector.h"
 #include "framescope/valuation/backbone.h"
+#include "local_oracle.h"
 #include "progress.h"
 
 namespace framescope::tools {
@@ -58,13 +59,7 @@ bool PositiveInt(const std::string& s, long long& out) {
 
 // framescope-train installed next to this binary (or in the build tree's tools/train).
 std::string DefaultTrainer() {
-  char self[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
-  if (n <= 0) return "/usr/bin/framescope-train";
-  const std::filesystem::path dir = std::filesystem::path(std::string(self, n)).parent_path();
-  for (const auto& p : {dir / "framescope-train", dir.parent_path() / "train/framescope-train"})
-    if (::access(p.c_str(), X_OK) == 0) return p.string();
-  return (dir / "framescope-train").string();
+  return SiblingBinary("framescope-train", "train", "/usr/bin/framescope-train");
 }
 
 // Runs argv with our stdout and stderr; its exit code (128 + signal if killed).
