@@ -51,14 +51,9 @@ constexpr double kForgettingMargin = 0.10;
 
 // stdout of a command (framescopectl), and its exit code.
 std::string RunCommand(const std::string& command, int* rc = nullptr) {
-  std::string out;
-  FILE* p = ::popen(command.c_str(), "r");
-  char buf[4096];
-  std::size_t n = 0;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
-  const int status = ::pclose(p);
-  if (rc) *rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return out;
+  const framescope::testing::Ran r = framescope::testing::RunShell(command, ::testing::TempDir());
+  if (rc) *rc = r.exit_code;
+  return r.out;
 }
 
 struct PhaseResult {

@@ -51,6 +51,31 @@ inline std::string Slurp(const std::string& path) {
   return s.str();
 }
 
+// What a shell command did: its exit code (-1 when killed), stdout, and
+// stderr (through a file named for this process, so that two test
+// processes running at once do not share it).
+struct Ran {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+inline Ran RunShell(const std::string& command, const std::string& err_dir) {
+  const std::string err_path = err_dir + "/shell-" + std::to_string(::getpid()) + ".err";
+  // In a subshell, so that a command's own "2>&1" still sends its stderr
+  // to stdout.
+  const std::string cmd = "(" + command + ") 2>" + err_path;
+  Ran r;
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  std::size_t n = 0;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  const int status = ::pclose(p);
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = Slurp(err_path);
+  return r;
+}
+
 // Polls `log` until it contains `text` or `timeout` passes.
 inline bool WaitForLog(const std::string& log, const std::string& text,
                        std::chrono::milliseconds timeout) {

@@ -11,30 +11,16 @@
 #include <string>
 #include <vector>
 
+#include "../support/process.h"
 #include "../valuation/reference_formulas.h"
 
 namespace {
 
-struct Ran {
-  int exit_code;
-  std::string out, err;
-};
+using framescope::testing::Ran;
 
 Ran Eval(const std::string& args) {
-  std::string err_path = ::testing::TempDir() + "/eval.err";
-  std::string cmd = std::string(FRAMESCOPE_EVAL) + " " + args + " 2>" + err_path;
-  Ran r{};
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream e(err_path);
-  std::stringstream s;
-  s << e.rdbuf();
-  r.err = s.str();
-  return r;
+  return framescope::testing::RunShell(std::string(FRAMESCOPE_EVAL) + " " + args,
+                                       ::testing::TempDir());
 }
 
 std::string Write(const std::string& name, const std::string& text) {

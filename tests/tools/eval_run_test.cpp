@@ -23,6 +23,8 @@
 #include <string>
 
 #include "../scenario/bdd100k_fixture.h"
+#include "../support/process.h"
+#include "evaluation_files.h"
 #include "framescope/oracle/detector.h"
 #include "results.h"
 
@@ -33,36 +35,14 @@ using framescope::tools::ResultRow;
 
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
-struct Ran {
-  int exit_code;
-  std::string out, err;
-};
+using framescope::testing::Ran;
+using framescope::testing::Slurp;
 
 Ran Eval(const std::string& args) {
-  // Per process: ctest runs this binary twice at once (CMakeLists.txt).
-  const std::string err_path =
-      ::testing::TempDir() + "/eval-run-" + std::to_string(::getpid()) + ".err";
-  const std::string cmd = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR + " " +
-                          FRAMESCOPE_EVAL + " " + args + " 2>" + err_path;
-  Ran r{};
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  char buf[4096];
-  std::size_t n;
-  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int status = ::pclose(p);
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  std::ifstream e(err_path);
-  std::stringstream s;
-  s << e.rdbuf();
-  r.err = s.str();
-  return r;
-}
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
+  return framescope::testing::RunShell(std::string("FRAMESCOPE_MODELS_DIR=") +
+                                           FRAMESCOPE_MODELS_DIR + " " + FRAMESCOPE_EVAL + " " +
+                                           args,
+                                       ::testing::TempDir());
 }
 
 std::string Dir(const std::string& name) {
@@ -247,6 +227,12 @@ TEST_F(EvalRun, ASecondRunReadsEverythingFromTheCache) {
   ASSERT_EQ(again.exit_code, 0) << again.err;
   EXPECT_EQ(again.err.find("oracle: framescope-oracle on"), std::string::npos)
       << "no oracle needed: " << again.err;
+  // The oracle that labelled is still named, from the cache.
+  const auto first = framescope::tools::ReadValidation(Dir("full") + "/validation.json");
+  const auto second = framescope::tools::ReadValidation(Dir("again") + "/validation.json");
+  ASSERT_TRUE(first.ok() && second.ok());
+  EXPECT_NE(first->oracle_version, "");
+  EXPECT_EQ(second->oracle_version, first->oracle_version);
   const auto rows = Rows(Dir("again"));
   ASSERT_EQ(rows.size(), 4u);
   std::vector<std::string> classes = {"person", "car"};

@@ -21,7 +21,9 @@ std::string EntryPath(const std::string& cache_dir, const std::string& sha) {
   return cache_dir + "/labels/" + sha.substr(0, 2) + "/" + sha + ".json";
 }
 
-bool ReadEntry(const std::string& path, FrameLabels& out) {
+// `version` gets the entry's model_version ("" when absent), so that a run
+// served wholly from the cache still names the oracle that labelled it.
+bool ReadEntry(const std::string& path, FrameLabels& out, std::string& version) {
   std::ifstream in(path);
   if (!in) return false;
   const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
@@ -29,9 +31,16 @@ bool ReadEntry(const std::string& path, FrameLabels& out) {
   out = {};
   out.bytes_up = j.value("bytes_up", std::int64_t{0});
   out.bytes_down = j.value("bytes_down", std::int64_t{0});
-  const nlohmann::json& boxes = j["boxes"];
-  for (const auto& b : boxes) {
+  // find + get_ptr, not json::value: GCC 12 at -O3 warns inside it for strings.
+  const auto v = j.find("model_version");
+  const auto* s = v == j.end() ? nullptr : v->get_ptr<const std::string*>();
+  version = s ? *s : "";
+  const auto boxes = j.find("boxes");
+  if (boxes == j.end() || !boxes->is_array()) return false;
+  for (const auto& b : *boxes) {
     if (!b.is_array() || b.size() != 6) return false;
+    for (const auto& x : b)
+      if (!x.is_number()) return false;  // a damaged entry is a miss, not a throw
     out.boxes.push_back({b[0].get<std::int32_t>(), b[1].get<float>(), b[2].get<float>(),
                          b[3].get<float>(), b[4].get<float>(), b[5].get<float>()});
   }
@@ -72,7 +81,11 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
     auto bytes = ReadBytes(jpeg_paths[i]);
     if (!bytes.ok()) return bytes.status();
     shas[i] = Sha256Hex(*bytes);
-    if (!ReadEntry(EntryPath(cache_dir_, shas[i]), out[i])) missing.push_back(i);
+    std::string version;
+    if (!ReadEntry(EntryPath(cache_dir_, shas[i]), out[i], version))
+      missing.push_back(i);
+    else if (version_.empty())
+      version_ = version;
   }
   if (missing.empty()) return out;
   if (!client_) {

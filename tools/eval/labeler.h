@@ -51,6 +51,7 @@ class Labeler {
                                          Progress& progress);
   // Frames sent to the oracle (not found in the cache) so far.
   std::uint64_t sent() const { return sent_; }
+  // The oracle model that labelled (from its replies, else from the cache).
   const std::string& oracle_version() const { return version_; }
 
  private:

@@ -14,12 +14,11 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <thread>
 #include <vector>
 
 #include "framescope/base/durable_file.h"
+#include "text_file.h"
 
 namespace framescope::tools {
 namespace {
@@ -44,13 +43,6 @@ Status AddExtension(X509* cert, int nid, const char* value) {
   const int ok = X509_add_ext(cert, ext, -1);
   X509_EXTENSION_free(ext);
   return ok == 1 ? Status::Ok() : Internal("certificate: cannot add extension");
-}
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 }  // namespace
@@ -171,11 +163,11 @@ Result<std::unique_ptr<LocalOracle>> LocalOracle::Start(const std::string& dir,
     if (::waitpid(pid, &status, WNOHANG) == pid) {
       o->pid_ = -1;
       return Unavailable("framescope-oracle (" + binary +
-                         ") exited before serving: " + Slurp(o->log_file_));
+                         ") exited before serving: " + ReadText(o->log_file_));
     }
-    const std::string port = Slurp(port_file);
+    const std::string port = ReadText(port_file);
     if (!port.empty() && port.back() == '\n' &&
-        Slurp(o->log_file_).find("serving model") != std::string::npos) {
+        ReadText(o->log_file_).find("serving model") != std::string::npos) {
       o->url_ = "https://127.0.0.1:" + port.substr(0, port.size() - 1);
       return o;
     }

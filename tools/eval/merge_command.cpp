@@ -5,14 +5,13 @@
 // An arm found in two runs must have the same rows in both.
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include "commands.h"
 #include "evaluation_files.h"
 #include "report.h"
 #include "results.h"
+#include "text_file.h"
 
 namespace framescope::tools {
 namespace {
@@ -20,13 +19,6 @@ namespace {
 int Fail(const Status& s) {
   std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
   return s.code() == Code::kInvalidArgument ? 2 : 1;
-}
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
 }
 
 }  // namespace
@@ -62,7 +54,7 @@ int MergeCommand(int argc, char** argv) {
     auto v = ReadValidation(run + "/validation.json");
     if (!v.ok()) return Fail(v.status());
     // Compare what the rows were measured on: the frames and their truth.
-    const std::string t = Slurp(run + "/validation.json");
+    const std::string t = ReadText(run + "/validation.json");
     const std::size_t at = t.find("\"frames\"");
     const std::string frames = at == std::string::npos ? t : t.substr(at);
     if (truth.empty()) {

@@ -1,0 +1,15 @@
+#include "text_file.h"
+
+#include <fstream>
+#include <sstream>
+
+namespace framescope::tools {
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+}  // namespace framescope::tools
