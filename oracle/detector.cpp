@@ -3,12 +3,12 @@
 #include <openssl/evp.h>
 
 #include <algorithm>
-#include <cstdio>
 #include <fstream>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "framescope/base/boxes.h"
+#include "framescope/base/hex.h"
 
 namespace framescope::oracle {
 namespace {
@@ -33,13 +33,7 @@ Result<std::string> Sha256Hex(const std::string& path) {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;
   EVP_DigestFinal_ex(ctx.get(), md, &len);
-  std::string hex;
-  char two[3];
-  for (unsigned int i = 0; i < len; ++i) {
-    std::snprintf(two, sizeof two, "%02x", md[i]);
-    hex += two;
-  }
-  return hex;
+  return LowerHex(std::span<const std::uint8_t>(md, len));
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "framescope/base/durable_file.h"
+#include "framescope/base/hex.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/hal/source.h"
 
@@ -128,13 +129,7 @@ std::string Sha256Hex(std::span<const std::uint8_t> bytes) {
   unsigned char md[EVP_MAX_MD_SIZE];
   unsigned int len = 0;
   EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr);
-  std::string hex;
-  char b[3];
-  for (unsigned int i = 0; i < len; ++i) {
-    std::snprintf(b, sizeof b, "%02x", md[i]);
-    hex += b;
-  }
-  return hex;
+  return LowerHex(std::span<const std::uint8_t>(md, len));
 }
 
 Result<MappedFloats> MappedFloats::Open(const std::string& path) {

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "framescope/base/durable_file.h"
+#include "framescope/base/hex.h"
 #include "text_file.h"
 
 namespace framescope::tools {
@@ -114,14 +115,9 @@ Result<std::unique_ptr<LocalOracle>> LocalOracle::Start(const std::string& dir,
   o->token_file_ = dir + "/oracle.token";
   o->log_file_ = dir + "/oracle.log";
   FS_RETURN_IF_ERROR(MakeLoopbackCertificate(cert, key, 30));
-  unsigned char raw[24];
+  std::uint8_t raw[24];
   if (RAND_bytes(raw, sizeof raw) != 1) return Internal("oracle token: no randomness");
-  std::string token;
-  char hex[3];
-  for (unsigned char b : raw) {
-    std::snprintf(hex, sizeof hex, "%02x", b);
-    token += hex;
-  }
+  const std::string token = LowerHex(raw);
   {
     const int fd = ::open(o->token_file_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
     if (fd < 0) return ErrnoStatus("cannot write '" + o->token_file_ + "'", errno);

@@ -22,6 +22,12 @@
 namespace framescope::tools {
 namespace {
 
+// Sixteen colours told apart at a glance (gnuplot's own eight repeat for a
+// scenario's thirteen methods); method i gets word(colors, i).
+constexpr const char* kColors =
+    "colors = \"#1f77b4 #ff7f0e #2ca02c #d62728 #9467bd #8c564b #e377c2 #7f7f7f #bcbd22 "
+    "#17becf #000000 #aec7e8 #ffbb78 #98df8a #ff9896 #c5b0d5\"\n";
+
 constexpr int kResamples = 1000;
 
 struct Stats {
@@ -497,11 +503,13 @@ Status WriteReport(const std::string& dir) {
         data << "\n";
       }
       const std::string name = "ap-per-phase-r" + F3(rate);
-      plot << "set title " << Quote(scenario + ": AP@50 after each phase, rate " + Rate(rate))
+      plot << kColors << "set title "
+           << Quote(scenario + ": AP@50 after each phase, rate " + Rate(rate))
            << "\nset xlabel 'phase (0: the first head)'\nset ylabel 'AP@50'\nset xrange [-0.2:"
            << ix.phases + 0.2 << "]\nset xtics 1\nplot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/" + name + ".dat")
-           << " using 1:i with linespoints lw 2 pt i title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 pt i lc rgb word(colors, (i - 2) % 16 + 1) "
+              "title columnheader(i)\n";
       if (Plot(dir, name, data.str(), plot.str())) made.push_back(name);
     }
     {
@@ -518,11 +526,14 @@ Status WriteReport(const std::string& dir) {
         }
         data << "\n";
       }
-      plot << "set title " << Quote(scenario + ": AP@50 after the last phase against the rate")
+      plot << kColors << "set title "
+           << Quote(scenario + ": AP@50 after the last phase against the rate")
            << "\nset xlabel 'sampling rate (%)'\nset ylabel 'AP@50'\nset logscale x\n"
+           << "set xrange [" << 80 * ix.rates.front() << ":125]\n"
            << "plot for [i=2:" << ix.methods.size() + 1 << "] "
            << Quote(dir + "/plots/ap-vs-rate.dat")
-           << " using 1:i with linespoints lw 2 pt i title columnheader(i)\n";
+           << " using 1:i with linespoints lw 2 pt i lc rgb word(colors, (i - 2) % 16 + 1) "
+              "title columnheader(i)\n";
       if (Plot(dir, "ap-vs-rate", data.str(), plot.str())) made.push_back("ap-vs-rate");
     }
     {
