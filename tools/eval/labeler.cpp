@@ -29,8 +29,14 @@ bool ReadEntry(const std::string& path, FrameLabels& out, std::string& version) 
   const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return false;
   out = {};
-  out.bytes_up = j.value("bytes_up", std::int64_t{0});
-  out.bytes_down = j.value("bytes_down", std::int64_t{0});
+  // A byte count that is there but not a number is damage: a miss, not a throw.
+  for (auto [key, field] :
+       {std::pair{"bytes_up", &out.bytes_up}, {"bytes_down", &out.bytes_down}}) {
+    const auto n = j.find(key);
+    if (n == j.end()) continue;
+    if (!n->is_number_integer()) return false;
+    *field = n->get<std::int64_t>();
+  }
   // find + get_ptr, not json::value: GCC 12 at -O3 warns inside it for strings.
   const auto v = j.find("model_version");
   const auto* s = v == j.end() ? nullptr : v->get_ptr<const std::string*>();
