@@ -307,11 +307,26 @@ void Pipeline::ValuationLoop() {
     // and the frames already valued are still finalised below.
     // acquire: pairs with RequestStop's release store.
     if (stop_requested_.load(std::memory_order_acquire)) {
-      while (auto slot = to_valuation_.TryPop()) {
-        pool_.Release(*slot);
-        counters_.frames_unvalued_at_stop.fetch_add(1, std::memory_order_relaxed);
+      // Until the capture thread has finished: a frame it pushes between
+      // this thread's drain and its own look at the stop flag is let go
+      // and counted too, so every captured frame is accounted for (scored,
+      // skipped or unvalued at stop).
+      for (;;) {
+        // acquire: pairs with the capture thread's release store of
+        // capture_done_; every push happens before it, so a drain after
+        // seeing it true finds the last of them.
+        const bool capture_done = capture_done_.load(std::memory_order_acquire);
+        while (auto slot = to_valuation_.TryPop()) {
+          pool_.Release(*slot);
+          counters_.frames_unvalued_at_stop.fetch_add(1, std::memory_order_relaxed);
+        }
+        slot_freed_notify_.Notify();
+        if (capture_done) break;
+        Beat(kValuation);
+        to_valuation_notify_.Wait(kWaitSlice, [this] {
+          return !to_valuation_.EmptyApprox() || capture_done_.load(std::memory_order_acquire);
+        });
       }
-      slot_freed_notify_.Notify();
       break;
     }
     if (auto slot = to_valuation_.TryPop()) {

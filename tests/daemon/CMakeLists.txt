@@ -28,3 +28,8 @@ target_compile_definitions(learning_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:
 add_dependencies(learning_e2e_test framescoped framescope-oracle framescope-train framescopectl)
 framescope_test(learner_test SOURCES learner_test.cpp
   LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
+# The tests that run the whole daemon on real footage through the CNN: on a
+# busy 2-core machine (tools/dev load-test) daemon_test alone took over the
+# default 600 s. The bound is a hang guard; each wait inside has its own.
+set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test learner_test
+  PROPERTIES TIMEOUT 1800)

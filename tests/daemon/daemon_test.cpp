@@ -129,20 +129,34 @@ TEST(Framescoped, SigtermStopsCleanlyAndARestartContinues) {
       WriteConfig(dir, "[camera]\npace = \"native\"\n[selection]\nblock_frames = 10\n");
   std::string log = dir.path() + "/log.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
-  std::this_thread::sleep_for(std::chrono::seconds(4));
+  // Stop while frames flow: after the first durable selection.
+  ASSERT_TRUE(WaitForLog(log, "selected seq", std::chrono::seconds(180))) << Slurp(log);
   auto t0 = std::chrono::steady_clock::now();
   ::kill(pid, SIGTERM);
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5))
+  // The unit gives a stop TimeoutStopSec=90s; the drain (at most the rings'
+  // frames) must end well inside it, however busy the machine.
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(45))
       << "drain took too long";
   std::string text = Slurp(log);
   EXPECT_NE(text.find("stopping the camera, draining"), std::string::npos) << text;
-  // 10 fps is well below what the pipeline sustains (BM_Pipeline): no frame skipped.
-  EXPECT_NE(text.find("frames_skipped_overrun 0\n"), std::string::npos) << text;
+  // Every captured frame is accounted for: scored, or counted as skipped
+  // (at native pace a busy machine may skip; that is the design, so the
+  // count, not its being zero, is what is checked).
+  const auto counter = [&](const std::string& name) {
+    const std::size_t at = text.find("<6>" + name + " ");
+    return at == std::string::npos ? -1 : std::stoll(text.substr(at + name.size() + 4));
+  };
+  ASSERT_GT(counter("frames_captured"), 0) << text;
+  EXPECT_EQ(counter("frames_captured"), counter("frames_scored") +
+                                            counter("frames_skipped_overrun") +
+                                            counter("frames_skipped_score_every") +
+                                            counter("frames_unvalued_at_stop"))
+      << text;
   EXPECT_NE(text.find("<5>stopped"), std::string::npos) << text;
   // The restart opens the same store without repairs.
   pid = Spawn({"--config", cfg}, log + "2");
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  ASSERT_TRUE(WaitForLog(log + "2", "started:", std::chrono::seconds(180))) << Slurp(log + "2");
   ::kill(pid, SIGINT);
   EXPECT_EQ(Wait(pid), 0);
   EXPECT_EQ(Slurp(log + "2").find("store: "), std::string::npos) << "repairs after a clean stop";
@@ -151,7 +165,10 @@ TEST(Framescoped, SigtermStopsCleanlyAndARestartContinues) {
 
 // kill -9 at random moments of a run, 20 times: no row without its file, no
 // file without its row after reconciliation, no truncated JPEG, a database
-// that passes integrity_check, and every restart continues.
+// that passes integrity_check, and every restart continues. Each kill lands
+// a random time after the round's first stored frame, not after a fixed
+// time, so a slow or busy machine still kills while frames are being
+// stored (a fixed 0.8-2.5 s once stored only 18 frames in 20 rounds).
 TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
   TempDir dir;
   std::string cfg =
@@ -163,8 +180,12 @@ TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
   for (int round = 0; round < 20; ++round) {
     std::string log = dir.path() + "/log" + std::to_string(round);
     pid_t pid = Spawn({"--config", cfg}, log);
+    // "selected seq" is logged once the frame is durable (pipeline.cpp).
+    ASSERT_TRUE(WaitForLog(log, "selected seq", std::chrono::seconds(180)))
+        << "round " << round << ": nothing stored\n"
+        << Slurp(log);
     std::this_thread::sleep_for(
-        std::chrono::milliseconds(std::uniform_int_distribution<int>(800, 2500)(rng)));
+        std::chrono::milliseconds(std::uniform_int_distribution<int>(0, 1500)(rng)));
     ::kill(pid, SIGKILL);
     ASSERT_EQ(Wait(pid), 128 + SIGKILL) << Slurp(log);
 
@@ -190,7 +211,9 @@ TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
     EXPECT_GE(rows->size(), before) << "rows lost";
     before = rows->size();
   }
-  EXPECT_GT(before, 20u) << "the kills must land while frames are being stored";
+  // At least one frame stored in every round, so every kill landed while
+  // the daemon was storing.
+  EXPECT_GE(before, 20u) << "the kills must land while frames are being stored";
 }
 
 TEST(Framescoped, StartupErrorsAreClearAndNonZero) {
@@ -341,9 +364,11 @@ namespace {
 
 // Fixed memory: RSS grows by less than 2 MiB after warm-up while the daemon
 // loops over vtest.avi at pace = "max". This is the CI-length run of the
-// 30-minute soak recorded in the README (tools/soak-rss): 15 s of warm-up,
-// then at least 30 s measured, and at least one pass over the file. ASan's quarantine would hold
-// freed memory on purpose, so this child runs without it.
+// 30-minute soak recorded in the README (tools/soak-rss): a warm-up of at
+// least 15 s and 30 selected frames (past the MMD reservoir's 256 frames,
+// however slow the machine), then at least 30 s measured, and at least one
+// more pass over the file. ASan's quarantine would hold freed memory on
+// purpose, so this child runs without it.
 TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
   TempDir dir;
   std::string cfg = WriteConfig(dir, "[camera]\npace = \"max\"\nat_end = \"loop\"\n");
@@ -352,11 +377,6 @@ TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
            1);
   pid_t pid = Spawn({"--config", cfg}, log);
   ::unsetenv("ASAN_OPTIONS");
-  std::this_thread::sleep_for(std::chrono::seconds(15));
-  long base = RssKiB(pid);
-  long peak = base;
-  // 30 s measured, and longer if a loaded machine has not yet looped over
-  // the file (80 of its 795 frames are selected per pass), up to 150 s.
   auto selected = [&] {
     const std::string t = Slurp(log);
     std::size_t n = 0;
@@ -364,7 +384,16 @@ TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
       ++n;
     return n;
   };
-  for (int i = 0; i < 150 && (i < 30 || selected() <= 85); ++i) {
+  std::this_thread::sleep_for(std::chrono::seconds(15));
+  ASSERT_TRUE(framescope::testing::Eventually([&] { return selected() >= 30; },
+                                              std::chrono::seconds(300)))
+      << Slurp(log);
+  long base = RssKiB(pid);
+  long peak = base;
+  const std::size_t at_base = selected();
+  // 30 s measured, and longer until a pass over the file (80 of its 795
+  // frames are selected per pass) is measured, up to 400 s.
+  for (int i = 0; i < 400 && (i < 30 || selected() <= at_base + 85); ++i) {
     std::this_thread::sleep_for(std::chrono::seconds(1));
     peak = std::max(peak, RssKiB(pid));
   }

@@ -5,6 +5,10 @@
 // min_new_labels, an idle window that opens, closes mid-training (pause)
 // and opens again (resume), promotion, a failing trainer, and a daemon
 // restart that finds the job on disk.
+//
+// The trainer child and the validation both run at nice 19: on a busy
+// machine they wait for everything else, so every wait on their progress is
+// bounded generously (minutes), never by what an idle machine needs.
 #include "learner.h"
 
 #include <gtest/gtest.h>
@@ -139,14 +143,14 @@ class LearnerTest : public ::testing::Test {
     std::lock_guard lock(mu_);
     return installed_;
   }
-  // Camera frames keep arriving until `until` returns true (at most 30 s).
+  // Camera frames keep arriving until `until` returns true (at most 300 s).
   bool WhileDriving(const std::function<bool()>& until) {
     return Eventually(
         [&] {
           frames_ += 5;
           return until();
         },
-        30s);
+        300s);
   }
 
   TempDir dir_{"framescope-learner"};
@@ -165,13 +169,13 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   StartLearner();
   learner_->RequestRetrain();
   ASSERT_TRUE(
-      Eventually([&] { return State().rfind("waiting for labels (20 of 30", 0) == 0; }, 10s))
+      Eventually([&] { return State().rfind("waiting for labels (20 of 30", 0) == 0; }, 120s))
       << State();
   EXPECT_FALSE(fs::exists(Path("store/models/training/job.json")));
 
   Label(20);
   // Parked (no frame for 1 s): the retrain starts by itself.
-  ASSERT_TRUE(Eventually([&] { return Training(5); }, 30s)) << State();
+  ASSERT_TRUE(Eventually([&] { return Training(5); }, 300s)) << State();
   EXPECT_TRUE(fs::exists(Path("store/models/training/job.json")));
   const std::string manifest = Slurp(Path("store/models/training/manifest.jsonl"));
   EXPECT_NE(manifest.find("\"split\":\"validation\""), std::string::npos) << manifest;
@@ -183,7 +187,7 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   EXPECT_LT(paused_at, 60);
   EXPECT_TRUE(Installed().empty());
   // Parked again: it resumes from the checkpoint and finishes.
-  ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 60s))
+  ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 600s))
       << State();
   EXPECT_EQ(Installed(), std::vector<std::int64_t>{1});
   const std::string calls = Slurp(Path("trainer/calls"));
@@ -209,7 +213,7 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   std::ofstream(Path("trainer/fail")) << "1";
   Label(40);
   learner_->RequestRetrain();
-  ASSERT_TRUE(Eventually([&] { return learner_->ListModels()->at("versions").size() == 2; }, 30s))
+  ASSERT_TRUE(Eventually([&] { return learner_->ListModels()->at("versions").size() == 2; }, 300s))
       << State();
   const auto v2 = learner_->ListModels()->at("versions")[1];
   EXPECT_EQ(v2["state"], "rejected");
@@ -219,7 +223,7 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
             std::string::npos)
       << "warm start from the active version";
   learner_->RequestRetrain();
-  ASSERT_TRUE(Eventually([&] { return State().rfind("waiting for labels (0 of 30", 0) == 0; }, 10s))
+  ASSERT_TRUE(Eventually([&] { return State().rfind("waiting for labels (0 of 30", 0) == 0; }, 120s))
       << State();
 
   // Rollback: only to a version that can run.
@@ -270,12 +274,12 @@ TEST_F(LearnerTest, ImportsLearningHeadAsTheFirstVersion) {
 TEST_F(LearnerTest, ARestartResumesTheJobOnDisk) {
   Label(40);
   StartLearner();
-  ASSERT_TRUE(Eventually([&] { return Training(3); }, 30s)) << State();
+  ASSERT_TRUE(Eventually([&] { return Training(3); }, 300s)) << State();
   learner_.reset();  // as at a daemon stop: the trainer checkpoints
   const int stopped_at = std::stoi(Slurp(Path("store/models/training/checkpoint")));
   EXPECT_GT(stopped_at, 0);
   StartLearner();
-  ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 60s))
+  ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 600s))
       << State();
   const std::string calls = Slurp(Path("trainer/calls"));
   EXPECT_EQ(std::count(calls.begin(), calls.end(), '\n'), 2) << calls;

@@ -157,17 +157,24 @@ TEST_F(Service, NotifiesReadyStatusWatchdogReloadingAndStoppingInOrder) {
   ASSERT_TRUE(Eventually([&] { return notify.Index("READY=1") >= 0; }, 30s)) << Slurp(Log());
   EXPECT_EQ(notify.Index("READY=1"), 0) << "READY=1 comes first";
   EXPECT_TRUE(socket_existed_at_ready) << "READY=1 before the control socket existed";
-  // STATUS= kept current; WATCHDOG=1 every half WatchdogSec (500 ms).
-  std::this_thread::sleep_for(4s);
-  auto msgs = notify.messages();
+  // STATUS= kept current; WATCHDOG=1 every half WatchdogSec (500 ms): at
+  // least 5 pings come (waited for, so a busy machine's late threads only
+  // make it slower), and never more than one per 500 ms since READY=1.
+  const auto ready = std::chrono::steady_clock::now();
   int statuses = 0, pings = 0;
-  for (const auto& m : msgs) {
-    statuses += m.text.rfind("STATUS=", 0) == 0;
-    pings += m.text == "WATCHDOG=1";
-  }
-  EXPECT_GE(statuses, 2);
-  EXPECT_GE(pings, 5);
-  EXPECT_LE(pings, 11);
+  const auto count = [&] {
+    statuses = pings = 0;
+    for (const auto& m : notify.messages()) {
+      statuses += m.text.rfind("STATUS=", 0) == 0;
+      pings += m.text == "WATCHDOG=1";
+    }
+    return statuses >= 2 && pings >= 5;
+  };
+  EXPECT_TRUE(Eventually(count, 120s)) << statuses << " STATUS=, " << pings << " WATCHDOG=1";
+  const double since_ready_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - ready).count();
+  EXPECT_LE(pings, 2 * since_ready_s + 3) << "pings more often than every 500 ms";
+  auto msgs = notify.messages();
   const int status = notify.Index("STATUS=");
   ASSERT_GE(status, 0);
   EXPECT_NE(msgs[static_cast<std::size_t>(status)].text.find(" fps, scored "), std::string::npos)
@@ -213,16 +220,23 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
       "\"periodic\"\nrate = 0.1\n");
   Start(cfg);
   ASSERT_TRUE(WaitForLog(Log(), "started:", 30s)) << Slurp(Log());
-  auto share = [&](std::chrono::seconds window) {
+  // The share selected over the next `frames` scored frames (counted, not
+  // timed: a busy machine scores fewer frames a second).
+  auto share = [&](double frames) {
     auto a = CtlJson("stats");
-    std::this_thread::sleep_for(window);
-    auto b = CtlJson("stats");
+    nlohmann::json b;
+    const bool enough = Eventually(
+        [&] {
+          b = CtlJson("stats");
+          return b["frames_scored"].get<double>() - a["frames_scored"].get<double>() >= frames;
+        },
+        300s);
     const double scored = b["frames_scored"].get<double>() - a["frames_scored"].get<double>();
     const double selected = b["frames_selected"].get<double>() - a["frames_selected"].get<double>();
-    return scored > 0 ? selected / scored : -1;
+    return enough && scored > 0 ? selected / scored : -1;
   };
-  std::this_thread::sleep_for(2s);
-  const double before = share(4s);
+  share(40);  // past the first window and block
+  const double before = share(120);
   EXPECT_NEAR(before, 0.1, 0.05);
 
   // A broken file: the daemon keeps its config and says where the error is.
@@ -231,17 +245,17 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
   std::string out;
   EXPECT_EQ(Ctl("reload", &out), 1) << out;
   EXPECT_NE(out.find("framescope.toml:"), std::string::npos) << out;
-  ASSERT_TRUE(WaitForLog(Log(), "config reload rejected", 10s));
-  EXPECT_NEAR(share(3s), 0.1, 0.05);
+  ASSERT_TRUE(WaitForLog(Log(), "config reload rejected", 60s));
+  EXPECT_NEAR(share(80), 0.1, 0.05);
 
   // A good one: rate 0.5, applied between two frames.
   std::string edited = good;
   edited.replace(edited.find("rate = 0.1"), 10, "rate = 0.5");
   std::ofstream(cfg) << edited;
   ::kill(pid_, SIGHUP);
-  ASSERT_TRUE(WaitForLog(Log(), "selection.rate = 0.1 -> 0.5: applied", 10s)) << Slurp(Log());
-  std::this_thread::sleep_for(1s);
-  EXPECT_NEAR(share(4s), 0.5, 0.08);
+  ASSERT_TRUE(WaitForLog(Log(), "selection.rate = 0.1 -> 0.5: applied", 60s)) << Slurp(Log());
+  share(20);  // frames valued before the reload may still be in flight
+  EXPECT_NEAR(share(120), 0.5, 0.08);
   EXPECT_EQ(CtlJson("status")["selection"]["rate"].get<double>(), 0.5);
   // A key that cannot change live is named as such.
   std::ofstream(cfg) << edited << "[valuation]\nwindow = 7\n";
@@ -254,7 +268,9 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
   std::this_thread::sleep_for(1500ms);
   EXPECT_EQ(CtlJson("stats")["frames_selected"].get<int>(), paused);
   EXPECT_EQ(Ctl("select now"), 0);
-  std::this_thread::sleep_for(2s);
+  EXPECT_TRUE(Eventually(
+      [&] { return CtlJson("stats")["frames_selected"].get<int>() >= paused + 1; }, 120s));
+  share(20);  // and no more than that one, frames later
   EXPECT_EQ(CtlJson("stats")["frames_selected"].get<int>(), paused + 1);
 }
 
@@ -348,7 +364,11 @@ TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {
   Start(cfg,
         {"ASAN_OPTIONS=detect_leaks=0:quarantine_size_mb=0:thread_local_quarantine_size_kb=0"});
   ASSERT_TRUE(Eventually([&] { return Ctl("status") == 0; }, 30s)) << Slurp(Log());
-  std::this_thread::sleep_for(10s);  // the pipeline's own warm-up
+  // The pipeline's own warm-up, counted in frames (not seconds: a busy
+  // machine scores fewer a second): past the MMD reservoir's 256 frames and
+  // the first selections, so what it allocates once is allocated.
+  ASSERT_TRUE(Eventually([&] { return CtlJson("stats").value("frames_scored", 0) >= 300; }, 300s))
+      << Slurp(Log());
   sockaddr_un a{};
   a.sun_family = AF_UNIX;
   std::strncpy(a.sun_path, Socket().c_str(), sizeof a.sun_path - 1);
@@ -370,7 +390,7 @@ TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {
     ASSERT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0) << i;
     const std::string& g = garbage[static_cast<std::size_t>(i) % garbage.size()];
     (void)!::send(fd, g.data(), g.size(), MSG_NOSIGNAL);
-    timeval tv{2, 0};
+    timeval tv{10, 0};  // generous: the control thread shares a busy machine
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     char buf[512];
     ssize_t n = ::recv(fd, buf, sizeof buf, 0);

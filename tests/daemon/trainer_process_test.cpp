@@ -13,9 +13,10 @@ namespace {
 using framescope::daemon::TrainerProcess;
 using namespace std::chrono_literals;
 
-// Polls until the child ends (at most 20 s), collecting its lines.
+// Polls until the child ends (at most 120 s: it runs at nice 19, and on a
+// busy machine that is slow), collecting its lines.
 int Finish(TrainerProcess& p, std::vector<std::string>& lines) {
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
   while (std::chrono::steady_clock::now() < deadline) {
     p.ReadLines(lines);
     if (auto code = p.Poll()) {
@@ -54,7 +55,7 @@ TEST(TrainerProcess, TerminateAsksTheChildToStop) {
                                   "while :; do sleep 0.05; done"});
   ASSERT_TRUE(p.ok()) << p.status().message();
   std::vector<std::string> lines;
-  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  const auto deadline = std::chrono::steady_clock::now() + 120s;
   while (lines.empty() && std::chrono::steady_clock::now() < deadline) {
     (*p)->ReadLines(lines);
     std::this_thread::sleep_for(10ms);

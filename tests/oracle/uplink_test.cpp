@@ -33,6 +33,7 @@ enum class Mode {
   k503RetryAfter,
   k429,
   kSlow,
+  kHang,  // answers only once the mode changes (or after 60 s)
   kTruncated,
   kGarbage,
   k401,
@@ -108,6 +109,10 @@ class FaultyOracle {
         return;
       case Mode::kSlow:
         std::this_thread::sleep_for(1500ms);  // past the client's 1 s timeout
+        break;
+      case Mode::kHang:
+        for (int i = 0; i < 1200 && mode_.load() == Mode::kHang; ++i)
+          std::this_thread::sleep_for(50ms);
         break;
       case Mode::kTruncated:
         res.set_content_provider(100000, "application/json",
@@ -197,12 +202,13 @@ class UplinkTest : public ::testing::Test {
     }
   }
 
-  std::unique_ptr<Uplink> StartUplink(std::int64_t batch = 4, std::string url = "") {
+  std::unique_ptr<Uplink> StartUplink(std::int64_t batch = 4, std::string url = "",
+                                      std::int64_t timeout_ms = 1000) {
     UplinkOptions o;
     o.client.url = url.empty() ? oracle_->url() : url;
     o.client.ca_file = pki_.path("ca.pem");
     o.client.token = TestPki::token();
-    o.client.timeout_ms = 1000;
+    o.client.timeout_ms = timeout_ms;
     o.client.connect_timeout_ms = 1000;
     o.store_dir = dir_.path();
     o.batch_frames = batch;
@@ -389,9 +395,8 @@ TEST_F(UplinkTest, AnOracleThatIsNotThereYetIsWaitedFor) {
   const std::string url = oracle_->url();
   oracle_.reset();  // nothing listens on the port any more: connection refused
   auto up = StartUplink(4, url);
-  std::this_thread::sleep_for(1s);
+  EXPECT_TRUE(Eventually([&] { return up->stats().uploads_failed.load() >= 1; }, 30s));
   EXPECT_EQ(Count("pending"), 4);
-  EXPECT_GE(up->stats().uploads_failed.load(), 1u);
   up->RequestStop();
   up->Join();
   EXPECT_EQ(Count("uploading"), 0);
@@ -399,13 +404,17 @@ TEST_F(UplinkTest, AnOracleThatIsNotThereYetIsWaitedFor) {
 
 TEST_F(UplinkTest, StopCancelsAnUploadInFlightAndKeepsItsFrames) {
   AddFrames(4);
-  oracle_->set_mode(Mode::kSlow);
-  auto up = StartUplink(4);
-  ASSERT_TRUE(Eventually([&] { return oracle_->posts() >= 1; }, 10s));
+  // The oracle holds the request and the client would wait 60 s for it: a
+  // stop that did not cancel would take that long. The bound leaves a busy
+  // machine ample room and is still far from it.
+  oracle_->set_mode(Mode::kHang);
+  auto up = StartUplink(4, "", /*timeout_ms=*/60000);
+  ASSERT_TRUE(Eventually([&] { return oracle_->posts() >= 1; }, 30s));
   const auto t0 = std::chrono::steady_clock::now();
   up->RequestStop();
   up->Join();
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, 900ms);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 20s);
+  oracle_->set_mode(Mode::kOk);  // lets the held request go
   EXPECT_EQ(Count("pending"), 4);
   EXPECT_EQ(Count("uploading"), 0);
 }
