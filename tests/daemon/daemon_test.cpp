@@ -300,7 +300,9 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
                   "block_frames = 10\nrate = 0.3\n");
   std::string log = dir.path() + "/log.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
-  EXPECT_TRUE(WaitForLog(log, "selection paused", std::chrono::seconds(40))) << Slurp(log);
+  // Waits are generous: filling 6 MiB takes about 170 scored frames, which
+  // a busy machine under ASan scores at a few a second.
+  EXPECT_TRUE(WaitForLog(log, "selection paused", std::chrono::seconds(600))) << Slurp(log);
   // Whichever write meets the full disk first: a JPEG (ENOSPC) or the row
   // after it (SQLite's "database or disk is full"); which one depends on how
   // many frames fit, so on the pace the machine kept.
@@ -316,8 +318,10 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   std::size_t rows_when_full = rows_in();
   EXPECT_GT(rows_when_full, 5u);
   ASSERT_EQ(std::system(("mount -o remount,size=96m " + store_dir).c_str()), 0);
-  EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(10))) << Slurp(log);
-  std::this_thread::sleep_for(std::chrono::seconds(2));
+  EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(120))) << Slurp(log);
+  // A frame stored after the resume (waited for, not slept on).
+  EXPECT_TRUE(framescope::testing::Eventually([&] { return rows_in() > rows_when_full; },
+                                              std::chrono::seconds(300)));
   ::kill(pid, SIGTERM);
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);
   std::string text = Slurp(log);
