@@ -148,10 +148,9 @@ TEST(Framescoped, SigtermStopsCleanlyAndARestartContinues) {
     return at == std::string::npos ? -1 : std::stoll(text.substr(at + name.size() + 4));
   };
   ASSERT_GT(counter("frames_captured"), 0) << text;
-  EXPECT_EQ(counter("frames_captured"), counter("frames_scored") +
-                                            counter("frames_skipped_overrun") +
-                                            counter("frames_skipped_score_every") +
-                                            counter("frames_unvalued_at_stop"))
+  EXPECT_EQ(counter("frames_captured"),
+            counter("frames_scored") + counter("frames_skipped_overrun") +
+                counter("frames_skipped_score_every") + counter("frames_unvalued_at_stop"))
       << text;
   EXPECT_NE(text.find("<5>stopped"), std::string::npos) << text;
   // The restart opens the same store without repairs.
@@ -389,8 +388,8 @@ TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
     return n;
   };
   std::this_thread::sleep_for(std::chrono::seconds(15));
-  ASSERT_TRUE(framescope::testing::Eventually([&] { return selected() >= 30; },
-                                              std::chrono::seconds(300)))
+  ASSERT_TRUE(
+      framescope::testing::Eventually([&] { return selected() >= 30; }, std::chrono::seconds(300)))
       << Slurp(log);
   long base = RssKiB(pid);
   long peak = base;

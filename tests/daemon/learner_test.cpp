@@ -223,7 +223,8 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
             std::string::npos)
       << "warm start from the active version";
   learner_->RequestRetrain();
-  ASSERT_TRUE(Eventually([&] { return State().rfind("waiting for labels (0 of 30", 0) == 0; }, 120s))
+  ASSERT_TRUE(
+      Eventually([&] { return State().rfind("waiting for labels (0 of 30", 0) == 0; }, 120s))
       << State();
 
   // Rollback: only to a version that can run.
