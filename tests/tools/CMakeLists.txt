@@ -23,3 +23,7 @@ set_tests_properties(eval_run_test PROPERTIES TIMEOUT 1500
 add_test(NAME eval_run_bdd100k_test COMMAND eval_run_test)
 set_tests_properties(eval_run_bdd100k_test PROPERTIES LABELS unit TIMEOUT 1500
   ENVIRONMENT "GTEST_FILTER=EvalRunBdd100k.*")
+# framescope-train runs at nice 19 (it lowers its own priority): on a busy
+# machine (tools/dev load-test) it waits for every other test, and its
+# 300-step run took more than the default 600 s. A hang guard, not a budget.
+set_tests_properties(train_cli_test eval_cli_test PROPERTIES TIMEOUT 1800)
