@@ -33,3 +33,7 @@ framescope_test(learner_test SOURCES learner_test.cpp
 # default 600 s. The bound is a hang guard; each wait inside has its own.
 set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test learner_test
   PROPERTIES TIMEOUT 1800)
+# It waits on framescope-train at nice 19, which yields to every other test
+# ctest runs beside it: alone, a busy machine still gives the trainer the
+# share of the CPU the tests do not use.
+set_tests_properties(learning_e2e_test PROPERTIES RUN_SERIAL TRUE)

@@ -27,3 +27,6 @@ set_tests_properties(eval_run_bdd100k_test PROPERTIES LABELS unit TIMEOUT 1500
 # machine (tools/dev load-test) it waits for every other test, and its
 # 300-step run took more than the default 600 s. A hang guard, not a budget.
 set_tests_properties(train_cli_test eval_cli_test PROPERTIES TIMEOUT 1800)
+# As learning_e2e_test: alone, so the nice-19 trainer is not starved by the
+# tests beside it.
+set_tests_properties(train_cli_test eval_cli_test PROPERTIES RUN_SERIAL TRUE)
