@@ -1,12 +1,26 @@
-// BM_Backbone: one forward pass of the default backbone (384 x 288, the stride-16 map) on a
-// real frame of vtest.avi, the cost every frame pays before valuation.
+// The per-frame costs before valuation, on a real frame of vtest.avi:
+//   BM_Backbone/head_map:0  the default backbone pass (384 x 288, the
+//                           stride-16 map the valuation pools): every frame
+//   BM_Backbone/head_map:1  the same pass also computing the stride-4
+//                           head_features map (the rest of CenterNet): the
+//                           frames the pretrained head runs on
+//   BM_DetectionHead        the pretrained head (centernet-head, person and
+//                           car) on that map: lift, linear layer, decoding
 #include <benchmark/benchmark.h>
 
 #include <opencv2/videoio.hpp>
 
+#include "framescope/learning/head.h"
 #include "framescope/valuation/backbone.h"
 
 namespace {
+
+cv::Mat Frame() {
+  cv::VideoCapture cap("/usr/share/doc/opencv-doc/examples/data/vtest.avi");
+  cv::Mat frame;
+  for (int i = 0; i < 30; ++i) cap.read(frame);
+  return frame;
+}
 
 void BM_Backbone(benchmark::State& state) {
   framescope::config::BackboneConfig c;
@@ -15,22 +29,64 @@ void BM_Backbone(benchmark::State& state) {
     state.SkipWithError(backbone.status().message().c_str());
     return;
   }
-  cv::VideoCapture cap("/usr/share/doc/opencv-doc/examples/data/vtest.avi");
-  cv::Mat frame;
-  for (int i = 0; i < 30; ++i) cap.read(frame);
+  const bool head_map = state.range(0) != 0;
+  if (head_map) {
+    auto s = backbone->SetMapOutput("head_features");
+    if (!s.ok()) {
+      state.SkipWithError(s.message().c_str());
+      return;
+    }
+  }
+  const cv::Mat frame = Frame();
   if (frame.empty()) {
     state.SkipWithError("cannot read vtest.avi (package opencv-doc)");
     return;
   }
   std::vector<float> feature(backbone->dim());
   for (auto _ : state) {
-    auto s = backbone->Extract(frame, feature);
+    auto s = backbone->Extract(frame, feature, head_map);
     if (!s.ok()) state.SkipWithError(s.message().c_str());
     benchmark::DoNotOptimize(feature.data());
   }
   state.SetItemsProcessed(state.iterations());
 }
 
+void BM_DetectionHead(benchmark::State& state) {
+  framescope::config::BackboneConfig c;
+  auto backbone = framescope::valuation::Backbone::Load(c, FRAMESCOPE_MODELS_DIR);
+  auto loaded = framescope::learning::DetectionHead::Load(std::string(FRAMESCOPE_MODELS_DIR) +
+                                                          "/centernet-head/head.json");
+  if (!backbone.ok() || !loaded.ok()) {
+    state.SkipWithError("no backbone or no centernet-head in the models directory");
+    return;
+  }
+  auto head = loaded->WithClasses({0, 2});
+  const cv::Mat frame = Frame();
+  std::vector<float> feature(backbone->dim());
+  if (!head.ok() || frame.empty() || !backbone->SetMapOutput("head_features").ok() ||
+      !backbone->Extract(frame, feature).ok()) {
+    state.SkipWithError("cannot make the head's map");
+    return;
+  }
+  const cv::Mat& m = backbone->feature_map();
+  const framescope::learning::FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
+  framescope::learning::HeadScratch scratch;
+  std::size_t boxes = 0;
+  for (auto _ : state) {
+    auto found = head->Detect(view, frame.cols, frame.rows, {}, scratch);
+    boxes = found.size();
+    benchmark::DoNotOptimize(found.data());
+  }
+  state.counters["boxes"] = static_cast<double>(boxes);
+  state.SetItemsProcessed(state.iterations());
+}
+
 }  // namespace
 
-BENCHMARK(BM_Backbone)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Backbone)
+    ->ArgName("head_map")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_DetectionHead)->Unit(benchmark::kMillisecond)->UseRealTime();

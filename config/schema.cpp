@@ -287,8 +287,11 @@ const Key kKeys[] = {
              return "";
            }),
     FS_KEY("learning.head", learning.head,
-           "model directory (head.json) to start from when the store has no active model, e.g. "
-           "from framescope-eval bootstrap; empty: the first retrain trains a fresh head",
+           "model directory (head.json) to start from when the store has no active model: "
+           "centernet-head (the pretrained CenterNet's own output layers, in the models "
+           "directory, as a relative path is), or one from framescope-eval bootstrap; a head "
+           "with every class of learning.classes is narrowed to them; empty: the first retrain "
+           "trains a fresh head",
            nullptr),
     FS_KEY("learning.detect_every", learning.detect_every,
            "run the head on every n-th scored frame",

@@ -40,13 +40,15 @@ std::string Fixed3(std::optional<double> v) {
   return b;
 }
 
-// Why a head cannot run on the daemon's backbone; empty when it can.
+// Why a head cannot run on the daemon's backbone; empty when it can. The
+// head may read another output of the same model than the pooled one (the
+// pretrained CenterNet head reads the stride-4 map): whether the model has
+// it is checked by loading it (Learner::CheckMapOutput).
 std::string Mismatch(const learning::BackboneInfo& head, const config::BackboneConfig& daemon,
                      const std::string& models_dir) {
   if (valuation::ResolveModelPath(head.model, models_dir) !=
           valuation::ResolveModelPath(daemon.model, models_dir) ||
-      head.output != daemon.output || head.input_width != daemon.input_width ||
-      head.input_height != daemon.input_height)
+      head.input_width != daemon.input_width || head.input_height != daemon.input_height)
     return "it was made for backbone " + head.model + ":" + head.output + " at " +
            std::to_string(head.input_width) + "x" + std::to_string(head.input_height) +
            ", the daemon runs " + daemon.model + ":" + daemon.output + " at " +
@@ -181,13 +183,32 @@ Result<std::shared_ptr<const DetectorModel>> Learner::LoadModel(
   return std::shared_ptr<const DetectorModel>(std::move(model));
 }
 
+Status Learner::CheckMapOutput(const std::string& output) {
+  if (!backbone_) {
+    auto b = valuation::Backbone::Load(options_.backbone, options_.models_dir);
+    if (!b.ok()) return b.status();
+    backbone_.emplace(std::move(b).value());
+  }
+  return backbone_->SetMapOutput(output);
+}
+
 Status Learner::ImportInitialHead() {
+  // A relative directory is one of the models directory (centernet-head:
+  // the pretrained CenterNet's own output layers, tools/models/export_head.py).
   const std::string& dir = options_.learning.head;
-  auto head = learning::DetectionHead::Load(dir + "/head.json");
+  auto head = learning::DetectionHead::Load(
+      valuation::ResolveModelPath(dir, options_.models_dir) + "/head.json");
   if (!head.ok())
     return InvalidArgument("learning.head = \"" + dir + "\": " + head.status().message());
   const std::string why = Mismatch(head->backbone(), options_.backbone, options_.models_dir);
   if (!why.empty()) return InvalidArgument("learning.head = \"" + dir + "\": " + why);
+  if (Status map = CheckMapOutput(head->backbone().output); !map.ok())
+    return InvalidArgument("learning.head = \"" + dir + "\": " + map.message());
+  // Narrowed to learning.classes when it has them all (a COCO head has all
+  // 80); otherwise it keeps its own, as a head from bootstrap does.
+  const std::vector<int> classes(options_.learning.classes.begin(),
+                                 options_.learning.classes.end());
+  if (auto narrowed = head->WithClasses(classes); narrowed.ok()) head = std::move(narrowed);
   const std::string name = "initial-" + std::to_string(UnixMs());
   FS_RETURN_IF_ERROR(MakeDir(models_root_ + "/" + name));
   FS_RETURN_IF_ERROR(head->Save(models_root_ + "/" + name + "/head.json"));
@@ -547,6 +568,8 @@ Status Learner::FinishRetrain(int exit_code) {
     } else if (std::string why = Mismatch(head->backbone(), options_.backbone, options_.models_dir);
                !why.empty()) {
       failure = "the trainer's head cannot run here: " + why;
+    } else if (Status map = CheckMapOutput(head->backbone().output); !map.ok()) {
+      failure = "the trainer's head cannot run here: " + map.message();
     } else {
       candidate = std::move(head).value();
     }
@@ -555,11 +578,6 @@ Status Learner::FinishRetrain(int exit_code) {
     SetState("validating phase " + phase);
     auto manifest = learning::ReadManifest(training_dir_ + "/manifest.jsonl");
     if (!manifest.ok()) return manifest.status();
-    if (!backbone_) {
-      auto b = valuation::Backbone::Load(options_.backbone, options_.models_dir);
-      if (!b.ok()) return b.status();
-      backbone_.emplace(std::move(b).value());
-    }
     auto r =
         learning::Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
                            static_cast<float>(options_.learning.score_threshold), [this] {

@@ -115,6 +115,9 @@ class Learner {
   Status FinishRetrain(int exit_code);
   Result<std::shared_ptr<const DetectorModel>> LoadModel(const store::ModelRecord& record) const;
   Status ImportInitialHead();
+  // Whether the daemon's backbone model can produce `output` (the map a
+  // head reads); loads this thread's backbone on first use.
+  Status CheckMapOutput(const std::string& output);
   void InstallActive();
   std::vector<std::string> TrainerCommand() const;
   void SetState(std::string state);

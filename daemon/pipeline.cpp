@@ -382,8 +382,26 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
   last_frame_mono_ = frame.captured_mono;
   last_segment_ = frame.segment;
 
-  FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_));
-  Detect(slot);
+  // The head runs on this frame when a model is active and its turn has
+  // come (learning.detect_every); only then does the pass compute the
+  // head's map, if that is another output than the pooled one.
+  // acquire: pairs with SetDetector's release store.
+  std::shared_ptr<const DetectorModel> model = detector_.load(std::memory_order_acquire);
+  if (model && model->head.backbone().output != backbone_.map_output()) {
+    if (Status m = backbone_.SetMapOutput(model->head.backbone().output); !m.ok()) {
+      // The learner checked the head against this backbone's model: a
+      // failure here is a model file changed underneath; run without it
+      // (and say so once per version).
+      if (model->version != unusable_detector_version_)
+        Log(kWarning, "detector v%lld not used: %s", static_cast<long long>(model->version),
+            m.message().c_str());
+      unusable_detector_version_ = model->version;
+      model.reset();
+    }
+  }
+  const bool run_head = model && detect_countdown_ == 0;
+  FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_, run_head));
+  Detect(slot, run_head ? model.get() : nullptr);
   for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
   pending_slots_[(pending_head_ + pending_count_) % pending_slots_.size()] = slot;
   ++pending_count_;
@@ -404,7 +422,7 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
 
 // The head reads the map the backbone just made: one forward pass serves
 // the valuation and the detector.
-void Pipeline::Detect(ipc::SlotIndex slot) {
+void Pipeline::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
   const hal::Frame& frame = pool_[slot];
   // A frame the head skips keeps the last count and has no change.
   slot_detections_[slot] = {last_objects_, 0};
@@ -412,8 +430,6 @@ void Pipeline::Detect(ipc::SlotIndex slot) {
     --detect_countdown_;
     return;
   }
-  // acquire: pairs with SetDetector's release store.
-  const std::shared_ptr<const DetectorModel> model = detector_.load(std::memory_order_acquire);
   const cv::Mat& map = backbone_.feature_map();
   if (!model || map.dims != 4) return;
   detect_countdown_ = static_cast<std::uint64_t>(config_.learning.detect_every - 1);

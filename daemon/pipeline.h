@@ -137,7 +137,7 @@ class Pipeline {
   // Valuation-thread helpers.
   Status ValueFrame(ipc::SlotIndex slot);
   // Runs the head (when due) on the frame in `slot`; records what it saw.
-  void Detect(ipc::SlotIndex slot);
+  void Detect(ipc::SlotIndex slot, const DetectorModel* model);
   Status Deliver(const valuation::FrameScore& score);
   Status Decide(const valuation::Decision& d, const valuation::FrameScore* score,
                 ipc::SlotIndex slot);
@@ -210,10 +210,11 @@ class Pipeline {
   std::vector<learning::Box> previous_boxes_;
   std::uint64_t previous_boxes_segment_ = ~std::uint64_t{0};  // none yet
   int last_objects_ = 0;
-  Eigen::MatrixXf detect_scratch_;            // valuation thread: the head's logits, reused
-  std::atomic<bool> operator_paused_{false};  // relaxed: a flag read per frame, orders nothing
-  std::atomic<bool> select_next_{false};      // relaxed: as above
-  std::size_t held_capacity_ = 0;             // held_.size(), fixed at Create
+  std::int64_t unusable_detector_version_ = -1;  // valuation thread: warned of once
+  learning::HeadScratch detect_scratch_;         // valuation thread: the head's buffers, reused
+  std::atomic<bool> operator_paused_{false};     // relaxed: a flag read per frame, orders nothing
+  std::atomic<bool> select_next_{false};         // relaxed: as above
+  std::size_t held_capacity_ = 0;                // held_.size(), fixed at Create
   mutable std::mutex selection_mu_;
   config::SelectionConfig selection_;  // guarded by selection_mu_: what is in effect
   int hang_thread_ = -1;

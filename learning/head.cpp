@@ -12,7 +12,11 @@ namespace framescope::learning {
 namespace {
 
 constexpr const char* kFormat = "framescope-head";
-constexpr int kFormatVersion = 1;
+// Version 1: a plain head with log-size-offset boxes. Version 2 adds
+// `features`, `box_encoding`, `box_unit_px` and the optional `lift`.
+constexpr int kPlainVersion = 1;
+constexpr int kLatestVersion = 2;
+constexpr int kLiftTaps = DetectionHead::kLiftKernel * DetectionHead::kLiftKernel;
 
 nlohmann::json Array(const Eigen::VectorXf& v) {
   nlohmann::json a = nlohmann::json::array();
@@ -45,6 +49,16 @@ float Sigmoid(float z) {
 
 }  // namespace
 
+const char* BoxEncodingName(BoxEncoding e) {
+  switch (e) {
+    case BoxEncoding::kLogSizeOffset:
+      return "log-size-offset";
+    case BoxEncoding::kEdgeDistances:
+      return "edge-distances";
+  }
+  return "?";
+}
+
 DetectionHead DetectionHead::FreshFromMaps(std::vector<int> classes,
                                            std::span<const FeatureMapView> maps,
                                            BackboneInfo backbone) {
@@ -71,6 +85,7 @@ DetectionHead DetectionHead::Fresh(std::vector<int> classes, const Eigen::Vector
   h.classes_ = std::move(classes);
   h.backbone_ = std::move(backbone);
   h.mean_ = mean;
+  h.map_channels_ = static_cast<int>(mean.size());
   h.inv_std_ = stddev.cwiseMax(1e-3f).cwiseInverse();
   h.weights_ = Eigen::MatrixXf::Zero(h.outputs(), mean.size());
   h.bias_ = Eigen::VectorXf::Zero(h.outputs());
@@ -86,8 +101,10 @@ Result<DetectionHead> DetectionHead::Load(const std::string& path) {
   if (j.value("format", "") != kFormat)
     return Corrupt(path + ": 'format' is not \"" + std::string(kFormat) + "\"");
   if (!j.contains("version") || !j["version"].is_number_integer() ||
-      j["version"].get<int>() != kFormatVersion)
-    return Corrupt(path + ": 'version' must be " + std::to_string(kFormatVersion));
+      j["version"].get<int>() < kPlainVersion || j["version"].get<int>() > kLatestVersion)
+    return Corrupt(path + ": 'version' must be " + std::to_string(kPlainVersion) + " or " +
+                   std::to_string(kLatestVersion));
+  const int version = j["version"].get<int>();
   DetectionHead h;
   if (!j.contains("classes") || !j["classes"].is_array() || j["classes"].empty())
     return Corrupt(path + ": 'classes' must be a non-empty array of class ids");
@@ -96,10 +113,50 @@ Result<DetectionHead> DetectionHead::Load(const std::string& path) {
       return Corrupt(path + ": 'classes' holds something other than a class id");
     h.classes_.push_back(c.get<int>());
   }
-  if (!j.contains("channels") || !j["channels"].is_number_integer() ||
-      j["channels"].get<int>() <= 0 || j["channels"].get<int>() > 1 << 16)
-    return Corrupt(path + ": 'channels' must be a positive integer");
-  const auto channels = static_cast<std::size_t>(j["channels"].get<int>());
+  const auto positive = [&](const char* name, int& out) -> Status {
+    if (!j.contains(name) || !j[name].is_number_integer() || j[name].get<int>() <= 0 ||
+        j[name].get<int>() > 1 << 16)
+      return Corrupt(path + ": '" + name + "' must be a positive integer");
+    out = j[name].get<int>();
+    return Status::Ok();
+  };
+  FS_RETURN_IF_ERROR(positive("channels", h.map_channels_));
+  int features = h.map_channels_;
+  if (version >= 2) {
+    FS_RETURN_IF_ERROR(positive("features", features));
+    const std::string encoding = j.value("box_encoding", "");
+    if (encoding == BoxEncodingName(BoxEncoding::kLogSizeOffset))
+      h.box_encoding_ = BoxEncoding::kLogSizeOffset;
+    else if (encoding == BoxEncodingName(BoxEncoding::kEdgeDistances))
+      h.box_encoding_ = BoxEncoding::kEdgeDistances;
+    else
+      return Corrupt(path + ": 'box_encoding' must be \"log-size-offset\" or \"edge-distances\"");
+    if (!j.contains("box_unit_px") || !j["box_unit_px"].is_number() ||
+        !(j["box_unit_px"].get<double>() > 0) || !std::isfinite(j["box_unit_px"].get<double>()))
+      return Corrupt(path + ": 'box_unit_px' must be a positive number");
+    h.box_unit_px_ = j["box_unit_px"].get<float>();
+    if (j.contains("lift")) {
+      const auto& lift = j["lift"];
+      if (!lift.is_object() || !lift.contains("source") || !lift["source"].is_array() ||
+          lift["source"].size() != static_cast<std::size_t>(features))
+        return Corrupt(path + ": 'lift.source' must hold one map channel per feature (" +
+                       std::to_string(features) + ")");
+      for (const auto& c : lift["source"]) {
+        if (!c.is_number_integer() || c.get<int>() < 0 || c.get<int>() >= h.map_channels_)
+          return Corrupt(path + ": 'lift.source' holds something other than a map channel");
+        h.lift_source_.push_back(c.get<int>());
+      }
+      Eigen::VectorXf taps;
+      FS_RETURN_IF_ERROR(ReadArray(lift, path + ": 'lift'", "weights",
+                                   static_cast<std::size_t>(features) * kLiftTaps, taps));
+      h.lift_weights_ =
+          Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+              taps.data(), features, kLiftTaps);
+    } else if (features != h.map_channels_) {
+      return Corrupt(path + ": 'features' differs from 'channels' but there is no 'lift'");
+    }
+  }
+  const auto n_features = static_cast<std::size_t>(features);
   const auto outputs = static_cast<std::size_t>(h.outputs());
   if (!j.contains("backbone") || !j["backbone"].is_object())
     return Corrupt(path + ": 'backbone' is missing");
@@ -111,24 +168,35 @@ Result<DetectionHead> DetectionHead::Load(const std::string& path) {
   if (h.backbone_.model.empty() || h.backbone_.output.empty() || h.backbone_.input_width <= 0 ||
       h.backbone_.input_height <= 0)
     return Corrupt(path + ": 'backbone' needs model, output, input_width and input_height");
-  FS_RETURN_IF_ERROR(ReadArray(j, path, "mean", channels, h.mean_));
-  FS_RETURN_IF_ERROR(ReadArray(j, path, "inv_std", channels, h.inv_std_));
+  FS_RETURN_IF_ERROR(ReadArray(j, path, "mean", n_features, h.mean_));
+  FS_RETURN_IF_ERROR(ReadArray(j, path, "inv_std", n_features, h.inv_std_));
   FS_RETURN_IF_ERROR(ReadArray(j, path, "bias", outputs, h.bias_));
   Eigen::VectorXf flat;
-  FS_RETURN_IF_ERROR(ReadArray(j, path, "weights", outputs * channels, flat));
+  FS_RETURN_IF_ERROR(ReadArray(j, path, "weights", outputs * n_features, flat));
   h.weights_ =
       Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-          flat.data(), static_cast<Eigen::Index>(outputs), static_cast<Eigen::Index>(channels));
+          flat.data(), static_cast<Eigen::Index>(outputs), static_cast<Eigen::Index>(n_features));
   h.Fold();
   return h;
 }
 
 Status DetectionHead::Save(const std::string& path) const {
+  const bool plain = !lifted() && box_encoding_ == BoxEncoding::kLogSizeOffset;
   nlohmann::json j;
   j["format"] = kFormat;
-  j["version"] = kFormatVersion;
+  j["version"] = plain ? kPlainVersion : kLatestVersion;
   j["classes"] = classes_;
   j["channels"] = channels();
+  if (!plain) {
+    j["features"] = features();
+    j["box_encoding"] = BoxEncodingName(box_encoding_);
+    j["box_unit_px"] = box_unit_px_;
+    if (lifted()) {
+      Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> taps = lift_weights_;
+      j["lift"] = {{"source", lift_source_},
+                   {"weights", Array(Eigen::Map<const Eigen::VectorXf>(taps.data(), taps.size()))}};
+    }
+  }
   j["backbone"] = {{"model", backbone_.model},
                    {"output", backbone_.output},
                    {"input_width", backbone_.input_width},
@@ -136,11 +204,34 @@ Status DetectionHead::Save(const std::string& path) const {
   j["mean"] = Array(mean_);
   j["inv_std"] = Array(inv_std_);
   j["bias"] = Array(bias_);
-  // Row-major: output o's weights are weights[o * channels .. + channels).
+  // Row-major: output o's weights are weights[o * features .. + features).
   Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> rm = weights_;
   j["weights"] = Array(Eigen::Map<const Eigen::VectorXf>(rm.data(), rm.size()));
   const std::string text = j.dump() + "\n";
   return WriteFileDurably(path, text);
+}
+
+Result<DetectionHead> DetectionHead::WithClasses(const std::vector<int>& classes) const {
+  if (classes.empty()) return InvalidArgument("a head needs at least one class");
+  DetectionHead h = *this;
+  h.classes_ = classes;
+  const auto k_new = static_cast<Eigen::Index>(classes.size());
+  h.weights_.resize(k_new + kRegressions, weights_.cols());
+  h.bias_.resize(k_new + kRegressions);
+  for (Eigen::Index k = 0; k < k_new; ++k) {
+    const auto it =
+        std::find(classes_.begin(), classes_.end(), classes[static_cast<std::size_t>(k)]);
+    if (it == classes_.end())
+      return NotFound("the head has no class " +
+                      std::to_string(classes[static_cast<std::size_t>(k)]));
+    const auto from = static_cast<Eigen::Index>(it - classes_.begin());
+    h.weights_.row(k) = weights_.row(from);
+    h.bias_[k] = bias_[from];
+  }
+  h.weights_.bottomRows(kRegressions) = weights_.bottomRows(kRegressions);
+  h.bias_.tail(kRegressions) = bias_.tail(kRegressions);
+  h.Fold();
+  return h;
 }
 
 void DetectionHead::Fold() {
@@ -149,14 +240,47 @@ void DetectionHead::Fold() {
   folded_bias_ = bias_ - folded_weights_ * mean_;
 }
 
-void DetectionHead::Forward(const FeatureMapView& map, Eigen::MatrixXf& logits) const {
+void DetectionHead::Lift(const FeatureMapView& map, Eigen::MatrixXf& lifted) const {
+  const int w = map.width, h = map.height;
+  const auto cells = static_cast<Eigen::Index>(map.cells());
+  lifted.setZero(cells, features());
+  // Tap (dy, dx) adds weight * plane[y + dy][x + dx] over the cells where
+  // that neighbour exists (zero padding, TF's SAME for a 3x3 stride 1).
+  for (int f = 0; f < features(); ++f) {
+    const float* plane =
+        map.data +
+        static_cast<std::size_t>(lift_source_[static_cast<std::size_t>(f)]) * map.cells();
+    float* out = lifted.col(f).data();
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const float wt = lift_weights_(f, (dy + 1) * kLiftKernel + (dx + 1));
+        const int y0 = std::max(0, -dy), y1 = std::min(h, h - dy);
+        const int x0 = std::max(0, -dx), x1 = std::min(w, w - dx);
+        for (int y = y0; y < y1; ++y) {
+          const float* src = plane + (y + dy) * w + dx;
+          float* dst = out + y * w;
+          for (int x = x0; x < x1; ++x) dst[x] += wt * src[x];
+        }
+      }
+    }
+  }
+}
+
+Eigen::Map<const Eigen::MatrixXf> DetectionHead::Features(const FeatureMapView& map,
+                                                          HeadScratch& scratch) const {
+  const auto cells = static_cast<Eigen::Index>(map.cells());
+  if (!lifted()) return Eigen::Map<const Eigen::MatrixXf>(map.data, cells, map.channels);
+  Lift(map, scratch.lifted);
+  return Eigen::Map<const Eigen::MatrixXf>(scratch.lifted.data(), cells, features());
+}
+
+void DetectionHead::Forward(const FeatureMapView& map, HeadScratch& scratch) const {
   // The map is channels x cells, row-major: as a column-major matrix it is
-  // cells x channels.
-  const Eigen::Map<const Eigen::MatrixXf> f(map.data, static_cast<Eigen::Index>(map.cells()),
-                                            map.channels);
-  logits.resize(outputs(), static_cast<Eigen::Index>(map.cells()));
-  logits.noalias() = folded_weights_ * f.transpose();
-  logits.colwise() += folded_bias_;
+  // cells x channels; so are the lifted features.
+  const auto f = Features(map, scratch);
+  scratch.logits.resize(outputs(), f.rows());
+  scratch.logits.noalias() = folded_weights_ * f.transpose();
+  scratch.logits.colwise() += folded_bias_;
 }
 
 std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_width,
@@ -184,22 +308,40 @@ std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_w
         if (!peak) continue;
         const float p = Sigmoid(z);
         if (p < options.score_threshold) continue;
-        const float base = static_cast<float>(k_count);
-        const auto row = [&](int r) { return logits(static_cast<Eigen::Index>(base) + r, cell); };
-        // Sizes are clamped to the frame so a wild logit cannot overflow.
-        const float w =
-            std::min(std::exp(std::min(row(0), 8.0f)), static_cast<float>(grid_width)) * sx;
-        const float h =
-            std::min(std::exp(std::min(row(1), 8.0f)), static_cast<float>(grid_height)) * sy;
-        const float cx = (static_cast<float>(x) + std::clamp(row(2), 0.0f, 1.0f)) * sx;
-        const float cy = (static_cast<float>(y) + std::clamp(row(3), 0.0f, 1.0f)) * sy;
+        const auto row = [&](int r) { return logits(k_count + r, cell); };
         Box b;
         b.class_id = classes_[static_cast<std::size_t>(k)];
         b.score = p;
-        b.x1 = std::max(0.0f, cx - w / 2);
-        b.y1 = std::max(0.0f, cy - h / 2);
-        b.x2 = std::min(static_cast<float>(frame_width), cx + w / 2);
-        b.y2 = std::min(static_cast<float>(frame_height), cy + h / 2);
+        if (box_encoding_ == BoxEncoding::kLogSizeOffset) {
+          // Sizes are clamped to the frame so a wild logit cannot overflow.
+          const float w =
+              std::min(std::exp(std::min(row(0), 8.0f)), static_cast<float>(grid_width)) * sx;
+          const float h =
+              std::min(std::exp(std::min(row(1), 8.0f)), static_cast<float>(grid_height)) * sy;
+          const float cx = (static_cast<float>(x) + std::clamp(row(2), 0.0f, 1.0f)) * sx;
+          const float cy = (static_cast<float>(y) + std::clamp(row(3), 0.0f, 1.0f)) * sy;
+          b.x1 = cx - w / 2;
+          b.y1 = cy - h / 2;
+          b.x2 = cx + w / 2;
+          b.y2 = cy + h / 2;
+        } else {
+          // Input pixels to frame pixels: a cell is (input / grid) input
+          // pixels and (frame / grid) frame pixels.
+          const float ux = box_unit_px_ * static_cast<float>(grid_width) /
+                           static_cast<float>(std::max(1, backbone_.input_width)) * sx;
+          const float uy = box_unit_px_ * static_cast<float>(grid_height) /
+                           static_cast<float>(std::max(1, backbone_.input_height)) * sy;
+          const float ax = static_cast<float>(x) * sx, ay = static_cast<float>(y) * sy;
+          b.x1 = ax - row(0) * ux;
+          b.y1 = ay - row(1) * uy;
+          b.x2 = ax + row(2) * ux;
+          b.y2 = ay + row(3) * uy;
+        }
+        b.x1 = std::clamp(b.x1, 0.0f, static_cast<float>(frame_width));
+        b.y1 = std::clamp(b.y1, 0.0f, static_cast<float>(frame_height));
+        b.x2 = std::clamp(b.x2, 0.0f, static_cast<float>(frame_width));
+        b.y2 = std::clamp(b.y2, 0.0f, static_cast<float>(frame_height));
+        if (!(b.x2 > b.x1) || !(b.y2 > b.y1)) continue;  // inside out, or NaN
         boxes.push_back(b);
       }
     }
@@ -208,11 +350,10 @@ std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_w
 }
 
 std::vector<Box> DetectionHead::Detect(const FeatureMapView& map, int frame_width, int frame_height,
-                                       const DecodeOptions& options,
-                                       Eigen::MatrixXf& scratch) const {
+                                       const DecodeOptions& options, HeadScratch& scratch) const {
   if (map.empty() || map.channels != channels()) return {};
   Forward(map, scratch);
-  return Decode(scratch, map.width, map.height, frame_width, frame_height, options);
+  return Decode(scratch.logits, map.width, map.height, frame_width, frame_height, options);
 }
 
 std::vector<Box> Nms(std::vector<Box> boxes, float iou, int max_boxes) {

@@ -20,8 +20,15 @@ float GaussianRadius(float height, float width, float min_overlap) {
   return std::max(0.0f, std::min({r1, r2, r3}));
 }
 
-Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, int grid_width,
-                      int grid_height, int frame_width, int frame_height) {
+namespace {
+
+// Edge distances: one unit is `unit_x` cells across, `unit_y` cells down.
+struct EdgeUnits {
+  float unit_x = 0, unit_y = 0;
+};
+
+Targets Encode(std::span<const Box> boxes, std::span<const int> classes, int grid_width,
+               int grid_height, int frame_width, int frame_height, const EdgeUnits* edges) {
   Targets t;
   const int cells = grid_width * grid_height;
   t.heat = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(classes.size()), cells);
@@ -58,10 +65,17 @@ Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, 
     RegressionTarget target;
     target.cell = cell;
     target.class_index = k;
-    target.value[0] = std::log(w);
-    target.value[1] = std::log(h);
-    target.value[2] = cx - static_cast<float>(ix);
-    target.value[3] = cy - static_cast<float>(iy);
+    if (edges) {
+      target.value[0] = (static_cast<float>(ix) - x1 / sx) / edges->unit_x;
+      target.value[1] = (static_cast<float>(iy) - y1 / sy) / edges->unit_y;
+      target.value[2] = (x2 / sx - static_cast<float>(ix)) / edges->unit_x;
+      target.value[3] = (y2 / sy - static_cast<float>(iy)) / edges->unit_y;
+    } else {
+      target.value[0] = std::log(w);
+      target.value[1] = std::log(h);
+      target.value[2] = cx - static_cast<float>(ix);
+      target.value[3] = cy - static_cast<float>(iy);
+    }
     if (area == 0) {
       t.regression.push_back(target);
       area = w * h;
@@ -73,6 +87,28 @@ Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, 
   }
   t.positives = static_cast<int>((t.heat.array() >= 1.0f).count());
   return t;
+}
+
+}  // namespace
+
+Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, int grid_width,
+                      int grid_height, int frame_width, int frame_height) {
+  return Encode(boxes, classes, grid_width, grid_height, frame_width, frame_height, nullptr);
+}
+
+Targets EncodeTargets(std::span<const Box> boxes, const DetectionHead& head, int grid_width,
+                      int grid_height, int frame_width, int frame_height) {
+  if (head.box_encoding() == BoxEncoding::kLogSizeOffset || grid_width <= 0 || grid_height <= 0)
+    return Encode(boxes, head.class_ids(), grid_width, grid_height, frame_width, frame_height,
+                  nullptr);
+  // A unit of box_unit_px input pixels, in cells of (input / grid) pixels.
+  EdgeUnits units;
+  units.unit_x = head.box_unit_px() * static_cast<float>(grid_width) /
+                 static_cast<float>(std::max(1, head.backbone().input_width));
+  units.unit_y = head.box_unit_px() * static_cast<float>(grid_height) /
+                 static_cast<float>(std::max(1, head.backbone().input_height));
+  return Encode(boxes, head.class_ids(), grid_width, grid_height, frame_width, frame_height,
+                &units);
 }
 
 }  // namespace framescope::learning

@@ -50,7 +50,8 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
                                Eigen::VectorXf* grad_b) const {
   const int k_count = head_.classes();
   // The head's own forward pass (Step keeps its folded weights current).
-  head_.Forward(e.map, logits_);
+  head_.Forward(e.map, scratch_);
+  const Eigen::MatrixXf& logits_ = scratch_.logits;
   const Targets& t = *e.targets;
   const bool want_grad = grad_w != nullptr;
   if (want_grad) grad_z_.setZero(logits_.rows(), logits_.cols());
@@ -77,8 +78,10 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
       if (want_grad) grad_z_(k, cell) = g;
     }
   }
-  const float weight[4] = {options_.size_weight, options_.size_weight, options_.offset_weight,
-                           options_.offset_weight};
+  // Edge distances are all sizes; log-size-offset has two of each.
+  const bool edges = head_.box_encoding() == BoxEncoding::kEdgeDistances;
+  const float second = edges ? options_.size_weight : options_.offset_weight;
+  const float weight[4] = {options_.size_weight, options_.size_weight, second, second};
   for (const RegressionTarget& r : t.regression) {
     for (int i = 0; i < DetectionHead::kRegressions; ++i) {
       const float d = logits_(k_count + i, r.cell) - r.value[i];
@@ -89,9 +92,13 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
   }
   if (want_grad) {
     // dL/dW = dZ ((F - 1 m^T) diag(s)) = (dZ F - (dZ 1) m^T) diag(s): the
-    // standardised map is never formed.
-    const Eigen::Map<const Eigen::MatrixXf> f(e.map.data, static_cast<Eigen::Index>(e.map.cells()),
-                                              e.map.channels);
+    // standardised features are never formed. F is what Forward read (the
+    // lifted features stay in scratch_ until the next Forward).
+    const Eigen::Map<const Eigen::MatrixXf> f =
+        head_.lifted() ? Eigen::Map<const Eigen::MatrixXf>(
+                             scratch_.lifted.data(), scratch_.lifted.rows(), scratch_.lifted.cols())
+                       : Eigen::Map<const Eigen::MatrixXf>(
+                             e.map.data, static_cast<Eigen::Index>(e.map.cells()), e.map.channels);
     const Eigen::VectorXf row_sums = grad_z_.rowwise().sum();
     grad_w->noalias() +=
         (grad_z_ * f - row_sums * head_.mean().transpose()) * head_.inv_std().asDiagonal();

@@ -62,7 +62,19 @@ Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
   std::vector<std::vector<Box>> truth, by_candidate, by_active;
   std::vector<int> phases;
   std::vector<float> pooled(backbone.dim());
-  Eigen::MatrixXf scratch;
+  HeadScratch scratch;
+  // Each head reads its own map output (a candidate of a new kind may read
+  // another one than the active head): one pass per distinct output.
+  const auto detect = [&](const DetectionHead& head,
+                          const cv::Mat& bgr) -> Result<std::vector<Box>> {
+    FS_RETURN_IF_ERROR(backbone.SetMapOutput(head.backbone().output));
+    FS_RETURN_IF_ERROR(backbone.Extract(bgr, pooled));
+    const cv::Mat& m = backbone.feature_map();
+    if (m.dims != 4) return InvalidArgument("validation: the backbone gives no feature map");
+    const FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
+    return head.Detect(view, bgr.cols, bgr.rows, decode, scratch);
+  };
+  const bool same_map = !active || active->backbone().output == candidate.backbone().output;
   for (const auto& e : frames) {
     if (e.split != Split::kValidation) continue;
     if (keep_going && !keep_going()) return Unavailable("validation stopped");
@@ -70,12 +82,19 @@ Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
     if (bgr.empty())
       return NotFound("validation: cannot read '" + e.image + "' (frame " +
                       std::to_string(e.frame_id) + ")");
-    FS_RETURN_IF_ERROR(backbone.Extract(bgr, pooled));
-    const cv::Mat& m = backbone.feature_map();
-    if (m.dims != 4) return InvalidArgument("validation: the backbone gives no feature map");
-    const FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
-    by_candidate.push_back(candidate.Detect(view, bgr.cols, bgr.rows, decode, scratch));
-    if (active) by_active.push_back(active->Detect(view, bgr.cols, bgr.rows, decode, scratch));
+    auto c = detect(candidate, bgr);
+    if (!c.ok()) return c.status();
+    by_candidate.push_back(std::move(c).value());
+    if (active && same_map) {
+      // The map of the pass just made.
+      const cv::Mat& m = backbone.feature_map();
+      const FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
+      by_active.push_back(active->Detect(view, bgr.cols, bgr.rows, decode, scratch));
+    } else if (active) {
+      auto a = detect(*active, bgr);
+      if (!a.ok()) return a.status();
+      by_active.push_back(std::move(a).value());
+    }
     truth.push_back(e.boxes);
     phases.push_back(e.phase);
   }

@@ -249,7 +249,8 @@ class Parser {
     if (auto seg = ReadSegment(*t, "source_domain", static_cast<int>(t->source().begin.line)))
       s.source_domain.segments.push_back(std::move(*seg));
     if (auto every = Integer(*t, "source_domain", "every", 1)) s.source_domain.every = *every;
-    if (auto steps = Integer(*t, "source_domain", "steps", 1)) s.source_domain.steps = *steps;
+    // 0: the first head is learning.head as it is (a pretrained head).
+    if (auto steps = Integer(*t, "source_domain", "steps", 0)) s.source_domain.steps = *steps;
   }
 
   void ReadValidation(const toml::table& root, Scenario& s) {

@@ -33,6 +33,18 @@ void Pool(const cv::Mat& out, std::span<float> dst) {
   }
 }
 
+// The layer to ask OpenCV for to get output `name`. OpenCV 4.6 imports an
+// ONNX graph output as an alias layer placed after every other layer, and
+// a forward pass runs every layer up to the last one asked for: asking for
+// the alias of an early output (the stride-16 map of a model that also
+// gives the head's stride-4 map) would run the whole network. The Identity
+// node our converter ends each output with is a layer in its place,
+// "onnx_node!NAME", and gives the same blob.
+cv::String LayerFor(cv::dnn::Net& net, const std::string& name) {
+  const std::string node = "onnx_node!" + name;
+  return net.getLayerId(node) >= 0 ? node : name;
+}
+
 std::size_t Channels(const cv::Mat& out) {
   if (out.dims >= 2) return static_cast<std::size_t>(out.size[1]);
   return out.total();
@@ -72,7 +84,7 @@ Result<Backbone> Backbone::Load(const config::BackboneConfig& config,
   if (b.net_.empty()) return Corrupt(key + ": '" + b.path_ + "' holds no network");
   b.net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
   b.net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-  b.output_names_ = {config.output};
+  b.output_names_ = {LayerFor(b.net_, config.output)};
   // The graph's declared outputs are not layers to OpenCV; ask for the name
   // and let a forward pass on a grey frame tell whether it exists and how
   // wide it is.
@@ -97,7 +109,7 @@ Result<Backbone> Backbone::Load(const config::BackboneConfig& config,
   return b;
 }
 
-Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out) {
+Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out, bool with_map) {
   if (out.size() != dim_) return InvalidArgument("backbone: output span has the wrong width");
   if (bgr.empty() || bgr.type() != CV_8UC3)
     return Corrupt("backbone: frame is not 8-bit, 3 channels");
@@ -128,11 +140,42 @@ Status Backbone::Extract(const cv::Mat& bgr, std::span<float> out) {
         cv::Size(static_cast<int>(config_.input_width), static_cast<int>(config_.input_height)),
         cv::Scalar(config_.mean[0], config_.mean[1], config_.mean[2]), config_.swap_rb, false);
     net_.setInput(blob_);
-    net_.forward(outputs_, output_names_);
+    net_.forward(outputs_, with_map && !map_output_.empty() ? with_map_names_ : output_names_);
   } catch (const cv::Exception& e) {
     return Internal("backbone: forward pass failed: " + FirstLine(e.what()));
   }
   Pool(outputs_[0], out);
+  return Status::Ok();
+}
+
+Status Backbone::SetMapOutput(const std::string& name) {
+  if (name.empty() || name == config_.output) {
+    map_output_.clear();
+    return Status::Ok();
+  }
+  if (name == map_output_) return Status::Ok();
+  if (thumbnail_) return InvalidArgument("backbone builtin:thumbnail has no output '" + name + "'");
+  if (std::find(producible_.begin(), producible_.end(), name) == producible_.end()) {
+    cv::Mat grey(static_cast<int>(config_.input_height), static_cast<int>(config_.input_width),
+                 CV_8UC3, cv::Scalar(128, 128, 128));
+    std::vector<cv::Mat> probe;
+    try {
+      cv::Mat blob = cv::dnn::blobFromImage(
+          grey, config_.scale,
+          cv::Size(static_cast<int>(config_.input_width), static_cast<int>(config_.input_height)),
+          cv::Scalar(config_.mean[0], config_.mean[1], config_.mean[2]), config_.swap_rb, false);
+      net_.setInput(blob);
+      net_.forward(probe, std::vector<cv::String>{output_names_[0], LayerFor(net_, name)});
+    } catch (const cv::Exception& e) {
+      return InvalidArgument("model '" + path_ + "' cannot produce output '" + name + "' (" +
+                             FirstLine(e.what()) + ")");
+    }
+    if (probe.size() != 2 || probe[1].empty() || probe[1].depth() != CV_32F || probe[1].dims != 4)
+      return InvalidArgument("model '" + path_ + "': output '" + name + "' is not a float map");
+    producible_.push_back(name);
+  }
+  map_output_ = name;
+  with_map_names_ = {output_names_[0], LayerFor(net_, name)};
   return Status::Ok();
 }
 

@@ -1,4 +1,4 @@
-framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv_imgcodecs LABELS unit)
+framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv_imgcodecs opencv_videoio LABELS unit)
 target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(daemon_test framescoped framescope-eval)

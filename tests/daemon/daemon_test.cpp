@@ -11,6 +11,7 @@
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -213,6 +214,42 @@ TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
   // At least one frame stored in every round, so every kill landed while
   // the daemon was storing.
   EXPECT_GE(before, 20u) << "the kills must land while frames are being stored";
+}
+
+// learning.head = "centernet-head": the pretrained CenterNet head (in the
+// models directory) is imported as version 1 and runs in the valuation
+// thread on the same backbone pass, its stride-4 map computed on the frames
+// it runs on (every 4th here). vtest.avi is a crowd: it finds people.
+TEST(Framescoped, ThePretrainedHeadIsTheFirstModelAndFindsPeople) {
+  TempDir dir;
+  const std::string images = dir.path() + "/images";
+  fs::create_directories(images);
+  {
+    cv::VideoCapture cap(kVtest);
+    cv::Mat f;
+    char name[32];
+    for (int i = 0; i < 40 && cap.read(f); ++i) {
+      std::snprintf(name, sizeof name, "/%04d.jpg", i);
+      cv::imwrite(images + name, f);
+    }
+  }
+  std::string cfg = WriteConfig(dir, "[camera]\nsource = \"images:" + images +
+                                         "\"\npace = \"max\"\nat_end = \"exit\"\n[learning]\n"
+                                         "head = \"centernet-head\"\ndetect_every = 4\n");
+  std::string log = dir.path() + "/log.txt";
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  const std::string text = Slurp(log);
+  EXPECT_NE(text.find("the initial head from learning.head = centernet-head"), std::string::npos)
+      << text;
+  const auto counter = [&](const std::string& name) {
+    const std::size_t at = text.find("<6>" + name + " ");
+    return at == std::string::npos ? -1 : std::stoll(text.substr(at + name.size() + 4));
+  };
+  EXPECT_EQ(counter("detector_model_version"), 1) << text;
+  EXPECT_GE(counter("frames_detected"), 9) << text;  // 40 frames, every 4th
+  EXPECT_LE(counter("frames_detected"), 10) << text;
+  // The oracle finds about 7 people a frame in vtest at 512 x 512.
+  EXPECT_GE(counter("objects_detected"), 2 * counter("frames_detected")) << text;
 }
 
 TEST(Framescoped, StartupErrorsAreClearAndNonZero) {

@@ -272,6 +272,22 @@ TEST_F(LearnerTest, ImportsLearningHeadAsTheFirstVersion) {
   EXPECT_NE(refused.status().message().find("at 512x384"), std::string::npos);
 }
 
+// learning.head = "centernet-head": a relative directory is one of the
+// models directory; the pretrained head's 80 classes become learning.classes.
+TEST_F(LearnerTest, ImportsThePretrainedHeadNarrowedToTheLearningClasses) {
+  StartLearner("centernet-head");
+  EXPECT_EQ(Installed(), std::vector<std::int64_t>{1});
+  auto list = learner_->ListModels();
+  ASSERT_TRUE(list.ok());
+  ASSERT_EQ((*list)["versions"].size(), 1u);
+  const std::string dir = (*list)["versions"][0]["dir"].get<std::string>();
+  auto head = framescope::learning::DetectionHead::Load(dir + "/head.json");
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  EXPECT_EQ(head->class_ids(), (std::vector<int>{0, 2}));
+  EXPECT_TRUE(head->lifted());
+  EXPECT_EQ(head->backbone().output, "head_features");
+}
+
 TEST_F(LearnerTest, ARestartResumesTheJobOnDisk) {
   Label(40);
   StartLearner();

@@ -4,10 +4,12 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 
 #include "framescope/learning/targets.h"
+#include "lifted_head.h"
 
 namespace framescope::learning {
 namespace {
@@ -66,7 +68,7 @@ TEST(Head, DecodesAPlantedPeakIntoItsBox) {
   map[0 * 12 + cell] = 1.0f;  // person here
   for (int c = 0; c < 12; ++c) map[1 * 12 + c] = std::log(2.0f), map[2 * 12 + c] = std::log(1.5f);
   FeatureMapView view{map.data(), 3, 3, 4};
-  Eigen::MatrixXf scratch;
+  HeadScratch scratch;
   auto boxes = head.Detect(view, 400, 300, DecodeOptions{}, scratch);
   ASSERT_EQ(boxes.size(), 1u);
   EXPECT_EQ(boxes[0].class_id, 0);
@@ -91,9 +93,9 @@ TEST(Head, StandardisationIsPartOfTheHead) {
   head.weights()(0, 1) = 3;  // + 3 (f1 + 1) / 0.5
   head.Fold();
   std::vector<float> map = {9, 0};  // one cell: f0 = 9, f1 = 0
-  Eigen::MatrixXf z;
+  HeadScratch z;
   head.Forward({map.data(), 2, 1, 1}, z);
-  EXPECT_NEAR(z(0, 0), 2.0f + 6.0f + DetectionHead::kPriorLogit, 1e-5);
+  EXPECT_NEAR(z.logits(0, 0), 2.0f + 6.0f + DetectionHead::kPriorLogit, 1e-5);
 }
 
 TEST(Head, SaveAndLoadRoundTripExactly) {
@@ -151,6 +153,148 @@ TEST(Nms, DropsOverlapsOfTheSameClassOnly) {
   EXPECT_EQ(kept[1].class_id, 2);
   EXPECT_FLOAT_EQ(kept[2].score, 0.7f);
   EXPECT_EQ(Nms(boxes, 0.5f, 1).size(), 1u);
+}
+
+// The lift is a 3x3 depthwise convolution with zero padding: against a
+// direct sum over the taps, on a map with every border.
+TEST(LiftedHead, LiftIsADepthwiseConvolutionWithZeroPadding) {
+  constexpr int kC = 3, kH = 4, kW = 5;
+  const auto head = testing::LiftedHead({0}, kC, {2, 0, 1, 2}, 7, "edge-distances");
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  ASSERT_TRUE(head->lifted());
+  EXPECT_EQ(head->channels(), kC);
+  EXPECT_EQ(head->features(), 4);
+  std::vector<float> map(kC * kH * kW);
+  for (std::size_t i = 0; i < map.size(); ++i) map[i] = std::sin(static_cast<float>(i) * 0.7f);
+  HeadScratch scratch;
+  const auto f = head->Features({map.data(), kC, kH, kW}, scratch);
+  ASSERT_EQ(f.rows(), kH * kW);
+  ASSERT_EQ(f.cols(), 4);
+  const int source[4] = {2, 0, 1, 2};
+  for (int feat = 0; feat < 4; ++feat)
+    for (int y = 0; y < kH; ++y)
+      for (int x = 0; x < kW; ++x) {
+        double want = 0;
+        for (int ky = 0; ky < 3; ++ky)
+          for (int kx = 0; kx < 3; ++kx) {
+            const int yy = y + ky - 1, xx = x + kx - 1;
+            if (yy < 0 || xx < 0 || yy >= kH || xx >= kW) continue;
+            want += static_cast<double>(testing::LiftTap(feat, ky * 3 + kx)) *
+                    static_cast<double>(
+                        map[static_cast<std::size_t>((source[feat] * kH + yy) * kW + xx)]);
+          }
+        EXPECT_NEAR(f(y * kW + x, feat), want, 1e-5) << feat << " " << y << " " << x;
+      }
+}
+
+// Edge distances: the box is (x*stride - l*u, y*stride - t*u, x*stride +
+// r*u, y*stride + b*u) in input pixels, scaled to the frame; the targets
+// are the inverse, so decoding the targets at their cell gives the box back.
+TEST(LiftedHead, EdgeDistancesDecodeAndEncodeAreInverse) {
+  // Input 64 x 48, grid 16 x 12 (stride 4), frame 640 x 480 (x10), unit 2 px.
+  auto head = testing::LiftedHead({0, 2}, 2, {0, 1}, 3, "edge-distances", 2.0f, 64, 48);
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  const std::vector<Box> boxes = {{2, 1, 203, 118, 371, 260}};
+  const Targets t = EncodeTargets(boxes, *head, 16, 12, 640, 480);
+  ASSERT_EQ(t.regression.size(), 1u);
+  EXPECT_EQ(t.regression[0].class_index, 1);
+  // Centre (287, 189) frame px = cell (7.175, 4.725): cell (7, 4), its
+  // corner (280, 160) frame px; 1 unit = 2 input px = 20 frame px.
+  EXPECT_EQ(t.regression[0].cell, 4 * 16 + 7);
+  EXPECT_NEAR(t.regression[0].value[0], (280 - 203) / 20.0, 1e-4);
+  EXPECT_NEAR(t.regression[0].value[1], (160 - 118) / 20.0, 1e-4);
+  EXPECT_NEAR(t.regression[0].value[2], (371 - 280) / 20.0, 1e-4);
+  EXPECT_NEAR(t.regression[0].value[3], (260 - 160) / 20.0, 1e-4);
+  // Logits that are the targets, a confident car at that cell only.
+  Eigen::MatrixXf logits = Eigen::MatrixXf::Constant(head->outputs(), 16 * 12, -9);
+  logits(1, t.regression[0].cell) = 5;
+  for (int i = 0; i < 4; ++i) logits(2 + i, t.regression[0].cell) = t.regression[0].value[i];
+  const auto out = head->Decode(logits, 16, 12, 640, 480, DecodeOptions{});
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].class_id, 2);
+  EXPECT_NEAR(out[0].x1, 203, 1e-3);
+  EXPECT_NEAR(out[0].y1, 118, 1e-3);
+  EXPECT_NEAR(out[0].x2, 371, 1e-3);
+  EXPECT_NEAR(out[0].y2, 260, 1e-3);
+  // Negative distances make an inside-out box: no detection, not a crash.
+  for (int i = 0; i < 4; ++i) logits(2 + i, t.regression[0].cell) = -1;
+  EXPECT_TRUE(head->Decode(logits, 16, 12, 640, 480, DecodeOptions{}).empty());
+}
+
+TEST(LiftedHead, SavesAsVersion2AndLoadsBackExactly) {
+  auto head = testing::LiftedHead({0, 2, 7}, 3, {0, 1, 2, 0, 1, 2}, 11, "edge-distances", 16.0f);
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  const std::string dir = TempDir();
+  ASSERT_TRUE(head->Save(dir + "/head.json").ok());
+  std::string text(1 << 20, '\0');
+  std::FILE* in = std::fopen((dir + "/head.json").c_str(), "rb");
+  ASSERT_NE(in, nullptr);
+  text.resize(std::fread(text.data(), 1, text.size(), in));
+  std::fclose(in);
+  EXPECT_NE(text.find("\"version\":2"), std::string::npos);
+  auto back = DetectionHead::Load(dir + "/head.json");
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  EXPECT_EQ(back->box_encoding(), BoxEncoding::kEdgeDistances);
+  EXPECT_EQ(back->box_unit_px(), 16.0f);
+  EXPECT_EQ(back->features(), 6);
+  EXPECT_EQ(back->channels(), 3);
+  EXPECT_EQ(back->weights(), head->weights());
+  std::vector<float> map(3 * 2 * 3);
+  for (std::size_t i = 0; i < map.size(); ++i) map[i] = static_cast<float>(i % 5) - 2;
+  HeadScratch a, b;
+  head->Forward({map.data(), 3, 2, 3}, a);
+  back->Forward({map.data(), 3, 2, 3}, b);
+  EXPECT_EQ(a.logits, b.logits);
+  std::system(("rm -rf " + dir).c_str());
+}
+
+TEST(LiftedHead, WithClassesKeepsThoseRowsInThatOrder) {
+  auto head = testing::LiftedHead({0, 1, 2}, 2, {0, 1}, 5, "edge-distances");
+  ASSERT_TRUE(head.ok());
+  auto narrowed = head->WithClasses({2, 0});
+  ASSERT_TRUE(narrowed.ok()) << narrowed.status().message();
+  EXPECT_EQ(narrowed->class_ids(), (std::vector<int>{2, 0}));
+  EXPECT_EQ(narrowed->weights().row(0), head->weights().row(2));
+  EXPECT_EQ(narrowed->weights().row(1), head->weights().row(0));
+  EXPECT_EQ(narrowed->weights().bottomRows(4), head->weights().bottomRows(4));
+  EXPECT_EQ(narrowed->bias()(0), head->bias()(2));
+  auto missing = head->WithClasses({0, 5});
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("class 5"), std::string::npos);
+}
+
+TEST(LiftedHead, Version2FieldsAreChecked) {
+  const std::string dir = TempDir();
+  auto load = [&](const std::string& extra, int features = 2) {
+    std::ofstream(dir + "/h.json") << R"({"format":"framescope-head","version":2,"classes":[0],
+      "channels":1,"features":)" << features
+                                   << R"(,"backbone":{"model":"m","output":"o",
+      "input_width":8,"input_height":8},"mean":[0,0],"inv_std":[1,1],"bias":[0,0,0,0,0],
+      "weights":[0,0,0,0,0,0,0,0,0,0])"
+                                   << extra << "}";
+    return DetectionHead::Load(dir + "/h.json");
+  };
+  auto r = load(R"(,"box_encoding":"corners","box_unit_px":1)");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("'box_encoding'"), std::string::npos) << r.status().message();
+  r = load(R"(,"box_encoding":"edge-distances","box_unit_px":0)");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("'box_unit_px'"), std::string::npos);
+  r = load(R"(,"box_encoding":"edge-distances","box_unit_px":4)");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("no 'lift'"), std::string::npos) << r.status().message();
+  r = load(R"(,"box_encoding":"edge-distances","box_unit_px":4,
+      "lift":{"source":[0,3],"weights":[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]})");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("'lift.source'"), std::string::npos) << r.status().message();
+  r = load(R"(,"box_encoding":"edge-distances","box_unit_px":4,
+      "lift":{"source":[0,0],"weights":[0,0,0]})");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("'weights'"), std::string::npos) << r.status().message();
+  r = load(R"(,"box_encoding":"edge-distances","box_unit_px":4,
+      "lift":{"source":[0,0],"weights":[0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,0]})");
+  EXPECT_TRUE(r.ok()) << r.status().message();
+  std::system(("rm -rf " + dir).c_str());
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "framescope/learning/average_precision.h"
+#include "lifted_head.h"
 
 namespace framescope::learning {
 namespace {
@@ -69,7 +70,7 @@ DetectionHead Fresh() {
 
 double MeanAp(const DetectionHead& head, const Synthetic& s) {
   std::vector<std::vector<Box>> dets;
-  Eigen::MatrixXf scratch;
+  HeadScratch scratch;
   DecodeOptions o;
   o.score_threshold = 0.05f;
   for (const auto& e : s.examples) dets.push_back(head.Detect(e.map, kFw, kFh, o, scratch));
@@ -157,6 +158,41 @@ TEST(HeadTrainer, GradientMatchesFiniteDifferences) {
                             loss_with([&](DetectionHead& h) { h.bias()(o) -= eps; })) /
                            (2 * static_cast<double>(eps));
     EXPECT_NEAR(gb(o), numeric, 2e-2 + 2e-2 * std::abs(numeric)) << o;
+  }
+}
+
+// The same check for a lifted head with edge-distance boxes (the
+// pretrained CenterNet head's kind): the gradient flows through the frozen
+// lift's features, and all four box outputs are L1 on distances.
+TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
+  auto s = Make(6, 5);
+  std::vector<int> source;
+  for (int f = 0; f < 2 * kC; ++f) source.push_back(f % kC);
+  auto head = testing::LiftedHead({0, 2}, kC, source, 3, "edge-distances", 16.0f, kFw, kFh);
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  // Targets in the head's own encoding.
+  std::vector<Targets> targets;
+  for (const auto& b : s.boxes) targets.push_back(EncodeTargets(b, *head, kGw, kGh, kFw, kFh));
+  std::vector<Example> examples;
+  for (std::size_t f = 0; f < s.maps.size(); ++f)
+    examples.push_back({{s.maps[f].data(), kC, kGh, kGw}, &targets[f]});
+  HeadTrainer t(*head, TrainOptions{});
+  Eigen::MatrixXf gw;
+  Eigen::VectorXf gb;
+  t.Gradient(examples, gw, gb);
+  ASSERT_EQ(gw.cols(), 2 * kC);
+  auto loss_with = [&](auto&& change) {
+    DetectionHead h = *head;
+    change(h);
+    h.Fold();
+    return HeadTrainer(h, TrainOptions{}).Loss(examples);
+  };
+  const float eps = 1e-2f;
+  for (auto [o, c] : {std::pair{0, 0}, {1, 17}, {2, 3}, {3, 20}, {5, 31}}) {
+    const double numeric = (loss_with([&](DetectionHead& h) { h.weights()(o, c) += eps; }) -
+                            loss_with([&](DetectionHead& h) { h.weights()(o, c) -= eps; })) /
+                           (2 * static_cast<double>(eps));
+    EXPECT_NEAR(gw(o, c), numeric, 2e-2 + 2e-2 * std::abs(numeric)) << o << "," << c;
   }
 }
 

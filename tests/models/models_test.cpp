@@ -83,18 +83,25 @@ TEST(Models, NanoDetDetectsPeopleInVtest) {
   EXPECT_GE(frames_with_people, 7);
 }
 
-// The map has no reduction in it, so it follows the input size exactly (a
-// ReduceMean in the graph would be imported with the declared size fixed).
-TEST(Models, BackboneGivesAStride16MapOf528ChannelsAtAnySizeDivisibleBy32) {
+// The maps follow the input size (valuation.backbone.input_* are multiples
+// of 32: the head's path joins stride-32 and stride-16 maps), stride 16 for
+// the valuation and stride 4 for the head.
+TEST(Models, BackboneGivesAStride16MapOf528ChannelsAndAStride4MapOf128) {
   auto net = cv::dnn::readNetFromONNX(kModels + "/centernet-backbone.onnx");
   cv::Mat f = Frames()[0];
-  for (cv::Size size : {cv::Size(384, 288), cv::Size(320, 240), cv::Size(224, 224)}) {
+  for (cv::Size size : {cv::Size(384, 288), cv::Size(320, 256), cv::Size(224, 224)}) {
     net.setInput(cv::dnn::blobFromImage(f, 1.0, size, cv::Scalar(), true, false));
-    cv::Mat out = net.forward("feature_map");
-    ASSERT_EQ(out.dims, 4) << size;
-    EXPECT_EQ(out.size[1], 528) << size;
-    EXPECT_EQ(out.size[2], size.height / 16) << size;
-    EXPECT_EQ(out.size[3], size.width / 16) << size;
+    std::vector<cv::Mat> outs;
+    net.forward(outs, std::vector<cv::String>{"feature_map", "head_features"});
+    ASSERT_EQ(outs.size(), 2u) << size;
+    ASSERT_EQ(outs[0].dims, 4) << size;
+    EXPECT_EQ(outs[0].size[1], 528) << size;
+    EXPECT_EQ(outs[0].size[2], size.height / 16) << size;
+    EXPECT_EQ(outs[0].size[3], size.width / 16) << size;
+    ASSERT_EQ(outs[1].dims, 4) << size;
+    EXPECT_EQ(outs[1].size[1], 128) << size;
+    EXPECT_EQ(outs[1].size[2], size.height / 4) << size;
+    EXPECT_EQ(outs[1].size[3], size.width / 4) << size;
   }
 }
 

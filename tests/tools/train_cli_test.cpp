@@ -131,7 +131,7 @@ class TrainCli : public ::testing::Test {
     EXPECT_TRUE(bb.ok());
     std::vector<std::vector<Box>> dets, truth;
     std::vector<float> pooled(bb->dim());
-    Eigen::MatrixXf scratch;
+    framescope::learning::HeadScratch scratch;
     DecodeOptions o;
     o.score_threshold = 0.05f;
     for (const auto& e : held_out_) {

@@ -86,7 +86,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   scores.reserve(scorer->max_final_per_call());
   std::vector<valuation::Decision> decisions;
   std::vector<double> feature(prepared.dim);
-  Eigen::MatrixXf scratch;
+  learning::HeadScratch scratch;
   std::uint64_t seq = 0;
   ArmResult result;
 

@@ -71,7 +71,7 @@ Status WriteCacheFile(const std::string& path, const std::vector<std::uint8_t>& 
 }
 
 std::string Key(const scenario::Segment& seg, const config::Config& config,
-                const std::string& models_dir) {
+                const std::string& models_dir, const valuation::Backbone& backbone) {
   const auto& b = config.valuation.backbone;
   const std::string model = valuation::ResolveModelPath(b.model, models_dir);
   struct stat st {};
@@ -83,6 +83,7 @@ std::string Key(const scenario::Segment& seg, const config::Config& config,
     << seg.transform.text() << "\n"
     << model << " " << st.st_size << " " << st.st_mtim.tv_sec << "\n"
     << b.input_width << "x" << b.input_height << " " << b.output << " " << b.scale << "\n"
+    << "map " << backbone.map_output() << "\n"
     << config.store.jpeg_quality << "\n";
   const std::string text = k.str();
   return Sha256Hex({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
@@ -179,7 +180,7 @@ std::string PreparedSegment::TruthJpeg(std::size_t i) const {
 Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
     const scenario::Segment& segment, const config::Config& config, const std::string& models_dir,
     valuation::Backbone& backbone, const std::string& cache_dir, Progress& progress) {
-  const std::string key = Key(segment, config, models_dir);
+  const std::string key = Key(segment, config, models_dir, backbone);
   const std::string dir = cache_dir + "/frames/" + key.substr(0, 32);
   if (auto cached = Load(dir); cached.ok()) return cached;
 

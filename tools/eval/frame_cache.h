@@ -10,8 +10,9 @@
 //                                      oracle labels for ground truth
 //   CACHE/frames/KEY/pooled.f32        frames x d: the backbone's pooled
 //                                      feature (the valuation's input)
-//   CACHE/frames/KEY/maps.f32          frames x C x H x W: its feature map
-//                                      (the detection head's input)
+//   CACHE/frames/KEY/maps.f32          frames x C x H x W: its map output
+//                                      (Backbone::feature_map, the detection
+//                                      head's input)
 //   CACHE/frames/KEY/meta.json         written last: a cache without it is
 //                                      rebuilt
 //
@@ -20,7 +21,7 @@
 // the frame before its JPEG round trip: at quality 90 the two differ by far
 // less than one frame from the next). KEY is a SHA-256 of everything that
 // changes the frames: the source, range, transform, the backbone file (size
-// and time), its input size and layer, the JPEG quality. Transform noise is
+// and time), its input size, layer and map output, the JPEG quality. Transform noise is
 // seeded from KEY: the same segment always gives the same frames.
 // Thread-safety: a loaded PreparedSegment is read-only and may be shared.
 #pragma once

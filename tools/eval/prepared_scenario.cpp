@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <unordered_map>
 
 #include "framescope/learning/replay.h"
@@ -62,8 +63,8 @@ learning::DetectionHead TrainHead(learning::DetectionHead head,
   std::vector<learning::Example> batch;
   batch.reserve(examples.size());
   for (const auto& e : examples)
-    targets.push_back(learning::EncodeTargets(e.boxes, head.class_ids(), e.map.width, e.map.height,
-                                              e.width, e.height));
+    targets.push_back(
+        learning::EncodeTargets(e.boxes, head, e.map.width, e.map.height, e.width, e.height));
   for (std::size_t i = 0; i < examples.size(); ++i) batch.push_back({examples[i].map, &targets[i]});
   learning::TrainOptions options;
   options.learning_rate = static_cast<float>(learning.learning_rate);
@@ -82,11 +83,36 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   auto backbone = valuation::Backbone::Load(config.valuation.backbone, options.models_dir);
   if (!backbone.ok()) return backbone.status();
   Labeler labeler(options.labeler, options.cache_dir);
+  const std::vector<int> classes = Classes(config.learning);
+  // The first head starts from learning.head when the scenario's config
+  // names one (the pretrained CenterNet head): its map output is then what
+  // every segment caches for the heads, and the source domain fine-tunes it.
+  std::optional<learning::DetectionHead> start;
+  if (!config.learning.head.empty()) {
+    const std::string dir = valuation::ResolveModelPath(config.learning.head, options.models_dir);
+    auto loaded = learning::DetectionHead::Load(dir + "/head.json");
+    if (!loaded.ok())
+      return InvalidArgument(sc.path + ": learning.head: " + loaded.status().message());
+    auto narrowed = loaded->WithClasses(classes);
+    if (!narrowed.ok())
+      return InvalidArgument(sc.path + ": learning.head '" + dir +
+                             "': " + narrowed.status().message());
+    const auto& b = config.valuation.backbone;
+    if (narrowed->backbone().input_width != b.input_width ||
+        narrowed->backbone().input_height != b.input_height)
+      return InvalidArgument(sc.path + ": learning.head '" + dir + "' was made for input " +
+                             std::to_string(narrowed->backbone().input_width) + "x" +
+                             std::to_string(narrowed->backbone().input_height) +
+                             ", the backbone runs at " + std::to_string(b.input_width) + "x" +
+                             std::to_string(b.input_height));
+    if (Status s = backbone->SetMapOutput(narrowed->backbone().output); !s.ok())
+      return InvalidArgument(sc.path + ": learning.head '" + dir + "': " + s.message());
+    start = std::move(narrowed).value();
+  }
   auto out = std::make_unique<PreparedScenario>();
   out->dim = backbone->dim();
   out->truth_source = sc.validation.ground_truth;
   out->reference = sc.reference;
-  const std::vector<int> classes = Classes(config.learning);
 
   std::unordered_map<const PreparedSegment*, const scenario::Segment*> spec_of;
   auto prepare = [&](const scenario::Segment& seg) -> Result<const PreparedSegment*> {
@@ -130,8 +156,9 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     const auto& b = config.valuation.backbone;
     learning::BackboneInfo info{b.model, b.output, static_cast<int>(b.input_width),
                                 static_cast<int>(b.input_height)};
-    out->initial_head = TrainHead(learning::DetectionHead::FreshFromMaps(classes, views, info),
-                                  examples, config.learning, sc.source_domain.steps, 1);
+    out->initial_head =
+        TrainHead(start ? *start : learning::DetectionHead::FreshFromMaps(classes, views, info),
+                  examples, config.learning, sc.source_domain.steps, 1);
     out->initial_head_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     // The reference: at most mmd.reservoir of the source frames, evenly spread.

@@ -104,6 +104,10 @@ class Converter:
         self.onnx_nodes = []
         self.initializers = {}
         self.counter = 0
+        # (requested / declared) input height and width: a resize's size is
+        # a constant folded at the graph's declared input, so its scale is
+        # taken there (set by main from the placeholder's shape).
+        self.input_ratio = (1.0, 1.0)
 
     # -- helpers -----------------------------------------------------------
     def fresh(self, base):
@@ -331,9 +335,13 @@ class Converter:
         x = self.get(inputs[0])
         size = self.const_value(inputs[1], "size").reshape(-1)
         n, h, w, c = x.shape
-        sy, sx = float(size[0]) / h, float(size[1]) / w
-        if int(h * sy) != size[0] or int(w * sx) != size[1]:
+        # The size was folded for the declared input: the scale is size over
+        # the input's size at that declared input (Keras' UpSampling2D: x2).
+        ry, rx = self.input_ratio
+        sy, sx = float(size[0]) * ry / h, float(size[1]) * rx / w
+        if abs(h * sy - round(h * sy)) > 1e-6 or abs(w * sx - round(w * sx)) > 1e-6:
             raise ConvertError("%s: %dx%d to %s is not a representable scale" % (node["name"], h, w, size))
+        size = [int(round(h * sy)), int(round(w * sx))]
         if attr(node, "align_corners", False):
             mode = "align_corners"
         elif attr(node, "half_pixel_centers", False):
@@ -439,6 +447,12 @@ def main():
         conv = Converter(model["modelTopology"]["node"], weights)
         in_name, size = args.input.split(":")
         h, w = (int(v) for v in size.split("x"))
+        declared = conv.nodes.get(in_name, {}).get("attr", {}).get("shape", {}).get("shape", {}).get("dim", [])
+        if len(declared) == 4:
+            dh, dw = ((int(declared[1]["size"]), int(declared[2]["size"])) if args.input_layout == "nhwc"
+                      else (int(declared[2]["size"]), int(declared[3]["size"])))
+            if dh > 0 and dw > 0:
+                conv.input_ratio = (h / dh, w / dw)
         # The ONNX input is always NCHW; record how it relates to the TF tensor.
         if args.input_layout == "nhwc":
             conv.values[in_name] = Tensor("images", [1, h, w, 3], NCHW)

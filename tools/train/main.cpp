@@ -43,14 +43,16 @@ constexpr int kStopped = 75;     // EX_TEMPFAIL: stopped on request; run again t
 
 void Usage(std::FILE* to) {
   std::fputs(
-      "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--steps N]\n"
-      "                        [--batch N] [--learning-rate X] [--seed N] [--checkpoint-every N]\n"
-      "                        [--models-dir DIR] [--classes 0,2] [--backbone FILE]\n"
-      "                        [--input WxH] [--output LAYER]\n"
+      "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--init DIR]\n"
+      "                        [--steps N] [--batch N] [--learning-rate X] [--seed N]\n"
+      "                        [--checkpoint-every N] [--models-dir DIR] [--classes 0,2]\n"
+      "                        [--backbone FILE] [--input WxH] [--output LAYER]\n"
       "\n"
       "Trains the detection head on the manifest's \"train\" lines (JSON lines,\n"
-      "docs/learning.md), warm-started from DIR/head.json of --model (else a fresh\n"
-      "head for --classes on --backbone at --input), and writes --out/head.json.\n"
+      "docs/learning.md), warm-started from DIR/head.json of --model, else from\n"
+      "--init's (a pretrained head, e.g. centernet-head in the models directory, its\n"
+      "--classes taken), else a fresh head for --classes on --backbone at --input;\n"
+      "writes --out/head.json.\n"
       "Checkpoints to --out/checkpoint.json; SIGTERM stops after the current step\n"
       "(exit 75) and the same command resumes. Exit codes: 0 done, 64 usage,\n"
       "65 bad manifest or model, 66 unreadable image, 73 output, 75 stopped, 1 other.\n",
@@ -58,7 +60,7 @@ void Usage(std::FILE* to) {
 }
 
 struct Args {
-  std::string manifest, out, model, models_dir;
+  std::string manifest, out, model, init, models_dir;
   int steps = 100, batch = 16, checkpoint_every = 10;
   float learning_rate = 1e-3f;
   std::uint64_t seed = 1;
@@ -88,6 +90,8 @@ std::string Parse(int argc, char** argv, Args& a) {
       a.out = v;
     } else if (flag == "--model") {
       a.model = v;
+    } else if (flag == "--init") {
+      a.init = v;
     } else if (flag == "--models-dir") {
       a.models_dir = v;
     } else if (flag == "--steps") {
@@ -209,6 +213,15 @@ int main(int argc, char** argv) {
     auto h = learning::DetectionHead::Load(args.model + "/head.json");
     if (!h.ok()) return Fail(kDataError, "--model: " + h.status().message());
     current = std::move(*h);
+  } else if (!args.init.empty()) {
+    // A relative --init is a model directory of the models directory.
+    const std::string dir = valuation::ResolveModelPath(args.init, args.models_dir);
+    auto h = learning::DetectionHead::Load(dir + "/head.json");
+    if (!h.ok()) return Fail(kDataError, "--init: " + h.status().message());
+    auto selected = h->WithClasses(args.classes);
+    if (!selected.ok())
+      return Fail(kDataError, "--init " + dir + ": " + selected.status().message());
+    current = std::move(*selected);
   }
   learning::BackboneInfo info =
       current
@@ -226,6 +239,7 @@ int main(int argc, char** argv) {
   // Features once per frame: the backbone is frozen.
   std::vector<std::vector<float>> maps(train.size());
   std::vector<learning::Targets> targets(train.size());
+  std::vector<std::pair<int, int>> frame_sizes(train.size());  // width, height
   int channels = 0, grid_h = 0, grid_w = 0;
   std::vector<float> pooled(backbone->dim());
   for (std::size_t i = 0; i < train.size(); ++i) {
@@ -243,7 +257,7 @@ int main(int argc, char** argv) {
     grid_h = map.size[2];
     grid_w = map.size[3];
     maps[i].assign(map.ptr<float>(), map.ptr<float>() + map.total());
-    targets[i] = learning::EncodeTargets(e.boxes, classes, grid_w, grid_h, bgr.cols, bgr.rows);
+    frame_sizes[i] = {bgr.cols, bgr.rows};
     if (stop_requested()) {
       Say("stopped step=0");
       return kStopped;
@@ -258,6 +272,10 @@ int main(int argc, char** argv) {
     for (const auto& m : maps) views.push_back({m.data(), channels, grid_h, grid_w});
     current = learning::DetectionHead::FreshFromMaps(classes, views, info);
   }
+  // Targets in the head's own box encoding.
+  for (std::size_t i = 0; i < train.size(); ++i)
+    targets[i] = learning::EncodeTargets(train[i]->boxes, *current, grid_w, grid_h,
+                                         frame_sizes[i].first, frame_sizes[i].second);
   std::vector<learning::Example> examples;
   for (std::size_t i = 0; i < maps.size(); ++i)
     examples.push_back({{maps[i].data(), channels, grid_h, grid_w}, &targets[i]});

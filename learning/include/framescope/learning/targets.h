@@ -3,9 +3,9 @@
 // centre on its class's heatmap (radius from the box size so that a box
 // shifted within the radius keeps IoU >= 0.7 with it; heatmaps combine by
 // max), and that cell gets the regression target (log w, log h, dx, dy) in
-// cells. Boxes of classes the head does not have are ignored; boxes smaller
-// than a pixel are ignored. When two boxes of one class share a centre
-// cell, the larger (by area) keeps the regression target.
+// cells (or the head's edge distances). Boxes of classes the head does not have are ignored; boxes
+// smaller than a pixel are ignored. When two boxes of one class share a centre cell, the larger (by
+// area) keeps the regression target.
 #pragma once
 
 #include <Eigen/Core>
@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "framescope/learning/box.h"
+#include "framescope/learning/head.h"
 
 namespace framescope::learning {
 
@@ -28,8 +29,15 @@ struct Targets {
   int positives = 0;  // cells where heat == 1
 };
 
-// classes: the head's class ids, in its order.
+// classes: the head's class ids, in its order; boxes in log-size-offset
+// form (BoxEncoding).
 Targets EncodeTargets(std::span<const Box> boxes, std::span<const int> classes, int grid_width,
+                      int grid_height, int frame_width, int frame_height);
+
+// The targets of `head`: its classes, and its box encoding (edge distances
+// are measured from the centre cell's corner point, in the head's
+// box_unit_px input pixels).
+Targets EncodeTargets(std::span<const Box> boxes, const DetectionHead& head, int grid_width,
                       int grid_height, int frame_width, int frame_height);
 
 // CenterNet's gaussian_radius (in cells) for a box of h x w cells.

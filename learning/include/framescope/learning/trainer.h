@@ -1,5 +1,6 @@
 // Trains a DetectionHead by minibatch Adam on
 //   L = focal(heat) + size_weight * L1(log w, log h) + offset_weight * L1(dx, dy)
+// (a head with edge-distance boxes: size_weight * L1 of all four distances)
 // normalised by the number of objects in the batch (CenterNet: alpha = 2,
 // beta = 4; a frame without objects still teaches the background). The
 // weights decay by weight_decay (decoupled, AdamW); biases do not.
@@ -66,7 +67,8 @@ class HeadTrainer {
   Eigen::VectorXf m_b_, v_b_;
   std::mt19937_64 rng_;
   // Scratch reused across steps.
-  mutable Eigen::MatrixXf logits_, grad_z_;
+  mutable HeadScratch scratch_;
+  mutable Eigen::MatrixXf grad_z_;
 };
 
 }  // namespace framescope::learning

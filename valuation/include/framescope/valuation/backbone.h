@@ -29,14 +29,31 @@ class Backbone {
 
   // REQUIRES: out.size() == dim(); bgr is 8-bit, 3 channels. The input blob
   // and output buffers are reused; what OpenCV DNN allocates inside a
-  // forward pass is its own.
-  Status Extract(const cv::Mat& bgr, std::span<float> out);
+  // forward pass is its own. `with_map` false skips a separate map output
+  // (SetMapOutput) on this pass: OpenCV then stops at the pooled output, so
+  // a frame the head skips does not pay for the layers only the head reads.
+  Status Extract(const cv::Mat& bgr, std::span<float> out, bool with_map = true);
 
-  // The configured output of the last successful Extract, NCHW float
-  // [1, dim(), H, W] (H = W = 1 for an already pooled output); empty for
-  // builtin:thumbnail (before the first Extract: the load-time probe's). It is the backbone's
-  // buffer: valid until the next Extract, read it on this thread.
-  const cv::Mat& feature_map() const { return outputs_.empty() ? empty_ : outputs_[0]; }
+  // Which output feature_map() is: "" or the configured output (the map
+  // that is pooled), or another output of the same model, computed in the
+  // same forward pass (the detection head's map: docs/learning.md). A name
+  // the model cannot produce is an error naming it, and changes nothing.
+  // Checked once per name with a forward pass on a grey frame.
+  Status SetMapOutput(const std::string& name);
+  const std::string& map_output() const {
+    return map_output_.empty() ? config_.output : map_output_;
+  }
+
+  // The map output of the last successful Extract, NCHW float [1, C, H, W]
+  // (H = W = 1 for an already pooled output); empty for builtin:thumbnail,
+  // and after a pass with with_map false (before the first Extract: the
+  // load-time probe's). It is the backbone's buffer: valid until the next
+  // Extract, read it on this thread.
+  const cv::Mat& feature_map() const {
+    if (outputs_.empty()) return empty_;
+    if (map_output_.empty()) return outputs_[0];
+    return outputs_.size() > 1 ? outputs_[1] : empty_;
+  }
 
   std::size_t dim() const { return dim_; }
   const std::string& model_path() const { return path_; }
@@ -48,7 +65,10 @@ class Backbone {
   cv::dnn::Net net_;
   cv::Mat blob_;
   std::vector<cv::Mat> outputs_;
-  std::vector<cv::String> output_names_;
+  std::vector<cv::String> output_names_;    // the pooled output
+  std::vector<cv::String> with_map_names_;  // the pooled output, then map_output_
+  std::string map_output_;                  // "" when the map is the pooled output
+  std::vector<std::string> producible_;     // outputs SetMapOutput has checked
   cv::Mat empty_;
   std::size_t dim_ = 0;
   bool thumbnail_ = false;
