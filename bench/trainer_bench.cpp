@@ -63,5 +63,9 @@ void BM_HeadTrainerStep(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_HeadTrainerStep)->ArgName("lifted")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_HeadTrainerStep)
+    ->ArgName("lifted")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

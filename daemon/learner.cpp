@@ -196,8 +196,8 @@ Status Learner::ImportInitialHead() {
   // A relative directory is one of the models directory (centernet-head:
   // the pretrained CenterNet's own output layers, tools/models/export_head.py).
   const std::string& dir = options_.learning.head;
-  auto head = learning::DetectionHead::Load(
-      valuation::ResolveModelPath(dir, options_.models_dir) + "/head.json");
+  auto head = learning::DetectionHead::Load(valuation::ResolveModelPath(dir, options_.models_dir) +
+                                            "/head.json");
   if (!head.ok())
     return InvalidArgument("learning.head = \"" + dir + "\": " + head.status().message());
   const std::string why = Mismatch(head->backbone(), options_.backbone, options_.models_dir);
