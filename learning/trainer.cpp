@@ -51,16 +51,16 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
   const int k_count = head_.classes();
   // The head's own forward pass (Step keeps its folded weights current).
   head_.Forward(e.map, scratch_);
-  const Eigen::MatrixXf& logits_ = scratch_.logits;
+  const Eigen::MatrixXf& logits = scratch_.logits;
   const Targets& t = *e.targets;
   const bool want_grad = grad_w != nullptr;
-  if (want_grad) grad_z_.setZero(logits_.rows(), logits_.cols());
+  if (want_grad) grad_z_.setZero(logits.rows(), logits.cols());
   double loss = 0;
   // Focal loss on every heatmap cell: positives -(1-p)^a log p, negatives
   // -(1-y)^b p^a log(1-p); d/dz through p' = p (1 - p).
-  for (Eigen::Index cell = 0; cell < logits_.cols(); ++cell) {
+  for (Eigen::Index cell = 0; cell < logits.cols(); ++cell) {
     for (int k = 0; k < k_count; ++k) {
-      const float z = logits_(k, cell);
+      const float z = logits(k, cell);
       const float p = std::clamp(1.0f / (1.0f + std::exp(-z)), kProbEps, 1 - kProbEps);
       const float y = t.heat(k, cell);
       float l, g;
@@ -84,7 +84,7 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
   const float weight[4] = {options_.size_weight, options_.size_weight, second, second};
   for (const RegressionTarget& r : t.regression) {
     for (int i = 0; i < DetectionHead::kRegressions; ++i) {
-      const float d = logits_(k_count + i, r.cell) - r.value[i];
+      const float d = logits(k_count + i, r.cell) - r.value[i];
       loss += static_cast<double>(weight[i] * std::abs(d));
       if (want_grad)
         grad_z_(k_count + i, r.cell) += weight[i] * static_cast<float>((d > 0) - (d < 0));

@@ -196,5 +196,38 @@ TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
   }
 }
 
+// A lifted head (the pretrained kind) stops and resumes to the same head
+// as a run that never stopped: the lift is frozen, so W, b, the moments,
+// the step and the generator are the whole state.
+TEST(HeadTrainer, ALiftedHeadResumesToTheSameHead) {
+  auto s = Make(30, 7);
+  std::vector<int> source;
+  for (int f = 0; f < 2 * kC; ++f) source.push_back(f % kC);
+  auto head = testing::LiftedHead({0, 2}, kC, source, 5, "edge-distances", 16.0f, kFw, kFh);
+  ASSERT_TRUE(head.ok()) << head.status().message();
+  std::vector<Targets> targets;
+  for (const auto& b : s.boxes) targets.push_back(EncodeTargets(b, *head, kGw, kGh, kFw, kFh));
+  std::vector<Example> examples;
+  for (std::size_t f = 0; f < s.maps.size(); ++f)
+    examples.push_back({{s.maps[f].data(), kC, kGh, kGw}, &targets[f]});
+  TrainOptions o;
+  o.batch = 8;
+  o.seed = 11;
+  HeadTrainer straight(*head, o);
+  for (int i = 0; i < 12; ++i) straight.Step(examples);
+  char tmpl[] = "/tmp/trainer_test.XXXXXX";
+  const std::string dir = mkdtemp(tmpl);
+  HeadTrainer first(*head, o);
+  for (int i = 0; i < 5; ++i) first.Step(examples);
+  ASSERT_TRUE(first.SaveCheckpoint(dir + "/checkpoint.json").ok());
+  HeadTrainer resumed(*head, o);
+  ASSERT_TRUE(resumed.LoadCheckpoint(dir + "/checkpoint.json").ok());
+  for (int i = 0; i < 7; ++i) resumed.Step(examples);
+  EXPECT_EQ(resumed.head().weights(), straight.head().weights());
+  EXPECT_EQ(resumed.head().bias(), straight.head().bias());
+  EXPECT_NE(straight.head().weights(), head->weights()) << "the steps changed the head";
+  std::system(("rm -rf " + dir).c_str());
+}
+
 }  // namespace
 }  // namespace framescope::learning
