@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <memory>
+#include <optional>
 #include <random>
 
 #include "framescope/learning/average_precision.h"
@@ -164,18 +166,35 @@ TEST(HeadTrainer, GradientMatchesFiniteDifferences) {
 // The same check for a lifted head with edge-distance boxes (the
 // pretrained CenterNet head's kind): the gradient flows through the frozen
 // lift's features, and all four box outputs are L1 on distances.
-TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
-  auto s = Make(6, 5);
+// The synthetic frames for a lifted edge-distance head of two branches
+// over the kC channels: its examples, with targets in its own encoding.
+struct LiftedSet {
+  Synthetic frames;
+  std::optional<DetectionHead> head;
+  std::vector<Targets> targets;
+  std::vector<Example> examples;
+};
+
+std::unique_ptr<LiftedSet> MakeLifted(int frames, std::uint64_t seed, std::uint64_t head_seed) {
+  auto l = std::make_unique<LiftedSet>();
+  l->frames = Make(frames, seed);
   std::vector<int> source;
   for (int f = 0; f < 2 * kC; ++f) source.push_back(f % kC);
-  auto head = testing::LiftedHead({0, 2}, kC, source, 3, "edge-distances", 16.0f, kFw, kFh);
-  ASSERT_TRUE(head.ok()) << head.status().message();
-  // Targets in the head's own encoding.
-  std::vector<Targets> targets;
-  for (const auto& b : s.boxes) targets.push_back(EncodeTargets(b, *head, kGw, kGh, kFw, kFh));
-  std::vector<Example> examples;
-  for (std::size_t f = 0; f < s.maps.size(); ++f)
-    examples.push_back({{s.maps[f].data(), kC, kGh, kGw}, &targets[f]});
+  auto head = testing::LiftedHead({0, 2}, kC, source, head_seed, "edge-distances", 16.0f, kFw, kFh);
+  if (!head.ok()) return nullptr;
+  l->head = std::move(head).value();
+  for (const auto& b : l->frames.boxes)
+    l->targets.push_back(EncodeTargets(b, *l->head, kGw, kGh, kFw, kFh));
+  for (std::size_t f = 0; f < l->frames.maps.size(); ++f)
+    l->examples.push_back({{l->frames.maps[f].data(), kC, kGh, kGw}, &l->targets[f]});
+  return l;
+}
+
+TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
+  const auto set = MakeLifted(6, 5, 3);
+  ASSERT_TRUE(set);
+  const auto& head = set->head;
+  const auto& examples = set->examples;
   HeadTrainer t(*head, TrainOptions{});
   Eigen::MatrixXf gw;
   Eigen::VectorXf gb;
@@ -200,16 +219,10 @@ TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
 // as a run that never stopped: the lift is frozen, so W, b, the moments,
 // the step and the generator are the whole state.
 TEST(HeadTrainer, ALiftedHeadResumesToTheSameHead) {
-  auto s = Make(30, 7);
-  std::vector<int> source;
-  for (int f = 0; f < 2 * kC; ++f) source.push_back(f % kC);
-  auto head = testing::LiftedHead({0, 2}, kC, source, 5, "edge-distances", 16.0f, kFw, kFh);
-  ASSERT_TRUE(head.ok()) << head.status().message();
-  std::vector<Targets> targets;
-  for (const auto& b : s.boxes) targets.push_back(EncodeTargets(b, *head, kGw, kGh, kFw, kFh));
-  std::vector<Example> examples;
-  for (std::size_t f = 0; f < s.maps.size(); ++f)
-    examples.push_back({{s.maps[f].data(), kC, kGh, kGw}, &targets[f]});
+  const auto set = MakeLifted(30, 7, 5);
+  ASSERT_TRUE(set);
+  const auto& head = set->head;
+  const auto& examples = set->examples;
   TrainOptions o;
   o.batch = 8;
   o.seed = 11;
