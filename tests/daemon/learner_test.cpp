@@ -213,7 +213,14 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   std::ofstream(Path("trainer/fail")) << "1";
   Label(40);
   learner_->RequestRetrain();
-  ASSERT_TRUE(Eventually([&] { return learner_->ListModels()->at("versions").size() == 2; }, 300s))
+  // Its row is added as a candidate and then marked rejected: wait for the
+  // second (a busy machine once read the first).
+  ASSERT_TRUE(Eventually(
+      [&] {
+        const auto versions = learner_->ListModels()->at("versions");
+        return versions.size() == 2 && versions[1]["state"] == "rejected";
+      },
+      300s))
       << State();
   const auto v2 = learner_->ListModels()->at("versions")[1];
   EXPECT_EQ(v2["state"], "rejected");
