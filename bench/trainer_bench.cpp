@@ -1,9 +1,12 @@
-// BM_HeadTrainerStep/lifted:{0,1}: one training step (a batch of 16 frames:
-// forward, focal + L1 loss, gradient, Adam) of the on-vehicle head at the
-// default backbone's sizes, what a retrain's time is made of:
+// BM_HeadTrainerStep/lifted:{0,1}/negative_cells:{0,512}: one training
+// step (a batch of 16 frames: forward, focal + L1 loss, gradient, Adam) of
+// the on-vehicle head at the default backbone's sizes, what a retrain's
+// time is made of:
 //   lifted:0  a plain head on the stride-16 map (528 channels, 18 x 24 cells)
 //   lifted:1  the pretrained CenterNet head on the stride-4 map (128
 //             channels lifted to 256 features, 72 x 96 cells)
+//   negative_cells  background cells a step reads per frame (0: all; the
+//             default 512 reads all 432 of the stride-16 map's)
 // The maps are random (the cost does not depend on their values); each frame
 // has three objects of each class.
 #include <benchmark/benchmark.h>
@@ -56,7 +59,9 @@ void BM_HeadTrainerStep(benchmark::State& state) {
     targets[f] = framescope::learning::EncodeTargets(boxes, *head, grid_w, grid_h, 768, 576);
     examples.push_back({{maps[f].data(), channels, grid_h, grid_w}, &targets[f]});
   }
-  framescope::learning::HeadTrainer trainer(*head, {});
+  framescope::learning::TrainOptions options;
+  options.negative_cells = static_cast<int>(state.range(1));
+  framescope::learning::HeadTrainer trainer(*head, options);
   for (auto _ : state) benchmark::DoNotOptimize(trainer.Step(examples));
   state.SetItemsProcessed(state.iterations());
 }
@@ -64,8 +69,9 @@ void BM_HeadTrainerStep(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_HeadTrainerStep)
-    ->ArgName("lifted")
-    ->Arg(0)
-    ->Arg(1)
+    ->ArgNames({"lifted", "negative_cells"})
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({1, 512})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

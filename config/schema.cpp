@@ -328,6 +328,10 @@ const Key kKeys[] = {
            [](const Config& c) { return IntRange(c.learning.batch, 1, 4096); }),
     FS_KEY("learning.learning_rate", learning.learning_rate, "the trainer's Adam step size",
            [](const Config& c) { return Positive(c.learning.learning_rate); }),
+    FS_KEY("learning.negative_cells", learning.negative_cells,
+           "background cells per frame a trainer step reads, a uniform sample weighted to "
+           "stand for all of them; 0: every cell",
+           [](const Config& c) { return IntRange(c.learning.negative_cells, 0, 1000000); }),
     FS_KEY("learning.trainer", learning.trainer,
            "trainer command (docs/learning.md); empty: framescope-train next to framescoped",
            [](const Config& c) -> std::string {

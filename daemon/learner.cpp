@@ -503,6 +503,8 @@ std::vector<std::string> Learner::TrainerCommand() const {
       std::to_string(l.batch),
       "--learning-rate",
       lr,
+      "--negative-cells",
+      std::to_string(l.negative_cells),
       "--seed",
       std::to_string(job_->seed),
       "--classes",

@@ -283,6 +283,64 @@ void DetectionHead::Forward(const FeatureMapView& map, HeadScratch& scratch) con
   scratch.logits.colwise() += folded_bias_;
 }
 
+void DetectionHead::FeaturesAt(const FeatureMapView& map, std::span<const int> cells,
+                               Eigen::MatrixXf& out) const {
+  const int w = map.width, h = map.height;
+  const auto n = static_cast<Eigen::Index>(cells.size());
+  out.resize(n, features());
+  if (!lifted()) {
+    for (int c = 0; c < channels(); ++c) {
+      const float* plane = map.data + static_cast<std::size_t>(c) * map.cells();
+      for (Eigen::Index j = 0; j < n; ++j) out(j, c) = plane[cells[static_cast<std::size_t>(j)]];
+    }
+    return;
+  }
+  for (int f = 0; f < features(); ++f) {
+    const float* plane =
+        map.data +
+        static_cast<std::size_t>(lift_source_[static_cast<std::size_t>(f)]) * map.cells();
+    float taps[kLiftTaps];
+    for (int i = 0; i < kLiftTaps; ++i) taps[i] = lift_weights_(f, i);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const int cell = cells[static_cast<std::size_t>(j)];
+      const int y = cell / w, x = cell % w;
+      // The taps in Lift's order, from zero, so a cell's feature is the
+      // same float Lift computes. Most cells are inside the grid and need
+      // no bounds checks (the loop's whole cost is these taps).
+      float sum = 0;
+      if (y > 0 && y < h - 1 && x > 0 && x < w - 1) {
+        const float* p = plane + cell;
+        sum += taps[0] * p[-w - 1];
+        sum += taps[1] * p[-w];
+        sum += taps[2] * p[-w + 1];
+        sum += taps[3] * p[-1];
+        sum += taps[4] * p[0];
+        sum += taps[5] * p[1];
+        sum += taps[6] * p[w - 1];
+        sum += taps[7] * p[w];
+        sum += taps[8] * p[w + 1];
+      } else {
+        for (int dy = -1; dy <= 1; ++dy) {
+          if (y + dy < 0 || y + dy >= h) continue;
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (x + dx < 0 || x + dx >= w) continue;
+            sum += taps[(dy + 1) * kLiftKernel + (dx + 1)] * plane[(y + dy) * w + x + dx];
+          }
+        }
+      }
+      out(j, f) = sum;
+    }
+  }
+}
+
+void DetectionHead::ForwardAt(const FeatureMapView& map, std::span<const int> cells,
+                              HeadScratch& scratch) const {
+  FeaturesAt(map, cells, scratch.gathered);
+  scratch.logits.resize(outputs(), scratch.gathered.rows());
+  scratch.logits.noalias() = folded_weights_ * scratch.gathered.transpose();
+  scratch.logits.colwise() += folded_bias_;
+}
+
 std::vector<Box> DetectionHead::Decode(const Eigen::MatrixXf& logits, int grid_width,
                                        int grid_height, int frame_width, int frame_height,
                                        const DecodeOptions& options) const {

@@ -47,20 +47,49 @@ HeadTrainer::HeadTrainer(DetectionHead head, TrainOptions options)
 }
 
 double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
-                               Eigen::VectorXf* grad_b) const {
+                               Eigen::VectorXf* grad_b, std::mt19937_64* sample) const {
   const int k_count = head_.classes();
-  // The head's own forward pass (Step keeps its folded weights current).
-  head_.Forward(e.map, scratch_);
-  const Eigen::MatrixXf& logits = scratch_.logits;
   const Targets& t = *e.targets;
+  // Which cells this frame's pass reads: all of them, or (trainer.h) every
+  // object cell, in grid order, then a uniform sample of the background,
+  // each sampled cell standing for background_weight cells.
+  bool sampled = false;
+  std::size_t object_cells = 0;
+  float background_weight = 1;
+  if (sample != nullptr && options_.negative_cells > 0) {
+    cells_.clear();
+    background_.clear();
+    for (Eigen::Index cell = 0; cell < t.heat.cols(); ++cell)
+      (t.heat.col(cell).maxCoeff() > 0 ? cells_ : background_).push_back(static_cast<int>(cell));
+    const auto m = static_cast<std::size_t>(options_.negative_cells);
+    if (background_.size() > m) {
+      sampled = true;
+      object_cells = cells_.size();
+      for (std::size_t i = 0; i < m; ++i) {  // partial Fisher-Yates
+        std::uniform_int_distribution<std::size_t> pick(i, background_.size() - 1);
+        std::swap(background_[i], background_[pick(*sample)]);
+        cells_.push_back(background_[i]);
+      }
+      background_weight = static_cast<float>(background_.size()) / static_cast<float>(m);
+    }
+  }
+  // The head's own forward pass (Step keeps its folded weights current).
+  if (sampled)
+    head_.ForwardAt(e.map, cells_, scratch_);
+  else
+    head_.Forward(e.map, scratch_);
+  const Eigen::MatrixXf& logits = scratch_.logits;
   const bool want_grad = grad_w != nullptr;
   if (want_grad) grad_z_.setZero(logits.rows(), logits.cols());
   double loss = 0;
-  // Focal loss on every heatmap cell: positives -(1-p)^a log p, negatives
+  // Focal loss on every cell read: positives -(1-p)^a log p, negatives
   // -(1-y)^b p^a log(1-p); d/dz through p' = p (1 - p).
-  for (Eigen::Index cell = 0; cell < logits.cols(); ++cell) {
+  for (Eigen::Index j = 0; j < logits.cols(); ++j) {
+    const Eigen::Index cell = sampled ? cells_[static_cast<std::size_t>(j)] : j;
+    const float weight =
+        sampled && static_cast<std::size_t>(j) >= object_cells ? background_weight : 1.0f;
     for (int k = 0; k < k_count; ++k) {
-      const float z = logits(k, cell);
+      const float z = logits(k, j);
       const float p = std::clamp(1.0f / (1.0f + std::exp(-z)), kProbEps, 1 - kProbEps);
       const float y = t.heat(k, cell);
       float l, g;
@@ -74,8 +103,8 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
         g = -neg *
             (kAlpha * std::pow(p, kAlpha) * (1 - p) * std::log(1 - p) - std::pow(p, kAlpha + 1));
       }
-      loss += static_cast<double>(l);
-      if (want_grad) grad_z_(k, cell) = g;
+      loss += static_cast<double>(weight * l);
+      if (want_grad) grad_z_(k, j) = weight * g;
     }
   }
   // Edge distances are all sizes; log-size-offset has two of each.
@@ -83,22 +112,32 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
   const float second = edges ? options_.size_weight : options_.offset_weight;
   const float weight[4] = {options_.size_weight, options_.size_weight, second, second};
   for (const RegressionTarget& r : t.regression) {
+    // A regression cell is a centre (heat 1), so a sampled pass read it
+    // among the object cells, which are in grid order.
+    Eigen::Index j = r.cell;
+    if (sampled) {
+      const auto end = cells_.begin() + static_cast<std::ptrdiff_t>(object_cells);
+      j = std::lower_bound(cells_.begin(), end, r.cell) - cells_.begin();
+    }
     for (int i = 0; i < DetectionHead::kRegressions; ++i) {
-      const float d = logits(k_count + i, r.cell) - r.value[i];
+      const float d = logits(k_count + i, j) - r.value[i];
       loss += static_cast<double>(weight[i] * std::abs(d));
-      if (want_grad)
-        grad_z_(k_count + i, r.cell) += weight[i] * static_cast<float>((d > 0) - (d < 0));
+      if (want_grad) grad_z_(k_count + i, j) += weight[i] * static_cast<float>((d > 0) - (d < 0));
     }
   }
   if (want_grad) {
     // dL/dW = dZ ((F - 1 m^T) diag(s)) = (dZ F - (dZ 1) m^T) diag(s): the
-    // standardised features are never formed. F is what Forward read (the
-    // lifted features stay in scratch_ until the next Forward).
+    // standardised features are never formed. F is what the forward pass
+    // read (it stays in scratch_ until the next one).
     const Eigen::Map<const Eigen::MatrixXf> f =
-        head_.lifted() ? Eigen::Map<const Eigen::MatrixXf>(
-                             scratch_.lifted.data(), scratch_.lifted.rows(), scratch_.lifted.cols())
-                       : Eigen::Map<const Eigen::MatrixXf>(
-                             e.map.data, static_cast<Eigen::Index>(e.map.cells()), e.map.channels);
+        sampled ? Eigen::Map<const Eigen::MatrixXf>(scratch_.gathered.data(),
+                                                    scratch_.gathered.rows(),
+                                                    scratch_.gathered.cols())
+        : head_.lifted()
+            ? Eigen::Map<const Eigen::MatrixXf>(scratch_.lifted.data(), scratch_.lifted.rows(),
+                                                scratch_.lifted.cols())
+            : Eigen::Map<const Eigen::MatrixXf>(
+                  e.map.data, static_cast<Eigen::Index>(e.map.cells()), e.map.channels);
     const Eigen::VectorXf row_sums = grad_z_.rowwise().sum();
     grad_w->noalias() +=
         (grad_z_ * f - row_sums * head_.mean().transpose()) * head_.inv_std().asDiagonal();
@@ -111,26 +150,36 @@ double HeadTrainer::Loss(std::span<const Example> examples) const {
   double loss = 0;
   int objects = 0;
   for (const Example& e : examples) {
-    loss += Accumulate(e, nullptr, nullptr);
+    loss += Accumulate(e, nullptr, nullptr, nullptr);
     objects += e.targets->positives;
   }
   return loss / std::max(1, objects);
 }
 
-double HeadTrainer::Gradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
-                             Eigen::VectorXf& grad_b) const {
+double HeadTrainer::GradientOf(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                               Eigen::VectorXf& grad_b, std::mt19937_64* sample) const {
   grad_w = Eigen::MatrixXf::Zero(head_.weights().rows(), head_.weights().cols());
   grad_b = Eigen::VectorXf::Zero(head_.bias().size());
   double loss = 0;
   int objects = 0;
   for (const Example& e : examples) {
-    loss += Accumulate(e, &grad_w, &grad_b);
+    loss += Accumulate(e, &grad_w, &grad_b, sample);
     objects += e.targets->positives;
   }
   const float norm = 1.0f / static_cast<float>(std::max(1, objects));
   grad_w *= norm;
   grad_b *= norm;
   return loss * static_cast<double>(norm);
+}
+
+double HeadTrainer::Gradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                             Eigen::VectorXf& grad_b) const {
+  return GradientOf(examples, grad_w, grad_b, nullptr);
+}
+
+double HeadTrainer::SampledGradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                                    Eigen::VectorXf& grad_b, std::mt19937_64& rng) const {
+  return GradientOf(examples, grad_w, grad_b, &rng);
 }
 
 double HeadTrainer::Step(std::span<const Example> examples) {
@@ -149,7 +198,7 @@ double HeadTrainer::Step(std::span<const Example> examples) {
   for (std::size_t i = 0; i < batch; ++i) drawn.push_back(examples[order[i]]);
   Eigen::MatrixXf grad_w;
   Eigen::VectorXf grad_b;
-  const double loss = Gradient(drawn, grad_w, grad_b);
+  const double loss = GradientOf(drawn, grad_w, grad_b, &rng_);
   ++step_;
   const float c1 = 1 - std::pow(kBeta1, static_cast<float>(step_));
   const float c2 = 1 - std::pow(kBeta2, static_cast<float>(step_));

@@ -93,6 +93,21 @@ TEST(HeadTrainer, LearnsSyntheticObjectsAndGeneralises) {
   EXPECT_EQ(t.step(), 300);
 }
 
+// Reading a sample of 20 of the ~100 background cells per frame, the head
+// still learns what it learns from every cell.
+TEST(HeadTrainer, LearnsFromASampleOfTheBackground) {
+  auto train = Make(200, 1), test = Make(60, 2);
+  TrainOptions o;
+  o.learning_rate = 0.05f;
+  o.negative_cells = 20;
+  HeadTrainer t(Fresh(), o);
+  const double before = t.Loss(train.examples);
+  for (int i = 0; i < 300; ++i) t.Step(train.examples);
+  const double after = t.Loss(train.examples);
+  EXPECT_LT(after, before / 3) << before << " -> " << after;
+  EXPECT_GT(MeanAp(t.head(), test), 0.9);
+}
+
 TEST(HeadTrainer, ResumingFromACheckpointTakesTheSameSteps) {
   auto train = Make(50, 3);
   TrainOptions o;
@@ -215,10 +230,66 @@ TEST(HeadTrainer, GradientOfALiftedEdgeDistanceHeadMatchesFiniteDifferences) {
   }
 }
 
+// The sampled gradient is an unbiased estimate of the whole one: over many
+// draws its mean comes to the gradient over every cell (without the
+// background weight it would fall short by about the sampled share).
+TEST(HeadTrainer, TheSampledGradientIsUnbiased) {
+  const auto set = MakeLifted(6, 5, 3);
+  ASSERT_TRUE(set);
+  TrainOptions o;
+  o.negative_cells = 20;  // of about 100 background cells a frame
+  HeadTrainer t(*set->head, o);
+  Eigen::MatrixXf full_w, w;
+  Eigen::VectorXf full_b, b;
+  t.Gradient(set->examples, full_w, full_b);
+  Eigen::MatrixXf sum_w = Eigen::MatrixXf::Zero(full_w.rows(), full_w.cols());
+  Eigen::VectorXf sum_b = Eigen::VectorXf::Zero(full_b.size());
+  std::mt19937_64 rng(9);
+  constexpr int kDraws = 2000;
+  Eigen::MatrixXf first;
+  for (int i = 0; i < kDraws; ++i) {
+    t.SampledGradient(set->examples, w, b, rng);
+    if (i == 0) first = w;
+    sum_w += w;
+    sum_b += b;
+  }
+  const Eigen::MatrixXf mean_w = sum_w / kDraws;
+  const Eigen::VectorXf mean_b = sum_b / kDraws;
+  EXPECT_GT((first - full_w).norm(), 0.05f * full_w.norm()) << "one draw is not the whole";
+  EXPECT_LT((mean_w - full_w).norm(), 0.03f * full_w.norm());
+  EXPECT_LT((mean_b - full_b).norm(), 0.03f * full_b.norm());
+}
+
+// ForwardAt reads the same features and gives the same logits as Forward
+// at the cells it is given, for a lifted head (edges and corners
+// included: the lift's zero padding) and a plain one.
+TEST(DetectionHead, ForwardAtTheGivenCellsIsForwardThere) {
+  const auto set = MakeLifted(1, 5, 3);
+  ASSERT_TRUE(set);
+  const std::vector<int> cells = {0, 11, 13, 50, kGw * kGh - kGw, kGw * kGh - 1, 13};
+  for (const DetectionHead& head : {*set->head, Fresh()}) {
+    HeadScratch all, at;
+    head.Forward(set->examples[0].map, all);
+    head.ForwardAt(set->examples[0].map, cells, at);
+    ASSERT_EQ(at.logits.cols(), static_cast<Eigen::Index>(cells.size()));
+    ASSERT_EQ(at.gathered.cols(), head.features());
+    const auto f = head.Features(set->examples[0].map, all);
+    for (std::size_t j = 0; j < cells.size(); ++j) {
+      EXPECT_EQ(at.gathered.row(static_cast<Eigen::Index>(j)), f.row(cells[j])) << cells[j];
+      for (int o = 0; o < head.outputs(); ++o)
+        EXPECT_NEAR(at.logits(o, static_cast<Eigen::Index>(j)), all.logits(o, cells[j]), 1e-4f)
+            << "output " << o << " cell " << cells[j];
+    }
+  }
+}
+
 // A lifted head (the pretrained kind) stops and resumes to the same head
 // as a run that never stopped: the lift is frozen, so W, b, the moments,
-// the step and the generator are the whole state.
-TEST(HeadTrainer, ALiftedHeadResumesToTheSameHead) {
+// the step and the generator (which also draws the background sample) are
+// the whole state.
+class LiftedResume : public ::testing::TestWithParam<int> {};
+
+TEST_P(LiftedResume, ToTheSameHead) {
   const auto set = MakeLifted(30, 7, 5);
   ASSERT_TRUE(set);
   const auto& head = set->head;
@@ -226,6 +297,7 @@ TEST(HeadTrainer, ALiftedHeadResumesToTheSameHead) {
   TrainOptions o;
   o.batch = 8;
   o.seed = 11;
+  o.negative_cells = GetParam();
   HeadTrainer straight(*head, o);
   for (int i = 0; i < 12; ++i) straight.Step(examples);
   char tmpl[] = "/tmp/trainer_test.XXXXXX";
@@ -241,6 +313,8 @@ TEST(HeadTrainer, ALiftedHeadResumesToTheSameHead) {
   EXPECT_NE(straight.head().weights(), head->weights()) << "the steps changed the head";
   std::system(("rm -rf " + dir).c_str());
 }
+
+INSTANTIATE_TEST_SUITE_P(EveryCellOrASample, LiftedResume, ::testing::Values(0, 20));
 
 }  // namespace
 }  // namespace framescope::learning

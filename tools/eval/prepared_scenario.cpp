@@ -69,6 +69,7 @@ learning::DetectionHead TrainHead(learning::DetectionHead head,
   learning::TrainOptions options;
   options.learning_rate = static_cast<float>(learning.learning_rate);
   options.batch = static_cast<int>(learning.batch);
+  options.negative_cells = static_cast<int>(learning.negative_cells);
   options.seed = seed;
   learning::HeadTrainer trainer(std::move(head), options);
   while (trainer.step() < steps) trainer.Step(batch);

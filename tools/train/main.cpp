@@ -45,7 +45,7 @@ void Usage(std::FILE* to) {
   std::fputs(
       "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--init DIR]\n"
       "                        [--steps N] [--batch N] [--learning-rate X] [--seed N]\n"
-      "                        [--checkpoint-every N] [--models-dir DIR] [--classes 0,2]\n"
+      "                        [--negative-cells N] [--checkpoint-every N] [--models-dir DIR] [--classes 0,2]\n"
       "                        [--backbone FILE] [--input WxH] [--output LAYER]\n"
       "\n"
       "Trains the detection head on the manifest's \"train\" lines (JSON lines,\n"
@@ -61,7 +61,7 @@ void Usage(std::FILE* to) {
 
 struct Args {
   std::string manifest, out, model, init, models_dir;
-  int steps = 100, batch = 16, checkpoint_every = 10;
+  int steps = 100, batch = 16, checkpoint_every = 10, negative_cells = 512;
   float learning_rate = 1e-3f;
   std::uint64_t seed = 1;
   std::vector<int> classes = {0, 2};
@@ -101,6 +101,10 @@ std::string Parse(int argc, char** argv, Args& a) {
     } else if (flag == "--batch") {
       if (!ParseInt(v, 1, 4096, n)) return "--batch = " + std::string(v) + ": must be 1..4096";
       a.batch = static_cast<int>(n);
+    } else if (flag == "--negative-cells") {
+      if (!ParseInt(v, 0, 1000000, n))
+        return "--negative-cells = " + std::string(v) + ": must be 0..1000000";
+      a.negative_cells = static_cast<int>(n);
     } else if (flag == "--checkpoint-every") {
       if (!ParseInt(v, 1, 1000000, n))
         return "--checkpoint-every = " + std::string(v) + ": must be >= 1";
@@ -286,6 +290,7 @@ int main(int argc, char** argv) {
   learning::TrainOptions options;
   options.learning_rate = args.learning_rate;
   options.batch = args.batch;
+  options.negative_cells = args.negative_cells;
   options.seed = args.seed;
   learning::HeadTrainer trainer(*current, options);
   if (::access(checkpoint.c_str(), F_OK) == 0) {

@@ -126,6 +126,9 @@ struct LearningConfig {
   std::int64_t steps = 100;
   std::int64_t batch = 16;
   double learning_rate = 1e-3;
+  // Background cells per frame a trainer step reads (learning/trainer.h);
+  // 0: every cell.
+  std::int64_t negative_cells = 512;
   std::string trainer;  // empty: the framescope-train next to framescoped
   std::int64_t max_train_frames = 400;
   std::int64_t seed = 0;  // replay draws and trainer seeds; 0: from the clock

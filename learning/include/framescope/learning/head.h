@@ -69,6 +69,7 @@ struct DecodeOptions {
 struct HeadScratch {
   Eigen::MatrixXf logits;  // outputs x cells
   Eigen::MatrixXf lifted;  // cells x features (lifted heads only)
+  Eigen::MatrixXf gathered;  // cells.size() x features (ForwardAt)
 };
 
 class DetectionHead {
@@ -120,6 +121,14 @@ class DetectionHead {
   // Logits into scratch.logits, outputs() x cells (column = cell,
   // row-major over the grid). REQUIRES: map.channels == channels().
   void Forward(const FeatureMapView& map, HeadScratch& scratch) const;
+  // Forward at the given cells only: their features into scratch.gathered
+  // (row j = cells[j]; what Features holds in that row) and their logits
+  // into scratch.logits, outputs() x cells.size(). The cost is
+  // proportional to cells.size(): the trainer's sampled cells
+  // (trainer.h). REQUIRES: map.channels == channels(), each cell in
+  // [0, map.cells()).
+  void ForwardAt(const FeatureMapView& map, std::span<const int> cells,
+                 HeadScratch& scratch) const;
   // Boxes in the pixels of a frame_width x frame_height frame, best first.
   std::vector<Box> Decode(const Eigen::MatrixXf& logits, int grid_width, int grid_height,
                           int frame_width, int frame_height, const DecodeOptions& options) const;
@@ -143,6 +152,8 @@ class DetectionHead {
 
  private:
   void Lift(const FeatureMapView& map, Eigen::MatrixXf& lifted) const;
+  void FeaturesAt(const FeatureMapView& map, std::span<const int> cells,
+                  Eigen::MatrixXf& out) const;
 
   std::vector<int> classes_;
   BackboneInfo backbone_;

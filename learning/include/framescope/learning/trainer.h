@@ -5,6 +5,15 @@
 // beta = 4; a frame without objects still teaches the background). The
 // weights decay by weight_decay (decoupled, AdamW); biases do not.
 //
+// Background sampling: a step reads every cell near an object (heat > 0 in
+// some class) and, when a frame has more than negative_cells background
+// cells, a uniform sample of negative_cells of them, each weighted by
+// background / negative_cells. The gradient is then an unbiased estimate
+// of the whole frame's, at a cost proportional to the cells read: on the
+// stride-4 map (6,912 cells at 384 x 288) the step is about ten times
+// cheaper (docs/learning.md, "Training budget"). Loss and Gradient read
+// every cell.
+//
 // Deterministic for a seed; its state (weights, moments, step, random
 // state) round-trips through SaveCheckpoint/LoadCheckpoint, so a run
 // stopped and resumed takes the same steps as one that never stopped.
@@ -14,6 +23,7 @@
 #include <random>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "framescope/learning/feature_map.h"
 #include "framescope/learning/head.h"
@@ -27,6 +37,8 @@ struct TrainOptions {
   float weight_decay = 1e-4f;
   float size_weight = 0.1f;
   float offset_weight = 1.0f;
+  // Background cells a step reads per frame; 0: every cell.
+  int negative_cells = 0;
   std::uint64_t seed = 1;
 };
 
@@ -45,9 +57,13 @@ class HeadTrainer {
   double Step(std::span<const Example> examples);
   // The loss over `examples` without updating (for tests and progress).
   double Loss(std::span<const Example> examples) const;
-  // The loss over `examples` and its gradient, as Step would use them.
+  // The loss over `examples` and its gradient over every cell.
   double Gradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
                   Eigen::VectorXf& grad_b) const;
+  // The same with the background sampled as Step samples it, drawing from
+  // `rng` (tests check that it is unbiased).
+  double SampledGradient(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                         Eigen::VectorXf& grad_b, std::mt19937_64& rng) const;
 
   int step() const { return step_; }
   const DetectionHead& head() const { return head_; }
@@ -58,7 +74,12 @@ class HeadTrainer {
   Status LoadCheckpoint(const std::string& path);
 
  private:
-  double Accumulate(const Example& e, Eigen::MatrixXf* grad_w, Eigen::VectorXf* grad_b) const;
+  // One frame's loss, and its gradient added to grad_w/grad_b when they
+  // are set; background sampled from `sample` when it is set.
+  double Accumulate(const Example& e, Eigen::MatrixXf* grad_w, Eigen::VectorXf* grad_b,
+                    std::mt19937_64* sample) const;
+  double GradientOf(std::span<const Example> examples, Eigen::MatrixXf& grad_w,
+                    Eigen::VectorXf& grad_b, std::mt19937_64* sample) const;
 
   DetectionHead head_;
   TrainOptions options_;
@@ -69,6 +90,7 @@ class HeadTrainer {
   // Scratch reused across steps.
   mutable HeadScratch scratch_;
   mutable Eigen::MatrixXf grad_z_;
+  mutable std::vector<int> cells_, background_;  // a sampled step's cells
 };
 
 }  // namespace framescope::learning
