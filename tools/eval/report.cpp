@@ -167,6 +167,28 @@ bool Plot(const std::string& dir, const std::string& name, const std::string& da
   return ::stat((base + ".png").c_str(), &st) == 0 && st.st_size > 0;
 }
 
+// "## WHAT after each phase": per rate, a method's mean over seeds after
+// each phase, phase 0 being the first model.
+template <class Get>
+void PhaseTables(std::ostringstream& md, const Index& ix, const std::string& what, Get get) {
+  md << "\n## " << what << " after each phase (mean over seeds)\n\n";
+  for (double rate : ix.rates) {
+    md << "### Rate " << Rate(rate) << "\n\n| method |";
+    for (int p = 0; p <= ix.phases; ++p)
+      md << " " << p << " " << (ix.phase_names.count(p) ? ix.phase_names.at(p) : "") << " |";
+    md << "\n| --- |";
+    for (int p = 0; p <= ix.phases; ++p) md << " --- |";
+    md << "\n";
+    for (const auto& m : ix.methods) {
+      if (Column(ix, m, rate, 1, [](const ResultRow& r) { return r.map50; }).n == 0) continue;
+      md << "| " << m << " |";
+      for (int p = 0; p <= ix.phases; ++p) md << " " << F3(Column(ix, m, rate, p, get).mean) << " |";
+      md << "\n";
+    }
+    md << "\n";
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
@@ -411,25 +433,11 @@ Status WriteReport(const std::string& dir) {
   if (!any_bootstrap)
     md << "| - | (needs a FrameScope variant and another method below 100%) | | | | |\n";
 
-  // Fig. 6: after each phase.
-  md << "\n## AP@50 after each phase (mean over seeds)\n\n";
-  for (double rate : ix.rates) {
-    md << "### Rate " << Rate(rate) << "\n\n| method |";
-    for (int p = 0; p <= ix.phases; ++p)
-      md << " " << p << " " << (ix.phase_names.count(p) ? ix.phase_names.at(p) : "") << " |";
-    md << "\n| --- |";
-    for (int p = 0; p <= ix.phases; ++p) md << " --- |";
-    md << "\n";
-    for (const auto& m : ix.methods) {
-      if (Column(ix, m, rate, 1, [](const ResultRow& r) { return r.map50; }).n == 0) continue;
-      md << "| " << m << " |";
-      for (int p = 0; p <= ix.phases; ++p)
-        md << " " << F3(Column(ix, m, rate, p, [](const ResultRow& r) { return r.map50; }).mean)
-           << " |";
-      md << "\n";
-    }
-    md << "\n";
-  }
+  // Fig. 6: after each phase, the mean and each class (the paper reports car).
+  PhaseTables(md, ix, "AP@50", [](const ResultRow& r) { return r.map50; });
+  if (classes.size() > 1)  // one class: its table is the mean's
+    for (const auto& c : classes)
+      PhaseTables(md, ix, c + " AP@50", [&](const ResultRow& r) { return r.ap50.at(c); });
 
   // Fig. 7: against the rate, and the share of the 100% arm.
   md << "## AP@50 after the last phase against the rate\n\n| method |";
@@ -439,7 +447,12 @@ Status WriteReport(const std::string& dir) {
   md << "\n";
   for (const auto& m : ix.methods) {
     md << "| " << m << " |";
-    const double full = Column(ix, m, 1.0, last, [](const ResultRow& r) { return r.map50; }).mean;
+    // At 100% every method selects every frame, so any method's 100% arm
+    // is this one's (an invariant above) when it was not run itself.
+    double full = Column(ix, m, 1.0, last, [](const ResultRow& r) { return r.map50; }).mean;
+    for (const auto& other : ix.methods)
+      if (std::isnan(full))
+        full = Column(ix, other, 1.0, last, [](const ResultRow& r) { return r.map50; }).mean;
     for (double rate : ix.rates) {
       const double ap = Column(ix, m, rate, last, [](const ResultRow& r) { return r.map50; }).mean;
       md << " " << F3(ap);
