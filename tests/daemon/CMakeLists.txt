@@ -26,14 +26,23 @@ target_compile_definitions(learning_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:
   FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
   FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
 add_dependencies(learning_e2e_test framescoped framescope-oracle framescope-train framescopectl)
+# The same loop on a moving camera, from the pretrained CenterNet head.
+framescope_test(learning_dashcam_e2e_test SOURCES learning_dashcam_e2e_test.cpp
+  LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs nlohmann_json::nlohmann_json
+  LABELS unit)
+target_compile_definitions(learning_dashcam_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
+  FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
+  FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
+add_dependencies(learning_dashcam_e2e_test framescoped framescope-oracle framescope-train
+  framescopectl)
 framescope_test(learner_test SOURCES learner_test.cpp
   LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 # The tests that run the whole daemon on real footage through the CNN: on a
 # busy 2-core machine (tools/dev load-test) daemon_test alone took over the
 # default 600 s. The bound is a hang guard; each wait inside has its own.
-set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test learner_test
-  PROPERTIES TIMEOUT 1800)
+set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test
+  learning_dashcam_e2e_test learner_test PROPERTIES TIMEOUT 1800)
 # It waits on framescope-train at nice 19, which yields to every other test
 # ctest runs beside it: alone, a busy machine still gives the trainer the
 # share of the CPU the tests do not use.
-set_tests_properties(learning_e2e_test PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(learning_e2e_test learning_dashcam_e2e_test PROPERTIES RUN_SERIAL TRUE)

@@ -5,42 +5,31 @@
 // and the daemon retrains with the real framescope-train, validates and
 // promotes or rejects. Run with replay and without it. Then the live swap:
 // a rollback reaches the valuation thread while the camera keeps going.
-#include <arpa/inet.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "../support/net.h"
-#include "../support/process.h"
-#include "../support/sqlite_query.h"
-#include "../support/temp_dir.h"
-#include "../support/tls.h"
 #include "framescope/scenario/transform.h"
+#include "learning_loop.h"
 
 namespace {
 
 using namespace std::chrono_literals;
 using framescope::testing::Eventually;
-using framescope::testing::FreePort;
-using framescope::testing::QueryText;
+using framescope::testing::LoopConfig;
+using framescope::testing::PhaseResult;
 using framescope::testing::Slurp;
 using framescope::testing::TempDir;
-using framescope::testing::TestPki;
-using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
 using Json = nlohmann::json;
 namespace fs = std::filesystem;
 
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
-const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
 constexpr int kPhaseFrames = 200;
 // The project's conditions (docs/conditions.md).
 const char* const kConditions[] = {"", "gain:0.45,gamma:1.6,noise:10", "haze:0.6,blur:1.5"};
@@ -49,32 +38,7 @@ const char* const kNames[] = {"original", "dusk", "fog"};
 // the head it replaced (docs/learning.md, "What the loop keeps").
 constexpr double kForgettingMargin = 0.10;
 
-// stdout of a command (framescopectl), and its exit code.
-std::string RunCommand(const std::string& command, int* rc = nullptr) {
-  const framescope::testing::Ran r = framescope::testing::RunShell(command, ::testing::TempDir());
-  if (rc) *rc = r.exit_code;
-  return r.out;
-}
-
-struct PhaseResult {
-  int version = 0;
-  std::string state;
-  int replay_frames = 0;
-  Json metrics;
-  double Candidate(int phase) const { return At("candidate", phase); }
-  double Active(int phase) const { return At("active", phase); }
-  // -1 when not measured (no such model, or no ground truth in that phase).
-  double At(const char* who, int phase) const {
-    const auto m = metrics.find(who);
-    if (m == metrics.end()) return -1;
-    const auto p = m->find("phase_map50");
-    if (p == m->end()) return -1;
-    const auto it = p->find(std::to_string(phase));
-    return it == p->end() ? -1 : it->get<double>();
-  }
-};
-
-class LearningE2E : public ::testing::Test {
+class LearningE2E : public framescope::testing::LearningLoop {
  protected:
   static void SetUpTestSuite() {
     // The three phases' frames, written once for both arms.
@@ -97,101 +61,11 @@ class LearningE2E : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete frames_; }
 
-  void SetUp() override {
-    ASSERT_TRUE(pki_.ok());
-    port_ = FreePort();
-    oracle_log_ = Path("oracle.log");
-    oracle_ = framescope::testing::Spawn(
-        FRAMESCOPE_ORACLE,
-        {"--listen", "127.0.0.1:" + std::to_string(port_), "--cert", pki_.path("server.pem"),
-         "--key", pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
-        oracle_log_, {kModelsEnv});
-    ASSERT_TRUE(WaitForLog(oracle_log_, "serving model", 60s)) << Slurp(oracle_log_);
-  }
-  void TearDown() override {
-    for (pid_t p : {daemon_, oracle_})
-      if (p > 0) {
-        ::kill(p, SIGKILL);
-        Wait(p);
-      }
-  }
-
-  std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
-
-  std::string WriteConfig(const std::string& source, double replay_share,
-                          const std::string& at_end = "idle", const std::string& pace = "max") {
-    const std::string path = Path("framescope.toml");
-    std::ofstream(path) << "[camera]\nsource = \"" << source << "\"\npace = \"" << pace
-                        << "\"\nfps = 10\nat_end = \"" << at_end
-                        << "\"\n[selection]\nrate = 0.5\nblock_frames = 20\n[store]\ndir = \""
-                        << Path(store_) << "\"\n[oracle]\nurl = \"https://127.0.0.1:" << port_
-                        << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
-                        << pki_.path("ca.pem")
-                        << "\"\nbatch_frames = 8\nbatch_max_delay_ms = 300\n"
-                           "[learning]\nmin_new_labels = 30\nsteps = 100\nbatch = 16\n"
-                           "validation_share = 0.25\nmax_regression = 0.05\nseed = 1\n"
-                           "replay_share = "
-                        << replay_share << "\ntrainer = \"" << FRAMESCOPE_TRAIN
-                        << "\"\n[learning.idle]\nno_frames_s = 3600\non_source_end = true\n"
-                           "max_load = 1000\nmin_duration_s = 1\n"
-                           "[control]\nsocket = \""
-                        << Path("control.sock") << "\"\n";
-    return path;
-  }
-
-  void StartDaemon(const std::string& config) {
-    daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
-    daemon_ =
-        framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
-  }
-  int StopDaemon() {
-    ::kill(daemon_, SIGTERM);
-    const int rc = Wait(daemon_);
-    daemon_ = -1;
-    return rc;
-  }
-  std::string Ctl(const std::string& args, int* rc = nullptr) {
-    return RunCommand(
-        std::string(FRAMESCOPECTL) + " --socket " + Path("control.sock") + " " + args + " 2>&1",
-        rc);
-  }
-  std::string Q(const std::string& sql) const {
-    return QueryText(Path(store_ + "/framescope.db"), sql.c_str());
-  }
-
-  // Streams phase `phase` (0-based) and waits for the retrain it triggers.
-  PhaseResult RunPhase(int phase, double replay_share) {
-    PhaseResult r;
-    StartDaemon(WriteConfig("images:" + frames_->path() + "/" + kNames[phase], replay_share));
-    const std::string phase_rows =
-        "SELECT count(*) FROM models WHERE phase = " + std::to_string(phase + 1);
-    const bool decided = Eventually(
-        [&] { return Q(phase_rows) == "1" || ::waitpid(daemon_, nullptr, WNOHANG) == daemon_; },
-        900s);
-    EXPECT_TRUE(decided) << Slurp(daemon_log_);
-    const std::string log = Slurp(daemon_log_);
-    EXPECT_NE(log.find("retrain of phase " + std::to_string(phase + 1) + " (idle)"),
-              std::string::npos)
-        << log;
-    EXPECT_EQ(StopDaemon(), 0) << log;
-    const std::string row =
-        Q("SELECT version || '|' || state || '|' || replay_frames || '|' || metrics FROM models "
-          "WHERE phase = " +
-          std::to_string(phase + 1));
-    const auto bar1 = row.find('|'), bar2 = row.find('|', bar1 + 1), bar3 = row.find('|', bar2 + 1);
-    EXPECT_NE(bar3, std::string::npos) << row << "\n" << log;
-    if (bar3 == std::string::npos) return r;
-    r.version = std::stoi(row.substr(0, bar1));
-    r.state = row.substr(bar1 + 1, bar2 - bar1 - 1);
-    r.replay_frames = std::stoi(row.substr(bar2 + 1, bar3 - bar2 - 1));
-    r.metrics = Json::parse(row.substr(bar3 + 1));
-    std::fprintf(stderr,
-                 "replay %.1f, phase %d (%s): v%d %s, %d replayed; AP@50 on phase 1: %.3f (was "
-                 "%.3f), on phase %d: %.3f (was %.3f); %s\n",
-                 replay_share, phase + 1, kNames[phase], r.version, r.state.c_str(),
-                 r.replay_frames, r.Candidate(1), r.Active(1), phase + 1, r.Candidate(phase + 1),
-                 r.Active(phase + 1), r.metrics.value("decision", "").c_str());
-    return r;
+  static LoopConfig Config(const std::string& phase_name, double replay_share) {
+    LoopConfig c;
+    c.source = "images:" + frames_->path() + "/" + phase_name;
+    c.replay_share = replay_share;
+    return c;
   }
 
   // The three phases; checks what holds with or without replay.
@@ -210,7 +84,9 @@ class LearningE2E : public ::testing::Test {
     store_ = replay_share > 0 ? "store-replay" : "store-no-replay";
     std::vector<PhaseResult> results;
     for (int phase = 0; phase < 3; ++phase) {
-      results.push_back(RunPhase(phase, replay_share));
+      char label[32];
+      std::snprintf(label, sizeof label, "replay %.1f", replay_share);
+      results.push_back(RunPhase(phase, Config(kNames[phase], replay_share), label));
       const PhaseResult& r = results.back();
       if (phase == 0) {
         EXPECT_EQ(r.state, "active") << "the first head has nothing to beat";
@@ -229,13 +105,6 @@ class LearningE2E : public ::testing::Test {
   }
 
   static TempDir* frames_;
-  TestPki pki_;
-  TempDir dir_{"framescope-learning"};
-  int port_ = 0;
-  pid_t oracle_ = -1, daemon_ = -1;
-  int daemon_starts_ = 0;
-  std::string store_ = "store";
-  std::string oracle_log_, daemon_log_;
 };
 
 TempDir* LearningE2E::frames_ = nullptr;
@@ -265,7 +134,10 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
 
   // framescopectl sees the same versions; a rollback swaps the model live,
   // between two frames, while the camera keeps going.
-  StartDaemon(WriteConfig("images:" + frames_->path() + "/original", 0.3, "loop", "native"));
+  LoopConfig live = Config("original", 0.3);
+  live.at_end = "loop";
+  live.pace = "native";
+  StartDaemon(WriteConfig(live));
   ASSERT_TRUE(WaitForLog(daemon_log_, "started:", 60s)) << Slurp(daemon_log_);
   auto stats = [&] {
     const Json j = Json::parse(Ctl("--json stats"), nullptr, false);

@@ -1,0 +1,170 @@
+// The learning loop's end-to-end fixture, all real: framescope-oracle on
+// loopback over TLS labels what framescoped selects from a directory of
+// frames per phase; after each phase the source ends, the idle window
+// opens, and the daemon retrains with the real framescope-train, validates
+// and promotes or rejects. The store's model rows are read back after each
+// phase. learning_e2e_test (a fixed camera) and learning_dashcam_e2e_test
+// (a moving one) are built on it.
+#pragma once
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../support/net.h"
+#include "../support/process.h"
+#include "../support/sqlite_query.h"
+#include "../support/temp_dir.h"
+#include "../support/tls.h"
+
+namespace framescope::testing {
+
+using namespace std::chrono_literals;
+
+inline const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
+
+// One phase's model row: what the registry decided and the AP@50 of the
+// candidate and of the model it was compared with, per phase.
+struct PhaseResult {
+  int version = 0;
+  std::string state;
+  int replay_frames = 0;
+  nlohmann::json metrics;
+  double Candidate(int phase) const { return At("candidate", phase); }
+  double Active(int phase) const { return At("active", phase); }
+  // -1 when not measured (no such model, or no ground truth in that phase).
+  double At(const char* who, int phase) const {
+    const auto m = metrics.find(who);
+    if (m == metrics.end()) return -1;
+    const auto p = m->find("phase_map50");
+    if (p == m->end()) return -1;
+    const auto it = p->find(std::to_string(phase));
+    return it == p->end() ? -1 : it->get<double>();
+  }
+};
+
+// What a phase's daemon runs with beyond the fixture's own settings.
+struct LoopConfig {
+  std::string source;  // camera.source
+  double replay_share = 0.3;
+  std::string at_end = "idle";
+  std::string pace = "max";
+  std::string learning;  // more [learning] lines, e.g. head = "centernet-head"
+};
+
+class LearningLoop : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ASSERT_TRUE(pki_.ok());
+    port_ = FreePort();
+    oracle_log_ = Path("oracle.log");
+    oracle_ = Spawn(FRAMESCOPE_ORACLE,
+                    {"--listen", "127.0.0.1:" + std::to_string(port_), "--cert",
+                     pki_.path("server.pem"), "--key", pki_.path("server.key"), "--token-file",
+                     pki_.path("token"), "--workers", "1"},
+                    oracle_log_, {kModelsEnv});
+    ASSERT_TRUE(WaitForLog(oracle_log_, "serving model", 60s)) << Slurp(oracle_log_);
+  }
+  void TearDown() override {
+    for (pid_t p : {daemon_, oracle_})
+      if (p > 0) {
+        ::kill(p, SIGKILL);
+        Wait(p);
+      }
+  }
+
+  std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
+
+  std::string WriteConfig(const LoopConfig& c) {
+    const std::string path = Path("framescope.toml");
+    std::ofstream(path) << "[camera]\nsource = \"" << c.source << "\"\npace = \"" << c.pace
+                        << "\"\nfps = 10\nat_end = \"" << c.at_end
+                        << "\"\n[selection]\nrate = 0.5\nblock_frames = 20\n[store]\ndir = \""
+                        << Path(store_) << "\"\n[oracle]\nurl = \"https://127.0.0.1:" << port_
+                        << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
+                        << pki_.path("ca.pem")
+                        << "\"\nbatch_frames = 8\nbatch_max_delay_ms = 300\n"
+                           "[learning]\nmin_new_labels = 30\nsteps = 100\nbatch = 16\n"
+                           "validation_share = 0.25\nmax_regression = 0.05\nseed = 1\n"
+                           "replay_share = "
+                        << c.replay_share << "\ntrainer = \"" << FRAMESCOPE_TRAIN << "\"\n"
+                        << c.learning
+                        << "\n[learning.idle]\nno_frames_s = 3600\non_source_end = true\n"
+                           "max_load = 1000\nmin_duration_s = 1\n"
+                           "[control]\nsocket = \""
+                        << Path("control.sock") << "\"\n";
+    return path;
+  }
+
+  void StartDaemon(const std::string& config) {
+    daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
+    daemon_ = Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
+  }
+  int StopDaemon() {
+    ::kill(daemon_, SIGTERM);
+    const int rc = Wait(daemon_);
+    daemon_ = -1;
+    return rc;
+  }
+  // framescopectl's stdout and stderr, and its exit code.
+  std::string Ctl(const std::string& args, int* rc = nullptr) {
+    const Ran r = RunShell(
+        std::string(FRAMESCOPECTL) + " --socket " + Path("control.sock") + " " + args + " 2>&1",
+        ::testing::TempDir());
+    if (rc) *rc = r.exit_code;
+    return r.out;
+  }
+  std::string Q(const std::string& sql) const {
+    return QueryText(Path(store_ + "/framescope.db"), sql.c_str());
+  }
+
+  // Streams phase `phase` (0-based) with `config` and waits for the
+  // retrain it triggers; `label` names the run in the printed summary.
+  PhaseResult RunPhase(int phase, const LoopConfig& config, const std::string& label) {
+    PhaseResult r;
+    StartDaemon(WriteConfig(config));
+    const std::string phase_rows =
+        "SELECT count(*) FROM models WHERE phase = " + std::to_string(phase + 1);
+    const bool decided = Eventually(
+        [&] { return Q(phase_rows) == "1" || ::waitpid(daemon_, nullptr, WNOHANG) == daemon_; },
+        900s);
+    EXPECT_TRUE(decided) << Slurp(daemon_log_);
+    const std::string log = Slurp(daemon_log_);
+    EXPECT_NE(log.find("retrain of phase " + std::to_string(phase + 1) + " (idle)"),
+              std::string::npos)
+        << log;
+    EXPECT_EQ(StopDaemon(), 0) << log;
+    const std::string row =
+        Q("SELECT version || '|' || state || '|' || replay_frames || '|' || metrics FROM models "
+          "WHERE phase = " +
+          std::to_string(phase + 1));
+    const auto bar1 = row.find('|'), bar2 = row.find('|', bar1 + 1), bar3 = row.find('|', bar2 + 1);
+    EXPECT_NE(bar3, std::string::npos) << row << "\n" << log;
+    if (bar3 == std::string::npos) return r;
+    r.version = std::stoi(row.substr(0, bar1));
+    r.state = row.substr(bar1 + 1, bar2 - bar1 - 1);
+    r.replay_frames = std::stoi(row.substr(bar2 + 1, bar3 - bar2 - 1));
+    r.metrics = nlohmann::json::parse(row.substr(bar3 + 1));
+    std::fprintf(stderr,
+                 "%s, phase %d: v%d %s, %d replayed; AP@50 on phase 1: %.3f (was %.3f), on phase "
+                 "%d: %.3f (was %.3f); %s\n",
+                 label.c_str(), phase + 1, r.version, r.state.c_str(), r.replay_frames,
+                 r.Candidate(1), r.Active(1), phase + 1, r.Candidate(phase + 1),
+                 r.Active(phase + 1), r.metrics.value("decision", "").c_str());
+    return r;
+  }
+
+  TestPki pki_;
+  TempDir dir_{"framescope-learning"};
+  int port_ = 0;
+  pid_t oracle_ = -1, daemon_ = -1;
+  int daemon_starts_ = 0;
+  std::string store_ = "store";
+  std::string oracle_log_, daemon_log_;
+};
+
+}  // namespace framescope::testing
