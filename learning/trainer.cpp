@@ -46,8 +46,8 @@ HeadTrainer::HeadTrainer(DetectionHead head, TrainOptions options)
   v_b_ = m_b_;
 }
 
-double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
-                               Eigen::VectorXf* grad_b, std::mt19937_64* sample) const {
+double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w, Eigen::VectorXf* grad_b,
+                               std::mt19937_64* sample) const {
   const int k_count = head_.classes();
   const Targets& t = *e.targets;
   // Which cells this frame's pass reads: all of them, or (trainer.h) every
@@ -130,9 +130,8 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w,
     // standardised features are never formed. F is what the forward pass
     // read (it stays in scratch_ until the next one).
     const Eigen::Map<const Eigen::MatrixXf> f =
-        sampled ? Eigen::Map<const Eigen::MatrixXf>(scratch_.gathered.data(),
-                                                    scratch_.gathered.rows(),
-                                                    scratch_.gathered.cols())
+        sampled ? Eigen::Map<const Eigen::MatrixXf>(
+                      scratch_.gathered.data(), scratch_.gathered.rows(), scratch_.gathered.cols())
         : head_.lifted()
             ? Eigen::Map<const Eigen::MatrixXf>(scratch_.lifted.data(), scratch_.lifted.rows(),
                                                 scratch_.lifted.cols())

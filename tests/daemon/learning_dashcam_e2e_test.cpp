@@ -83,8 +83,7 @@ TEST_F(LearningDashcamE2E, TheFirstModelIsADetectorAndARetrainAdaptsItToTheNight
     const std::string log = Slurp(daemon_log_);
     EXPECT_EQ(log.find("frames_detected 0\n"), std::string::npos) << log;
     const int ran = phase == 1 && results[0].state == "active" ? results[0].version : 1;
-    EXPECT_NE(log.find("detector_model_version " + std::to_string(ran)), std::string::npos)
-        << log;
+    EXPECT_NE(log.find("detector_model_version " + std::to_string(ran)), std::string::npos) << log;
   }
   // v1 is the pretrained head, imported at the first start: before any
   // retrain it already detects on the drive's held-out midday frames.

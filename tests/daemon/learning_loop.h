@@ -62,11 +62,11 @@ class LearningLoop : public ::testing::Test {
     ASSERT_TRUE(pki_.ok());
     port_ = FreePort();
     oracle_log_ = Path("oracle.log");
-    oracle_ = Spawn(FRAMESCOPE_ORACLE,
-                    {"--listen", "127.0.0.1:" + std::to_string(port_), "--cert",
-                     pki_.path("server.pem"), "--key", pki_.path("server.key"), "--token-file",
-                     pki_.path("token"), "--workers", "1"},
-                    oracle_log_, {kModelsEnv});
+    oracle_ = Spawn(
+        FRAMESCOPE_ORACLE,
+        {"--listen", "127.0.0.1:" + std::to_string(port_), "--cert", pki_.path("server.pem"),
+         "--key", pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
+        oracle_log_, {kModelsEnv});
     ASSERT_TRUE(WaitForLog(oracle_log_, "serving model", 60s)) << Slurp(oracle_log_);
   }
   void TearDown() override {

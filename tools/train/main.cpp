@@ -45,7 +45,8 @@ void Usage(std::FILE* to) {
   std::fputs(
       "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--init DIR]\n"
       "                        [--steps N] [--batch N] [--learning-rate X] [--seed N]\n"
-      "                        [--negative-cells N] [--checkpoint-every N] [--models-dir DIR] [--classes 0,2]\n"
+      "                        [--negative-cells N] [--checkpoint-every N] [--models-dir DIR] "
+      "[--classes 0,2]\n"
       "                        [--backbone FILE] [--input WxH] [--output LAYER]\n"
       "\n"
       "Trains the detection head on the manifest's \"train\" lines (JSON lines,\n"

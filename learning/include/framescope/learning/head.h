@@ -67,8 +67,8 @@ struct DecodeOptions {
 
 // A caller's buffers for Forward and Detect, reused across frames.
 struct HeadScratch {
-  Eigen::MatrixXf logits;  // outputs x cells
-  Eigen::MatrixXf lifted;  // cells x features (lifted heads only)
+  Eigen::MatrixXf logits;    // outputs x cells
+  Eigen::MatrixXf lifted;    // cells x features (lifted heads only)
   Eigen::MatrixXf gathered;  // cells.size() x features (ForwardAt)
 };
 
@@ -127,8 +127,7 @@ class DetectionHead {
   // proportional to cells.size(): the trainer's sampled cells
   // (trainer.h). REQUIRES: map.channels == channels(), each cell in
   // [0, map.cells()).
-  void ForwardAt(const FeatureMapView& map, std::span<const int> cells,
-                 HeadScratch& scratch) const;
+  void ForwardAt(const FeatureMapView& map, std::span<const int> cells, HeadScratch& scratch) const;
   // Boxes in the pixels of a frame_width x frame_height frame, best first.
   std::vector<Box> Decode(const Eigen::MatrixXf& logits, int grid_width, int grid_height,
                           int frame_width, int frame_height, const DecodeOptions& options) const;
