@@ -343,7 +343,9 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
         if (bin->size() != values.size() * sizeof(float))
           return InvalidArgument("response: DETECTIONS: " + std::to_string(bin->size()) +
                                  " binary bytes for shape [" + std::to_string(*m) + ", 7]");
-        std::memcpy(values.data(), bin->data(), bin->size());
+        // No rows is no bytes, and an empty vector's data() may be null,
+        // which memcpy must not be given even for 0 bytes.
+        if (!values.empty()) std::memcpy(values.data(), bin->data(), bin->size());
       } else {
         const Json* data = Member(o, "data");
         if (!data || !data->is_array() || data->size() != values.size())

@@ -108,6 +108,23 @@ TEST(HeadTrainer, LearnsFromASampleOfTheBackground) {
   EXPECT_GT(MeanAp(t.head(), test), 0.9);
 }
 
+// A map with no more background cells than negative_cells is read whole:
+// the same steps, to the bit, as reading every cell (so the stride-16
+// head's 432 cells train as before under the default of 512).
+TEST(HeadTrainer, ASampleAsLargeAsTheBackgroundIsEveryCell) {
+  auto train = Make(40, 4);
+  TrainOptions all, large;
+  all.batch = large.batch = 8;
+  large.negative_cells = kGw * kGh;
+  HeadTrainer a(Fresh(), all), b(Fresh(), large);
+  for (int i = 0; i < 20; ++i) {
+    a.Step(train.examples);
+    b.Step(train.examples);
+  }
+  EXPECT_EQ(a.head().weights(), b.head().weights());
+  EXPECT_EQ(a.head().bias(), b.head().bias());
+}
+
 TEST(HeadTrainer, ResumingFromACheckpointTakesTheSameSteps) {
   auto train = Make(50, 3);
   TrainOptions o;

@@ -199,6 +199,24 @@ TEST(Oip, ResponseRoundTripsInJsonAndBinary) {
   }
 }
 
+// A batch in which the oracle found nothing (a highway frame without a car
+// when only cars are asked for) round-trips too: zero rows in the binary
+// part (UBSan once caught a memcpy to an empty vector's null data here).
+TEST(Oip, AResponseWithoutDetectionsRoundTrips) {
+  InferResponse empty = SampleResponse();
+  empty.detections.clear();
+  for (bool binary : {false, true}) {
+    Encoded e = EncodeInferResponse(empty, binary);
+    std::optional<std::string> hl;
+    if (e.header_length) hl = std::to_string(*e.header_length);
+    std::optional<std::string_view> hv;
+    if (hl) hv = *hl;
+    auto r = ParseInferResponse(e.body, hv, 3);
+    ASSERT_TRUE(r.ok()) << binary << ": " << r.status().message();
+    ExpectSame(*r, empty);
+  }
+}
+
 TEST(Oip, ResponsesThatDoNotFitTheRequestAreRefused) {
   Encoded e = EncodeInferResponse(SampleResponse(), false);
   // The detections name image 2: a request of 2 images cannot have produced them.
