@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 namespace {
 
 using framescope::scenario::LoadScenarioString;
@@ -140,6 +142,32 @@ transform = "gama:2"
   ASSERT_FALSE(empty.ok());
   EXPECT_NE(empty.status().message().find("[scenario]: missing"), std::string::npos);
   EXPECT_NE(empty.status().message().find("[[phase]]: at least one phase"), std::string::npos);
+}
+
+// Every shipped scenario (scenario/shipped/, what `tools/dev eval` runs and
+// the package installs) loads, with its daemon config, and its footage is
+// there; the moving-camera one reads its own config and footage.
+TEST(Scenario, EveryShippedScenarioLoads) {
+  const std::filesystem::path dir = std::string(FRAMESCOPE_SOURCE_DIR) + "/scenario/shipped";
+  int count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".toml") continue;
+    ++count;
+    auto sc = framescope::scenario::LoadScenario(entry.path().string());
+    ASSERT_TRUE(sc.ok()) << sc.status().message();
+    EXPECT_FALSE(sc->phases.empty()) << entry.path();
+    for (const auto& phase : sc->phases)
+      for (const auto& segment : phase.segments) {
+        const std::string& source = segment.source;
+        ASSERT_EQ(source.rfind("file:", 0), 0u) << source;
+        EXPECT_TRUE(std::filesystem::exists(source.substr(5))) << entry.path() << ": " << source;
+      }
+    if (sc->name == "highway") {
+      EXPECT_EQ(sc->config.learning.head, "centernet-head");
+      EXPECT_EQ(sc->config.learning.classes, std::vector<std::int64_t>{2});
+    }
+  }
+  EXPECT_EQ(count, 4);
 }
 
 }  // namespace
