@@ -185,15 +185,20 @@ void ExpectSame(const InferResponse& a, const InferResponse& b) {
   EXPECT_EQ(a.errors, b.errors);
 }
 
+// `response` encoded (JSON or binary) and parsed back, for a batch of 3.
+Result<InferResponse> RoundTrip(const InferResponse& response, bool binary) {
+  Encoded e = EncodeInferResponse(response, binary);
+  EXPECT_EQ(e.header_length.has_value(), binary);
+  std::optional<std::string> hl;
+  if (e.header_length) hl = std::to_string(*e.header_length);
+  std::optional<std::string_view> hv;
+  if (hl) hv = *hl;
+  return ParseInferResponse(e.body, hv, 3);
+}
+
 TEST(Oip, ResponseRoundTripsInJsonAndBinary) {
   for (bool binary : {false, true}) {
-    Encoded e = EncodeInferResponse(SampleResponse(), binary);
-    EXPECT_EQ(e.header_length.has_value(), binary);
-    std::optional<std::string> hl;
-    if (e.header_length) hl = std::to_string(*e.header_length);
-    std::optional<std::string_view> hv;
-    if (hl) hv = *hl;
-    auto r = ParseInferResponse(e.body, hv, 3);
+    auto r = RoundTrip(SampleResponse(), binary);
     ASSERT_TRUE(r.ok()) << binary << ": " << r.status().message();
     ExpectSame(*r, SampleResponse());
   }
@@ -206,12 +211,7 @@ TEST(Oip, AResponseWithoutDetectionsRoundTrips) {
   InferResponse empty = SampleResponse();
   empty.detections.clear();
   for (bool binary : {false, true}) {
-    Encoded e = EncodeInferResponse(empty, binary);
-    std::optional<std::string> hl;
-    if (e.header_length) hl = std::to_string(*e.header_length);
-    std::optional<std::string_view> hv;
-    if (hl) hv = *hl;
-    auto r = ParseInferResponse(e.body, hv, 3);
+    auto r = RoundTrip(empty, binary);
     ASSERT_TRUE(r.ok()) << binary << ": " << r.status().message();
     ExpectSame(*r, empty);
   }
