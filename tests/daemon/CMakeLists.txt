@@ -19,22 +19,18 @@ framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS frame
   LABELS unit)
 framescope_test(training_set_test SOURCES training_set_test.cpp
   LIBS framescope_daemon opencv_imgcodecs LABELS unit)
-framescope_test(learning_e2e_test SOURCES learning_e2e_test.cpp
-  LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs nlohmann_json::nlohmann_json
-  LABELS unit)
-target_compile_definitions(learning_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
-  FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
-  FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
-add_dependencies(learning_e2e_test framescoped framescope-oracle framescope-train framescopectl)
-# The same loop on a moving camera, from the pretrained CenterNet head.
-framescope_test(learning_dashcam_e2e_test SOURCES learning_dashcam_e2e_test.cpp
-  LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs nlohmann_json::nlohmann_json
-  LABELS unit)
-target_compile_definitions(learning_dashcam_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
-  FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
-  FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
-add_dependencies(learning_dashcam_e2e_test framescoped framescope-oracle framescope-train
-  framescopectl)
+# The learning loop end to end (learning_loop.h): on a fixed camera, and on
+# a moving one from the pretrained CenterNet head.
+foreach(test learning_e2e_test learning_dashcam_e2e_test)
+  framescope_test(${test} SOURCES ${test}.cpp
+    LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs
+      nlohmann_json::nlohmann_json
+    LABELS unit)
+  target_compile_definitions(${test} PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
+    FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>"
+    FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>" FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
+  add_dependencies(${test} framescoped framescope-oracle framescope-train framescopectl)
+endforeach()
 framescope_test(learner_test SOURCES learner_test.cpp
   LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 # The tests that run the whole daemon on real footage through the CNN: on a
