@@ -11,10 +11,12 @@
 #include <span>
 #include <vector>
 
+#include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
 
 namespace {
 
+using framescope::Status;
 using framescope::valuation::FrameScore;
 using framescope::valuation::MmdReference;
 using framescope::valuation::ReferenceSet;
@@ -61,24 +63,30 @@ MmdReference MakeReference(const framescope::config::MmdConfig& c, std::size_t d
   return std::move(MmdReference::FromProfile(c, *set)).value();
 }
 
-void BM_FrameValue(benchmark::State& state) {
-  const auto d = static_cast<std::size_t>(state.range(0));
-  framescope::config::ValuationConfig c;
-  c.window = state.range(1);
-  c.mmd.kernel = "linear";
-  auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64));
-  Stream stream(d);
+// The timed loop: one Push a benchmark iteration, from frame `seq` on.
+void TimePushes(benchmark::State& state, TemporalScorer& scorer, Stream& stream,
+                std::uint64_t seq) {
   std::vector<FrameScore> out;
-  out.reserve(scorer->max_final_per_call());
-  std::uint64_t seq = 0;
+  out.reserve(scorer.max_final_per_call());
   for (auto _ : state) {
     out.clear();
-    auto st = scorer->Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out);
+    auto st = scorer.Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out);
     benchmark::DoNotOptimize(out.data());
     if (!st.ok()) state.SkipWithError(st.message().c_str());
     ++seq;
   }
   state.SetItemsProcessed(state.iterations());
+}
+
+void BM_FrameValue(benchmark::State& state) {
+  const auto d = static_cast<std::size_t>(state.range(0));
+  framescope::config::ValuationConfig c;
+  c.window = state.range(1);
+  c.mmd.kernel = "linear";
+  auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64), 300);
+  Stream stream(d);
+  std::uint64_t seq = 0;
+  TimePushes(state, *scorer, stream, seq);
 }
 
 // Flat in stream length: the cost per frame of streams of 1k, 10k and 100k
@@ -92,7 +100,7 @@ void BM_FrameValueStream(benchmark::State& state) {
   Stream stream(d);
   std::vector<FrameScore> out;
   for (auto _ : state) {
-    auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64));
+    auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64), 300);
     out.reserve(scorer->max_final_per_call());
     auto start = std::chrono::steady_clock::now();
     for (std::uint64_t seq = 0; seq < frames; ++seq) {
@@ -107,6 +115,78 @@ void BM_FrameValueStream(benchmark::State& state) {
     state.counters["ns_per_frame"] = ns / static_cast<double>(frames);
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(frames));
+}
+
+// The whole valuation per frame as the daemon runs it at d = 528 (the
+// default backbone): /0 release 1's (raw features, the first 256 frames as
+// a frozen exact-RBF reference), /1 today's default (standardised features,
+// a rolling exact-RBF reference of 256 rebuilt every 64 frames: the
+// rebuild's O(n^2 d) is amortised over those frames). Side by side, so the
+// ratio is what the new valuation costs.
+void BM_FrameValueDefault(benchmark::State& state) {
+  const std::size_t d = 528;
+  framescope::config::ValuationConfig c;
+  const bool release1 = state.range(0) == 0;
+  if (release1) {
+    c.features = "raw";
+    c.kappa_update = "frame";
+    c.mmd.reference = "first";
+  }
+  state.SetLabel(release1 ? "release 1" : "default");
+  auto scorer = TemporalScorer::Create(
+      c, d, release1 ? MmdReference::Reservoir(c.mmd, d) : MmdReference::Rolling(c.mmd, d), 300);
+  Stream stream(d);
+  std::vector<FrameScore> out;
+  out.reserve(scorer->max_final_per_call());
+  std::uint64_t seq = 0;
+  for (; seq < 512; ++seq) {  // past the reservoir's fill: the steady state
+    out.clear();
+    if (!scorer->Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out).ok()) break;
+  }
+  TimePushes(state, *scorer, stream, seq);
+}
+
+// Valuation and selection per frame as the daemon runs them (today's
+// default valuation, block-topk at 10% in blocks of 300): /0 with
+// selection.diversity = "gap", /1 with "logdet" (its greedy pass at each
+// block's end, amortised over the block's frames). Side by side, so the
+// ratio is what the log-determinant choice costs.
+void BM_FrameValueAndSelect(benchmark::State& state) {
+  const std::size_t d = 528;
+  framescope::config::ValuationConfig c;
+  framescope::config::SelectionConfig sc;
+  sc.diversity = state.range(0) == 0 ? "gap" : "logdet";
+  state.SetLabel(sc.diversity);
+  auto scorer = TemporalScorer::Create(c, d, MmdReference::Rolling(c.mmd, d), sc.block_frames);
+  auto selector = framescope::valuation::MakeSelector(sc, d);
+  if (!scorer.ok() || !selector.ok()) {
+    state.SkipWithError("cannot create the scorer or the selector");
+    return;
+  }
+  Stream stream(d);
+  std::vector<FrameScore> out;
+  out.reserve(scorer->max_final_per_call());
+  std::vector<framescope::valuation::Decision> decisions;
+  decisions.reserve((*selector)->max_decisions_per_call());
+  std::uint64_t seq = 0;
+  auto push = [&] {
+    out.clear();
+    auto st = scorer->Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out);
+    for (const FrameScore& f : out) {
+      framescope::valuation::Candidate cand{f.seq, f.value, f.stream_time, 0, !f.degenerate};
+      cand.feature = f.kernel_feature;
+      decisions.clear();
+      (*selector)->Offer(cand, decisions);
+      benchmark::DoNotOptimize(decisions.data());
+    }
+    ++seq;
+    return st;
+  };
+  while (seq < 600)  // past the reservoir's fill and a block: the steady state
+    if (!push().ok()) break;
+  for (auto _ : state)
+    if (Status st = push(); !st.ok()) state.SkipWithError(st.message().c_str());
+  state.SetItemsProcessed(state.iterations());
 }
 
 void BM_FrameMmd(benchmark::State& state) {
@@ -132,6 +212,7 @@ void BM_FrameMmd(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_FrameValue)->ArgsProduct({{128, 528, 2048}, {3, 5, 9}})->ArgNames({"d", "w"});
+BENCHMARK(BM_FrameValueDefault)->Arg(0)->Arg(1)->ArgName("variant");
 BENCHMARK(BM_FrameValueStream)
     ->Arg(1000)
     ->Arg(10000)
@@ -139,4 +220,5 @@ BENCHMARK(BM_FrameValueStream)
     ->ArgName("frames")
     ->UseManualTime()
     ->Iterations(3);
+BENCHMARK(BM_FrameValueAndSelect)->Arg(0)->Arg(1)->ArgName("diversity");
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {528}})->ArgNames({"kernel", "d"});

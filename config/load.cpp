@@ -53,15 +53,24 @@ std::optional<double> AsNumber(const toml::node& n) {
   return std::nullopt;
 }
 
+// Keys of byte sizes also take a string with a unit (ParseByteSize).
+bool IsByteKey(const std::string& path) {
+  return path.ends_with("_bytes") || path.ends_with("_bytes_per_hour");
+}
+
 // Stores `n` through `ref`; returns what was expected when the type is wrong.
 struct Assign {
   const toml::node& n;
+  bool byte_size = false;
   std::string operator()(std::int64_t* v) const {
     if (auto i = n.value_exact<std::int64_t>()) {
       *v = *i;
       return "";
     }
-    return "expected an integer, got " + std::string(TypeName(n));
+    if (!byte_size) return "expected an integer, got " + std::string(TypeName(n));
+    if (auto s = n.value_exact<std::string>(); s && ParseByteSize(*s, *v)) return "";
+    return "expected a byte size: an integer number of bytes or a string such as \"1 GiB\" or "
+           "\"500 MB\" (kB, MB, GB, TB: powers of 1000; KiB, MiB, GiB, TiB: of 1024)";
   }
   std::string operator()(double* v) const {
     if (auto d = AsNumber(n)) {
@@ -131,7 +140,7 @@ class Loader {
           prefix.empty() ? std::string(key.str()) : prefix + "." + std::string(key.str());
       const Key* spec = Find(path);
       if (spec) {
-        std::string err = std::visit(Assign{node}, spec->ref(config_));
+        std::string err = std::visit(Assign{node, IsByteKey(path)}, spec->ref(config_));
         if (!err.empty())
           Error(node, path + " = " + Render(node) + ": " + err);
         else

@@ -33,6 +33,10 @@ std::string UnitInterval(double v) {  // (0, 1]
   return std::isfinite(v) && v > 0 && v <= 1 ? "" : "must be in (0, 1]";
 }
 
+std::string ZeroToOne(double v) {  // [0, 1]
+  return std::isfinite(v) && v >= 0 && v <= 1 ? "" : "must be in [0, 1]";
+}
+
 std::string NonEmpty(const std::string& v) {
   return v.empty() ? "must not be empty" : "";
 }
@@ -135,16 +139,32 @@ const Key kKeys[] = {
            [](const Config& c) {
              return OneOf(c.valuation.dynamics, {"paper", "value"});
            }),
+    FS_KEY("valuation.features", valuation.features,
+           "\"standardised\": the kernel sees features centred and scaled by running "
+           "per-dimension statistics; \"raw\": the pooled features as they are (release 1)",
+           [](const Config& c) {
+             return OneOf(c.valuation.features, {"standardised", "raw"});
+           }),
+    FS_KEY("valuation.standardise_frames", valuation.standardise_frames,
+           "frames the running mean and variance of features = \"standardised\" span",
+           [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
     FS_KEY("valuation.kappa", valuation.kappa,
-           "\"auto\" (running mean(MMD) / mean(TNTK)) or a fixed number >= 0 (0: FL-MMD alone)",
+           "\"auto\" (mean(MMD) / mean(TNTK), updated as kappa_update says) or a fixed number "
+           ">= 0 (0: FL-MMD alone)",
            [](const Config& c) -> std::string {
              return !c.valuation.kappa ||
                             (std::isfinite(*c.valuation.kappa) && *c.valuation.kappa >= 0)
                         ? ""
                         : "must be \"auto\" or a number >= 0";
            }),
+    FS_KEY("valuation.kappa_update", valuation.kappa_update,
+           "kappa = \"auto\": \"block\" (one kappa per selection block, from the block "
+           "before) or \"frame\" (running means, per frame; release 1)",
+           [](const Config& c) {
+             return OneOf(c.valuation.kappa_update, {"block", "frame"});
+           }),
     FS_KEY("valuation.kappa_ewma_alpha", valuation.kappa_ewma_alpha,
-           "smoothing of the running means behind kappa = \"auto\"",
+           "smoothing of the running means behind kappa_update = \"frame\"",
            [](const Config& c) { return UnitInterval(c.valuation.kappa_ewma_alpha); }),
     FS_KEY("valuation.mu", valuation.mu,
            "weight of FL-MMD; negative rewards novelty instead of target-domain alignment",
@@ -193,10 +213,21 @@ const Key kKeys[] = {
              return OneOf(c.valuation.mmd.kernel, {"rbf", "rff", "linear"});
            }),
     FS_KEY("valuation.mmd.profile", valuation.mmd.profile,
-           "reference set of the target domain; empty: the first frames' features", nullptr),
+           "reference set of the target domain, frozen; empty: taken from the stream "
+           "(valuation.mmd.reference)",
+           nullptr),
     FS_KEY("valuation.mmd.reservoir", valuation.mmd.reservoir,
-           "reference size n taken from the stream when no profile is set",
+           "reference size n taken from the stream when no profile is set (frames)",
            [](const Config& c) { return IntRange(c.valuation.mmd.reservoir, 2, 65536); }),
+    FS_KEY("valuation.mmd.reference", valuation.mmd.reference,
+           "without a profile: \"rolling\" (the last `reservoir` frames, refreshed) or "
+           "\"first\" (the first `reservoir` frames, frozen; release 1)",
+           [](const Config& c) {
+             return OneOf(c.valuation.mmd.reference, {"rolling", "first"});
+           }),
+    FS_KEY("valuation.mmd.refresh_frames", valuation.mmd.refresh_frames,
+           "reference = \"rolling\": frames between rebuilds of the reference's kernel",
+           [](const Config& c) { return IntRange(c.valuation.mmd.refresh_frames, 1, 1000000); }),
     FS_KEY("valuation.mmd.rff_features", valuation.mmd.rff_features,
            "random Fourier features D for kernel = \"rff\"",
            [](const Config& c) { return IntRange(c.valuation.mmd.rff_features, 16, 65536); }),
@@ -230,14 +261,52 @@ const Key kKeys[] = {
            "threshold: recent values the running quantile is taken over",
            [](const Config& c) { return IntRange(c.selection.quantile_window, 10, 1000000); }),
     FS_KEY("selection.seed", selection.seed, "seed of the random policy", nullptr),
+    FS_KEY("selection.min_gap_frames", selection.min_gap_frames,
+           "block-topk: no two picks of a block closer than this many frames (0: off)",
+           [](const Config& c) { return IntRange(c.selection.min_gap_frames, 0, 1000); }),
+    FS_KEY("selection.diversity", selection.diversity,
+           "block-topk: \"gap\" (picks best value first) or \"logdet\" (greedy log-determinant "
+           "of the picks' kernel features, with the value as quality)",
+           [](const Config& c) {
+             return OneOf(c.selection.diversity, {"gap", "logdet"});
+           }),
+    FS_KEY("selection.logdet_value_weight", selection.logdet_value_weight,
+           "diversity = \"logdet\": weight of the value's robust z-score against the "
+           "log-determinant (0: diversity alone)",
+           [](const Config& c) -> std::string {
+             const double v = c.selection.logdet_value_weight;
+             return std::isfinite(v) && v >= 0 && v <= 100 ? "" : "must be in [0, 100]";
+           }),
 
     // [store]
     FS_KEY("store.dir", store.dir, "spool directory of selected JPEGs and the database",
            [](const Config& c) { return NonEmpty(c.store.dir); }),
-    FS_KEY("store.quota_bytes", store.quota_bytes, "selection pauses when the spool reaches this",
+    FS_KEY("store.quota_bytes", store.quota_bytes,
+           "the spool never holds more (selection pauses); \"1 GiB\", \"500 MB\" or bytes",
            [](const Config& c) {
              return IntRange(c.store.quota_bytes, 1 << 20, std::int64_t{1} << 50);
            }),
+    FS_KEY("store.retain_high_water", store.retain_high_water,
+           "labelled frames are evicted once the spool passes this share of store.quota_bytes",
+           [](const Config& c) { return UnitInterval(c.store.retain_high_water); }),
+    FS_KEY("store.retain_low_water", store.retain_low_water,
+           "eviction stops at this share of store.quota_bytes",
+           [](const Config& c) -> std::string {
+             const double v = c.store.retain_low_water;
+             if (std::isfinite(v) && v > 0 && v < c.store.retain_high_water) return "";
+             return "must be in (0, store.retain_high_water = " +
+                    std::to_string(c.store.retain_high_water) + ")";
+           }),
+    FS_KEY("store.retain_learning_share", store.retain_learning_share,
+           "share of store.quota_bytes kept for the learning loop's validation and replay frames",
+           [](const Config& c) { return ZeroToOne(c.store.retain_learning_share); }),
+    FS_KEY("store.retain_max_age_hours", store.retain_max_age_hours,
+           "labelled frames older than this are evicted unless retained; 0: no age limit",
+           [](const Config& c) { return IntRange(c.store.retain_max_age_hours, 0, 1000000); }),
+    FS_KEY(
+        "store.reserve_bytes", store.reserve_bytes,
+        "disk held back in store.dir/reserve so a full disk can still record and evict; 0: none",
+        [](const Config& c) { return IntRange(c.store.reserve_bytes, 0, std::int64_t{1} << 40); }),
     FS_KEY("store.jpeg_quality", store.jpeg_quality,
            "quality of frames that arrive unencoded (MJPEG is stored as it came)",
            [](const Config& c) { return IntRange(c.store.jpeg_quality, 1, 100); }),
@@ -318,10 +387,11 @@ const Key kKeys[] = {
            }),
     FS_KEY("learning.max_regression", learning.max_regression,
            "AP@50 a candidate may lose against the active model and still be promoted",
-           [](const Config& c) -> std::string {
-             double v = c.learning.max_regression;
-             return v >= 0 && v <= 1 ? "" : "must be in [0, 1]";
-           }),
+           [](const Config& c) { return ZeroToOne(c.learning.max_regression); }),
+    FS_KEY("learning.keep_models", learning.keep_models,
+           "model versions besides the active one that keep their directories (rollback "
+           "targets); older directories are removed",
+           [](const Config& c) { return IntRange(c.learning.keep_models, 1, 10000); }),
     FS_KEY("learning.steps", learning.steps, "trainer steps per retrain (the paper: 100)",
            [](const Config& c) { return IntRange(c.learning.steps, 1, 1000000); }),
     FS_KEY("learning.batch", learning.batch, "frames per trainer step",

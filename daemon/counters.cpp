@@ -1,8 +1,18 @@
 #include "counters.h"
 
+#include <chrono>
 #include <cstdio>
 
 namespace framescope::daemon {
+
+double Counters::OldestPendingAgeS() const {
+  const std::int64_t at = oldest_pending_at_ms.load(std::memory_order_relaxed);
+  if (at == 0) return 0;
+  const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                               std::chrono::system_clock::now().time_since_epoch())
+                               .count();
+  return now > at ? 1e-3 * static_cast<double>(now - at) : 0.0;
+}
 
 std::string Counters::Format() const {
   std::string out;
@@ -39,6 +49,15 @@ nlohmann::json Counters::ToJson() const {
       {"frames_lost_to_pause", get(frames_lost_to_pause)},
       {"spool_bytes", get(spool_bytes)},
       {"selection_paused_ms", get(selection_paused_ms)},
+      {"selection_paused", selection_paused.load(std::memory_order_relaxed)},
+      {"disk_full", disk_full.load(std::memory_order_relaxed)},
+      {"reserve_held", reserve_held.load(std::memory_order_relaxed)},
+      {"frames_evicted", get(frames_evicted)},
+      {"evicted_bytes", get(evicted_bytes)},
+      {"frames_retained", get(frames_retained)},
+      {"retained_bytes", get(retained_bytes)},
+      {"frames_pending", get(frames_pending)},
+      {"oldest_pending_age_s", OldestPendingAgeS()},
       {"capture_to_score_ms_mean",
        scored
            ? 1e-6 * static_cast<double>(get(capture_to_score_ns_sum)) / static_cast<double>(scored)

@@ -25,6 +25,19 @@ struct Counters {
   std::atomic<std::uint64_t> spool_bytes{0};
   std::atomic<std::uint64_t> selection_paused_ms{0};
   std::atomic<bool> selection_paused{false};
+  std::atomic<bool> disk_full{false};     // spool thread: the pause is the disk's, not the quota's
+  std::atomic<bool> reserve_held{false};  // spool thread: store.reserve_bytes held back
+  // Spool thread, release; the uplink's acquire (Service) pairs with it: the
+  // reconcile's requeues are committed before the uplink claims anything.
+  std::atomic<bool> store_reconciled{false};
+  // Spool thread: retention (retention.h) and the store's own counts,
+  // refreshed about every second whether or not the uplink runs.
+  std::atomic<std::uint64_t> frames_evicted{0};
+  std::atomic<std::uint64_t> evicted_bytes{0};
+  std::atomic<std::uint64_t> frames_retained{0};
+  std::atomic<std::uint64_t> retained_bytes{0};
+  std::atomic<std::uint64_t> frames_pending{0};           // pending or uploading: not yet labelled
+  std::atomic<std::int64_t> oldest_pending_at_ms{0};      // captured_at; 0: none
   std::atomic<std::uint64_t> capture_to_score_ns_sum{0};  // valuation thread
   std::atomic<std::uint64_t> capture_to_score_ns_max{0};
   std::atomic<std::uint64_t> score_to_durable_ns_sum{0};  // spool thread
@@ -36,6 +49,9 @@ struct Counters {
   std::atomic<std::uint64_t> objects_detected{0};        // valuation: boxes it found in them
   std::atomic<std::uint64_t> detector_model_version{0};  // valuation: the version it ran last
 
+  // Seconds since the oldest frame still waiting for labels was captured
+  // (wall clock); 0 when none waits.
+  double OldestPendingAgeS() const;
   // One line per counter, "name value", for logs.
   std::string Format() const;
   // The same counters as a JSON object (framescopectl stats --json).

@@ -18,6 +18,7 @@
 #include "framescope/learning/validation.h"
 #include "log.h"
 #include "message_ids.h"
+#include "model_pruning.h"
 
 namespace framescope::daemon {
 namespace {
@@ -428,12 +429,17 @@ Status Learner::MaybeStartRetrain(bool asked) {
     SetState(state);
     return Status::Ok();
   }
+  auto marked = registry_->MarkedPhases();
+  if (!marked.ok()) return marked.status();
+  std::set<std::int64_t> marked_numbers;
+  for (const auto& m : *marked) marked_numbers.insert(m.number);
   std::vector<Phase> phases;
   std::int64_t previous = 0;
   for (std::size_t k = 0; k < cuts.size(); ++k) {
     auto labeled = registry_->Labeled(previous, cuts[k]);
     if (!labeled.ok()) return labeled.status();
-    phases.push_back({static_cast<int>(k + 1), std::move(labeled).value()});
+    const int number = static_cast<int>(k + 1);
+    phases.push_back({number, std::move(labeled).value(), marked_numbers.count(number) > 0});
     previous = cuts[k];
   }
   const int phase = static_cast<int>(cuts.size() + 1);
@@ -538,6 +544,31 @@ Status Learner::SpawnTrainer() {
 }
 
 Status Learner::FinishRetrain(int exit_code) {
+  Status s = ValidateAndRecord(exit_code);
+  PruneModels();
+  return s;
+}
+
+// Bounded disk: the active version and the newest learning.keep_models
+// others keep their directories (model_pruning.h). A failure is logged,
+// not fatal: the directories stay until the next retrain tries again.
+void Learner::PruneModels() {
+  auto pruned = PruneModelDirs(*registry_, options_.store_dir, options_.learning.keep_models);
+  if (!pruned.ok()) {
+    Log(kWarning, "learning: %s", pruned.status().message().c_str());
+    return;
+  }
+  if (pruned->versions.empty()) return;
+  std::string list;
+  for (std::int64_t v : pruned->versions) list += (list.empty() ? "v" : ", v") + std::to_string(v);
+  Log(kInfo,
+      "learning: removed the directories of model versions %s (%llu bytes; "
+      "learning.keep_models = %lld)",
+      list.c_str(), static_cast<unsigned long long>(pruned->bytes),
+      static_cast<long long>(options_.learning.keep_models));
+}
+
+Status Learner::ValidateAndRecord(int exit_code) {
   trainer_.reset();
   const Job job = *job_;
   const std::string phase = std::to_string(job.phase);
@@ -708,6 +739,10 @@ void Learner::ServeRollback() {
                            [&](const store::ModelRecord& r) { return r.version == version; });
     if (it == list->end()) {
       result = NotFound("no model version " + std::to_string(version));
+    } else if (ModelDirGone(options_.store_dir, *it)) {
+      result = NotFound("model version " + std::to_string(version) + "'s directory " + it->dir +
+                        " was removed (learning.keep_models = " +
+                        std::to_string(options_.learning.keep_models) + " keeps only the newest)");
     } else {
       // Loaded before the registry changes: a damaged version never becomes active.
       auto model = LoadModel(*it);

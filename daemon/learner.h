@@ -112,7 +112,9 @@ class Learner {
   void ServeRollback();
   Status MaybeStartRetrain(bool asked);
   Status SpawnTrainer();
-  Status FinishRetrain(int exit_code);
+  Status FinishRetrain(int exit_code);  // ValidateAndRecord, then PruneModels
+  Status ValidateAndRecord(int exit_code);
+  void PruneModels();
   Result<std::shared_ptr<const DetectorModel>> LoadModel(const store::ModelRecord& record) const;
   Status ImportInitialHead();
   // Whether the daemon's backbone model can produce `output` (the map a

@@ -12,6 +12,7 @@ namespace {
 
 bool IsGauge(const std::string& name) {
   return name == "spool_bytes" || name == "frames_pending" || name == "detector_model_version" ||
+         name == "frames_retained" || name == "retained_bytes" || name == "oldest_pending_age_s" ||
          name.ends_with("_mean") || name.ends_with("_max");
 }
 

@@ -1,7 +1,5 @@
 #include "pipeline.h"
 
-#include <sys/statvfs.h>
-
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
@@ -29,8 +27,9 @@ void StoreMax(std::atomic<std::uint64_t>& a, std::uint64_t v) {
   }
 }
 
-// Free space below which a full disk still counts as full.
-constexpr std::uint64_t kResumeFreeBytes = 16u << 20;
+// Free space selection wants beyond the refused frame before it resumes
+// on a disk that was full: the row, the WAL's growth, the next frames.
+constexpr std::int64_t kResumeMarginBytes = 1 << 20;
 constexpr auto kWaitSlice = std::chrono::milliseconds(100);
 
 }  // namespace
@@ -52,9 +51,10 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
   auto reference = valuation::LoadReference(config.valuation.mmd, "", backbone->dim(), saved);
   if (!reference.ok()) return reference.status();
   auto scorer = valuation::TemporalScorer::Create(config.valuation, backbone->dim(),
-                                                  std::move(reference).value());
+                                                  std::move(reference).value(),
+                                                  config.selection.block_frames);
   if (!scorer.ok()) return scorer.status();
-  auto selector = valuation::MakeSelector(config.selection);
+  auto selector = valuation::MakeSelector(config.selection, backbone->dim());
   if (!selector.ok()) return selector.status();
   auto n1 = ipc::Notifier::Create();
   auto n2 = ipc::Notifier::Create();
@@ -67,6 +67,9 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
                    std::move(scorer).value(), std::move(selector).value(), std::move(store).value(),
                    std::move(n1).value(), std::move(n2).value(), std::move(n3).value()));
   p->reference_saved_ = !saved.empty() || !config.valuation.mmd.profile.empty();
+  if (!p->reference_saved_ && p->scorer_.reference().rolling())
+    p->first_rows_.reserve(static_cast<std::size_t>(config.valuation.mmd.reservoir) *
+                           p->backbone_.dim());
   return p;
 }
 
@@ -100,7 +103,8 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
       to_valuation_notify_(std::move(to_valuation_notify)),
       to_spool_(ipc::RingCapacityFor(16)),
       to_spool_notify_(std::move(to_spool_notify)),
-      spool_returns_(ipc::RingCapacityFor(selector_->max_held() + 16 + 2)) {
+      spool_returns_(ipc::RingCapacityFor(selector_->max_held() + 16 + 2)),
+      retention_({config.store, config.learning}, config.store.dir) {
   scratch_.bgr.create(source_->frame_size(), CV_8UC3);
   camera_description_ = source_->description();
   // JPEG buffers: one per frame the selector may hold, one per spool slot,
@@ -159,7 +163,8 @@ void Pipeline::SetTestHang(const std::string& thread, std::chrono::milliseconds 
 }
 
 Status Pipeline::SwapSelection(const config::SelectionConfig& selection) {
-  auto next = valuation::MakeSelector(selection);
+  // The backbone's width is fixed at Create: read from this thread safely.
+  auto next = valuation::MakeSelector(selection, backbone_.dim());
   if (!next.ok()) return next.status();
   if ((*next)->max_held() + 1 > held_capacity_)
     return InvalidArgument("the new policy may hold " + std::to_string((*next)->max_held()) +
@@ -410,14 +415,29 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
                                   feature64_, scores_));
   for (const auto& score : scores_) FS_RETURN_IF_ERROR(Deliver(score));
 
-  if (!reference_saved_ && scorer_.reference().ready()) {
+  if (!reference_saved_ && scorer_.reference().rolling()) CollectFirstRows();
+  const bool rows_ready =
+      scorer_.reference().rolling()
+          ? first_rows_.capacity() > 0 && first_rows_.size() == first_rows_.capacity()
+          : scorer_.reference().ready() && !scorer_.reference().reservoir_rows().empty();
+  if (!reference_saved_ && rows_ready) {
     // Once: the spool thread owns the store and saves it.
-    reference_rows_ = scorer_.reference().reservoir_rows();
+    reference_rows_ =
+        scorer_.reference().rolling() ? first_rows_ : scorer_.reference().reservoir_rows();
     reference_saved_ = true;
     // release: publishes reference_rows_ to the spool thread's acquire exchange.
     reference_ready_.store(true, std::memory_order_release);
   }
   return Status::Ok();
+}
+
+void Pipeline::CollectFirstRows() {
+  if (first_rows_.size() + feature64_.size() > first_rows_.capacity()) return;
+  double sq = 0;
+  for (double v : feature64_) sq += v * v;
+  const double norm = std::sqrt(sq);
+  if (!std::isfinite(norm) || norm < 1e-12) return;             // a degenerate frame
+  for (double v : feature64_) first_rows_.push_back(v / norm);  // within the reservation
 }
 
 // The head reads the map the backbone just made: one forward pass serves
@@ -498,11 +518,15 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
     decisions_.clear();
     selector_->Flush(decisions_);  // the old policy decides what it holds
     for (const auto& d : decisions_) FS_RETURN_IF_ERROR(Decide(d, nullptr, 0));
-    selector_.reset(next);  // only the valuation thread takes it: never null here
+    selector_.reset(next);   // only the valuation thread takes it: never null here
+    scorer_.RestartBlock();  // kappa's blocks are the new selector's
   }
   if (select_next_.load(std::memory_order_relaxed) && !score.degenerate) {
     // The operator's "select now": this frame goes to the spool; the
-    // selector never sees it (its protocol wants a decision per offer).
+    // selector never sees it (its protocol wants a decision per offer). The
+    // scorer counted it, so kappa's blocks run one frame ahead of the
+    // selector's until the next swap: each later selector block has one
+    // frame valued with the next block's kappa (docs/valuation-notes.md).
     select_next_.store(false, std::memory_order_relaxed);
     Status forced = Decide({score.seq, true}, &score, slot);
     pool_.Release(slot);
@@ -516,6 +540,7 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
                          !score.degenerate && !paused};
   c.objects = slot_detections_[slot].objects;
   c.object_changes = slot_detections_[slot].changes;
+  c.feature = score.kernel_feature;
   decisions_.clear();
   selector_->Offer(c, decisions_);
   bool decided = false;
@@ -610,36 +635,91 @@ Status Pipeline::SendToSpool(std::uint32_t buffer, const store::FrameRecord& rec
 
 // ------------------------------------------------------------------ spool
 
-bool Pipeline::ResumeAllowed() {
-  if (static_cast<std::int64_t>(store_->spool_bytes()) + (1 << 20) > store_->quota_bytes())
+bool Pipeline::ResumeAllowed(std::uint64_t next_bytes) {
+  // Room for a frame like the one that did not fit: retention empties the
+  // spool only to its low-water mark, so a fixed margin could exceed it.
+  if (static_cast<std::int64_t>(store_->spool_bytes() + next_bytes) > store_->quota_bytes())
     return false;
-  struct statvfs st;
-  if (::statvfs(store_->dir().c_str(), &st) != 0) return false;
-  return static_cast<std::uint64_t>(st.f_bavail) * st.f_frsize >= kResumeFreeBytes;
+  // A store opened on a full disk reconciles first (store.h).
+  if (!store_->reconciled()) {
+    if (!store_->FinishReconcile().ok()) return false;
+    for (const std::string& note : store_->reconcile_report().notes)
+      Log(kNotice, "store: %s", note.c_str());
+    // Release: pairs with the uplink's acquire (Counters::store_reconciled).
+    counters_.store_reconciled.store(true, std::memory_order_release);
+  }
+  // The disk: the reserve first (selection must never eat the space the
+  // database needs on a full disk), then room for the frame.
+  if (store_->reserve_bytes() > 0 && !store_->HoldReserve()) return false;
+  counters_.reserve_held.store(store_->reserve_held(), std::memory_order_relaxed);
+  return store_->FreeBytes() >= static_cast<std::int64_t>(next_bytes) + kResumeMarginBytes;
 }
 
 void Pipeline::SpoolLoop() {
   counters_.spool_bytes.store(store_->spool_bytes(), std::memory_order_relaxed);
   Clock::time_point paused_since{};
   std::uint64_t lost_in_episode = 0;
-  auto pause = [&](const Status& why) {
-    if (!counters_.selection_paused.exchange(true, std::memory_order_relaxed)) {
-      paused_since = Clock::now();
-      lost_in_episode = 0;
-      LogEvent(kWarning, kMsgSpoolQuotaReached, {},  // once per episode
-               "selection paused: %s", why.message().c_str());
+  std::uint64_t refused_bytes = 0;  // the frame that found the spool full
+  counters_.reserve_held.store(store_->reserve_held(), std::memory_order_relaxed);
+  // Once per episode. A full disk gives the reserve to the database at
+  // once: retention's marks and evictions, the uplink's labels and the
+  // counts must still be written (docs/store-schema.md, "A full disk").
+  auto pause = [&](const Status& why, bool disk) {
+    if (counters_.selection_paused.exchange(true, std::memory_order_relaxed)) return;
+    paused_since = Clock::now();
+    lost_in_episode = 0;
+    counters_.disk_full.store(disk, std::memory_order_relaxed);
+    if (!disk) {
+      LogEvent(kWarning, kMsgSpoolQuotaReached, {}, "selection paused: %s", why.message().c_str());
+      return;
     }
+    // The store may have released it already, to record the frame whose
+    // row met the full disk (Store::AddSelected); the gauge, refreshed from
+    // the file every second, still says it was held. A start without room
+    // for it released nothing.
+    const bool released =
+        store_->ReleaseReserve() || counters_.reserve_held.load(std::memory_order_relaxed);
+    counters_.reserve_held.store(false, std::memory_order_relaxed);
+    LogEvent(kWarning, kMsgDiskFull,
+             {{"FRAMESCOPE_FREE_BYTES", std::to_string(store_->FreeBytes())}},
+             "selection paused: the disk under store.dir is full: %s%s", why.message().c_str(),
+             released ? "; released the store.reserve_bytes reserve so the database can still "
+                        "record and evict"
+                      : "");
+    // Retention now, with the reserve's room: it may free what it can.
+    retention_.Tick(*store_, counters_, /*quota_reached=*/true);
   };
+  // Release: pairs with the uplink's acquire (Counters::store_reconciled).
+  counters_.store_reconciled.store(store_->reconciled(), std::memory_order_release);
+  // A start on a full disk (the store opened unreconciled, or reconciled
+  // with the reserve's room), or one with no room for the reserve:
+  // selection waits until the store is reconciled and the reserve held.
+  if (!store_->reconciled()) {
+    pause(Unavailable("the store could not reconcile at start (" +
+                      (store_->reconcile_report().notes.empty()
+                           ? std::string("disk full")
+                           : store_->reconcile_report().notes.back()) +
+                      ")"),
+          /*disk=*/true);
+  } else if (store_->reserve_bytes() > 0 && !store_->reserve_held()) {
+    pause(
+        Unavailable("no room for store.reserve_bytes = " + std::to_string(store_->reserve_bytes()) +
+                    " (" + std::to_string(store_->FreeBytes()) + " bytes free)"),
+        /*disk=*/true);
+  }
   while (true) {
     Beat(kSpool);
+    retention_.Tick(*store_, counters_, /*quota_reached=*/false);
     if (reference_ready_.exchange(false, std::memory_order_acquire)) {
       Status s = store_->SaveReference(backbone_.dim(), reference_rows_);
       if (!s.ok()) Log(kWarning, "could not save the FL-MMD reference: %s", s.message().c_str());
     }
     if (counters_.selection_paused.load(std::memory_order_relaxed)) {
       const auto now = Clock::now();
-      if (ResumeAllowed()) {
+      if (ResumeAllowed(refused_bytes)) {
         counters_.selection_paused.store(false, std::memory_order_relaxed);
+        counters_.disk_full.store(false, std::memory_order_relaxed);
+        refused_bytes = 0;
         auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now - paused_since).count();
         counters_.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms),
                                                 std::memory_order_relaxed);
@@ -664,7 +744,17 @@ void Pipeline::SpoolLoop() {
     }
     {
       std::span<const std::uint8_t> bytes(jpegs_[item->buffer].data(), item->bytes);
-      auto id = store_->AddSelected(item->record, bytes);
+      // Paused for the disk: not even tried, since the free space is the
+      // released reserve's, the database's (ResumeAllowed ends this).
+      const bool disk_full = counters_.disk_full.load(std::memory_order_relaxed);
+      auto id = disk_full ? Result<std::int64_t>(Unavailable("the disk under store.dir is full"))
+                          : store_->AddSelected(item->record, bytes);
+      if (!disk_full && !id.ok() && id.status().code() == Code::kUnavailable) {
+        // Retention may make room now (it also runs whenever the spool is
+        // past its high-water mark, so this is rare): one more try.
+        retention_.Tick(*store_, counters_, /*quota_reached=*/true);
+        id = store_->AddSelected(item->record, bytes);
+      }
       if (id.ok()) {
         counters_.frames_selected.fetch_add(1, std::memory_order_relaxed);
         counters_.spool_bytes.store(store_->spool_bytes(), std::memory_order_relaxed);
@@ -685,8 +775,18 @@ void Pipeline::SpoolLoop() {
                  static_cast<unsigned long long>(item->record.seq), item->record.value,
                  item->bytes);
         if (on_stored_) on_stored_();
+        // Its row met the full disk and went into the reserve's room.
+        if (store_->last_refusal() == store::Refusal::kDiskFull)
+          pause(Unavailable("recording seq " + std::to_string(item->record.seq) +
+                            " met a full disk; it was recorded in the room of the reserve"),
+                /*disk=*/true);
       } else if (id.status().code() == Code::kUnavailable) {
-        pause(id.status());
+        refused_bytes = std::max<std::uint64_t>(refused_bytes, item->bytes);
+        pause(retention_.shortfall().empty()
+                  ? id.status()
+                  : Status(id.status().code(),
+                           id.status().message() + "; retention: " + retention_.shortfall()),
+              disk_full || store_->last_refusal() == store::Refusal::kDiskFull);
         ++lost_in_episode;
         counters_.frames_lost_to_pause.fetch_add(1, std::memory_order_relaxed);
       } else {

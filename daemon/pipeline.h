@@ -9,8 +9,10 @@
 //                    the selector holds (block-topk) keeps its JPEG, not its
 //                    slot; a selected frame's JPEG goes on
 //   -> SpscRing of spool items ->
-//   spool thread     Store::AddSelected (durable before it counts); disk or
-//                    quota full pauses selection until space returns
+//   spool thread     Store::AddSelected (durable before it counts);
+//                    Retention evicts labelled frames past the high-water
+//                    mark; disk or quota full pauses selection until space
+//                    returns
 //
 // Every queue and buffer is sized at Create from the config and never grows.
 // Thread-safety: Create, Start, RequestStop, Finished, Join and counters()
@@ -40,6 +42,7 @@
 #include "framescope/valuation/backbone.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
+#include "retention.h"
 
 namespace framescope::daemon {
 
@@ -87,6 +90,11 @@ class Pipeline {
   // decides the frames it holds. Fails (and changes nothing) when the new
   // policy may hold more frames than the buffers sized at start allow.
   Status SwapSelection(const config::SelectionConfig& selection);
+  // A reload's store.quota_bytes and store.retain_*, and whether a learner
+  // runs (retention.h); the spool thread applies them before its next frame.
+  void SetStorePolicy(const config::StoreConfig& store, bool learning_runs) {
+    retention_.SetStorePolicy(store, learning_runs);
+  }
   // Operator pause: frames are still scored, none is selected.
   void SetPaused(bool paused) { operator_paused_.store(paused, std::memory_order_relaxed); }
   bool paused() const { return operator_paused_.load(std::memory_order_relaxed); }
@@ -138,6 +146,8 @@ class Pipeline {
   Status ValueFrame(ipc::SlotIndex slot);
   // Runs the head (when due) on the frame in `slot`; records what it saw.
   void Detect(ipc::SlotIndex slot, const DetectorModel* model);
+  // A rolling reference: adds this frame's unit feature to first_rows_.
+  void CollectFirstRows();
   Status Deliver(const valuation::FrameScore& score);
   Status Decide(const valuation::Decision& d, const valuation::FrameScore* score,
                 ipc::SlotIndex slot);
@@ -147,7 +157,7 @@ class Pipeline {
   Status SendToSpool(std::uint32_t buffer, const store::FrameRecord& record,
                      std::int64_t captured_ns);
   store::FrameRecord RecordOf(const valuation::FrameScore& s, const hal::Frame& frame) const;
-  bool ResumeAllowed();
+  bool ResumeAllowed(std::uint64_t next_bytes);
 
   config::Config config_;
   std::unique_ptr<hal::Source> source_;
@@ -187,8 +197,13 @@ class Pipeline {
   std::uint64_t jpeg_bytes_estimate_ = 0;
   bool reference_saved_ = false;
   std::vector<double> reference_rows_;  // handed to the spool thread once
+  // A rolling FL-MMD reference saves nothing of its own: the first
+  // `reservoir` unit features are collected here (reserved up front) and
+  // saved once, for `framescopectl profile build`.
+  std::vector<double> first_rows_;
   std::atomic<bool> reference_ready_{false};
-  std::function<void()> on_stored_;                           // spool thread
+  Retention retention_;              // spool thread, but for SetStorePolicy (its own lock)
+  std::function<void()> on_stored_;  // spool thread
   const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;  // read by the valuation thread
   std::uint64_t uplink_extra_seen_ = 0;
 

@@ -56,7 +56,9 @@ const char* UplinkState(int state) {
 }
 
 bool LiveKey(const std::string& path) {
-  return path.rfind("selection.", 0) == 0 || path.rfind("oracle.", 0) == 0 || path == "log.level";
+  return path.rfind("selection.", 0) == 0 || path.rfind("oracle.", 0) == 0 || path == "log.level" ||
+         path == "store.quota_bytes" || path == "store.reserve_bytes" ||
+         path.rfind("store.retain_", 0) == 0;
 }
 
 }  // namespace
@@ -119,6 +121,8 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
     if (!learner.ok()) return learner.status();
     s->learner_ = std::move(learner).value();
   }
+  // Retention keeps frames for learning only when a learner runs.
+  s->pipeline_->SetStorePolicy(config.store, s->learner_ != nullptr);
   const std::string& policy = config.selection.policy;
   if ((policy == "event" || policy == "density") &&
       (!s->learner_ || s->learner_->StatusJson()["active_version"].is_null()))
@@ -163,6 +167,9 @@ Status Service::StartUplink(const config::Config& config) {
     u.batch_max_delay_ms = o.batch_max_delay_ms;
     u.backoff_max_ms = o.backoff_max_ms;
     u.stats = &uplink_stats_;
+    u.store_ready = [c = &pipeline_->counters()] {
+      return c->store_reconciled.load(std::memory_order_acquire);  // Counters::store_reconciled
+    };
     u.log = [](int priority, const oracle::UplinkEvent& e, std::string_view m) {
       const auto p = static_cast<Priority>(priority);
       const int len = static_cast<int>(m.size());
@@ -335,9 +342,10 @@ void Service::Reload() {
     const auto changes = config::Diff(config_, *next);
     config::Config applied = config_;
     std::vector<std::string> live, restart;
-    bool selection = false, oracle = false;
+    bool selection = false, oracle = false, store_limits = false;
     for (const auto& ch : changes) {
       (LiveKey(ch.path) ? live : restart).push_back(ch.path);
+      store_limits |= ch.path.rfind("store.", 0) == 0 && LiveKey(ch.path);
       selection |= ch.path.rfind("selection.", 0) == 0;
       oracle |= ch.path.rfind("oracle.", 0) == 0;
     }
@@ -381,6 +389,15 @@ void Service::Reload() {
         std::lock_guard lock(uplink_mu_);
         if (uplink_) uplink_->Start();
       }
+    }
+    if (store_limits) {
+      applied.store.quota_bytes = next->store.quota_bytes;
+      applied.store.retain_high_water = next->store.retain_high_water;
+      applied.store.retain_low_water = next->store.retain_low_water;
+      applied.store.retain_learning_share = next->store.retain_learning_share;
+      applied.store.retain_max_age_hours = next->store.retain_max_age_hours;
+      applied.store.reserve_bytes = next->store.reserve_bytes;
+      pipeline_->SetStorePolicy(applied.store, learner_ != nullptr);
     }
     if (next->log.level != applied.log.level) {
       Priority p = kInfo;
@@ -472,15 +489,17 @@ std::string Service::StatusLine() const {
   {
     std::lock_guard lock(uplink_mu_);
     if (uplink_)
-      uplink = std::string("uplink ") +
-               UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) + ", " +
-               std::to_string(Get(uplink_stats_.frames_pending)) + " pending";
+      uplink =
+          std::string("uplink ") + UplinkState(uplink_stats_.state.load(std::memory_order_relaxed));
   }
+  // The store's count: right whether or not the uplink runs.
+  uplink += ", " + std::to_string(Get(c.frames_pending)) + " pending";
   std::snprintf(line, sizeof line,
                 "%s %.1f fps, scored %llu, selected %llu (%.1f%%), spool %s, %s, %s",
                 pipeline_->paused()                                   ? "paused,"
                 : !c.camera_available.load(std::memory_order_relaxed) ? "camera lost, reopening;"
                 : Get(c.frames_captured) == 0                         ? "starting,"
+                : c.disk_full.load(std::memory_order_relaxed)         ? "disk full,"
                 : c.selection_paused.load(std::memory_order_relaxed)  ? "spool full,"
                                                                       : "capturing",
                 fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
@@ -500,8 +519,7 @@ Json Service::StatsJson() const {
                  {"frames_rejected", Get(u.frames_rejected)},
                  {"labels", Get(u.labels)},
                  {"uplink_bytes_up", Get(u.bytes_up)},
-                 {"uplink_bytes_down", Get(u.bytes_down)},
-                 {"frames_pending", Get(u.frames_pending)}};
+                 {"uplink_bytes_down", Get(u.bytes_down)}};
   return j;
 }
 
@@ -525,9 +543,19 @@ Json Service::StatusJson() const {
                     {"paused_by_operator", pipeline_->paused()},
                     {"paused_spool_full",
                      pipeline_->counters().selection_paused.load(std::memory_order_relaxed)}};
+  const Counters& pc = pipeline_->counters();
   j["spool"] = {{"dir", c.store.dir},
-                {"bytes", Get(pipeline_->counters().spool_bytes)},
-                {"quota_bytes", c.store.quota_bytes}};
+                {"bytes", Get(pc.spool_bytes)},
+                {"quota_bytes", c.store.quota_bytes},
+                {"frames_pending", Get(pc.frames_pending)},
+                {"oldest_pending_age_s", pc.OldestPendingAgeS()},
+                {"frames_retained", Get(pc.frames_retained)},
+                {"retained_bytes", Get(pc.retained_bytes)},
+                {"frames_evicted", Get(pc.frames_evicted)},
+                {"evicted_bytes", Get(pc.evicted_bytes)},
+                {"disk_full", pc.disk_full.load(std::memory_order_relaxed)},
+                {"reserve_bytes", c.store.reserve_bytes},
+                {"reserve_held", pc.reserve_held.load(std::memory_order_relaxed)}};
   {
     std::lock_guard lock(uplink_mu_);
     j["uplink"] = {

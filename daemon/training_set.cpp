@@ -44,8 +44,14 @@ TrainingSet BuildTrainingSet(const std::vector<Phase>& phases, const config::Lea
   std::vector<std::vector<const store::LabeledFrame*>> trainable(phases.size());
   for (std::size_t k = 0; k < phases.size(); ++k) {
     const auto& frames = phases[k].frames;
-    const auto held = learning::EvenlySpaced(frames.size(), config.validation_share);
-    std::unordered_set<std::size_t> held_set(held.begin(), held.end());
+    std::unordered_set<std::size_t> held_set;
+    if (phases[k].marked) {
+      for (std::size_t i = 0; i < frames.size(); ++i)
+        if (frames[i].keep == store::Keep::kValidation) held_set.insert(i);
+    } else {
+      const auto held = learning::EvenlySpaced(frames.size(), config.validation_share);
+      held_set.insert(held.begin(), held.end());
+    }
     for (std::size_t i = 0; i < frames.size(); ++i) {
       if (!held_set.count(i)) {
         trainable[k].push_back(&frames[i]);

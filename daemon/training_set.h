@@ -2,7 +2,8 @@
 // 6), from the labelled frames of every phase so far:
 //   validation  every phase's evenly spaced validation_share, held out for
 //               good (the same frames each time: EvenlySpaced is a pure
-//               function of the phase's frame count)
+//               function of the phase's frame count, and once retention has
+//               marked a phase, its marks say which)
 //   new         the rest of the new phase (at most
 //               max_train_frames * (1 - replay_share), evenly thinned)
 //   replay      ReplayTotal(new, replay_share) frames from phases i < p,
@@ -25,6 +26,9 @@ namespace framescope::daemon {
 struct Phase {
   int number = 0;                           // 1-based
   std::vector<store::LabeledFrame> frames;  // oldest first
+  // Retention marked the phase (retention.h): its held-out frames are the
+  // ones marked kValidation, whatever has been evicted since.
+  bool marked = false;
 };
 
 struct TrainingSet {

@@ -3,6 +3,7 @@
 #include <httplib.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <condition_variable>
@@ -255,6 +256,10 @@ class Server::Impl {
   std::vector<std::thread> workers;
   std::unique_ptr<httplib::SSLServer> http;
   int port = 0;
+  // Stop before Run listened: httplib 0.11's stop() does nothing until its
+  // listen loop runs, so Run checks this first and Stop waits for the loop.
+  std::atomic<bool> stop_requested{false};
+  std::atomic<bool> run_returned{false};
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -350,11 +355,19 @@ const std::string& Server::model_version() const {
 }
 
 Status Server::Run() {
-  if (!impl_->http->listen_after_bind()) return Unavailable("the server stopped listening");
+  // Seq_cst with Stop's: either Run sees the request, or Stop sees the
+  // loop running (or Run returned) and stops it.
+  const bool ok = impl_->stop_requested.load() || impl_->http->listen_after_bind();
+  impl_->run_returned.store(true);
+  if (!ok) return Unavailable("the server stopped listening");
   return Status::Ok();
 }
 
 void Server::Stop() {
+  impl_->stop_requested.store(true);
+  // Bounded: Run may never be called at all.
+  for (int i = 0; i < 10000 && !impl_->http->is_running() && !impl_->run_returned.load(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   impl_->http->stop();
 }
 

@@ -18,6 +18,9 @@ using std::chrono::milliseconds;
 
 constexpr int kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6;
 constexpr milliseconds kIdlePoll{1000};  // re-count pending even without a Wake
+// A full store is retried at this pace: room comes from retention (each
+// spool pass) or the operator, not from the oracle, so no back-off.
+constexpr milliseconds kStoreRetry{5000};
 
 std::int64_t WallMs() {
   return std::chrono::duration_cast<milliseconds>(
@@ -145,6 +148,34 @@ void Uplink::WaitFor(milliseconds d) {
   woken_ = false;
 }
 
+bool Uplink::WaitForStore(const Status& why) {
+  // The reserve is for this: the database records on a full disk.
+  const bool released = queue_->ReleaseReserve();
+  if (!store_full_)
+    Log(kWarning, "uplink: " + why.message() + " (the store cannot record; " +
+                      (released ? "released the store.reserve_bytes reserve; " : "") +
+                      "frames stay in the store, retrying every " +
+                      std::to_string(kStoreRetry.count() / 1000) + " s)");
+  if (released) return true;  // try again at once, with the reserve's room
+  store_full_ = true;
+  const auto until = Clock::now() + kStoreRetry;
+  for (;;) {
+    beat_ns_.store(Clock::now().time_since_epoch().count(), std::memory_order_relaxed);
+    {
+      std::lock_guard lock(mu_);
+      if (stop_) return false;
+    }
+    const auto now = Clock::now();
+    if (now >= until) return true;
+    WaitFor(std::chrono::duration_cast<milliseconds>(until - now) + milliseconds(1));
+  }
+}
+
+void Uplink::StoreRecords() {
+  if (store_full_) Log(kNotice, "uplink: the store records again");
+  store_full_ = false;
+}
+
 milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
   const int shift = std::min(failures_in_row_, 20);
   const std::int64_t cap =
@@ -178,6 +209,10 @@ void Uplink::Loop() {
       draining = draining_;
       flush = flush_;
       deadline = drain_deadline_;
+    }
+    if (options_.store_ready && !options_.store_ready()) {
+      WaitFor(kIdlePoll);
+      continue;
     }
     const auto now = Clock::now();
     auto pending = queue_->CountPending();
@@ -230,6 +265,13 @@ void Uplink::Loop() {
     if (one_by_one_ > 0) limit = 1;
     bool transient = false;
     Status s = UploadBatch(limit, transient);
+    if (s.code() == Code::kUnavailable) {
+      // The store is full (issue: a full disk must not stop the daemon):
+      // nothing was claimed, or the batch stays claimed and the next start
+      // requeues it. Retention or the operator makes room; try again.
+      WaitForStore(s);
+      continue;
+    }
     if (!s.ok()) {
       Log(kErr, "uplink: " + s.message());
       std::lock_guard lock(error_mu_);
@@ -262,7 +304,8 @@ void Uplink::Loop() {
 
 Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   auto claimed = queue_->Claim(max_frames);
-  if (!claimed.ok()) return claimed.status();
+  if (!claimed.ok()) return claimed.status();  // kUnavailable: nothing claimed
+  StoreRecords();
   std::vector<store::PendingFrame>& frames = *claimed;
   if (frames.empty()) return Status::Ok();
   std::vector<store::FrameOutcome> outcomes(frames.size());
@@ -319,8 +362,17 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
       ++labels;
     }
   }
+  // The labels are in hand: on a full disk, keep them (one batch, bounded)
+  // and record them once there is room, rather than asking again. If the
+  // daemon stops first, the frames stay 'uploading' and the next start
+  // requeues them (docs/store-schema.md, "Start-up reconciliation").
   auto finished = queue_->Finish(rec, outcomes);
+  while (!finished.ok() && finished.status().code() == Code::kUnavailable) {
+    if (!WaitForStore(finished.status())) return finished.status();
+    finished = queue_->Finish(rec, outcomes);
+  }
   if (!finished.ok()) return finished.status();
+  StoreRecords();
 
   stats_->bytes_up.fetch_add(static_cast<std::uint64_t>(rec.bytes_up), std::memory_order_relaxed);
   std::int64_t first_time_jpegs = 0;

@@ -425,7 +425,8 @@ Result<Method> ParseMethod(const std::string& text) {
   m.family = head.substr(0, colon);
   if (colon != std::string::npos) m.variant = head.substr(colon + 1);
   static const std::set<std::string> kBaselines = {"random", "periodic", "event", "density"};
-  static const std::set<std::string> kVariants = {"paper", "value", "tntk-only", "mmd-only"};
+  static const std::set<std::string> kVariants = {"paper",    "value", "tntk-only",
+                                                  "mmd-only", "v1",    "logdet"};
   if (kBaselines.count(m.family)) {
     const bool detector = m.family == "event" || m.family == "density";
     if (slash != std::string::npos ||
@@ -441,10 +442,11 @@ Result<Method> ParseMethod(const std::string& text) {
                            "': unknown (known: random, periodic, event, density, event:oracle, "
                            "density:oracle, "
                            "framescope:paper, framescope:value, framescope:tntk-only, "
-                           "framescope:mmd-only)");
+                           "framescope:mmd-only, framescope:v1, framescope:logdet)");
   if (!kVariants.count(m.variant))
-    return InvalidArgument("method '" + text +
-                           "': framescope needs a variant: paper, value, tntk-only or mmd-only");
+    return InvalidArgument(
+        "method '" + text +
+        "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1 or logdet");
   static const std::set<std::string> kKeys = {"kappa",  "mu",    "window", "stride",
                                               "lambda", "theta", "eps",    "beta"};
   std::size_t at = slash;
@@ -475,6 +477,21 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
   auto& v = config.valuation;
   if (variant == "value") v.dynamics = "value";
   if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only") v.dynamics = "paper";
+  if (variant == "logdet") {
+    // paper's value, the picks by the greedy log-determinant (selector.h).
+    v.dynamics = "paper";
+    config.selection.diversity = "logdet";
+  }
+  if (variant == "v1") {
+    // Release 1's valuation, to compare against (docs/valuation-notes.md):
+    // raw features, kappa per frame, the first frames as the FL-MMD
+    // reference, no temporal suppression.
+    v.dynamics = "paper";
+    v.features = "raw";
+    v.kappa_update = "frame";
+    v.mmd.reference = "first";
+    config.selection.min_gap_frames = 0;
+  }
   if (variant == "tntk-only") v.mu = 0;
   if (variant == "mmd-only") v.kappa = 0.0;
   for (const auto& [key, text] : overrides) {

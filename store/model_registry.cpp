@@ -4,6 +4,7 @@
 
 #include "framescope/store/store.h"
 #include "sqlite.h"
+#include "store_impl.h"
 
 namespace framescope::store {
 namespace {
@@ -202,13 +203,17 @@ Result<std::int64_t> ModelRegistry::LastLabelingUpload() {
                        "models: last labelling upload");
 }
 
+Result<std::vector<PhaseRecord>> ModelRegistry::MarkedPhases() {
+  return ReadMarkedPhases(impl_->db.get());
+}
+
 Result<std::vector<LabeledFrame>> ModelRegistry::Labeled(std::int64_t after_upload_id,
                                                          std::int64_t up_to_upload_id) {
   auto st = Stmt::Prepare(impl_->db.get(),
                           "SELECT f.id, f.jpeg_path, coalesce(f.value, 0), f.upload_id, l.class, "
-                          "l.score, l.x1, l.y1, l.x2, l.y2 FROM frames f LEFT JOIN labels l ON "
-                          "l.frame_id = f.id WHERE f.state = 'labeled' AND f.upload_id > ? AND "
-                          "f.upload_id <= ? ORDER BY f.id, l.id");
+                          "l.score, l.x1, l.y1, l.x2, l.y2, f.keep FROM frames f LEFT JOIN labels "
+                          "l ON l.frame_id = f.id WHERE f.state = 'labeled' AND f.evicting IS NULL "
+                          "AND f.upload_id > ? AND f.upload_id <= ? ORDER BY f.id, l.id");
   if (!st.ok()) return st.status();
   st->Bind(1, after_upload_id).Bind(2, up_to_upload_id);
   std::vector<LabeledFrame> out;
@@ -223,6 +228,8 @@ Result<std::vector<LabeledFrame>> ModelRegistry::Labeled(std::int64_t after_uplo
       f.jpeg_path = impl_->dir + "/" + st->Text(1);
       f.value = st->Real(2);
       f.upload_id = st->Int(3);
+      if (!st->IsNull(10))
+        f.keep = st->Text(10) == "validation" ? Keep::kValidation : Keep::kReplay;
       out.push_back(std::move(f));
     }
     if (!st->IsNull(4)) {  // a frame without objects has one row of NULLs

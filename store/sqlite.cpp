@@ -1,5 +1,7 @@
 #include "sqlite.h"
 
+#include <cerrno>
+
 namespace framescope::store {
 
 Status SqliteError(sqlite3* db, int rc, const std::string& what) {
@@ -7,8 +9,12 @@ Status SqliteError(sqlite3* db, int rc, const std::string& what) {
   int primary = rc & 0xff;
   if (primary == SQLITE_NOTADB || primary == SQLITE_CORRUPT) return Corrupt(msg);
   if (primary == SQLITE_FULL) return Unavailable(msg);
-  if (primary == SQLITE_CANTOPEN || primary == SQLITE_PERM || primary == SQLITE_READONLY)
-    return IoError(msg);
+  // An I/O error from a full disk (the WAL index cannot be made, say) is a
+  // full disk too: try again later, after the reserve or the operator.
+  if (db && (primary == SQLITE_IOERR || primary == SQLITE_CANTOPEN)) {
+    const int err = sqlite3_system_errno(db);
+    if (err == ENOSPC || err == EDQUOT) return Unavailable(msg + " (no space left on device)");
+  }
   return IoError(msg);
 }
 

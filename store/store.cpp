@@ -12,8 +12,10 @@
 #include <map>
 #include <optional>
 
+#include "disk_reserve.h"
 #include "framescope/base/durable_file.h"
 #include "sqlite.h"
+#include "store_impl.h"
 
 namespace framescope::store {
 namespace {
@@ -101,6 +103,20 @@ CREATE TABLE models (
 CREATE UNIQUE INDEX models_one_active ON models (state) WHERE state = 'active';
 CREATE INDEX frames_by_upload ON frames (upload_id) WHERE state = 'labeled';
 )sql",
+    // 4: the spool lifecycle (issue 18): what retention keeps, evictions in
+    // progress, and the phases it has marked.
+    R"sql(
+ALTER TABLE frames ADD COLUMN keep TEXT CHECK (keep IN ('validation', 'replay'));
+ALTER TABLE frames ADD COLUMN evicting INTEGER;
+CREATE INDEX frames_evicting ON frames (id) WHERE evicting IS NOT NULL;
+CREATE TABLE phases (
+  number          INTEGER PRIMARY KEY,
+  after_upload_id INTEGER NOT NULL,
+  last_upload_id  INTEGER NOT NULL,
+  marked_at       INTEGER NOT NULL,
+  replay_cap      INTEGER
+);
+)sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
 
@@ -146,20 +162,86 @@ Status ReadReferenceRow(sqlite3* db, std::size_t& dim, std::vector<double>& rows
 
 }  // namespace
 
-class Store::Impl {
- public:
-  std::string dir, spool_name;
-  UniqueFd spool_fd;
-  DbHandle db;
-  std::optional<Stmt> insert;
-};
-
 Store::Store(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Store::~Store() = default;
 
 Result<std::unique_ptr<Store>> Store::Open(const config::StoreConfig& config) {
+  // A full disk: migrating and reconciling write. The reserve is there for
+  // this (docs/store-schema.md, "A full disk"); once released, try again.
+  bool released = false;
+  auto store = OpenOnce(config);
+  if (!store.ok() && store.status().code() == Code::kUnavailable &&
+      (released = DiskReserve(config.dir).Release()))
+    store = OpenOnce(config);
+  if (!store.ok()) return store.status();
+  Store& s = **store;
+  s.reserve_bytes_ = config.reserve_bytes;
+  Status r = s.Reconcile();
+  if (r.code() == Code::kUnavailable && !released && (released = s.ReleaseReserve())) {
+    s.report_ = {};
+    r = s.Reconcile();
+  }
+  if (r.code() == Code::kUnavailable) {
+    // Still full: the store opens unreconciled, so the daemon runs and says
+    // so; FinishReconcile tries again once there is room. Until then no
+    // frame is added, and the count below stands in for the spool's.
+    s.report_ = {};
+    s.report_.notes.push_back("the disk is full: reconciling waits for space (" + r.message() +
+                              ")");
+    FS_RETURN_IF_ERROR(s.CountSpoolRows());
+    return store;
+  }
+  FS_RETURN_IF_ERROR(r);
+  s.reconciled_ = true;
+  if (released)
+    s.report_.notes.push_back("the disk was full: released the " +
+                              std::to_string(config.reserve_bytes) +
+                              "-byte reserve (store.reserve_bytes) to reconcile");
+  s.HoldReserve();
+  return store;
+}
+
+Status Store::FinishReconcile() {
+  if (reconciled_) return Status::Ok();
+  report_ = {};
+  FS_RETURN_IF_ERROR(Reconcile());
+  reconciled_ = true;
+  return Status::Ok();
+}
+
+Status Store::CountSpoolRows() {
+  auto st = Stmt::Prepare(impl_->db.get(),
+                          "SELECT coalesce(sum(jpeg_bytes), 0) FROM frames WHERE evicting IS NULL");
+  if (!st.ok()) return st.status();
+  auto row = st->Step("counting the spool");
+  if (!row.ok()) return row.status();
+  spool_bytes_ = static_cast<std::uint64_t>(st->Int(0));
+  return Status::Ok();
+}
+
+bool Store::HoldReserve() {
+  auto held = impl_->reserve.Hold(reserve_bytes_);
+  // An error (not ENOSPC) leaves the reserve as it was: the store works
+  // without one, only a full disk finds it missing.
+  return held.ok() ? *held : reserve_held();
+}
+
+bool Store::ReleaseReserve() {
+  return impl_->reserve.Release();
+}
+
+bool Store::reserve_held() const {
+  return impl_->reserve.held();
+}
+
+std::int64_t Store::FreeBytes() const {
+  return impl_->reserve.FreeBytes();
+}
+
+Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config) {
   auto impl = std::make_unique<Impl>();
   impl->dir = config.dir;
+  impl->reserve = DiskReserve(config.dir);
   const std::string key = "store.dir = \"" + config.dir + "\"";
   auto top = OpenDir(config.dir);
   if (!top.ok()) return top.status().WithContext(key);
@@ -179,8 +261,16 @@ Result<std::unique_ptr<Store>> Store::Open(const config::StoreConfig& config) {
   if (rc != SQLITE_OK) return SqliteError(raw, rc, key + ": cannot open '" + db_path + "'");
   sqlite3* db = impl->db.get();
   sqlite3_busy_timeout(db, 5000);
-  // WAL + synchronous = FULL: a committed row survives power loss.
-  Status s = Exec(db, "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL;", "'" + db_path + "'");
+  // WAL + synchronous = FULL: a committed row survives power loss. The WAL
+  // and its index persist across a clean stop, at most journal_size_limit
+  // long: a restart on a full disk then finds them allocated instead of
+  // having to create them (docs/store-schema.md, "A full disk").
+  int persist_wal = 1;
+  sqlite3_file_control(db, "main", SQLITE_FCNTL_PERSIST_WAL, &persist_wal);
+  Status s = Exec(db,
+                  "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL; "
+                  "PRAGMA journal_size_limit = 4194304;",
+                  "'" + db_path + "'");
   if (s.code() == Code::kCorrupt)
     return Corrupt(key + ": '" + db_path + "' is not a SQLite database (" + s.message() + ")");
   FS_RETURN_IF_ERROR(s);
@@ -216,13 +306,15 @@ Result<std::unique_ptr<Store>> Store::Open(const config::StoreConfig& config) {
   std::unique_ptr<Store> store(new Store(std::move(impl)));
   store->dir_ = config.dir;
   store->quota_bytes_ = config.quota_bytes;
-  FS_RETURN_IF_ERROR(store->Reconcile());
   return store;
 }
 
 Status Store::Reconcile() {
   Impl& m = *impl_;
   sqlite3* db = m.db.get();
+  // First, so that neither the files nor the rows of a half-done eviction
+  // are taken for a crash of another kind below.
+  FS_RETURN_IF_ERROR(FinishEvictions());
   // The spool as it is on disk.
   std::map<std::string, bool> files;  // name -> matched by a row
   {
@@ -322,9 +414,23 @@ Status Store::Reconcile() {
 
 Result<std::int64_t> Store::AddSelected(const FrameRecord& r, std::span<const std::uint8_t> jpeg) {
   Impl& m = *impl_;
-  if (static_cast<std::int64_t>(spool_bytes_ + jpeg.size()) > quota_bytes_)
+  last_refusal_ = Refusal::kNone;
+  if (!reconciled_) {
+    last_refusal_ = Refusal::kDiskFull;
+    return Unavailable("the store is not reconciled yet: the disk under store.dir is full");
+  }
+  // Selected JPEGs never use the reserve's room: once it went to the
+  // database (here, or the uplink's), frames wait until it is held again.
+  if (reserve_bytes_ > 0 && !m.reserve.held()) {
+    last_refusal_ = Refusal::kDiskFull;
+    return Unavailable("the disk reserve (store.reserve_bytes = " + std::to_string(reserve_bytes_) +
+                       ") is not held: the disk under store.dir is full");
+  }
+  if (static_cast<std::int64_t>(spool_bytes_ + jpeg.size()) > quota_bytes_) {
+    last_refusal_ = Refusal::kQuota;
     return Unavailable("store.quota_bytes = " + std::to_string(quota_bytes_) +
                        " reached (spool holds " + std::to_string(spool_bytes_) + " bytes)");
+  }
   char base[96];
   std::snprintf(base, sizeof base, "%" PRId64 "-%" PRIu64 "-%" PRIu64, r.captured_at_ms, r.segment,
                 r.seq);
@@ -333,23 +439,36 @@ Result<std::int64_t> Store::AddSelected(const FrameRecord& r, std::span<const st
   // restarted) gets a suffix.
   for (int k = 1; ::faccessat(m.spool_fd.get(), name.c_str(), F_OK, 0) == 0; ++k)
     name = std::string(base) + "-" + std::to_string(k) + ".jpg";
-  FS_RETURN_IF_ERROR(WriteFileDurably(m.spool_fd.get(), m.spool_name, name, jpeg));
-  Stmt& ins = *m.insert;
-  ins.Bind(1, static_cast<std::int64_t>(r.segment))
-      .Bind(2, static_cast<std::int64_t>(r.seq))
-      .Bind(3, r.captured_at_ms)
-      .Bind(4, r.value)
-      .Bind(5, r.tntk)
-      .Bind(6, r.mmd)
-      .Bind(7, r.dynamics)
-      .Bind(8, r.w_s)
-      .Bind(9, std::string(kSpoolDir) + "/" + name)
-      .Bind(10, static_cast<std::int64_t>(jpeg.size()))
-      .BindNull(11);
-  if (Status s = ins.Run("recording " + name); !s.ok()) {
-    // The file is durable but unrecorded: the next start adopts it. Keep it.
-    return s;
+  if (Status w = WriteFileDurably(m.spool_fd.get(), m.spool_name, name, jpeg); !w.ok()) {
+    if (w.code() == Code::kUnavailable) last_refusal_ = Refusal::kDiskFull;
+    return w;
   }
+  auto record = [&] {
+    Stmt& ins = *m.insert;
+    ins.Bind(1, static_cast<std::int64_t>(r.segment))
+        .Bind(2, static_cast<std::int64_t>(r.seq))
+        .Bind(3, r.captured_at_ms)
+        .Bind(4, r.value)
+        .Bind(5, r.tntk)
+        .Bind(6, r.mmd)
+        .Bind(7, r.dynamics)
+        .Bind(8, r.w_s)
+        .Bind(9, std::string(kSpoolDir) + "/" + name)
+        .Bind(10, static_cast<std::int64_t>(jpeg.size()))
+        .BindNull(11);
+    return ins.Run("recording " + name);
+  };
+  Status s = record();
+  if (s.code() == Code::kUnavailable) {
+    // The JPEG fitted, its row did not: the disk is full. The reserve is
+    // there for the database (docs/store-schema.md, "A full disk"), so the
+    // frame is recorded in its room; last_refusal() tells the caller to
+    // pause selection.
+    last_refusal_ = Refusal::kDiskFull;
+    if (m.reserve.Release()) s = record();
+  }
+  // Still not recorded: the file is durable, and the next start adopts it.
+  if (!s.ok()) return s;
   spool_bytes_ += jpeg.size();
   return static_cast<std::int64_t>(sqlite3_last_insert_rowid(m.db.get()));
 }

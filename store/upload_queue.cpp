@@ -2,6 +2,7 @@
 
 #include <optional>
 
+#include "disk_reserve.h"
 #include "framescope/store/store.h"
 #include "sqlite.h"
 
@@ -14,6 +15,10 @@ class UploadQueue::Impl {
   std::optional<Stmt> count_pending, select_pending, claim, insert_upload, set_state, delete_labels,
       insert_label;
 };
+
+bool UploadQueue::ReleaseReserve() {
+  return DiskReserve(impl_->dir).Release();
+}
 
 UploadQueue::UploadQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 UploadQueue::~UploadQueue() = default;

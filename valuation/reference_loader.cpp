@@ -7,6 +7,9 @@ namespace framescope::valuation {
 Result<MmdReference> LoadReference(const config::MmdConfig& config, const std::string& profile_path,
                                    std::size_t dim, const std::vector<double>& saved_rows) {
   const std::string path = !profile_path.empty() ? profile_path : config.profile;
+  // A rolling reference refills from the stream; saved rows are a "first"
+  // reservoir's and stay unused.
+  if (path.empty() && config.reference == "rolling") return MmdReference::Rolling(config, dim);
   if (path.empty() && saved_rows.empty()) return MmdReference::Reservoir(config, dim);
   std::vector<double> rows = saved_rows;
   std::string what = "the saved reservoir";

@@ -2,6 +2,7 @@
 // the on-vehicle detector saw (Candidate::objects, object_changes).
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "framescope/valuation/selector.h"
@@ -12,20 +13,55 @@ namespace {
 // Blocks of N frames; a bounded min-heap keeps the best ceil(rate * N); at
 // the block's end they are selected, best first, as far as the budget allows.
 // With N = the phase length this is the paper's procedure exactly.
+//
+// Temporal suppression (min_gap_frames, ranked by value only; the gap g is
+// at most N / k - 1, what the block's count leaves room for): the heap
+// keeps a pool of the best min(N, k (2g + 1)) instead, enough for k
+// picks that are more than g frames apart whatever the values; at the
+// block's end the picks are taken greedily, best first, skipping a frame
+// within g of one already taken, and topped up with the best skipped frames
+// if the block has fewer such frames (a short block). The pool and the
+// greedy pass depend only on the block's (value, seq) pairs, not on the
+// order they arrived in. Cost per block: O(pool log pool + pool k).
+//
+// diversity = "logdet" (ranked by value only): the pool is the same, with
+// g at least 1, and the greedy pass takes, each time, the candidate that
+// adds most to  w * sum(z) + log det(S)  over the picks, where z is the
+// value's robust z-score in the pool ((v - median) / (1.4826 MAD)), S the
+// Gram matrix of the kernel features and w logdet_value_weight: the greedy
+// MAP of a DPP with kernel diag(q) S diag(q), q = exp(w z / 2) (Chen, Zhang
+// and Zhou, NeurIPS 2018). The log-determinant gain of a candidate is the
+// log of its residual after projecting out the picks' features, kept up to
+// date by one incremental Cholesky row per pick. Cost per block:
+// O(pool log pool + k pool (d + k)) for features of width d.
 class BlockTopK final : public Selector {
  public:
   // What a block's frames are ranked by.
   enum class Rank { kValue, kObjects, kObjectChanges, kRandom };
 
-  BlockTopK(const config::SelectionConfig& c, Rank rank)
+  BlockTopK(const config::SelectionConfig& c, Rank rank, std::size_t kernel_dim)
       : rank_(rank),
         rng_(static_cast<std::uint64_t>(c.seed)),
         rate_(c.rate),
         block_(static_cast<std::size_t>(c.block_frames)),
         k_(static_cast<std::size_t>(
             std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
+        logdet_(rank == Rank::kValue && c.diversity == "logdet"),
+        dim_(logdet_ ? kernel_dim : 0),
+        value_weight_(c.logdet_value_weight),
+        gap_(rank == Rank::kValue ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
+        pool_(PoolSize(block_, k_, gap_, logdet_)),
         budget_(c) {
-    heap_.reserve(k_);
+    heap_.reserve(pool_);
+    chosen_.reserve(pool_);
+    if (logdet_) {
+      features_.assign(pool_ * dim_, 0.0);
+      factors_.assign(pool_ * k_, 0.0);
+      residual_.assign(pool_, 0.0);
+      z_.assign(pool_, 0.0);
+      scratch_.assign(pool_, 0.0);
+      blocked_.reserve(pool_);
+    }
   }
 
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
@@ -34,15 +70,18 @@ class BlockTopK final : public Selector {
     const Candidate ranked = Ranked(c);
     if (!c.eligible || k_ == 0) {
       out.push_back({c.seq, false});
-    } else if (heap_.size() < k_) {
-      heap_.push_back(ranked);
-      std::push_heap(heap_.begin(), heap_.end(), Better);
-    } else if (Better(ranked, heap_.front())) {
-      // Better than the worst kept frame: that one is out, for good.
-      std::pop_heap(heap_.begin(), heap_.end(), Better);
-      out.push_back({heap_.back().seq, false});
-      heap_.back() = ranked;
-      std::push_heap(heap_.begin(), heap_.end(), Better);
+    } else if (heap_.size() < pool_) {
+      heap_.push_back({ranked, static_cast<std::uint32_t>(heap_.size())});
+      KeepFeature(heap_.back().row, c.feature);
+      std::push_heap(heap_.begin(), heap_.end(), BetterHeld);
+    } else if (Better(ranked, heap_.front().c)) {
+      // Better than the worst kept frame: that one is out, for good; the
+      // newcomer takes its feature row.
+      std::pop_heap(heap_.begin(), heap_.end(), BetterHeld);
+      out.push_back({heap_.back().c.seq, false});
+      heap_.back().c = ranked;
+      KeepFeature(heap_.back().row, c.feature);
+      std::push_heap(heap_.begin(), heap_.end(), BetterHeld);
     } else {
       out.push_back({c.seq, false});
     }
@@ -50,19 +89,35 @@ class BlockTopK final : public Selector {
   }
 
   void Flush(std::vector<Decision>& out) override { EndBlock(out); }
-  std::size_t max_held() const override { return k_; }
+  std::size_t max_held() const override { return pool_; }
   Budget& budget() override { return budget_; }
 
  private:
+  // A kept candidate and its row in features_ (logdet).
+  struct Held {
+    Candidate c;  // its feature span cleared: the row holds the feature
+    std::uint32_t row = 0;
+  };
+
   // The candidate with `value` replaced by what this policy ranks by (the
   // selection itself never reads the value after ranking). The random key
   // is drawn for every offered frame: same stream and seed, same picks.
   Candidate Ranked(const Candidate& c) {
     Candidate r = c;
+    r.feature = {};
     if (rank_ == Rank::kObjects) r.value = c.objects;
     if (rank_ == Rank::kObjectChanges) r.value = c.object_changes;
     if (rank_ == Rank::kRandom) r.value = uniform_(rng_);
     return r;
+  }
+
+  void KeepFeature(std::uint32_t row, std::span<const double> f) {
+    if (!logdet_) return;
+    double* to = features_.data() + static_cast<std::size_t>(row) * dim_;
+    if (f.size() == dim_)
+      std::copy(f.begin(), f.end(), to);
+    else
+      std::fill(to, to + dim_, 0.0);  // adds no diversity (selector.h)
   }
 
   // Used as the heap's "less": the heap's front (its largest element) is then
@@ -72,16 +127,23 @@ class BlockTopK final : public Selector {
     if (a.value != b.value) return a.value > b.value;
     return a.seq < b.seq;
   }
+  static bool BetterHeld(const Held& a, const Held& b) { return Better(a.c, b.c); }
 
   void EndBlock(std::vector<Decision>& out) {
     // A short last block selects its own share, not a full block's.
     std::size_t take = std::min(
         heap_.size(),
         static_cast<std::size_t>(std::ceil(rate_ * static_cast<double>(in_block_) - 1e-9)));
-    std::sort_heap(heap_.begin(), heap_.end(), Better);  // best first
+    std::sort_heap(heap_.begin(), heap_.end(), BetterHeld);  // best first
+    chosen_.assign(heap_.size(), 0);
+    std::size_t picked = logdet_ ? PickByLogDet(take) : PickByValue(take);
+    // Too few frames apart (a short block), or too few that add diversity:
+    // the best of the rest.
+    for (std::size_t i = 0; i < heap_.size() && picked < take; ++i)
+      if (!chosen_[i]) chosen_[i] = 1, ++picked;
     for (std::size_t i = 0; i < heap_.size(); ++i) {
-      const Candidate& c = heap_[i];
-      bool selected = i < take && budget_.Allows(last_time_, c.jpeg_bytes);
+      const Candidate& c = heap_[i].c;
+      bool selected = chosen_[i] && budget_.Allows(last_time_, c.jpeg_bytes);
       if (selected) budget_.Charge(c.jpeg_bytes);
       out.push_back({c.seq, selected});
     }
@@ -89,14 +151,126 @@ class BlockTopK final : public Selector {
     in_block_ = 0;
   }
 
+  // Best first, more than gap_ frames from every pick (no gap: the best take).
+  std::size_t PickByValue(std::size_t take) {
+    std::size_t picked = 0;
+    for (std::size_t i = 0; i < heap_.size() && picked < take; ++i) {
+      bool near = false;
+      for (std::size_t j = 0; j < i && !near; ++j)
+        near = chosen_[j] && Distance(heap_[i].c.seq, heap_[j].c.seq) <= gap_;
+      if (!near) chosen_[i] = 1, ++picked;
+    }
+    return picked;
+  }
+
+  // The greedy log-determinant pass (see the class comment). heap_ is
+  // sorted best first, so ties in the gain go to the better value, then the
+  // earlier frame: the pass depends on the pool's contents only.
+  std::size_t PickByLogDet(std::size_t take) {
+    const std::size_t n = heap_.size();
+    if (n == 0) return 0;
+    // The values' robust z-scores: median and MAD of the pool.
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = heap_[i].c.value;
+    const double median = Middle(n);
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = std::abs(heap_[i].c.value - median);
+    double scale = 1.4826 * Middle(n);
+    if (!(scale > 0)) {  // most values equal: their spread, or none
+      double sq = 0;
+      for (std::size_t i = 0; i < n; ++i) sq += std::pow(heap_[i].c.value - median, 2);
+      scale = sq > 0 ? std::sqrt(sq / static_cast<double>(n)) : 1.0;
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+      z_[i] = (heap_[i].c.value - median) / scale;
+      const double* f = Feature(i);
+      double sq = 0;
+      for (std::size_t d = 0; d < dim_; ++d) sq += f[d] * f[d];
+      residual_[i] = sq;  // S_ii: nothing picked yet
+    }
+    blocked_.assign(n, 0);
+    std::size_t picked = 0;
+    while (picked < take) {
+      std::size_t best = n;
+      double best_gain = -std::numeric_limits<double>::infinity();
+      for (std::size_t i = 0; i < n; ++i) {
+        // A residual this small is a feature the picks already span.
+        if (chosen_[i] || blocked_[i] || !(residual_[i] > kMinResidual)) continue;
+        const double gain = value_weight_ * z_[i] + std::log(residual_[i]);
+        if (gain > best_gain) best_gain = gain, best = i;
+      }
+      if (best == n) break;
+      chosen_[best] = 1;
+      // One Cholesky row: every other candidate's residual loses its part
+      // along the new pick (Gram-Schmidt in S's inner product).
+      const double* fb = Feature(best);
+      const double norm = std::sqrt(residual_[best]);
+      for (std::size_t i = 0; i < n; ++i) {
+        if (chosen_[i] || blocked_[i]) continue;
+        const double* fi = Feature(i);
+        double dot = 0;
+        for (std::size_t d = 0; d < dim_; ++d) dot += fb[d] * fi[d];
+        for (std::size_t t = 0; t < picked; ++t)
+          dot -= factors_[best * k_ + t] * factors_[i * k_ + t];
+        const double e = dot / norm;
+        factors_[i * k_ + picked] = e;
+        residual_[i] -= e * e;
+      }
+      if (gap_ > 0)
+        for (std::size_t i = 0; i < n; ++i)
+          if (!chosen_[i] && Distance(heap_[i].c.seq, heap_[best].c.seq) <= gap_) blocked_[i] = 1;
+      ++picked;
+    }
+    return picked;
+  }
+
+  // The middle element of scratch_[0, n) (the upper one of an even count).
+  double Middle(std::size_t n) {
+    auto mid = scratch_.begin() + static_cast<std::ptrdiff_t>(n / 2);
+    std::nth_element(scratch_.begin(), mid, scratch_.begin() + static_cast<std::ptrdiff_t>(n));
+    return *mid;
+  }
+
+  const double* Feature(std::size_t i) const {
+    return features_.data() + static_cast<std::size_t>(heap_[i].row) * dim_;
+  }
+
+  static std::uint64_t Distance(std::uint64_t a, std::uint64_t b) { return a > b ? a - b : b - a; }
+
+  // The gap a block's count leaves room for: k picks spaced N / k apart are
+  // N / k - 1 frames apart, so a high rate gets a smaller gap (at 50%, every
+  // other frame) instead of picks crowding the top-up.
+  static std::uint64_t EffectiveGap(std::int64_t gap, std::size_t block, std::size_t k) {
+    if (gap <= 0 || k == 0) return 0;
+    const std::size_t room = block / k;
+    return std::min<std::uint64_t>(static_cast<std::uint64_t>(gap), room > 1 ? room - 1 : 0);
+  }
+
+  // Candidates held: k, or enough for k picks gap apart; logdet always has
+  // a choice beyond the top k (a gap of at least 1's pool).
+  static std::size_t PoolSize(std::size_t block, std::size_t k, std::uint64_t gap, bool logdet) {
+    const std::uint64_t g = logdet ? std::max<std::uint64_t>(gap, 1) : gap;
+    return g == 0 ? k : std::min<std::size_t>(block, k * (2 * g + 1));
+  }
+
+  static constexpr double kMinResidual = 1e-9;
+
   Rank rank_;
   std::mt19937_64 rng_;
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double rate_;
   std::size_t block_, k_;
+  bool logdet_;          // diversity = "logdet" (ranked by value only)
+  std::size_t dim_;      // kernel feature width; 0 without logdet
+  double value_weight_;  // logdet_value_weight
+  std::uint64_t gap_;    // min_gap_frames, 0 for the baselines
+  std::size_t pool_;     // candidates held: see PoolSize
   std::size_t in_block_ = 0;
   std::chrono::nanoseconds last_time_{0};
-  std::vector<Candidate> heap_;
+  std::vector<Held> heap_;
+  std::vector<char> chosen_;  // per heap_ entry at the block's end; capacity pool_
+  // logdet only, all fixed at creation: pool_ x dim_ features (by Held::row),
+  // pool_ x k_ Cholesky factors, and per heap_ entry at the block's end.
+  std::vector<double> features_, factors_, residual_, z_, scratch_;
+  std::vector<char> blocked_;  // within gap_ of a pick
   Budget budget_;
 };
 
@@ -202,16 +376,23 @@ class Periodic final : public Selector {
 
 }  // namespace
 
-Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c) {
+Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c,
+                                               std::size_t kernel_dim) {
   if (!(c.rate > 0 && c.rate <= 1)) return InvalidArgument("selection.rate: must be in (0, 1]");
+  if (c.diversity != "gap" && c.diversity != "logdet")
+    return InvalidArgument("selection.diversity = \"" + c.diversity + "\": unknown");
+  if (c.policy == "block-topk" && c.diversity == "logdet" && kernel_dim == 0)
+    return InvalidArgument(
+        "selection.diversity = \"logdet\": the selector was given no kernel features");
+  using Rank = BlockTopK::Rank;
   if (c.policy == "block-topk")
-    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kValue));
+    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kValue, kernel_dim));
   if (c.policy == "density")
-    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjects));
+    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjects, kernel_dim));
   if (c.policy == "block-random")
-    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kRandom));
+    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kRandom, kernel_dim));
   if (c.policy == "event")
-    return std::unique_ptr<Selector>(new BlockTopK(c, BlockTopK::Rank::kObjectChanges));
+    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjectChanges, kernel_dim));
   if (c.policy == "threshold") return std::unique_ptr<Selector>(new Threshold(c));
   if (c.policy == "random") return std::unique_ptr<Selector>(new RandomPolicy(c));
   if (c.policy == "periodic") return std::unique_ptr<Selector>(new Periodic(c));

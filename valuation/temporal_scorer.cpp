@@ -17,7 +17,11 @@ std::size_t PendingCapacity(std::size_t w) {
 }  // namespace
 
 Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& config,
-                                              std::size_t dim, MmdReference reference) {
+                                              std::size_t dim, MmdReference reference,
+                                              std::int64_t kappa_block_frames) {
+  if (kappa_block_frames < 1)
+    return InvalidArgument(
+        "valuation: the kappa block must be >= 1 frame (selection.block_frames)");
   if (dim == 0) return InvalidArgument("valuation: feature width must be > 0");
   if (config.window < 3 || config.window % 2 == 0)
     return InvalidArgument("valuation.window = " + std::to_string(config.window) +
@@ -36,13 +40,58 @@ Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& con
   s.window_k_.assign(s.w_ * s.w_, 0.0);
   s.chol_scratch_.assign(2 * s.w_ * s.w_, 0.0);
   s.unit_.assign(dim, 0.0);
+  s.kernel_.assign(dim, 0.0);
+  s.mean_.assign(dim, 0.0);
+  s.var_.assign(dim, 0.0);
+  s.kappa_block_frames_ = kappa_block_frames;
+  s.standardise_ = config.features == "standardised";
+  s.kappa_per_block_ = config.kappa_update == "block";
+  s.block_kappa_ = config.eps;  // the first block: TNTK alone
   s.pending_.resize(PendingCapacity(s.w_));
+  s.pending_kernel_.assign(s.pending_.size() * dim, 0.0);
+  s.emitted_kernel_.assign((s.pending_.size() + 1) * dim, 0.0);
   if (reference.ready() && reference.mmd()->dim() != dim)
     return InvalidArgument("valuation.mmd.profile: reference features have width " +
                            std::to_string(reference.mmd()->dim()) + ", the backbone gives " +
                            std::to_string(dim));
   s.reference_ = std::move(reference);
   return s;
+}
+
+void TemporalScorer::KernelFeature() {
+  if (!standardise_) {
+    std::copy(unit_.begin(), unit_.end(), kernel_.begin());
+    return;
+  }
+  // z = (u - mean) / sd with the statistics of the frames before this one; a
+  // dimension whose variance is below 1e-3 of the average is damped instead
+  // of amplified. The first frame has no statistics: z = u.
+  double mean_var = 0;
+  for (double v : var_) mean_var += v;
+  mean_var /= static_cast<double>(dim_);
+  const double floor = 1e-3 * mean_var + 1e-30;
+  double sq = 0;
+  for (std::size_t k = 0; k < dim_; ++k) {
+    kernel_[k] = standardised_ == 0 ? unit_[k] : (unit_[k] - mean_[k]) / std::sqrt(var_[k] + floor);
+    sq += kernel_[k] * kernel_[k];
+  }
+  const double norm = std::sqrt(sq);
+  if (norm > 1e-12 && std::isfinite(norm)) {
+    for (double& z : kernel_) z /= norm;
+  } else {
+    std::copy(unit_.begin(), unit_.end(), kernel_.begin());  // the frame is the mean
+  }
+  // EWMA mean and variance, alpha = 1 / n up to standardise_frames (the
+  // exact mean and population variance of the frames so far), then fixed.
+  const double alpha =
+      1.0 / static_cast<double>(std::min<std::uint64_t>(
+                standardised_ + 1, static_cast<std::uint64_t>(config_.standardise_frames)));
+  for (std::size_t k = 0; k < dim_; ++k) {
+    const double delta = unit_[k] - mean_[k];
+    mean_[k] += alpha * delta;
+    var_[k] = (1 - alpha) * (var_[k] + alpha * delta * delta);
+  }
+  ++standardised_;
 }
 
 TemporalScorer::Pending* TemporalScorer::FindPending(std::int64_t pos) {
@@ -53,8 +102,10 @@ TemporalScorer::Pending* TemporalScorer::FindPending(std::int64_t pos) {
   return nullptr;
 }
 
-void TemporalScorer::AddPending(const Pending& p) {
-  pending_[(pending_head_ + pending_count_) % pending_.size()] = p;
+void TemporalScorer::AddPending(const Pending& p, const double* kernel) {
+  const std::size_t slot = (pending_head_ + pending_count_) % pending_.size();
+  pending_[slot] = p;
+  if (kernel) std::copy(kernel, kernel + dim_, pending_kernel_.begin() + slot * dim_);
   ++pending_count_;
 }
 
@@ -66,7 +117,12 @@ double TemporalScorer::WindowTrace(std::int64_t first, std::size_t n) {
       window_k_[a * n + b] = gram_[ra * w_ + rb] + config_.beta;
     }
   }
-  return TraceOfInverse(window_k_.data(), n, n, config_.eps, chol_scratch_.data());
+  // eps relative to the kernel's scale, its mean diagonal (1 + beta for unit
+  // features), so that beta does not change how much the ridge decides.
+  double diag = 0;
+  for (std::size_t a = 0; a < n; ++a) diag += window_k_[a * n + a];
+  const double eps = config_.eps * std::max(diag / static_cast<double>(n), 1e-12);
+  return TraceOfInverse(window_k_.data(), n, n, eps, chol_scratch_.data());
 }
 
 void TemporalScorer::ApplyWindow(std::int64_t first, std::size_t n, std::int64_t centre,
@@ -76,7 +132,7 @@ void TemporalScorer::ApplyWindow(std::int64_t first, std::size_t n, std::int64_t
     // Cannot happen for finite unit features and eps > 0; if it does, treat
     // the window as fully redundant (the largest T possible) and count it.
     ++counters_.cholesky_failures;
-    t = static_cast<double>(n) / config_.eps;
+    t = static_cast<double>(n) / (config_.eps * (1 + config_.beta));
   }
   ++counters_.windows_closed;
   for (std::size_t a = 0; a < n; ++a) {
@@ -116,6 +172,10 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
   f.mmd_ready = p.mmd_ready;
   if (config_.kappa) {
     f.kappa = *config_.kappa;
+    f.mmd_in_value = p.mmd_ready;
+  } else if (kappa_per_block_) {
+    f.kappa = block_kappa_;
+    f.mmd_in_value = block_mmd_ && p.mmd_ready;
   } else {
     // kappa = mean(MMD) / mean(TNTK), as DAVINZ scales, with running means.
     const double a = config_.kappa_ewma_alpha;
@@ -128,9 +188,37 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
     // Before any FL-MMD exists the TNTK term alone ranks frames; scale it to
     // about 1 so the value does not jump by orders of magnitude later.
     f.kappa = have_ewma_mmd_ && ewma_mmd_ > 0 ? ewma_mmd_ / ewma_tntk_ : 1.0 / ewma_tntk_;
+    f.mmd_in_value = p.mmd_ready;
   }
-  f.value = -(f.kappa * f.tntk + config_.mu * f.mmd);
+  f.value = -(f.kappa * f.tntk + (f.mmd_in_value ? config_.mu * f.mmd : 0.0));
   return f;
+}
+
+void TemporalScorer::CountFinal(const FrameScore& f) {
+  if (!f.degenerate) {
+    block_.tntk += f.tntk;
+    ++block_.frames;
+    if (f.mmd_ready) {
+      block_.mmd += f.mmd;
+      ++block_.mmd_frames;
+    }
+  }
+  if (++finals_in_block_ >= kappa_block_frames_) RestartBlock();
+}
+
+void TemporalScorer::RestartBlock() {
+  // The block that ends sets the next one's kappa: its mean FL-MMD over its
+  // mean TNTK (DAVINZ's scaling), or, without FL-MMD, 1 / mean TNTK. A block
+  // without a scored frame leaves kappa as it was.
+  if (block_.frames > 0 && block_.tntk > 0) {
+    const double mean_t = block_.tntk / static_cast<double>(block_.frames);
+    const double mean_d =
+        block_.mmd_frames ? block_.mmd / static_cast<double>(block_.mmd_frames) : 0.0;
+    block_mmd_ = mean_d > 0;
+    block_kappa_ = block_mmd_ ? mean_d / mean_t : 1.0 / mean_t;
+  }
+  block_ = {};
+  finals_in_block_ = 0;
 }
 
 void TemporalScorer::EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, bool all,
@@ -145,6 +233,16 @@ void TemporalScorer::EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, b
       if (!front.has_dynamics || up_to_pos < (i / s) * s + w - 1) break;
     }
     out.push_back(Finalise(front, final_at));
+    // emitted_ < max_final_per_call(): one call frees at most the whole
+    // queue and then finalises at most the frame it added. Checked all the
+    // same: a score without a feature is safe, a write past the rows is not.
+    if (!out.back().degenerate && emitted_ < pending_.size() + 1) {
+      double* row = emitted_kernel_.data() + emitted_++ * dim_;
+      const double* from = pending_kernel_.data() + pending_head_ * dim_;
+      std::copy(from, from + dim_, row);
+      out.back().kernel_feature = std::span<const double>(row, dim_);
+    }
+    CountFinal(out.back());
     pending_head_ = (pending_head_ + 1) % pending_.size();
     --pending_count_;
   }
@@ -156,10 +254,11 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
   if (feature.size() != dim_)
     return InvalidArgument("feature of width " + std::to_string(feature.size()) + ", expected " +
                            std::to_string(dim_));
-  if (in_segment_ && segment != segment_) EndSegment(out);
+  emitted_ = 0;  // the kernel features of the last call's scores are out of use
+  if (in_segment_ && segment != segment_) EndSegmentNow(out);
   if (pending_count_ == pending_.size()) {
     ++counters_.forced_segment_ends;
-    EndSegment(out);
+    EndSegmentNow(out);
   }
   if (!in_segment_) {
     in_segment_ = true;
@@ -178,23 +277,24 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
     p.seq = seq;
     p.segment = segment;
     p.stream_time = stream_time;
-    AddPending(p);
+    AddPending(p, nullptr);
     EmitFinal(pos_ - 1, seq, false, out);
     return Status::Ok();
   }
   for (std::size_t k = 0; k < dim_; ++k) unit_[k] = feature[k] / norm;
+  KernelFeature();
 
   // The new Gram row: w - 1 dot products, O(w d). Features are never
   // recomputed per window.
   const std::size_t row = static_cast<std::size_t>(pos_) % w_;
-  std::copy(unit_.begin(), unit_.end(),
+  std::copy(kernel_.begin(), kernel_.end(),
             features_.begin() + static_cast<std::ptrdiff_t>(row * dim_));
   const std::int64_t oldest = std::max<std::int64_t>(0, pos_ - static_cast<std::int64_t>(w_) + 1);
   for (std::int64_t q = oldest; q <= pos_; ++q) {
     const std::size_t rq = static_cast<std::size_t>(q) % w_;
     const double* fq = features_.data() + rq * dim_;
     double dot = 0;
-    for (std::size_t k = 0; k < dim_; ++k) dot += fq[k] * unit_[k];
+    for (std::size_t k = 0; k < dim_; ++k) dot += fq[k] * kernel_[k];
     gram_[row * w_ + rq] = dot;
     gram_[rq * w_ + row] = dot;
   }
@@ -207,17 +307,20 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
     last_dynamics_ = m;
   }
 
-  FS_RETURN_IF_ERROR(reference_.Offer(unit_));
+  // A rolling reference lives in the kernel's space; a profile and a "first"
+  // reservoir in the unit features' (their rows are saved and reloaded).
+  const std::vector<double>& mmd_feature = reference_.rolling() ? kernel_ : unit_;
+  FS_RETURN_IF_ERROR(reference_.Offer(mmd_feature));
   Pending p;
   p.seq = seq;
   p.segment = segment;
   p.stream_time = stream_time;
   p.pos = pos_;
   if (reference_.ready()) {
-    p.mmd = reference_.Distance(unit_);
+    p.mmd = reference_.Distance(mmd_feature);
     p.mmd_ready = true;
   }
-  AddPending(p);
+  AddPending(p, kernel_.data());
 
   const std::int64_t w = static_cast<std::int64_t>(w_), s = static_cast<std::int64_t>(s_);
   if (pos_ >= w - 1 && (pos_ - w + 1) % s == 0) {
@@ -231,6 +334,11 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
 }
 
 void TemporalScorer::EndSegment(std::vector<FrameScore>& out) {
+  emitted_ = 0;
+  EndSegmentNow(out);
+}
+
+void TemporalScorer::EndSegmentNow(std::vector<FrameScore>& out) {
   if (!in_segment_) return;
   const std::int64_t len = pos_;
   if (len >= 1) {

@@ -48,6 +48,50 @@ TEST(Config, WrongTypeSaysWhatWasExpected) {
             "framescope.toml:1: valuation: expected a table [valuation], got an integer");
 }
 
+TEST(Config, ByteSizesTakeUnits) {
+  const std::pair<const char*, std::int64_t> cases[] = {
+      {"\"1 GiB\"", 1LL << 30},   {"\"500 MB\"", 500000000}, {"\"1.5 kB\"", 1500},
+      {"\"2MiB\"", 2 << 20},      {"\"3 gb\"", 3000000000},  {"\" 7340032 \"", 7340032},
+      {"\"1048576 B\"", 1 << 20}, {"2097152", 2 << 20},      {"\"0.5 TiB\"", 1LL << 39},
+  };
+  for (const auto& [text, bytes] : cases) {
+    auto c = Load(std::string("[selection]\nuplink_bytes_per_hour = ") + text + "\n");
+    ASSERT_TRUE(c.ok()) << text << ": " << c.status().message();
+    EXPECT_EQ(c->selection.uplink_bytes_per_hour, bytes) << text;
+  }
+  auto c = Load("[store]\nquota_bytes = \"64 MiB\"\n");
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  EXPECT_EQ(c->store.quota_bytes, 64 << 20);
+
+  const std::string expected =
+      ": expected a byte size: an integer number of bytes or a string such as \"1 GiB\" or "
+      "\"500 MB\" (kB, MB, GB, TB: powers of 1000; KiB, MiB, GiB, TiB: of 1024)";
+  for (const char* bad : {"\"1 G\"", "\"GiB\"", "\"-1 MiB\"", "\"1 GiB extra\"", "\"\"", "true",
+                          "\"1e400 B\"", "\"9000 PiB\""})
+    EXPECT_EQ(ErrorOf(std::string("[store]\nquota_bytes = ") + bad + "\n"),
+              std::string("framescope.toml:2: store.quota_bytes = ") + bad + expected)
+        << bad;
+  // In range once parsed: the key's own constraint still applies.
+  EXPECT_EQ(
+      ErrorOf("[store]\nquota_bytes = \"1 kB\"\n"),
+      "framescope.toml:2: store.quota_bytes = 1000: out of range [1048576, 1125899906842624]");
+  // Only byte keys take units.
+  EXPECT_EQ(ErrorOf("[valuation]\nwindow = \"5 B\"\n"),
+            "framescope.toml:2: valuation.window = \"5 B\": expected an integer, got a string");
+}
+
+TEST(Config, RetentionMarksAreOrdered) {
+  EXPECT_EQ(ErrorOf("[store]\nretain_high_water = 0.5\nretain_low_water = 0.6\n"),
+            "framescope.toml:3: store.retain_low_water = 0.6: must be in (0, "
+            "store.retain_high_water = 0.500000)");
+  EXPECT_EQ(ErrorOf("[store]\nretain_learning_share = 1.5\n"),
+            "framescope.toml:2: store.retain_learning_share = 1.5: must be in [0, 1]");
+  auto c = Load("");
+  ASSERT_TRUE(c.ok());
+  EXPECT_LT(c->store.retain_low_water, c->store.retain_high_water);
+  EXPECT_LE(c->store.retain_high_water, 1.0);
+}
+
 TEST(Config, UnknownKeysSuggestTheClosestOne) {
   EXPECT_EQ(ErrorOf("[valuation]\nwindw = 5\n"),
             "framescope.toml:2: unknown key 'valuation.windw' (did you mean 'valuation.window'?)");

@@ -19,9 +19,13 @@ framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS frame
   LABELS unit)
 framescope_test(training_set_test SOURCES training_set_test.cpp
   LIBS framescope_daemon opencv_imgcodecs LABELS unit)
+framescope_test(retention_test SOURCES retention_test.cpp
+  LIBS framescope_daemon framescope_store opencv_imgcodecs LABELS unit)
+framescope_test(model_pruning_test SOURCES model_pruning_test.cpp
+  LIBS framescope_daemon framescope_store LABELS unit)
 # The learning loop end to end (learning_loop.h): on a fixed camera, and on
 # a moving one from the pretrained CenterNet head.
-foreach(test learning_e2e_test learning_dashcam_e2e_test)
+foreach(test learning_e2e_test learning_dashcam_e2e_test spool_lifecycle_e2e_test)
   framescope_test(${test} SOURCES ${test}.cpp
     LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs
       nlohmann_json::nlohmann_json
@@ -37,8 +41,9 @@ framescope_test(learner_test SOURCES learner_test.cpp
 # busy 2-core machine (tools/dev load-test) daemon_test alone took over the
 # default 600 s. The bound is a hang guard; each wait inside has its own.
 set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test
-  learning_dashcam_e2e_test learner_test PROPERTIES TIMEOUT 1800)
+  learning_dashcam_e2e_test learner_test spool_lifecycle_e2e_test PROPERTIES TIMEOUT 1800)
 # It waits on framescope-train at nice 19, which yields to every other test
 # ctest runs beside it: alone, a busy machine still gives the trainer the
 # share of the CPU the tests do not use.
-set_tests_properties(learning_e2e_test learning_dashcam_e2e_test PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(learning_e2e_test learning_dashcam_e2e_test spool_lifecycle_e2e_test
+  PROPERTIES RUN_SERIAL TRUE)

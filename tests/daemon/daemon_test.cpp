@@ -321,31 +321,45 @@ TEST(Framescoped, QuotaPausesSelectionOnceAndKeepsWhatWasStored) {
   EXPECT_LE(bytes, 1u << 20);
 }
 
+// A tmpfs of `size` at `path` for the full-disk tests (they run as root).
+bool MountTmpfs(const std::string& path, const std::string& size) {
+  fs::create_directories(path);
+  const bool ok =
+      std::system(("mount -t tmpfs -o size=" + size + " framescope-test " + path).c_str()) == 0;
+  EXPECT_TRUE(ok) << "this test mounts a tmpfs: run the tests as root (tools/dev test does)";
+  return ok;
+}
+
+// A camera that never ends and a reserve that a small tmpfs can hold.
+constexpr const char* kFullDiskConfig =
+    "reserve_bytes = \"1 MiB\"\n[camera]\npace = \"native\"\nfps = 40\nat_end = \"loop\"\n"
+    "[selection]\nblock_frames = 10\nrate = 0.3\n";
+
 // A filesystem that really fills up (a 6 MiB tmpfs, as root): selection
-// pauses with the reason logged once, nothing stored is lost, and when space
-// returns (the tmpfs grows) selection resumes by itself.
+// pauses with the reason logged once, the disk reserve goes to the
+// database, nothing stored is lost, and when space returns (the tmpfs
+// grows) the reserve is held again and selection resumes by itself.
 TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   TempDir dir;
   const std::string store_dir = dir.path() + "/store";
-  fs::create_directories(store_dir);
-  ASSERT_EQ(std::system(("mount -t tmpfs -o size=6m framescope-test " + store_dir).c_str()), 0)
-      << "this test mounts a tmpfs: run the tests as root (tools/dev test does)";
-  std::string cfg =
-      WriteConfig(dir,
-                  "[camera]\npace = \"native\"\nfps = 40\nat_end = \"loop\"\n[selection]\n"
-                  "block_frames = 10\nrate = 0.3\n");
+  ASSERT_TRUE(MountTmpfs(store_dir, "6m"));
+  std::string cfg = WriteConfig(dir, kFullDiskConfig);
   std::string log = dir.path() + "/log.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
   // Waits are generous: filling 6 MiB takes about 170 scored frames, which
   // a busy machine under ASan scores at a few a second.
   EXPECT_TRUE(WaitForLog(log, "selection paused", std::chrono::seconds(600))) << Slurp(log);
-  // Whichever write meets the full disk first: a JPEG (ENOSPC) or the row
-  // after it (SQLite's "database or disk is full"); which one depends on how
-  // many frames fit, so on the pace the machine kept.
+  // Whichever write meets the full disk first: a JPEG (ENOSPC), or the row
+  // after it, which is then recorded in the reserve's room ("met a full
+  // disk"); which one depends on how many frames fit, so on the pace the
+  // machine kept. Either way no JPEG is left without its row.
   const std::string when_full = Slurp(log);
   EXPECT_TRUE(when_full.find("No space left on device") != std::string::npos ||
-              when_full.find("database or disk is full") != std::string::npos)
+              when_full.find("database or disk is full") != std::string::npos ||
+              when_full.find("met a full disk") != std::string::npos)
       << when_full;
+  EXPECT_NE(when_full.find("the disk under store.dir is full"), std::string::npos) << when_full;
+  EXPECT_FALSE(fs::exists(store_dir + "/reserve")) << "the reserve goes to the database";
   // Counted read-only: opening the store would reconcile, which writes.
   auto rows_in = [&] {
     return static_cast<std::size_t>(std::stoul(framescope::testing::QueryText(
@@ -355,6 +369,7 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   EXPECT_GT(rows_when_full, 5u);
   ASSERT_EQ(std::system(("mount -o remount,size=96m " + store_dir).c_str()), 0);
   EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(120))) << Slurp(log);
+  EXPECT_EQ(fs::file_size(store_dir + "/reserve"), 1u << 20) << "held again first";
   // A frame stored after the resume (waited for, not slept on).
   EXPECT_TRUE(framescope::testing::Eventually([&] { return rows_in() > rows_when_full; },
                                               std::chrono::seconds(300)));
@@ -368,11 +383,94 @@ TEST(Framescoped, FullDiskPausesAndResumesWhenSpaceReturns) {
   std::system(("umount " + store_dir).c_str());
 }
 
+// A start on a filesystem that is full to the last byte, with a crash's
+// leftovers to reconcile and the disk reserve used up by an earlier
+// episode: the daemon starts, says the disk is full, and runs with
+// selection paused; nothing stored is lost. Freeing space reconciles, holds
+// the reserve again and resumes selection, without a restart.
+TEST(Framescoped, StartsOnAFullDiskPausedAndResumesWhenSpaceReturns) {
+  TempDir dir;
+  const std::string store_dir = dir.path() + "/store";
+  ASSERT_TRUE(MountTmpfs(store_dir, "8m"));
+  std::string cfg = WriteConfig(dir, kFullDiskConfig);
+  const std::string db_path = store_dir + "/framescope.db";
+  auto count = [&](const std::string& where) {
+    return static_cast<std::size_t>(std::stoul(framescope::testing::QueryText(
+        db_path, ("SELECT count(*) FROM frames WHERE " + where).c_str())));
+  };
+  std::string log = dir.path() + "/log-1.txt";
+  pid_t pid = Spawn({"--config", cfg}, log);
+  EXPECT_TRUE(framescope::testing::Eventually(
+      [&] { return fs::exists(db_path) && count("1") >= 5; }, std::chrono::seconds(600)))
+      << Slurp(log);
+  ::kill(pid, SIGTERM);
+  ASSERT_EQ(Wait(pid), 0) << Slurp(log);
+  EXPECT_EQ(fs::file_size(store_dir + "/reserve"), 1u << 20) << "the reserve is held";
+
+  // A crash's leftovers: three frames 'uploading', which reconciling must
+  // write back to 'pending'. This connection, the last to close, keeps the
+  // WAL and its index as the daemon's own does (store.cpp).
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(db_path.c_str(), &db), SQLITE_OK);
+  int persist = 1;
+  sqlite3_file_control(db, "main", SQLITE_FCNTL_PERSIST_WAL, &persist);
+  ASSERT_EQ(sqlite3_exec(db,
+                         "UPDATE frames SET state = 'uploading' WHERE id IN "
+                         "(SELECT id FROM frames ORDER BY id LIMIT 3)",
+                         nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  std::size_t rows = 0;
+  sqlite3_exec(
+      db, "SELECT count(*) FROM frames",
+      [](void* out, int, char** v, char**) {
+        *static_cast<std::size_t*>(out) = std::stoul(v[0]);
+        return 0;
+      },
+      &rows, nullptr);
+  sqlite3_close(db);
+  ASSERT_GE(rows, 5u);
+  // The reserve used up earlier, and the rest of the disk taken by other
+  // files, to the last block.
+  fs::remove(store_dir + "/reserve");
+  for (const char* bs : {"64k", "4k"})
+    std::system(("dd if=/dev/zero bs=" + std::string(bs) + " of=" + store_dir + "/filler-" + bs +
+                 " 2>/dev/null")
+                    .c_str());
+
+  log = dir.path() + "/log-2.txt";
+  pid = Spawn({"--config", cfg}, log);
+  EXPECT_TRUE(WaitForLog(log, "selection paused: the disk under store.dir is full",
+                         std::chrono::seconds(300)))
+      << Slurp(log);
+  EXPECT_NE(Slurp(log).find("reconciling waits for space"), std::string::npos) << Slurp(log);
+  ASSERT_NE(::waitpid(pid, nullptr, WNOHANG), pid) << "the daemon runs\n" << Slurp(log);
+  EXPECT_EQ(count("1"), rows) << "nothing stored is lost";
+  EXPECT_EQ(count("state = 'uploading'"), 3u) << "not reconciled while the disk is full";
+
+  fs::remove(store_dir + "/filler-64k");
+  fs::remove(store_dir + "/filler-4k");
+  EXPECT_TRUE(WaitForLog(log, "pending again", std::chrono::seconds(120))) << Slurp(log);
+  EXPECT_TRUE(WaitForLog(log, "selection resumed", std::chrono::seconds(120))) << Slurp(log);
+  EXPECT_TRUE(
+      framescope::testing::Eventually([&] { return count("1") > rows; }, std::chrono::seconds(300)))
+      << "a frame stored after the resume\n"
+      << Slurp(log);
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(Wait(pid), 0) << Slurp(log);
+  EXPECT_EQ(count("state = 'uploading'"), 0u);
+  EXPECT_TRUE(fs::exists(store_dir + "/reserve")) << "held again before selection resumed";
+  EXPECT_EQ(IntegrityCheck(db_path), "ok");
+  EXPECT_EQ(RowsIn(store_dir), count("1")) << "the store opens and reconciles to the same rows";
+  std::system(("umount " + store_dir).c_str());
+}
+
+// valuation.mmd.reference = "first" (release 1's): saved, reused. A rolling
+// reference is not saved (RollingIsTheLastFramesRebuiltEveryRefresh).
 TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
   TempDir dir;
   std::string cfg = WriteConfig(dir,
                                 "[camera]\npace = \"max\"\n[valuation.mmd]\nreservoir = 50\n"
-                                "[selection]\nblock_frames = 10\n");
+                                "reference = \"first\"\n[selection]\nblock_frames = 10\n");
   std::string log = dir.path() + "/log.txt";
   ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
   sqlite3* db = nullptr;

@@ -239,6 +239,13 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   auto bad = learner_->Rollback(2);          // rejected, and it has no head
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("head.json"), std::string::npos) << bad.status().message();
+  // A version whose directory went (learning.keep_models) says so.
+  fs::remove_all(v2["dir"].get<std::string>());
+  auto gone = learner_->Rollback(2);
+  ASSERT_FALSE(gone.ok());
+  EXPECT_NE(gone.status().message().find("was removed (learning.keep_models = 10"),
+            std::string::npos)
+      << gone.status().message();
   EXPECT_EQ(learner_->StatusJson()["active_version"], 1);
 }
 

@@ -54,6 +54,10 @@ struct LoopConfig {
   std::string at_end = "idle";
   std::string pace = "max";
   std::string learning;  // more [learning] lines, e.g. head = "centernet-head"
+  double rate = 0.5;
+  int min_new_labels = 30;
+  int steps = 100;
+  std::string store;  // more [store] lines, e.g. quota_bytes = "4 MiB"
 };
 
 class LearningLoop : public ::testing::Test {
@@ -83,12 +87,15 @@ class LearningLoop : public ::testing::Test {
     const std::string path = Path("framescope.toml");
     std::ofstream(path) << "[camera]\nsource = \"" << c.source << "\"\npace = \"" << c.pace
                         << "\"\nfps = 10\nat_end = \"" << c.at_end
-                        << "\"\n[selection]\nrate = 0.5\nblock_frames = 20\n[store]\ndir = \""
-                        << Path(store_) << "\"\n[oracle]\nurl = \"https://127.0.0.1:" << port_
+                        << "\"\n[selection]\nrate = " << c.rate
+                        << "\nblock_frames = 20\n[store]\ndir = \"" << Path(store_) << "\"\n"
+                        << c.store << "[oracle]\nurl = \"https://127.0.0.1:" << port_
                         << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
                         << pki_.path("ca.pem")
                         << "\"\nbatch_frames = 8\nbatch_max_delay_ms = 300\n"
-                           "[learning]\nmin_new_labels = 30\nsteps = 100\nbatch = 16\n"
+                           "[learning]\nmin_new_labels = "
+                        << c.min_new_labels << "\nsteps = " << c.steps
+                        << "\nbatch = 16\n"
                            "validation_share = 0.25\nmax_regression = 0.05\nseed = 1\n"
                            "replay_share = "
                         << c.replay_share << "\ntrainer = \"" << FRAMESCOPE_TRAIN << "\"\n"

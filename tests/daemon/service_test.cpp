@@ -283,20 +283,30 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   // The file ends and the camera idles: the counters stop moving (the last
   // window's frames wait for a segment end, so fewer than 795 are scored).
   nlohmann::json stats, previous;
+  double age = -1;
   ASSERT_TRUE(Eventually(
       [&] {
         std::string out;
         std::this_thread::sleep_for(900ms);  // compare reads a second apart
         if (Ctl("stats --json", &out) != 0) return false;
         previous = std::exchange(stats, nlohmann::json::parse(out, nullptr, false));
+        // A gauge of time, not a counter: it grows while frames wait.
+        age = stats.is_object() ? stats.value("oldest_pending_age_s", -1.0) : -1.0;
+        if (stats.is_object()) stats.erase("oldest_pending_age_s");
         return stats.value("frames_captured", 0) == 795 && previous == stats;
       },
       240s))
       << Slurp(Log());
-  // What stats says is what the store holds.
+  // What stats says is what the store holds; with no oracle every selected
+  // frame waits, and frames_pending says so (it is the store's count).
   const std::string db = dir_.path() + "/store/framescope.db";
   EXPECT_EQ(stats["frames_selected"].dump(), QueryText(db, "SELECT count(*) FROM frames"));
   EXPECT_EQ(stats["spool_bytes"].dump(), QueryText(db, "SELECT sum(jpeg_bytes) FROM frames"));
+  EXPECT_EQ(stats["frames_pending"].dump(),
+            QueryText(db, "SELECT count(*) FROM frames WHERE state = 'pending'"));
+  EXPECT_GT(stats["frames_pending"].get<int>(), 0);
+  EXPECT_GT(age, 0) << "the oldest pending frame's age";
+  EXPECT_EQ(stats["frames_evicted"], 0) << "nothing labelled, nothing evicted";
   auto status = CtlJson("status");
   EXPECT_EQ(status["counters"]["frames_selected"], stats["frames_selected"]);
   EXPECT_EQ(status["selection"]["policy"], "block-topk");
@@ -356,6 +366,17 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
       << prom;
   EXPECT_NE(prom.find("# TYPE framescope_spool_bytes gauge\n"), std::string::npos) << prom;
   EXPECT_NE(prom.find("framescope_uploads_ok_total 0\n"), std::string::npos) << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_frames_pending gauge\nframescope_frames_pending " +
+                      stats["frames_pending"].dump() + "\n"),
+            std::string::npos)
+      << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_s gauge\n"), std::string::npos)
+      << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_frames_evicted_total counter\n"), std::string::npos)
+      << prom;
+  const std::string family = "# TYPE framescope_frames_pending ";
+  EXPECT_EQ(prom.find(family, prom.find(family) + 1), std::string::npos)
+      << "one frames_pending family, not two";
   EXPECT_FALSE(std::filesystem::exists(metrics + ".tmp"));
 }
 

@@ -8,6 +8,7 @@
 #include <httplib.h>
 
 #include <atomic>
+#include <filesystem>
 #include <mutex>
 #include <thread>
 
@@ -56,6 +57,11 @@ class FaultyOracle {
     });
     port_ = http_.bind_to_any_port("127.0.0.1");
     thread_ = std::thread([this] { http_.listen_after_bind(); });
+    // httplib 0.11's stop() does nothing until the listen loop runs: a test
+    // that drops the oracle at once would otherwise hang in the destructor
+    // (seen on a busy machine).
+    for (int i = 0; i < 30000 && !http_.is_running(); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   ~FaultyOracle() {
     http_.stop();
@@ -210,7 +216,7 @@ class UplinkTest : public ::testing::Test {
     o.client.token = TestPki::token();
     o.client.timeout_ms = timeout_ms;
     o.client.connect_timeout_ms = 1000;
-    o.store_dir = dir_.path();
+    o.store_dir = store_dir_.empty() ? dir_.path() : store_dir_;
     o.batch_frames = batch;
     o.batch_max_delay_ms = 100;
     o.backoff_initial_ms = 50;
@@ -263,6 +269,7 @@ class UplinkTest : public ::testing::Test {
 
   TestPki pki_;
   TempDir dir_;
+  std::string store_dir_;  // empty: dir_ (a test may use a store of its own)
   std::unique_ptr<store::Store> store_;
   std::unique_ptr<FaultyOracle> oracle_;
   std::map<std::int64_t, int> expected_;  // frame id -> labels it must get (-1: must fail)
@@ -274,6 +281,10 @@ TEST_F(UplinkTest, LabelsEveryFrameInBatchesAndAccountsTheBytes) {
   AddFrames(10);
   auto up = StartUplink(4);
   ASSERT_TRUE(Eventually([&] { return AllDone(); }, 20s));
+  // The counters are added after the store records a batch: read them once
+  // the thread has ended.
+  up->RequestStop();
+  up->Join();
   ExpectAllLabelledExactlyOnce();
   EXPECT_LE(oracle_->largest_ok_batch(), 4u);
   EXPECT_EQ(oracle_->posts(), 3);  // 4 + 4 + 2
@@ -307,8 +318,11 @@ void RunFault(UplinkTest& t, FaultyOracle& oracle, Mode mode, int attempts_befor
 TEST_F(UplinkTest, Http500IsRetriedWithBackoff) {
   AddFrames(6);
   RunFault(*this, *oracle_, Mode::k500, 3, [&](Uplink& up) {
-    EXPECT_GE(up.stats().uploads_failed.load(), 3u);
-    EXPECT_NE(up.stats().state.load(), 0);
+    // The oracle counts a post when it arrives, the uplink its failure (and
+    // then its state) once the answer is recorded: wait for the third.
+    EXPECT_TRUE(Eventually(
+        [&] { return up.stats().uploads_failed.load() >= 3u && up.stats().state.load() != 0; },
+        30s));
   });
   // The failure was logged once for the episode, and its end once.
   const std::string log = Log();
@@ -396,10 +410,14 @@ TEST_F(UplinkTest, AnOracleThatIsNotThereYetIsWaitedFor) {
   oracle_.reset();  // nothing listens on the port any more: connection refused
   auto up = StartUplink(4, url);
   EXPECT_TRUE(Eventually([&] { return up->stats().uploads_failed.load() >= 1; }, 30s));
-  EXPECT_EQ(Count("pending"), 4);
+  // The next attempt may have claimed them again by now (a busy machine can
+  // hold this thread past the back-off): waiting, not lost and not failed.
+  EXPECT_EQ(Q("SELECT count(*) FROM frames WHERE state IN ('pending', 'uploading')"), "4");
+  EXPECT_EQ(Count("failed"), 0);
   up->RequestStop();
   up->Join();
   EXPECT_EQ(Count("uploading"), 0);
+  EXPECT_EQ(Count("pending"), 4);
 }
 
 TEST_F(UplinkTest, StopCancelsAnUploadInFlightAndKeepsItsFrames) {
@@ -417,6 +435,56 @@ TEST_F(UplinkTest, StopCancelsAnUploadInFlightAndKeepsItsFrames) {
   oracle_->set_mode(Mode::kOk);  // lets the held request go
   EXPECT_EQ(Count("pending"), 4);
   EXPECT_EQ(Count("uploading"), 0);
+}
+
+// A store on a full disk (a 4 MiB tmpfs, as root; no reserve left): the
+// uplink neither ends nor loses a frame, and records every label once there
+// is room again.
+TEST_F(UplinkTest, AFullDiskIsWaitedOutAndNothingIsLost) {
+  TempDir full;
+  const std::string dir = full.path() + "/store";
+  std::filesystem::create_directories(dir);
+  ASSERT_EQ(std::system(("mount -t tmpfs -o size=4m framescope-test " + dir).c_str()), 0)
+      << "this test mounts a tmpfs: run the tests as root (tools/dev test does)";
+  {
+    framescope::config::StoreConfig sc;
+    sc.dir = dir;
+    sc.reserve_bytes = 0;
+    auto s = store::Store::Open(sc);
+    ASSERT_TRUE(s.ok()) << s.status().message();
+    store_ = std::move(s).value();  // AddFrames writes here
+  }
+  AddFrames(6);
+  for (const char* bs : {"64k", "4k"})
+    std::system(
+        ("dd if=/dev/zero bs=" + std::string(bs) + " of=" + dir + "/filler-" + bs + " 2>/dev/null")
+            .c_str());
+  store_dir_ = dir;
+  auto up = StartUplink(4, "", /*timeout_ms=*/5000);
+  ASSERT_TRUE(
+      Eventually([&] { return Log().find("the store cannot record") != std::string::npos; }, 60s))
+      << Log();
+  const std::string db = dir + "/framescope.db";
+  EXPECT_FALSE(up->Finished()) << "the uplink goes on";
+  EXPECT_EQ(QueryText(db, "SELECT count(*) FROM frames WHERE state = 'labeled'"), "0");
+  EXPECT_EQ(QueryText(db, "SELECT count(*) FROM frames"), "6") << "nothing lost";
+  std::filesystem::remove(dir + "/filler-64k");
+  std::filesystem::remove(dir + "/filler-4k");
+  EXPECT_TRUE(Eventually(
+      [&] { return QueryText(db, "SELECT count(*) FROM frames WHERE state = 'labeled'") == "6"; },
+      60s))
+      << Log();
+  EXPECT_NE(Log().find("the store records again"), std::string::npos) << Log();
+  up->RequestStop();
+  up->Join();
+  EXPECT_TRUE(up->error().ok()) << up->error().message();
+  auto q = std::move(store::UploadQueue::Open(dir)).value();
+  for (const auto& [id, labels] : expected_)
+    EXPECT_EQ(static_cast<int>(q->LabelsOf(id)->size()), labels) << "frame " << id << ", once";
+  q.reset();
+  up.reset();
+  store_.reset();
+  std::system(("umount " + dir).c_str());
 }
 
 TEST_F(UplinkTest, DrainUploadsWhatIsPendingThenEnds) {

@@ -162,12 +162,12 @@ TEST(Scenario, EveryShippedScenarioLoads) {
         ASSERT_EQ(source.rfind("file:", 0), 0u) << source;
         EXPECT_TRUE(std::filesystem::exists(source.substr(5))) << entry.path() << ": " << source;
       }
-    if (sc->name == "highway") {
+    if (sc->name == "highway" || sc->name == "highway-weather") {
       EXPECT_EQ(sc->config.learning.head, "centernet-head");
       EXPECT_EQ(sc->config.learning.classes, std::vector<std::int64_t>{2});
     }
   }
-  EXPECT_EQ(count, 4);
+  EXPECT_EQ(count, 5);
 }
 
 }  // namespace

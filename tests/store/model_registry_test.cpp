@@ -4,84 +4,22 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/labelled_store.h"
 #include "../support/sqlite_query.h"
-#include "../support/temp_dir.h"
 #include "framescope/store/store.h"
 
 namespace framescope::store {
 namespace {
 
 using framescope::testing::QueryText;
-using framescope::testing::TempDir;
 
-std::vector<std::uint8_t> FakeJpeg(std::size_t n) {
-  std::vector<std::uint8_t> j(n, 0x22);
-  j[0] = 0xFF, j[1] = 0xD8, j[n - 2] = 0xFF, j[n - 1] = 0xD9;
-  return j;
-}
+using Fixture = framescope::testing::LabelledStore;
+using framescope::testing::Candidate;
 
-struct Fixture {
-  TempDir dir;
-  std::unique_ptr<Store> store;
-  std::unique_ptr<UploadQueue> queue;
-  std::unique_ptr<ModelRegistry> models;
-
-  Fixture() {
-    config::StoreConfig c;
-    c.dir = dir.path();
-    auto s = Store::Open(c);
-    EXPECT_TRUE(s.ok()) << s.status().message();
-    store = std::move(s).value();
-    auto q = UploadQueue::Open(dir.path());
-    EXPECT_TRUE(q.ok());
-    queue = std::move(q).value();
-    auto m = ModelRegistry::Open(dir.path());
-    EXPECT_TRUE(m.ok()) << m.status().message();
-    models = std::move(m).value();
-  }
-
-  // Selects n frames and labels them in one upload: frame k gets k boxes.
-  // Returns the upload id.
-  std::int64_t LabelBatch(int n, double value0) {
-    for (int i = 0; i < n; ++i) {
-      FrameRecord r{1,          next_seq++, 1700000000000 + static_cast<std::int64_t>(next_seq),
-                    value0 - i, 1,          1,
-                    0.1,        1};
-      EXPECT_TRUE(store->AddSelected(r, FakeJpeg(300)).ok());
-    }
-    auto claimed = queue->Claim(static_cast<std::size_t>(n));
-    EXPECT_TRUE(claimed.ok());
-    std::vector<FrameOutcome> outcomes;
-    int k = 0;
-    for (const auto& f : *claimed) {
-      FrameOutcome o{f.id, Outcome::kLabeled, {}, ""};
-      for (int b = 0; b < k; ++b) o.labels.push_back({0, 0.9, 10.0 * b, 0, 10.0 * b + 5, 20});
-      ++k;
-      outcomes.push_back(o);
-    }
-    UploadRecord u{1700000000000, 100, 10, 5, 200, "oracle-1", ""};
-    auto id = queue->Finish(u, outcomes);
-    EXPECT_TRUE(id.ok());
-    return *id;
-  }
-  std::uint64_t next_seq = 0;
-};
-
-ModelRecord Candidate(std::int64_t phase, std::int64_t last_upload, std::int64_t parent = 0) {
-  ModelRecord r;
-  r.created_at_ms = 1700000000000 + phase;
-  r.parent = parent;
-  r.phase = phase;
-  r.dir = "models/phase-" + std::to_string(phase) + "-" + std::to_string(last_upload);
-  r.last_upload_id = last_upload;
-  r.train_frames = 10;
-  r.map50 = 0.5;
-  return r;
-}
-
-TEST(ModelRegistry, MigratesToSchema3) {
+TEST(ModelRegistry, MigratesToTheCurrentSchema) {
   Fixture f;
-  EXPECT_EQ(QueryText(f.dir.path() + "/framescope.db", "PRAGMA user_version"), "3");
+  EXPECT_EQ(QueryText(f.dir.path() + "/framescope.db", "PRAGMA user_version"),
+            std::to_string(Store::kSchemaVersion));
   auto list = f.models->List();
   ASSERT_TRUE(list.ok());
   EXPECT_TRUE(list->empty());

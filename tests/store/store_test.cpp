@@ -12,6 +12,7 @@
 #include <random>
 #include <set>
 
+#include "../support/labelled_store.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 
@@ -23,11 +24,7 @@ using framescope::testing::TempDir;
 
 namespace fs = std::filesystem;
 
-std::vector<std::uint8_t> FakeJpeg(std::size_t n, std::uint8_t fill) {
-  std::vector<std::uint8_t> j(n, fill);
-  j[0] = 0xFF, j[1] = 0xD8, j[n - 2] = 0xFF, j[n - 1] = 0xD9;
-  return j;
-}
+using framescope::testing::FakeJpeg;
 
 config::StoreConfig Config(const std::string& dir, std::int64_t quota = 1 << 30) {
   config::StoreConfig c;
@@ -62,7 +59,7 @@ TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   EXPECT_EQ(ReadFile(dir.path() + "/" + f.jpeg_path), jpeg);
   EXPECT_EQ((*store)->spool_bytes(), 1000u);
   EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "3");
+  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "4");
 }
 
 TEST(Store, ReopenKeepsRowsAndSpoolBytesAndNeverOverwritesAFile) {
@@ -137,6 +134,57 @@ TEST(Store, QuotaPausesInsteadOfWriting) {
   EXPECT_NE(full.status().message().find("store.quota_bytes = 1048576 reached"), std::string::npos);
   EXPECT_EQ((*store)->List()->size(), 1u);
   EXPECT_EQ(std::distance(fs::directory_iterator(dir.path() + "/spool"), {}), 1);
+}
+
+TEST(Store, QuotaPausesInsteadOfWritingAndSaysWhy) {
+  TempDir dir;
+  auto store = Store::Open(Config(dir.path(), 1 << 20));
+  ASSERT_TRUE(store.ok());
+  EXPECT_EQ((*store)->last_refusal(), framescope::store::Refusal::kNone);
+  FrameRecord r;
+  ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(1100 << 10, 1)).status().code() ==
+              Code::kUnavailable);
+  EXPECT_EQ((*store)->last_refusal(), framescope::store::Refusal::kQuota);
+}
+
+// The disk reserve (docs/store-schema.md, "A full disk"): held at open, at
+// the configured size; a leftover of an interrupted creation goes; 0 gives
+// it back; released on request, and no frame is stored while it is not held.
+TEST(Store, TheDiskReserveIsHeldAtOpenAndGivenBack) {
+  TempDir dir;
+  auto c = Config(dir.path());
+  c.reserve_bytes = 3 << 20;
+  fs::create_directories(dir.path());
+  std::ofstream(dir.path() + "/.reserve.tmp") << "half made";
+  {
+    auto store = Store::Open(c);
+    ASSERT_TRUE(store.ok()) << store.status().message();
+    EXPECT_TRUE((*store)->reserve_held());
+    EXPECT_EQ(fs::file_size(dir.path() + "/reserve"), 3u << 20);
+    EXPECT_FALSE(fs::exists(dir.path() + "/.reserve.tmp"));
+    EXPECT_TRUE((*store)->ReleaseReserve());
+    EXPECT_FALSE(fs::exists(dir.path() + "/reserve"));
+    EXPECT_FALSE((*store)->ReleaseReserve()) << "nothing left to release";
+    // Without the reserve no frame is stored: its room is the database's.
+    FrameRecord r;
+    auto refused = (*store)->AddSelected(r, FakeJpeg(1000, 1));
+    ASSERT_EQ(refused.status().code(), Code::kUnavailable);
+    EXPECT_EQ((*store)->last_refusal(), framescope::store::Refusal::kDiskFull);
+    EXPECT_NE(refused.status().message().find("store.reserve_bytes = 3145728) is not held"),
+              std::string::npos)
+        << refused.status().message();
+    EXPECT_TRUE((*store)->HoldReserve());
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(1000, 1)).ok());
+    EXPECT_EQ((*store)->last_refusal(), framescope::store::Refusal::kNone);
+    (*store)->set_reserve_bytes(1 << 20);  // a reload: made again at the new size
+    EXPECT_TRUE((*store)->HoldReserve());
+    EXPECT_EQ(fs::file_size(dir.path() + "/reserve"), 1u << 20);
+  }
+  c.reserve_bytes = 0;
+  auto store = Store::Open(c);
+  ASSERT_TRUE(store.ok());
+  EXPECT_FALSE((*store)->reserve_held());
+  EXPECT_FALSE(fs::exists(dir.path() + "/reserve"));
 }
 
 TEST(Store, AFileThatIsNotADatabaseIsAClearError) {

@@ -142,6 +142,8 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   ASSERT_EQ(sqlite3_open(Db(dir).c_str(), &db), SQLITE_OK);
   ASSERT_EQ(
       sqlite3_exec(db,
+                   "DROP TABLE phases; DROP INDEX frames_evicting; ALTER TABLE frames DROP "
+                   "COLUMN keep; ALTER TABLE frames DROP COLUMN evicting; "
                    "DROP TABLE models; DROP INDEX frames_by_upload; "
                    "DROP TABLE labels; DROP TABLE uploads; ALTER TABLE frames DROP COLUMN "
                    "attempts; ALTER TABLE frames DROP COLUMN upload_id; PRAGMA user_version = 1;",
@@ -150,7 +152,7 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   sqlite3_close(db);
   auto store = OpenStore(dir.path());
   ASSERT_TRUE(store);
-  EXPECT_EQ(QueryText(Db(dir), "PRAGMA user_version"), "3");
+  EXPECT_EQ(QueryText(Db(dir), "PRAGMA user_version"), "4");
   auto q = UploadQueue::Open(dir.path());
   ASSERT_TRUE(q.ok()) << q.status().message();
   auto batch = (*q)->Claim(5);

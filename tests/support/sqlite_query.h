@@ -1,5 +1,6 @@
-// Test helper: the first column of the first row of `sql` on a database
-// opened read-only, as text ("" when there is none).
+// Test helpers: the first column of the first row of `sql` on a database
+// opened read-only, as text ("" when there is none); and a statement run
+// read-write.
 #pragma once
 
 #include <sqlite3.h>
@@ -12,14 +13,27 @@ inline std::string QueryText(const std::string& db_path, const char* sql) {
   sqlite3* db = nullptr;
   std::string out;
   if (sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+    // The daemon may be committing, or checkpointing its WAL as it stops:
+    // wait for it as its own connections do, instead of reading "".
+    sqlite3_busy_timeout(db, 10000);
     sqlite3_stmt* st = nullptr;
-    if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) == SQLITE_OK && sqlite3_step(st) == SQLITE_ROW &&
-        sqlite3_column_text(st, 0))
+    if (sqlite3_prepare_v2(db, sql, -1, &st, nullptr) == SQLITE_OK &&
+        sqlite3_step(st) == SQLITE_ROW && sqlite3_column_text(st, 0))
       out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
     sqlite3_finalize(st);
   }
   sqlite3_close(db);
   return out;
+}
+
+// Runs `sql` read-write (what a crash would have left behind); false on error.
+inline bool ExecSql(const std::string& db_path, const char* sql) {
+  sqlite3* db = nullptr;
+  bool ok = sqlite3_open_v2(db_path.c_str(), &db, SQLITE_OPEN_READWRITE, nullptr) == SQLITE_OK &&
+            sqlite3_busy_timeout(db, 10000) == SQLITE_OK &&
+            sqlite3_exec(db, sql, nullptr, nullptr, nullptr) == SQLITE_OK;
+  sqlite3_close(db);
+  return ok;
 }
 
 }  // namespace framescope::testing

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -45,12 +46,16 @@ std::vector<std::vector<std::string>> Rows(const std::string& csv) {
 
 const std::string kModels = std::string("--models-dir ") + FRAMESCOPE_MODELS_DIR;
 
+// The hand-computed cases check the formulas of docs/valuation-notes.md on
+// the features as given; the default standardises them first (checked
+// against its own slow reference in valuation_test), so they ask for "raw".
+const std::string kRaw = "[valuation]\nfeatures = \"raw\"\n";
+
 TEST(EvalScore, HandComputedIdenticalFrames) {
   // Five identical frames, d = 3, w = 5: one window with K = all ones, so
   // T = (w-1)/eps + 1/(w+eps) for every frame; kappa = 1, no FL-MMD yet.
   auto features = Write("same.csv", "1,2,3\n1,2,3\n1,2,3\n1,2,3\n1,2,3\n");
-  auto cfg =
-      Write("k1.toml", "[valuation]\nkappa = 1.0\n[selection]\nrate = 0.2\nblock_frames = 5\n");
+  auto cfg = Write("k1.toml", kRaw + "kappa = 1.0\n[selection]\nrate = 0.2\nblock_frames = 5\n");
   Ran r = Eval("score --features " + features + " --config " + cfg);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
@@ -75,7 +80,8 @@ TEST(EvalScore, HandComputedIdenticalFrames) {
 TEST(EvalScore, OrthogonalFramesAndTheirReference) {
   auto features = Write("orth.csv", "1,0,0\n0,1,0\n0,0,1\n");
   auto reference = Write("ref.csv", "1,0,0\n1,0,0\n");
-  Ran r = Eval("score --features " + features + " --reference " + reference);
+  auto cfg = Write("raw.toml", kRaw);
+  Ran r = Eval("score --features " + features + " --reference " + reference + " --config " + cfg);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
   ASSERT_EQ(rows.size(), 4u);
@@ -94,7 +100,7 @@ TEST(EvalScore, HandComputedJump) {
   // d = 2: A A A B B B B with A, B orthogonal; M = 1 - cos = 1 only at the
   // jump (frame 2), so w_s = 1 + 1 / theta = 11 there and 1 elsewhere.
   auto features = Write("jump.csv", "1,0\n1,0\n1,0\n0,1\n0,1\n0,1\n0,1\n");
-  Ran r = Eval("score --features " + features);
+  Ran r = Eval("score --features " + features + " --config " + Write("raw.toml", kRaw));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);
   ASSERT_EQ(rows.size(), 8u);
@@ -102,6 +108,36 @@ TEST(EvalScore, HandComputedJump) {
     EXPECT_NEAR(std::stod(rows[i][2]), i == 3 ? 1.0 : 0.0, 1e-12) << i;
     EXPECT_EQ(rows[i][3], i == 3 ? "11" : "1") << i;
   }
+}
+
+TEST(EvalScore, TheDefaultStandardisesTheFeatures) {
+  // Frames that share one large component: as given, every window is
+  // nearly rank one and T sits near its ceiling (w - 1) / eps; standardised
+  // by the frames before, the same frames are nearly orthogonal.
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> g;
+  std::string csv;
+  for (int i = 0; i < 80; ++i) {
+    csv += "5";  // 15 small independent dimensions, more than w, so windows can be full rank
+    for (int k = 0; k < 15; ++k) csv += "," + std::to_string(0.03 * g(rng));
+    csv += "\n";
+  }
+  auto features = Write("shared.csv", csv);
+  auto median_tntk = [&](const std::string& args) {
+    Ran r = Eval("score --features " + features + args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::vector<double> t;
+    auto rows = Rows(r.out);
+    for (std::size_t i = 1; i < rows.size(); ++i) t.push_back(std::stod(rows[i][1]));
+    if (t.empty()) return 0.0;
+    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+    return t[t.size() / 2];
+  };
+  const double raw = median_tntk(" --config " + Write("shared-raw.toml", kRaw));
+  const double standardised = median_tntk("");
+  EXPECT_GT(raw, 0.5 * 4 / 1e-3)
+      << "raw features must be near the ceiling for the test to mean anything";
+  EXPECT_LT(standardised, 0.1 * raw);
 }
 
 // Random features, written and scored through the binary, against the
@@ -128,9 +164,8 @@ TEST_P(EvalFormulas, AgreeToOneInAMillion) {
     x.push_back(v);
   }
   auto features = Write("random.csv", csv);
-  auto cfg =
-      Write(std::string("formula-") + GetParam() + ".toml",
-            std::string("[valuation]\ndynamics = \"") + GetParam() + "\"\nkappa = 1.0\nmu = 1.0\n");
+  auto cfg = Write(std::string("formula-") + GetParam() + ".toml",
+                   kRaw + "dynamics = \"" + GetParam() + "\"\nkappa = 1.0\nmu = 1.0\n");
   Ran r = Eval("score --features " + features + " --config " + cfg);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   auto rows = Rows(r.out);

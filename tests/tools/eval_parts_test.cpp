@@ -37,6 +37,13 @@ TEST(ResultsCsv, RoundTripsEveryColumn) {
   r.phase_name = "dusk, \"late\"";
   r.train_frames = 30;
   r.replay_frames = 6;
+  r.pick_run_max = 4;
+  r.pick_near_share = 0.25;
+  r.heldout_pick_distance = 7.5;
+  r.mmd_cv = 0.125;
+  r.kappa_min = 1e-4;
+  r.kappa_max = 3e-4;
+  r.tntk_median = std::nan("");  // a baseline's phase without scores
   r.map50_phase = 0.25;
   r.map50_seen = std::nan("");
   r.bytes_up = 123456789;
@@ -67,14 +74,22 @@ TEST(ResultsCsv, RoundTripsEveryColumn) {
   EXPECT_EQ(b.train_cloud_bytes_down, 89000);
   EXPECT_EQ(b.train_s, 1.25);
   EXPECT_EQ(b.stream_digest, "d3");
+  EXPECT_EQ(b.pick_run_max, 4);
+  EXPECT_EQ(b.pick_near_share, 0.25);
+  EXPECT_EQ(b.heldout_pick_distance, 7.5);
+  EXPECT_EQ(b.mmd_cv, 0.125);
+  EXPECT_EQ(b.kappa_min, 1e-4);
+  EXPECT_EQ(b.kappa_max, 3e-4);
+  EXPECT_TRUE(std::isnan(b.tntk_median));
   EXPECT_EQ(CsvLine(b, classes), CsvLine(r, classes));
 }
 
 TEST(ResultsCsv, ErrorsNameTheLineAndColumn) {
   const std::string path = ::testing::TempDir() + "/bad.csv";
-  std::ofstream(path) << CsvHeader({"person"}) << "\n"
-                      << CsvLine(Row("random", 0.1, 1, 10, 1), {"person"}) << "\n"
-                      << "s,random,0.1,1,1,p1,ten,1,0,0,0.5,0.5,0.5,0.5,1,1,1,1,1,1,0,d,d\n";
+  std::ofstream(path)
+      << CsvHeader({"person"}) << "\n"
+      << CsvLine(Row("random", 0.1, 1, 10, 1), {"person"}) << "\n"
+      << "s,random,0.1,1,1,p1,ten,1,0,0,0.5,0.5,0.5,0.5,1,1,1,1,1,1,0,d,d,1,0.5,3,0.1,1,1,20\n";
   std::vector<std::string> classes;
   auto bad = ReadResults(path, classes);
   ASSERT_FALSE(bad.ok());
@@ -163,7 +178,7 @@ TEST(Invariants, HoldOnGoodRowsAndNameEachViolation) {
   EXPECT_TRUE(found);
   auto full_differs = rows;
   for (auto& r : full_differs)
-    if (r.method == "random" && r.rate == 1.0 && r.phase == 2) r.map50 = 0.7;
+    if (r.method == "random" && r.rate == 1.0 && r.phase == 2) r.selected_digest = "other";
   found = false;
   for (const auto& l : CheckInvariants(full_differs, 300))
     found = found || l == "VIOLATED: the 100% arm differs between methods at seed 1, phase 2";

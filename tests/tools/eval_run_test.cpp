@@ -2,8 +2,8 @@
 // scenario on real footage, with the real detector labelling over TLS on
 // loopback (the harness's own framescope-oracle), every method at two
 // rates and two seeds, and the harness's own invariants checked from its
-// results.csv: every method sees the same frames, selects at the stated
-// rate, and the 100% arm is the same for every method. The scenario is
+// results.csv: every method sees the same frames and selects at the stated
+// rate, and one 100% arm a seed serves them all. The scenario is
 // written here, with phases and steps the shipped ones do not use (an
 // image folder, jpeg, tint, flip:v, crop), as a user would write one.
 #include <gtest/gtest.h>
@@ -148,10 +148,11 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
   ASSERT_EQ(first_->exit_code, 0) << first_->err;
   EXPECT_NE(first_->err.find("oracle: framescope-oracle on https://127.0.0.1:"), std::string::npos)
       << first_->err;
-  EXPECT_NE(first_->err.find("arm 32/32"), std::string::npos) << "progress per arm";
+  // 8 methods at 25%, the first method alone at 100%, two seeds.
+  EXPECT_NE(first_->err.find("arm 18/18"), std::string::npos) << "progress per arm";
   EXPECT_NE(first_->err.find("left"), std::string::npos) << "time left";
   const auto rows = Rows(Dir("full"));
-  ASSERT_EQ(rows.size(), 8u * 2 * 2 * 4) << "methods x rates x seeds x (phases + the first head)";
+  ASSERT_EQ(rows.size(), (8u + 1) * 2 * 4) << "(methods + the 100% arm) x seeds x (phases + 1)";
 
   std::map<int, std::set<std::string>> streams;           // phase -> digests
   std::map<std::string, std::set<std::string>> full_arm;  // seed/phase -> what the 100% arm got
@@ -186,18 +187,14 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
     }
     EXPECT_EQ(r.train_cloud_bytes_up, r.filter_cloud_bytes_up);
     EXPECT_GT(r.train_cloud_bytes_down, 10000) << "a head file is tens of KiB";
-    if (r.rate == 1.0) {
-      char ap[64];
-      std::snprintf(ap, sizeof ap, "%.9f/%.9f", r.map50, r.ap50.at("person"));
-      full_arm[std::to_string(r.seed) + "/" + std::to_string(r.phase)].insert(
-          r.selected_digest + "/" + std::to_string(r.train_frames) + "/" + ap);
-    }
+    if (r.rate == 1.0)
+      full_arm[std::to_string(r.seed) + "/" + std::to_string(r.phase)].insert(r.method);
   }
   for (const auto& [phase, digests] : streams)
     EXPECT_EQ(digests.size(), 1u) << "every method saw the same frames in phase " << phase;
   ASSERT_EQ(full_arm.size(), 2u * 3);
   for (const auto& [key, got] : full_arm)
-    EXPECT_EQ(got.size(), 1u) << "the 100% arm is the same for every method: " << key;
+    EXPECT_EQ(got, std::set<std::string>{"random"}) << "one 100% arm, the first method's: " << key;
   // The selections below 100% differ between methods (else the check above
   // would prove nothing).
   std::set<std::string> low;
@@ -208,7 +205,7 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
   const std::string report = Slurp(Dir("full") + "/report.md");
   for (const char* line : {"- ok: every arm streamed the same frames in every phase",
                            "- ok: every arm selected each phase at its stated rate",
-                           "- ok: at 100% every method selected the same frames",
+                           "- ok: at 100% every method that ran it selected the same frames",
                            "| 25% | framescope:paper |", "| 25% | framescope:mmd-only |",
                            "Ground truth: the oracle's labels", "## Bytes on the wire per phase"})
     EXPECT_NE(report.find(line), std::string::npos) << line << "\n" << report;

@@ -26,9 +26,12 @@ long RssKiB() {
 TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
   constexpr std::size_t kDim = 128;
   constexpr std::uint64_t kFrames = 100'000, kWarmUp = 2'000;
-  config::ValuationConfig vc;  // defaults: w = 5, exact RBF FL-MMD, kappa auto
-  vc.mmd.reservoir = 64;       // reservoir fills and freezes during warm-up
-  auto scorer = TemporalScorer::Create(vc, kDim, MmdReference::Reservoir(vc.mmd, kDim));
+  // The defaults: w = 5, standardised features, kappa per block, an exact
+  // RBF FL-MMD over a rolling reference, refitted in place every 64 frames
+  // (its first build, during warm-up, is the one allocation).
+  config::ValuationConfig vc;
+  vc.mmd.reservoir = 64;
+  auto scorer = TemporalScorer::Create(vc, kDim, MmdReference::Rolling(vc.mmd, kDim), 300);
   ASSERT_TRUE(scorer.ok());
   config::SelectionConfig sc;  // block-topk, 10%, 300-frame blocks
   auto selector = MakeSelector(sc);

@@ -105,6 +105,78 @@ TEST(MmdReference, ReservoirFreezesOnceFull) {
   EXPECT_EQ(r.reservoir_rows().size(), 15u) << "frozen: later frames are not added";
 }
 
+// A rolling reference is the last n frames: built once the ring is full,
+// rebuilt every refresh_frames, and equal to an exact RBF MMD on the last n.
+TEST(MmdReference, RollingIsTheLastFramesRebuiltEveryRefresh) {
+  config::MmdConfig c;
+  c.reservoir = 8;
+  c.refresh_frames = 4;
+  auto r = MmdReference::Rolling(c, 3);
+  auto data = Cloud(30, 3, 1.0, 10);
+  for (int i = 0; i < 30; ++i) {
+    EXPECT_EQ(r.ready(), i >= 8) << i;
+    ASSERT_TRUE(r.Offer(Unit(data.rows[i])).ok());
+    // Built at 8 offers, then at 12, 16, ...
+    EXPECT_EQ(r.builds(), i + 1 < 8 ? 0u : 1u + static_cast<unsigned>((i + 1 - 8) / 4)) << i;
+  }
+  EXPECT_TRUE(r.reservoir_rows().empty()) << "a rolling ring is not saved";
+  // The last build was at offer 28: rows 20..27.
+  std::vector<Eigen::VectorXd> last(data.rows.begin() + 20, data.rows.begin() + 28);
+  auto probe = Cloud(3, 3, 1.0, 11);
+  for (const auto& p : probe.rows) EXPECT_NEAR(r.Distance(Unit(p)), testing::RefMmd(p, last), 1e-9);
+  // Refitted in place, each kernel equals one made from those rows.
+  std::vector<double> flat;
+  for (const auto& v : last) {
+    const auto u = Unit(v);
+    flat.insert(flat.end(), u.begin(), u.end());
+  }
+  for (const char* kernel : {"rbf", "rff", "linear"}) {
+    config::MmdConfig k = c;
+    k.kernel = kernel;
+    auto refitted = MmdReference::Rolling(k, 3);
+    for (int i = 0; i < 30; ++i) ASSERT_TRUE(refitted.Offer(Unit(data.rows[i])).ok());
+    auto fresh = MmdReference::FromProfile(k, *ReferenceSet::FromRows(flat, 3));
+    ASSERT_TRUE(fresh.ok());
+    for (const auto& p : probe.rows)
+      EXPECT_NEAR(refitted.Distance(Unit(p)), fresh->Distance(Unit(p)), 1e-9) << kernel;
+  }
+}
+
+// The audit's finding: a frozen reference of the first frames saturates
+// after a shift (every later frame equally far); a rolling one follows it,
+// so the distance varies again within the new condition.
+TEST(MmdReference, RollingDoesNotSaturateAfterAShift) {
+  config::MmdConfig c;
+  c.reservoir = 32;
+  c.refresh_frames = 8;
+  auto before = Cloud(32, 4, 0.05, 12);
+  auto after = Cloud(200, 4, 0.05, 13, /*shift=*/4.0);
+  auto first = MmdReference::Reservoir(c, 4);
+  auto rolling = MmdReference::Rolling(c, 4);
+  for (const auto& v : before.rows) {
+    ASSERT_TRUE(first.Offer(Unit(v)).ok());
+    ASSERT_TRUE(rolling.Offer(Unit(v)).ok());
+  }
+  auto cv = [](const std::vector<double>& d) {
+    double mean = 0, sq = 0;
+    for (double x : d) mean += x;
+    mean /= static_cast<double>(d.size());
+    for (double x : d) sq += (x - mean) * (x - mean);
+    return std::sqrt(sq / static_cast<double>(d.size() - 1)) / mean;
+  };
+  std::vector<double> d_first, d_rolling;
+  for (std::size_t i = 0; i < after.rows.size(); ++i) {
+    const auto u = Unit(after.rows[i]);
+    if (i >= 64) {  // the rolling ring holds only the new condition by now
+      d_first.push_back(first.Distance(u));
+      d_rolling.push_back(rolling.Distance(u));
+    }
+    ASSERT_TRUE(rolling.Offer(u).ok());
+  }
+  EXPECT_LT(cv(d_first), 0.01) << "the frozen reference saturates";
+  EXPECT_GT(cv(d_rolling), 0.05);
+}
+
 TEST(ReferenceSet, RejectsDegenerateRowsAndRaggedInput) {
   std::vector<double> rows = {1, 0, 0, 0, 0, 0, 0, 1, 0};
   auto bad = ReferenceSet::FromRows(rows, 3);

@@ -37,7 +37,8 @@ inline std::vector<RefScore> RefSegment(const std::vector<Eigen::VectorXd>& x,
   if (n >= 2) m[n - 1] = m[n - 2];
   std::vector<double> num(n, 0), den(n, 0);
   auto apply = [&](int first, int len, int centre, bool only_uncovered) {
-    double t = RefTrace(u, first, len, c.eps, c.beta);
+    // eps scales with the kernel's mean diagonal, 1 + beta for unit features.
+    double t = RefTrace(u, first, len, c.eps * (1 + c.beta), c.beta);
     for (int i = first; i < first + len; ++i) {
       if (only_uncovered && den[i] > 0) continue;
       double wp = std::pow(c.lambda, std::abs(i - centre));

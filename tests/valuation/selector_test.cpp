@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <random>
 
@@ -48,6 +49,14 @@ std::vector<double> Random(std::size_t n, std::uint64_t seed) {
   return v;
 }
 
+// The selected frames, in frame order.
+std::vector<std::uint64_t> Picks(const std::map<std::uint64_t, bool>& d) {
+  std::vector<std::uint64_t> picks;
+  for (const auto& [seq, selected] : d)
+    if (selected) picks.push_back(seq);
+  return picks;
+}
+
 std::size_t Count(const std::map<std::uint64_t, bool>& d) {
   return static_cast<std::size_t>(
       std::count_if(d.begin(), d.end(), [](auto& p) { return p.second; }));
@@ -56,6 +65,7 @@ std::size_t Count(const std::map<std::uint64_t, bool>& d) {
 TEST(BlockTopK, SelectsExactlyTheBestOfEachBlock) {
   auto c = Policy("block-topk", 0.1);
   c.block_frames = 100;
+  c.min_gap_frames = 0;  // plain top-k
   auto s = MakeSelector(c);
   ASSERT_TRUE(s.ok());
   auto values = Random(1000, 1);
@@ -72,6 +82,237 @@ TEST(BlockTopK, SelectsExactlyTheBestOfEachBlock) {
     }
     EXPECT_EQ(chosen, 10u);
   }
+}
+
+// Temporal suppression: a smooth value peaks over a run of frames; plain
+// top-k takes the whole run, min_gap_frames spreads the picks.
+TEST(BlockTopK, NoTwoPicksWithinTheGapWhenTheBlockHasRoom) {
+  std::vector<double> values(100);
+  for (std::size_t i = 0; i < values.size(); ++i)
+    values[i] = -std::abs(static_cast<double>(i) - 40.0);  // one peak at frame 40
+  for (std::int64_t gap : {0, 1, 2, 4}) {
+    auto c = Policy("block-topk", 0.1);
+    c.block_frames = 100;
+    c.min_gap_frames = gap;
+    auto s = MakeSelector(c);
+    ASSERT_TRUE(s.ok());
+    auto d = Decide(**s, values);
+    const auto picks = Picks(d);
+    ASSERT_EQ(picks.size(), 10u) << "gap " << gap;
+    for (std::size_t k = 1; k < picks.size(); ++k)
+      EXPECT_GT(picks[k] - picks[k - 1], static_cast<std::uint64_t>(gap)) << "gap " << gap;
+    // Still the best frames the gap allows: the peak and its nearest spacing.
+    EXPECT_TRUE(d[40]) << "gap " << gap;
+    const std::uint64_t step = static_cast<std::uint64_t>(gap) + 1;
+    EXPECT_TRUE(d[40 + 2 * step] && d[40 - 2 * step]) << "gap " << gap;
+  }
+}
+
+// A high rate leaves less room: at 50% the gap is at most 1 (every other
+// frame), whatever min_gap_frames says, so the picks still spread.
+TEST(BlockTopK, TheGapShrinksToWhatTheRateLeavesRoomFor) {
+  std::vector<double> values(20);
+  for (std::size_t i = 0; i < values.size(); ++i)
+    values[i] = -std::abs(static_cast<double>(i) - 9.0);
+  auto c = Policy("block-topk", 0.5);
+  c.block_frames = 20;
+  c.min_gap_frames = 2;
+  auto s = MakeSelector(c);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(Picks(Decide(**s, values)),
+            (std::vector<std::uint64_t>{1, 3, 5, 7, 9, 11, 13, 15, 17, 19}));
+}
+
+TEST(BlockTopK, AShortBlockWithTooFewFramesApartStillTakesItsCount) {
+  auto c = Policy("block-topk", 0.5);
+  c.block_frames = 10;
+  c.min_gap_frames = 4;  // 10 frames hold at most 2 picks 5 apart; the count is 5
+  auto s = MakeSelector(c);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(Count(Decide(**s, Random(10, 4))), 5u);
+}
+
+// The picks of a block depend on its frames' values, not on the order they
+// were offered in (ties go to the earlier frame, whatever the order).
+TEST(BlockTopK, ShufflingABlockLeavesItsPicksUnchanged) {
+  for (std::int64_t gap : {0, 2}) {
+    auto c = Policy("block-topk", 0.1);
+    c.block_frames = 300;
+    c.min_gap_frames = gap;
+    auto values = Random(300, 5);
+    for (std::size_t i = 0; i < values.size(); i += 7) values[i] = 1.5;  // ties
+    auto picks = [&](const std::vector<std::size_t>& order) {
+      auto s = MakeSelector(c);
+      std::vector<Decision> out;
+      std::map<std::uint64_t, bool> d;
+      for (std::size_t i : order) {
+        (*s)->Offer({i, values[i], std::chrono::milliseconds(0), 0, true}, out);
+        for (const auto& x : out) d[x.seq] = x.selected;
+        out.clear();
+      }
+      (*s)->Flush(out);
+      for (const auto& x : out) d[x.seq] = x.selected;
+      return d;
+    };
+    std::vector<std::size_t> order(values.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    const auto in_order = picks(order);
+    EXPECT_EQ(Count(in_order), 30u);
+    std::mt19937_64 rng(9);
+    for (int trial = 0; trial < 5; ++trial) {
+      std::shuffle(order.begin(), order.end(), rng);
+      EXPECT_EQ(picks(order), in_order) << "gap " << gap << ", shuffle " << trial;
+    }
+  }
+}
+
+// ---- diversity = "logdet"
+
+// Unit features of width 40: frame i points along axis group_of[i], with
+// Gaussian noise of sd `noise` in every dimension.
+std::vector<std::vector<double>> GroupFeatures(const std::vector<int>& group_of, double noise,
+                                               std::uint64_t seed) {
+  constexpr std::size_t kDim = 40;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  std::vector<std::vector<double>> f;
+  for (int group : group_of) {
+    std::vector<double> v(kDim, 0.0);
+    v[static_cast<std::size_t>(group) % kDim] = 1.0;
+    for (double& x : v) x += noise * g(rng);
+    double n = 0;
+    for (double x : v) n += x * x;
+    for (double& x : v) x /= std::sqrt(n);
+    f.push_back(v);
+  }
+  return f;
+}
+
+// Offers frames in `order` with their values and features; seq -> selected.
+std::map<std::uint64_t, bool> DecideWithFeatures(const config::SelectionConfig& c,
+                                                 const std::vector<double>& values,
+                                                 const std::vector<std::vector<double>>& features,
+                                                 std::vector<std::size_t> order = {}) {
+  if (order.empty())
+    for (std::size_t i = 0; i < values.size(); ++i) order.push_back(i);
+  auto s = MakeSelector(c, features.at(0).size());
+  EXPECT_TRUE(s.ok()) << s.status().message();
+  std::map<std::uint64_t, bool> d;
+  std::vector<Decision> out;
+  for (std::size_t i : order) {
+    Candidate cand{i, values[i], std::chrono::milliseconds(0), 0, true};
+    cand.feature = features[i];
+    (*s)->Offer(cand, out);
+    for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
+    out.clear();
+  }
+  (*s)->Flush(out);
+  for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
+  EXPECT_EQ(d.size(), values.size());
+  return d;
+}
+
+config::SelectionConfig LogDet(double rate, std::int64_t block, std::int64_t gap) {
+  auto c = Policy("block-topk", rate);
+  c.block_frames = block;
+  c.min_gap_frames = gap;
+  c.diversity = "logdet";
+  return c;
+}
+
+// The five best frames look alike; the sixth best looks like nothing else.
+// By value the block takes two of the look-alikes; logdet takes the best
+// look-alike and the odd one out, at any value weight.
+TEST(BlockTopK, LogDetTakesTheOddOneOutOverALookAlike) {
+  std::vector<double> values(40, 0.0);
+  std::vector<int> group(40, 2);
+  for (int i = 0; i < 5; ++i) values[static_cast<std::size_t>(i)] = 1.0 - 0.01 * i, group[i] = 0;
+  values[30] = 0.9;
+  group[30] = 1;
+  const auto features = GroupFeatures(group, 0.0, 1);
+  auto by_value = LogDet(0.05, 40, 0);
+  by_value.diversity = "gap";
+  EXPECT_EQ(Picks(DecideWithFeatures(by_value, values, features)),
+            (std::vector<std::uint64_t>{0, 1}));
+  for (double weight : {0.0, 1.0, 10.0}) {
+    auto c = LogDet(0.05, 40, 0);
+    c.logdet_value_weight = weight;
+    EXPECT_EQ(Picks(DecideWithFeatures(c, values, features)), (std::vector<std::uint64_t>{0, 30}))
+        << "weight " << weight;
+  }
+}
+
+// Features that all look the same add no diversity: the picks are the
+// block's best values, as block-topk's.
+TEST(BlockTopK, LogDetOnIdenticalFeaturesPicksByValue) {
+  auto values = Random(300, 3);
+  const auto features = GroupFeatures(std::vector<int>(300, 4), 0.0, 1);
+  auto plain = Policy("block-topk", 0.1);
+  plain.block_frames = 300;
+  plain.min_gap_frames = 0;
+  auto top = MakeSelector(plain);
+  EXPECT_EQ(Picks(DecideWithFeatures(LogDet(0.1, 300, 0), values, features)),
+            Picks(Decide(**top, values)));
+}
+
+// The weight trades value against diversity. One kind of frame of three is
+// worth more: a high weight picks mostly those, a weight of 0 all three.
+TEST(BlockTopK, LogDetValueWeightTradesValueAgainstDiversity) {
+  auto values = Random(300, 11);
+  std::vector<int> group(300);
+  std::mt19937_64 rng(5);
+  for (std::size_t i = 0; i < group.size(); ++i) {
+    group[i] = static_cast<int>(rng() % 3);
+    if (group[i] == 0) values[i] += 1.5;
+  }
+  const auto features = GroupFeatures(group, 0.05, 2);
+  auto summary = [&](double weight) {
+    auto c = LogDet(0.1, 300, 2);
+    c.logdet_value_weight = weight;
+    const auto picks = Picks(DecideWithFeatures(c, values, features));
+    EXPECT_EQ(picks.size(), 30u);
+    double value = 0, cosine = 0;
+    for (std::uint64_t a : picks) {
+      value += values[a];
+      for (std::uint64_t b : picks) {
+        if (a == b) continue;
+        double dot = 0;
+        for (std::size_t k = 0; k < features[a].size(); ++k) dot += features[a][k] * features[b][k];
+        cosine += dot;
+      }
+    }
+    return std::pair{value / 30, cosine / (30 * 29)};
+  };
+  const auto diverse = summary(0.0), valued = summary(100.0);
+  EXPECT_GT(valued.first, diverse.first + 0.1) << "mean value of the picks";
+  EXPECT_LT(diverse.second, valued.second - 0.05) << "mean cosine between picks";
+}
+
+TEST(BlockTopK, LogDetPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
+  auto values = Random(300, 5);
+  for (std::size_t i = 0; i < values.size(); i += 7) values[i] = 1.5;  // ties
+  std::vector<int> group(300);
+  for (std::size_t i = 0; i < group.size(); ++i) group[i] = static_cast<int>(i / 40);
+  const auto features = GroupFeatures(group, 0.2, 3);
+  const auto c = LogDet(0.1, 300, 2);
+  std::vector<std::size_t> order(values.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  const auto in_order = DecideWithFeatures(c, values, features, order);
+  const auto picks = Picks(in_order);
+  ASSERT_EQ(picks.size(), 30u);
+  for (std::size_t i = 1; i < picks.size(); ++i) EXPECT_GT(picks[i] - picks[i - 1], 2u);
+  std::mt19937_64 rng(9);
+  for (int trial = 0; trial < 5; ++trial) {
+    std::shuffle(order.begin(), order.end(), rng);
+    EXPECT_EQ(DecideWithFeatures(c, values, features, order), in_order) << "shuffle " << trial;
+  }
+}
+
+TEST(BlockTopK, LogDetNeedsKernelFeatures) {
+  auto s = MakeSelector(LogDet(0.1, 300, 2));
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.status().message(),
+            "selection.diversity = \"logdet\": the selector was given no kernel features");
 }
 
 TEST(BlockTopK, AShortLastBlockSelectsItsOwnShare) {

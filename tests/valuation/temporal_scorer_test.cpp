@@ -34,6 +34,7 @@ config::ValuationConfig Params(int w, int s, const std::string& dynamics = "pape
   c.dynamics = dynamics;
   c.kappa = 1.0;
   c.mu = 1.0;
+  c.features = "raw";  // the reference formulas work on unit features
   return c;
 }
 
@@ -46,7 +47,8 @@ MmdReference NoReference(const config::ValuationConfig& c, std::size_t d) {
 std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c,
                                  const std::vector<Eigen::VectorXd>& x, MmdReference ref,
                                  std::vector<std::uint64_t> segments = {}) {
-  auto scorer = TemporalScorer::Create(c, static_cast<std::size_t>(x[0].size()), std::move(ref));
+  auto scorer =
+      TemporalScorer::Create(c, static_cast<std::size_t>(x[0].size()), std::move(ref), 300);
   EXPECT_TRUE(scorer.ok()) << scorer.status().message();
   std::vector<FrameScore> out;
   for (std::size_t i = 0; i < x.size(); ++i) {
@@ -176,9 +178,10 @@ TEST(TemporalScorer, ValueCombinesKappaTntkAndMmd) {
   }
 }
 
-TEST(TemporalScorer, KappaAutoScalesByRunningMeans) {
+TEST(TemporalScorer, KappaPerFrameScalesByRunningMeans) {
   auto c = Params(5, 2);
   c.kappa.reset();
+  c.kappa_update = "frame";  // release 1's per-frame running means
   c.kappa_ewma_alpha = 1.0;  // the running means are the current frame's values
   auto ref_rows = Walk(20, 4, 5, 1.0);
   std::vector<double> flat;
@@ -195,7 +198,7 @@ TEST(TemporalScorer, ScoresAreFinalWithinWMinusOneFramesAndInOrder) {
   for (auto [w, s] : std::vector<std::pair<int, int>>{{5, 2}, {9, 4}, {3, 1}, {7, 7}}) {
     auto c = Params(w, s);
     auto x = Walk(100, 4, 9);
-    auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4));
+    auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4), 300);
     std::vector<FrameScore> out;
     for (std::size_t i = 0; i < x.size(); ++i) {
       std::size_t before = out.size();
@@ -236,6 +239,46 @@ TEST(TemporalScorer, DegenerateFramesAreReportedAndDoNotPoisonTheWindows) {
   }
 }
 
+// Each score carries its own frame's kernel feature (the unit feature with
+// features = "raw"), valid until the next call, also across degenerate
+// frames, a forced segment end (a run of bad frames fills the queue) and
+// segment changes, where one call emits many scores.
+TEST(TemporalScorer, ScoresCarryTheirOwnFramesKernelFeature) {
+  auto c = Params(5, 2);
+  const std::size_t d = 6;
+  auto x = Walk(120, static_cast<int>(d), 41);
+  for (std::size_t i = 50; i < 80; ++i) x[i] = Eigen::VectorXd::Zero(d);  // > 4 w + 8 bad frames
+  x[20] = Eigen::VectorXd::Constant(d, std::nan(""));
+  auto scorer = TemporalScorer::Create(c, d, NoReference(c, d), 300);
+  ASSERT_TRUE(scorer.ok());
+  std::vector<FrameScore> out;
+  std::size_t checked = 0;
+  auto check = [&] {
+    for (const FrameScore& f : out) {
+      if (f.degenerate) {
+        EXPECT_TRUE(f.kernel_feature.empty()) << f.seq;
+        continue;
+      }
+      ASSERT_EQ(f.kernel_feature.size(), d) << f.seq;
+      const Eigen::VectorXd unit = x[f.seq].normalized();
+      for (std::size_t k = 0; k < d; ++k)
+        EXPECT_NEAR(f.kernel_feature[k], unit(static_cast<Eigen::Index>(k)), 1e-12)
+            << "frame " << f.seq << ", dimension " << k;
+      ++checked;
+    }
+    out.clear();
+  };
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::span<const double> f(x[i].data(), d);
+    ASSERT_TRUE(scorer->Push(i, i < 100 ? 0 : 1, std::chrono::milliseconds(100 * i), f, out).ok());
+    check();
+  }
+  scorer->EndSegment(out);
+  check();
+  EXPECT_EQ(checked, x.size() - 31);
+  EXPECT_GE(scorer->counters().forced_segment_ends, 1u);
+}
+
 TEST(TemporalScorer, SegmentsAreScoredApartAndShortOnesFormOnePartialWindow) {
   auto c = Params(5, 2);
   auto x = Walk(11, 4, 31);
@@ -253,12 +296,162 @@ TEST(TemporalScorer, SegmentsAreScoredApartAndShortOnesFormOnePartialWindow) {
 
 TEST(TemporalScorer, RejectsAFeatureOfTheWrongWidth) {
   auto c = Params(5, 2);
-  auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4));
+  auto scorer = TemporalScorer::Create(c, 4, NoReference(c, 4), 300);
   std::vector<double> f(3, 1.0);
   std::vector<FrameScore> out;
   Status s = scorer->Push(0, 0, {}, f, out);
   EXPECT_EQ(s.code(), Code::kInvalidArgument);
   EXPECT_EQ(s.message(), "feature of width 3, expected 4");
+}
+
+}  // namespace
+}  // namespace framescope::valuation
+
+namespace framescope::valuation {
+namespace {
+
+// Frames that share one large component, as pooled backbone features do:
+// every pair has cosine near 1 and the raw kernel is nearly rank one.
+std::vector<Eigen::VectorXd> SharedComponent(std::size_t n, int d, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  Eigen::VectorXd common = Eigen::VectorXd::Constant(d, 10.0);
+  std::vector<Eigen::VectorXd> x;
+  Eigen::VectorXd drift = Eigen::VectorXd::Zero(d);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < d; ++k) drift(k) = 0.7 * drift(k) + 0.3 * g(rng);
+    x.push_back(common + drift);
+  }
+  return x;
+}
+
+// The kernel features as docs/valuation-notes.md defines them, computed the
+// obvious way: each unit feature centred and scaled by the exact mean and
+// population variance of the unit features before it (fewer frames than
+// standardise_frames), dimensions below 1e-3 of the mean variance damped.
+std::vector<Eigen::VectorXd> RefStandardised(const std::vector<Eigen::VectorXd>& x) {
+  std::vector<Eigen::VectorXd> u, z;
+  for (const auto& v : x) u.push_back(v / v.norm());
+  for (std::size_t i = 0; i < u.size(); ++i) {
+    if (i == 0) {
+      z.push_back(u[0]);
+      continue;
+    }
+    Eigen::VectorXd mean = Eigen::VectorXd::Zero(u[0].size());
+    for (std::size_t j = 0; j < i; ++j) mean += u[j];
+    mean /= static_cast<double>(i);
+    Eigen::VectorXd var = Eigen::VectorXd::Zero(u[0].size());
+    for (std::size_t j = 0; j < i; ++j) var += (u[j] - mean).cwiseAbs2();
+    var /= static_cast<double>(i);
+    const double floor = 1e-3 * var.mean() + 1e-30;
+    Eigen::VectorXd zi = (u[i] - mean).cwiseQuotient((var.array() + floor).sqrt().matrix());
+    z.push_back(zi / zi.norm());
+  }
+  return z;
+}
+
+TEST(TemporalScorer, StandardisedFeaturesAreCentredAndScaledByTheFramesBefore) {
+  auto c = Params(5, 2);
+  c.features = "standardised";
+  c.standardise_frames = 1000;  // longer than the stream: exact running statistics
+  auto x = SharedComponent(40, 6, 3);
+  auto out = ScoreAll(c, x, NoReference(c, 6));
+  auto ref_c = c;
+  ref_c.features = "raw";
+  auto ref = RefSegment(RefStandardised(x), ref_c);
+  ASSERT_EQ(out.size(), x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    ExpectRel(out[i].tntk, ref[i].tntk, 1e-6, "tntk " + std::to_string(i));
+    EXPECT_NEAR(out[i].dynamics, ref[i].dynamics, 1e-9) << i;
+  }
+}
+
+// The audit's finding: on features with a shared component, raw T sits at
+// its ceiling (w - 1) / eps, where eps decides the score; standardised
+// features spread it well below.
+TEST(TemporalScorer, StandardisedFeaturesTakeTheTraceOffItsCeiling) {
+  auto x = SharedComponent(400, 16, 4);
+  const double ceiling = 4 / 1e-3;
+  auto median_tntk = [&](const std::string& features) {
+    auto c = Params(5, 2);
+    c.features = features;
+    auto out = ScoreAll(c, x, NoReference(c, 16));
+    std::vector<double> t;
+    for (std::size_t i = 100; i < out.size(); ++i) t.push_back(out[i].tntk);  // after warm-up
+    std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
+    return t[t.size() / 2];
+  };
+  EXPECT_GT(median_tntk("raw"), 0.5 * ceiling);
+  EXPECT_LT(median_tntk("standardised"), 0.1 * ceiling);
+}
+
+// kappa = "auto", kappa_update = "block": one kappa per block, from the
+// block before; the first block ranks by TNTK alone.
+TEST(TemporalScorer, KappaIsOnePerBlockFromTheBlockBefore) {
+  auto c = Params(5, 2);
+  c.kappa.reset();
+  c.kappa_update = "block";
+  c.mmd.reservoir = 16;
+  c.mmd.refresh_frames = 8;
+  c.mmd.reference = "rolling";
+  const std::int64_t block = 50;
+  auto x = Walk(200, 6, 11);
+  auto scorer = TemporalScorer::Create(c, 6, MmdReference::Rolling(c.mmd, 6), block);
+  ASSERT_TRUE(scorer.ok());
+  std::vector<FrameScore> out;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::span<const double> f(x[i].data(), 6);
+    ASSERT_TRUE(scorer->Push(i, 0, std::chrono::milliseconds(100 * i), f, out).ok());
+  }
+  scorer->EndSegment(out);
+  ASSERT_EQ(out.size(), x.size());
+  for (std::size_t b = 0; b < 4; ++b) {
+    double t = 0, d = 0;
+    std::size_t nd = 0;
+    for (std::size_t i = b * block; i < (b + 1) * block; ++i) {
+      EXPECT_EQ(out[i].kappa, out[b * block].kappa) << "block " << b << ", frame " << i;
+      EXPECT_EQ(out[i].mmd_in_value, b > 0 && out[i].mmd_ready) << i;
+      const double want = -(out[i].kappa * out[i].tntk + (out[i].mmd_in_value ? out[i].mmd : 0));
+      EXPECT_DOUBLE_EQ(out[i].value, want) << i;
+      t += out[i].tntk;
+      if (out[i].mmd_ready) d += out[i].mmd, ++nd;
+    }
+    if (b == 0) {
+      EXPECT_EQ(out[0].kappa, c.eps);
+    }
+    if (b + 1 < 4) {
+      // The next block's kappa: this block's mean FL-MMD over its mean TNTK.
+      ASSERT_GT(nd, 0u);
+      EXPECT_NEAR(out[(b + 1) * block].kappa, (d / nd) / (t / block), 1e-12) << b;
+    }
+  }
+}
+
+TEST(TemporalScorer, RestartBlockStartsTheNextBlockAtOnce) {
+  auto c = Params(5, 2);
+  c.kappa.reset();
+  c.kappa_update = "block";
+  auto x = Walk(60, 6, 12);
+  auto scorer = TemporalScorer::Create(c, 6, NoReference(c, 6), 1000);
+  ASSERT_TRUE(scorer.ok());
+  std::vector<FrameScore> out;
+  double t = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::span<const double> f(x[i].data(), 6);
+    ASSERT_TRUE(scorer->Push(i, 0, std::chrono::milliseconds(100 * i), f, out).ok());
+    if (i == 29) {
+      scorer->EndSegment(out);
+      ASSERT_EQ(out.size(), 30u);
+      for (const auto& s : out) t += s.tntk;
+      scorer->RestartBlock();
+    }
+  }
+  scorer->EndSegment(out);
+  ASSERT_EQ(out.size(), 60u);
+  EXPECT_EQ(out[29].kappa, c.eps);
+  // No FL-MMD yet: the new block scales TNTK by 1 / its mean in the last.
+  EXPECT_NEAR(out[30].kappa, 30 / t, 1e-12);
+  EXPECT_FALSE(out[30].mmd_in_value);
 }
 
 }  // namespace

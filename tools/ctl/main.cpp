@@ -93,15 +93,20 @@ void PrintStatus(const Json& s) {
   const Json& cam = s["camera"];
   std::printf("camera:    %s, %.1f fps\n", cam.value("source", "").c_str(), cam.value("fps", 0.0));
   const Json& sel = s["selection"];
+  const Json& sp = s["spool"];
+  const char* full = !sel.value("paused_spool_full", false) ? ""
+                     : sp.value("disk_full", false)         ? ", PAUSED: disk full"
+                                                            : ", PAUSED: spool full";
   std::printf("selection: %s at rate %g, block %lld frames, %lld frames/h, %lld bytes/h%s%s\n",
               sel.value("policy", "").c_str(), sel.value("rate", 0.0),
               sel.value("block_frames", 0LL), sel.value("frames_per_hour", 0LL),
               sel.value("uplink_bytes_per_hour", 0LL),
-              sel.value("paused_by_operator", false) ? ", PAUSED by the operator" : "",
-              sel.value("paused_spool_full", false) ? ", PAUSED: spool full" : "");
-  const Json& sp = s["spool"];
-  std::printf("spool:     %s, %.1f of %.1f MiB\n", sp.value("dir", "").c_str(),
-              sp.value("bytes", 0.0) / (1 << 20), sp.value("quota_bytes", 0.0) / (1 << 20));
+              sel.value("paused_by_operator", false) ? ", PAUSED by the operator" : "", full);
+  std::printf("spool:     %s, %.1f of %.1f MiB%s\n", sp.value("dir", "").c_str(),
+              sp.value("bytes", 0.0) / (1 << 20), sp.value("quota_bytes", 0.0) / (1 << 20),
+              sp.value("reserve_bytes", 0LL) > 0 && !sp.value("reserve_held", true)
+                  ? ", disk reserve not held"
+                  : "");
   const Json& up = s["uplink"];
   std::printf("uplink:    %s%s%s\n", up.value("state", "").c_str(),
               up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str());

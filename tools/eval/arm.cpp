@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <random>
 #include <unordered_map>
 
@@ -44,6 +45,84 @@ std::int64_t FileSize(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 ? static_cast<std::int64_t>(st.st_size) : 0;
 }
 
+// What explains a selection (docs/evaluation.md, "Diagnostics"): how the
+// picks cluster, how far held-out frames are from them, and the value's
+// components over the phase.
+class Diagnostics {
+ public:
+  void Add(const valuation::FrameScore& s) {
+    if (s.degenerate) return;
+    if (s.mmd_ready) mmd_.push_back(s.mmd);
+    tntk_.push_back(s.tntk);
+    kappa_min_ = std::min(kappa_min_, s.kappa);
+    kappa_max_ = std::max(kappa_max_, s.kappa);
+  }
+
+  void Finish(const PreparedPhase& pp, const std::vector<bool>& selected, ResultRow& r) {
+    const double nan = std::nan("");
+    // Picks by footage: (segment, frame index), sorted.
+    std::vector<std::pair<const PreparedSegment*, std::int64_t>> picks;
+    for (std::size_t i = 0; i < pp.stream.size(); ++i)
+      if (selected[i])
+        picks.emplace_back(pp.stream[i].segment, static_cast<std::int64_t>(pp.stream[i].index));
+    std::sort(picks.begin(), picks.end());
+    std::int64_t run = 0, longest = 0, near = 0;
+    for (std::size_t k = 0; k < picks.size(); ++k) {
+      const bool follows = k > 0 && picks[k - 1].first == picks[k].first &&
+                           picks[k].second - picks[k - 1].second == 1;
+      run = follows ? run + 1 : 1;
+      longest = std::max(longest, run);
+      const bool near_before = k > 0 && picks[k - 1].first == picks[k].first &&
+                               picks[k].second - picks[k - 1].second <= 2;
+      const bool near_after = k + 1 < picks.size() && picks[k + 1].first == picks[k].first &&
+                              picks[k + 1].second - picks[k].second <= 2;
+      near += near_before || near_after;
+    }
+    r.pick_run_max = longest;
+    r.pick_near_share = picks.empty() ? nan : static_cast<double>(near) / picks.size();
+    double distance = 0;
+    std::size_t measured = 0;
+    for (const FrameRef& v : pp.validation) {
+      const auto at = static_cast<std::int64_t>(v.index);
+      auto it = std::lower_bound(picks.begin(), picks.end(), std::make_pair(v.segment, at));
+      std::int64_t best = -1;
+      if (it != picks.end() && it->first == v.segment) best = it->second - at;
+      if (it != picks.begin() && std::prev(it)->first == v.segment) {
+        const std::int64_t d = at - std::prev(it)->second;
+        best = best < 0 ? d : std::min(best, d);
+      }
+      if (best < 0) continue;  // no pick in this footage
+      distance += static_cast<double>(best);
+      ++measured;
+    }
+    r.heldout_pick_distance = measured ? distance / static_cast<double>(measured) : nan;
+    if (mmd_.size() >= 2) {
+      double mean = 0, sq = 0;
+      for (double d : mmd_) mean += d;
+      mean /= static_cast<double>(mmd_.size());
+      for (double d : mmd_) sq += (d - mean) * (d - mean);
+      const double sd = std::sqrt(sq / static_cast<double>(mmd_.size() - 1));
+      r.mmd_cv = mean > 0 ? sd / mean : nan;
+    } else {
+      r.mmd_cv = nan;
+    }
+    r.kappa_min = tntk_.empty() ? nan : kappa_min_;
+    r.kappa_max = tntk_.empty() ? nan : kappa_max_;
+    if (tntk_.empty()) {
+      r.tntk_median = nan;
+    } else {
+      auto mid = tntk_.begin() + static_cast<std::ptrdiff_t>(tntk_.size() / 2);
+      std::nth_element(tntk_.begin(), mid, tntk_.end());
+      r.tntk_median = *mid;
+    }
+  }
+
+ private:
+  std::vector<double> mmd_, tntk_;
+  double kappa_min_ = std::numeric_limits<double>::infinity();
+  double kappa_max_ = -std::numeric_limits<double>::infinity();
+};
+
 }  // namespace
 
 std::string ArmSpec::Slug() const {
@@ -64,8 +143,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
 
   auto reference = MakeReference(config.valuation.mmd, prepared);
   if (!reference.ok()) return reference.status();
-  auto scorer =
-      valuation::TemporalScorer::Create(config.valuation, prepared.dim, std::move(*reference));
+  auto scorer = valuation::TemporalScorer::Create(
+      config.valuation, prepared.dim, std::move(*reference), config.selection.block_frames);
   if (!scorer.ok()) return scorer.status();
 
   // event and density read a detector on every frame: the vehicle's head,
@@ -144,14 +223,17 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     const int number = static_cast<int>(p + 1);
     config::SelectionConfig selection = config.selection;
     selection.seed = arm.seed * 1000 + number;
-    auto selector = valuation::MakeSelector(selection);
+    auto selector = valuation::MakeSelector(selection, feature.size());
     if (!selector.ok()) return selector.status();
     decisions.reserve((*selector)->max_decisions_per_call());
+    scorer->RestartBlock();  // a new selector: kappa's blocks are its blocks
 
     // 1. Stream: valuation, the head's view, selection.
     const std::uint64_t first_seq = seq + 1;
     std::vector<int> objects(pp.stream.size(), 0), changes(pp.stream.size(), 0);
     std::vector<bool> selected(pp.stream.size(), false);
+    std::vector<double> own_value(pp.stream.size(), 0);
+    Diagnostics diagnostics;
     Digest stream_digest;
     std::vector<learning::Box> previous;
     std::uint64_t previous_segment = 0;
@@ -166,10 +248,13 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       for (const auto& s : scores) {
         const std::size_t i = s.seq - first_seq;
         const FrameRef& f = pp.stream[i];
+        own_value[i] = s.value;
+        diagnostics.Add(s);
         valuation::Candidate c{s.seq, s.value, s.stream_time, f.segment->jpeg_bytes[f.index],
                                !s.degenerate};
         c.objects = objects[i];
         c.object_changes = changes[i];
+        c.feature = s.kernel_feature;
         (*selector)->Offer(c, decisions);
         decide();
       }
@@ -218,7 +303,12 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     (*selector)->Flush(decisions);
     decide();
 
-    // 2. Labels, as the store keeps them.
+    // 2. Labels, as the store keeps them. The value a frame is stored with
+    // ranks it for replay: FrameScope's own, a baseline's frames at random
+    // (each arm replays by its own method, not by FrameScope's value).
+    std::mt19937_64 replay_key(static_cast<std::uint64_t>(arm.seed) * 104729 + number);
+    std::uniform_real_distribution<double> uniform(0.0, 1.0);
+    const bool own_ranking = arm.method.family == "framescope";
     daemon::Phase phase{number, {}};
     Digest selected_digest;
     ResultRow r;
@@ -229,7 +319,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       store::LabeledFrame lf;
       lf.id = FrameId(number, i);
       lf.jpeg_path = pp.stream[i].segment->Jpeg(pp.stream[i].index);
-      lf.value = pp.stream_value[i];
+      const double key = uniform(replay_key);  // drawn for every pick: same picks, same keys
+      lf.value = own_ranking ? own_value[i] : key;
       for (const auto& b : l.boxes)
         lf.labels.push_back({b.class_id, b.score, b.x1, b.y1, b.x2, b.y2});
       by_id[lf.id] = pp.stream[i];
@@ -268,6 +359,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     if (on_oracle) r.bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_down = FileSize(head_path);
+    diagnostics.Finish(pp, selected, r);
     r.stream_digest = stream_digest.Hex();
     r.selected_digest = selected_digest.Hex();
     result.rows.push_back(std::move(r));

@@ -99,12 +99,22 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
   v.reference = StringField(root, "reference");
   if (root.contains("block_frames") && root["block_frames"].is_number_integer())
     v.block_frames = root["block_frames"].get<std::int64_t>();
-  const nlohmann::json& classes = root["classes"];
-  for (const auto& c : classes) v.classes.push_back(c.get<int>());
-  const nlohmann::json& names = root["phase_names"];
-  for (const auto& n : names) {
-    const auto* name = n.get_ptr<const std::string*>();
-    v.phase_names.push_back(name ? *name : "");
+  // A missing key is an empty list (operator[] on a const json must not be
+  // asked for a key it lacks: that is undefined behaviour in nlohmann).
+  if (root.contains("classes")) {
+    const nlohmann::json& classes = root["classes"];
+    if (!classes.is_array()) return InvalidArgument(path + ": classes is not an array");
+    for (const auto& c : classes) {
+      if (!c.is_number_integer())
+        return InvalidArgument(path + ": classes holds " + c.dump() + ", not a class id");
+      v.classes.push_back(c.get<int>());
+    }
+  }
+  if (root.contains("phase_names") && root["phase_names"].is_array()) {
+    for (const auto& n : root["phase_names"]) {
+      const auto* name = n.get_ptr<const std::string*>();
+      v.phase_names.push_back(name ? *name : "");
+    }
   }
   const nlohmann::json& frames = root["frames"];
   for (std::size_t i = 0; i < frames.size(); ++i) {

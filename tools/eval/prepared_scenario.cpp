@@ -11,7 +11,6 @@
 #include "framescope/learning/targets.h"
 #include "framescope/learning/trainer.h"
 #include "framescope/valuation/reference_loader.h"
-#include "framescope/valuation/temporal_scorer.h"
 
 namespace framescope::tools {
 namespace {
@@ -255,35 +254,6 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   if (held_frames == 0) return InvalidArgument(sc.path + ": no held-out frames to validate on");
   out->oracle_version = labeler.oracle_version();
 
-  // Every streamed frame's value under the scenario's config.
-  auto reference = MakeReference(config.valuation.mmd, *out);
-  if (!reference.ok()) return reference.status();
-  auto scorer =
-      valuation::TemporalScorer::Create(config.valuation, out->dim, std::move(*reference));
-  if (!scorer.ok()) return scorer.status();
-  std::vector<valuation::FrameScore> scores;
-  scores.reserve(scorer->max_final_per_call());
-  std::vector<double> feature(out->dim);
-  std::uint64_t seq = 0;
-  for (auto& pp : out->phases) {
-    pp.stream_value.assign(pp.stream.size(), 0);
-    const std::uint64_t first = seq + 1;
-    auto take = [&] {
-      for (const auto& s : scores) pp.stream_value[s.seq - first] = s.value;
-      scores.clear();
-    };
-    for (const auto& f : pp.stream) {
-      const auto row = f.segment->Pooled(f.index);
-      std::copy(row.begin(), row.end(), feature.begin());
-      ++seq;
-      const auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(
-          1e9 * static_cast<double>(seq) / std::max(1.0, f.segment->fps)));
-      FS_RETURN_IF_ERROR(scorer->Push(seq, f.segment_id, t, feature, scores));
-      take();
-    }
-    scorer->EndSegment(scores);
-    take();
-  }
   return out;
 }
 

@@ -37,7 +37,6 @@ struct PreparedPhase {
   std::string name;
   std::vector<FrameRef> stream;            // in order
   std::vector<FrameLabels> stream_labels;  // per stream frame: the oracle's, on the frame as seen
-  std::vector<double> stream_value;        // per stream frame: the scenario config's value
   std::vector<FrameRef> validation;
   std::vector<std::vector<learning::Box>> truth;  // per validation frame, classes of interest
 };

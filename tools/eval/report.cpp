@@ -182,10 +182,53 @@ void PhaseTables(std::ostringstream& md, const Index& ix, const std::string& wha
     for (const auto& m : ix.methods) {
       if (Column(ix, m, rate, 1, [](const ResultRow& r) { return r.map50; }).n == 0) continue;
       md << "| " << m << " |";
-      for (int p = 0; p <= ix.phases; ++p) md << " " << F3(Column(ix, m, rate, p, get).mean) << " |";
+      for (int p = 0; p <= ix.phases; ++p)
+        md << " " << F3(Column(ix, m, rate, p, get).mean) << " |";
       md << "\n";
     }
     md << "\n";
+  }
+}
+
+// "## Diagnostics": what explains a method's picks (docs/evaluation.md,
+// "Diagnostics"), mean over seeds and phases; MMD's coefficient of
+// variation as its smallest phase (the bar: > 0.05 in every phase).
+void DiagnosticsTable(std::ostringstream& md, const Index& ix) {
+  md << "\n## Diagnostics (mean over seeds and phases)\n\n"
+     << "| rate | method | picks within 2 frames of another | longest run of consecutive picks "
+        "| held-out frame to nearest pick, frames | FL-MMD CV, smallest phase | median TNTK | "
+        "kappa, min-max |\n"
+     << "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+  for (double rate : ix.rates) {
+    if (rate >= 1.0) continue;
+    for (const auto& m : ix.methods) {
+      std::vector<double> near, run, dist, tntk;
+      double cv_min = std::nan(""), k_min = std::nan(""), k_max = std::nan("");
+      for (auto s : ix.seeds) {
+        auto it = ix.arms.find({m, rate, s});
+        if (it == ix.arms.end()) continue;
+        for (const auto& [p, r] : it->second) {
+          if (p == 0) continue;
+          if (!std::isnan(r->pick_near_share)) near.push_back(r->pick_near_share);
+          run.push_back(static_cast<double>(r->pick_run_max));
+          if (!std::isnan(r->heldout_pick_distance)) dist.push_back(r->heldout_pick_distance);
+          if (!std::isnan(r->tntk_median)) tntk.push_back(r->tntk_median);
+          if (!std::isnan(r->mmd_cv))
+            cv_min = std::isnan(cv_min) ? r->mmd_cv : std::min(cv_min, r->mmd_cv);
+          if (!std::isnan(r->kappa_min))
+            k_min = std::isnan(k_min) ? r->kappa_min : std::min(k_min, r->kappa_min);
+          if (!std::isnan(r->kappa_max))
+            k_max = std::isnan(k_max) ? r->kappa_max : std::max(k_max, r->kappa_max);
+        }
+      }
+      if (run.empty()) continue;
+      char kappa[64];
+      std::snprintf(kappa, sizeof kappa, "%.3g-%.3g", k_min, k_max);
+      md << "| " << Rate(rate) << " | " << m << " | "
+         << (near.empty() ? "-" : std::to_string(std::lround(100 * Of(near).mean)) + "%") << " | "
+         << F3(Of(run).mean) << " | " << F3(Of(dist).mean) << " | " << F3(cv_min) << " | "
+         << F3(Of(tntk).mean) << " | " << (IsFrameScope(m) ? kappa : "-") << " |\n";
+    }
   }
 }
 
@@ -229,7 +272,8 @@ std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
     }
   }
   if (at_rate) out.push_back("ok: every arm selected each phase at its stated rate");
-  // 3. The 100% arm: the same selections and the same accuracy for every method.
+  // 3. The 100% arm: the same selections for every method that ran it (their
+  // accuracy may differ: each replays by its own ranking).
   bool full_same = true, any_full = false;
   for (auto s : ix.seeds)
     for (int p = 1; p <= ix.phases; ++p) {
@@ -237,7 +281,7 @@ std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
       for (const auto& r : rows)
         if (r.rate == 1.0 && r.seed == s && r.phase == p) {
           any_full = true;
-          seen.insert(r.selected_digest + "/" + F3(r.map50));
+          seen.insert(r.selected_digest);
         }
       if (seen.size() > 1) {
         full_same = false;
@@ -246,7 +290,7 @@ std::vector<std::string> CheckInvariants(const std::vector<ResultRow>& rows,
       }
     }
   if (any_full && full_same)
-    out.push_back("ok: at 100% every method selected the same frames and reached the same AP@50");
+    out.push_back("ok: at 100% every method that ran it selected the same frames");
   return out;
 }
 
@@ -335,8 +379,8 @@ Status WriteReport(const std::string& dir) {
   md << "), on every phase's held-out frames. FL-MMD reference: "
      << (validation->reference == "source_domain"
              ? "the source domain's frames"
-             : "what the daemon uses (valuation.mmd.profile, else a reservoir of the first "
-               "streamed frames)")
+             : "what the daemon uses (valuation.mmd.profile, else valuation.mmd.reference: "
+               "the last frames for \"rolling\", the first for \"first\" and framescope:v1)")
      << ".\n\n";
 
   md << "## Invariants\n\n";
@@ -492,6 +536,8 @@ Status WriteReport(const std::string& dir) {
          << (f > 0 ? std::to_string(static_cast<int>(std::lround(100 * (1 - u / f)))) + "%" : "-")
          << " |\n";
     }
+
+  DiagnosticsTable(md, ix);
 
   // Plots.
   std::error_code ec;

@@ -26,7 +26,14 @@ constexpr const char* kAfter[] = {"map50",
                                   "train_cloud_bytes_down",
                                   "train_s",
                                   "stream_digest",
-                                  "selected_digest"};
+                                  "selected_digest",
+                                  "pick_run_max",
+                                  "pick_near_share",
+                                  "heldout_pick_distance",
+                                  "mmd_cv",
+                                  "kappa_min",
+                                  "kappa_max",
+                                  "tntk_median"};
 
 std::string Num(double x) {
   if (std::isnan(x)) return "";
@@ -98,7 +105,10 @@ std::string CsvLine(const ResultRow& r, const std::vector<std::string>& classes)
   o << ',' << Num(r.map50) << ',' << Num(r.map50_phase) << ',' << Num(r.map50_seen) << ','
     << r.bytes_up << ',' << r.bytes_down << ',' << r.filter_cloud_bytes_up << ','
     << r.filter_cloud_bytes_down << ',' << r.train_cloud_bytes_up << ',' << r.train_cloud_bytes_down
-    << ',' << Num(r.train_s) << ',' << r.stream_digest << ',' << r.selected_digest;
+    << ',' << Num(r.train_s) << ',' << r.stream_digest << ',' << r.selected_digest << ','
+    << r.pick_run_max << ',' << Num(r.pick_near_share) << ',' << Num(r.heldout_pick_distance) << ','
+    << Num(r.mmd_cv) << ',' << Num(r.kappa_min) << ',' << Num(r.kappa_max) << ','
+    << Num(r.tntk_median);
   return o.str();
 }
 
@@ -180,6 +190,13 @@ Result<std::vector<ResultRow>> ReadResults(const std::string& path,
     r.train_s = num(next());
     r.stream_digest = next();
     r.selected_digest = next();
+    r.pick_run_max = integer();
+    r.pick_near_share = num(next());
+    r.heldout_pick_distance = num(next());
+    r.mmd_cv = num(next());
+    r.kappa_min = num(next());
+    r.kappa_max = num(next());
+    r.tntk_median = num(next());
     if (!bad.ok()) return bad;
     rows.push_back(std::move(r));
   }

@@ -37,6 +37,15 @@ struct ResultRow {
   double train_s = 0;           // the retrain's wall time (cached features)
   std::string stream_digest;    // of the features the arm consumed this phase
   std::string selected_digest;  // of the frames it selected
+  // Diagnostics of the selection (docs/evaluation.md, "Diagnostics"); NaN
+  // where there is nothing to measure. Frames are neighbours when they are
+  // consecutive frames of the same footage.
+  std::int64_t pick_run_max = 0;        // longest run of consecutive picked frames
+  double pick_near_share = 0;           // picks with another pick within 2 frames
+  double heldout_pick_distance = 0;     // mean frames from a held-out frame to the nearest pick
+  double mmd_cv = 0;                    // FL-MMD's sd / mean over the phase's frames that have it
+  double kappa_min = 0, kappa_max = 0;  // the kappa the phase's values used
+  double tntk_median = 0;               // median TNTK of the phase's frames
 };
 
 // `classes`: the class names, in column order.

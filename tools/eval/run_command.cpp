@@ -125,9 +125,12 @@ int RunCommand(int argc, char** argv) {
   if (!sc.ok()) return Fail(sc.status());
   std::vector<ArmSpec> arms;
   if (only.empty()) {
+    // At 100% every method selects every frame: one arm per seed, the first
+    // method's, serves all (the report reads any method's 100% arm).
     for (const auto& m : sc->methods)
       for (double r : sc->rates)
-        for (auto s : sc->seeds) arms.push_back({m, r, s});
+        if (r < 1.0 || &m == &sc->methods.front())
+          for (auto s : sc->seeds) arms.push_back({m, r, s});
   } else {
     for (const auto& o : only) {
       auto a = ParseOnly(o, *sc);

@@ -130,7 +130,9 @@ class Run {
     for (const valuation::FrameScore& s : scores_) {
       printer_.Add(s);
       decisions_.clear();
-      selector_->Offer({s.seq, s.value, s.stream_time, 0, !s.degenerate}, decisions_);
+      valuation::Candidate c{s.seq, s.value, s.stream_time, 0, !s.degenerate};
+      c.feature = s.kernel_feature;
+      selector_->Offer(c, decisions_);
       for (const auto& d : decisions_) printer_.Decide(d);
     }
   }
@@ -144,9 +146,10 @@ class Run {
 Result<Run> MakeRun(const config::Config& cfg, const std::string& ref, std::size_t dim) {
   auto reference = valuation::LoadReference(cfg.valuation.mmd, ref, dim);
   if (!reference.ok()) return reference.status();
-  auto scorer = valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference).value());
+  auto scorer = valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference).value(),
+                                                  cfg.selection.block_frames);
   if (!scorer.ok()) return scorer.status();
-  auto selector = valuation::MakeSelector(cfg.selection);
+  auto selector = valuation::MakeSelector(cfg.selection, dim);
   if (!selector.ok()) return selector.status();
   return Run(std::move(scorer).value(), std::move(selector).value());
 }

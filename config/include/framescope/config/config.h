@@ -51,6 +51,11 @@ struct MmdConfig {
   std::int64_t reservoir = 256;
   std::int64_t rff_features = 512;
   std::int64_t seed = 1;
+  // "rolling": the last `reservoir` kernel features, rebuilt every
+  // `refresh_frames` frames (where the vehicle drives now); "first": the
+  // first `reservoir` frames, frozen (release 1). A profile overrides both.
+  std::string reference = "rolling";
+  std::int64_t refresh_frames = 64;
 };
 
 struct ValuationConfig {
@@ -61,7 +66,15 @@ struct ValuationConfig {
   double eps = 1e-3;
   double beta = 0.0;
   std::string dynamics = "paper";  // paper | value
-  std::optional<double> kappa;     // empty: "auto"
+  // "standardised": features centred and scaled by running per-dimension
+  // statistics over about `standardise_frames` frames before the kernel;
+  // "raw": the pooled features as they are (release 1).
+  std::string features = "standardised";
+  std::int64_t standardise_frames = 256;
+  std::optional<double> kappa;  // empty: "auto"
+  // kappa = "auto": "block" re-estimates kappa once per selection block,
+  // from the block before; "frame": a running mean per frame (release 1).
+  std::string kappa_update = "block";
   double kappa_ewma_alpha = 0.01;
   double mu = 1.0;
   std::int64_t score_every = 1;
@@ -78,12 +91,35 @@ struct SelectionConfig {
   std::int64_t uplink_bytes_per_hour = 0;  // 0: no limit
   std::int64_t quantile_window = 1000;
   std::int64_t seed = 1;
+  // block-topk: no two picks of a block closer than this many frames,
+  // unless the block has too few frames apart to fill its count.
+  std::int64_t min_gap_frames = 2;
+  // block-topk: how a block's picks are taken from its candidates
+  // (docs/valuation-notes.md, "Selection"): "gap" best value first;
+  // "logdet" greedily by the value's robust z-score times
+  // logdet_value_weight plus the log-determinant gain of the picks' kernel
+  // features (a k-DPP's greedy MAP). min_gap_frames holds in both.
+  std::string diversity = "gap";
+  double logdet_value_weight = 1.0;
 };
 
 struct StoreConfig {
   std::string dir = "/var/lib/framescope";
   std::int64_t quota_bytes = 1LL << 30;
   std::int64_t jpeg_quality = 90;
+  // Retention (docs/store-schema.md, "Lifecycle"): labelled frames are
+  // evicted once the spool passes retain_high_water * quota_bytes, down to
+  // retain_low_water * quota_bytes, and whenever they are older than
+  // retain_max_age_hours (0: no age limit). The frames the learning loop
+  // needs are kept, within retain_learning_share * quota_bytes.
+  double retain_high_water = 0.9;
+  double retain_low_water = 0.8;
+  double retain_learning_share = 0.5;
+  std::int64_t retain_max_age_hours = 0;
+  // Held back as the file store.dir/reserve so that a full disk still lets
+  // the database record, reconcile and evict (docs/store-schema.md, "A
+  // full disk"); outside the quota. 0: none.
+  std::int64_t reserve_bytes = 8LL << 20;
 };
 
 struct OracleConfig {
@@ -123,6 +159,9 @@ struct LearningConfig {
   std::int64_t min_new_labels = 50;
   double validation_share = 0.2;
   double max_regression = 0.02;  // AP@50 the candidate may lose against the active model
+  // Model versions besides the active one that keep their directories
+  // (rollback targets); older directories are removed (docs/learning.md).
+  std::int64_t keep_models = 10;
   std::int64_t steps = 100;
   std::int64_t batch = 16;
   double learning_rate = 1e-3;
@@ -176,6 +215,12 @@ Result<Config> LoadString(const std::string& toml, const std::string& display_na
 bool ParseTimeWindow(const std::string& text, int& from_min, int& to_min);
 // Whether minute-of-day `now_min` is in [from_min, to_min), wrapping midnight.
 bool InTimeWindow(int now_min, int from_min, int to_min);
+
+// A byte size: "1 GiB", "500 MB", "1.5 kB" or a plain number of bytes. SI
+// units (kB, MB, GB, TB) are powers of 1000, IEC units (KiB, MiB, GiB, TiB)
+// powers of 1024; letters in any case. False when malformed or negative.
+// Every key whose name ends in _bytes or _bytes_per_hour accepts this form.
+bool ParseByteSize(const std::string& text, std::int64_t& bytes);
 
 // The effective configuration as TOML, every key with its value.
 std::string ToToml(const Config& config);

@@ -64,7 +64,8 @@ class Server {
 
   int port() const;
   const std::string& model_version() const;
-  // Serves until Stop.
+  // Serves until Stop. Stop may come from another thread at any moment,
+  // even before Run has begun listening (then Run returns at once).
   Status Run();
   void Stop();
 

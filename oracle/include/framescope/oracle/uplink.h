@@ -64,6 +64,11 @@ struct UplinkOptions {
   // its own so that totals (and the budget's byte count) survive an uplink
   // replaced by a reload. Must outlive the Uplink.
   struct UplinkStats* stats = nullptr;
+  // Null, or false while the store is not reconciled (a start on a full
+  // disk, store.h): nothing is claimed until then, so reconciling never
+  // requeues a frame this uplink has in flight. Called from the uplink
+  // thread.
+  std::function<bool()> store_ready;
 };
 
 // Written by the uplink thread, read by any (relaxed: statistics).
@@ -107,6 +112,10 @@ class Uplink {
          std::unique_ptr<store::UploadQueue> queue);
   void Loop();
   Status UploadBatch(std::size_t max_frames, bool& transient_failure);
+  // The store could not record (kUnavailable: its disk is full). Says so
+  // once per episode, beats, waits kStoreRetry; false once stopping.
+  bool WaitForStore(const Status& why);
+  void StoreRecords();  // ends a WaitForStore episode
   void WaitFor(std::chrono::milliseconds d);
   std::chrono::milliseconds NextBackoff(std::optional<std::int64_t> retry_after_s);
   void Log(int priority, const std::string& message, const UplinkEvent& event = {}) const;
@@ -136,6 +145,7 @@ class Uplink {
   std::size_t one_by_one_ = 0;   // frames to send singly after a 4xx
   std::uint64_t rng_ = 0;
   std::string episode_error_;
+  bool store_full_ = false;  // an episode of WaitForStore, ended by the next record
   std::optional<std::int64_t> pending_retry_after_;  // the last failure's Retry-After
   std::thread thread_;
 };

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "framescope/base/status.h"
+#include "framescope/store/store.h"
 #include "framescope/store/upload_queue.h"
 
 namespace framescope::store {
@@ -51,6 +52,7 @@ struct LabeledFrame {
   std::string jpeg_path;  // absolute
   double value = 0;
   std::int64_t upload_id = 0;
+  Keep keep = Keep::kNone;  // retention's mark (store.h)
   std::vector<Label> labels;
 };
 
@@ -81,11 +83,14 @@ class ModelRegistry {
   Result<std::int64_t> LastCoveredUpload();
 
   // Labelled frames whose upload id is in (after_upload_id, up_to_upload_id],
-  // oldest first, with their labels.
+  // oldest first, with their labels (not those being evicted).
   Result<std::vector<LabeledFrame>> Labeled(std::int64_t after_upload_id,
                                             std::int64_t up_to_upload_id);
   // The highest upload id that labelled a frame; 0 when none.
   Result<std::int64_t> LastLabelingUpload();
+  // The closed phases retention has marked (store.h, PhaseRecord): their
+  // held-out frames are the ones marked kValidation.
+  Result<std::vector<PhaseRecord>> MarkedPhases();
 
  private:
   class Impl;

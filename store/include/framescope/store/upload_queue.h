@@ -83,6 +83,11 @@ class UploadQueue {
   // repeated Finish changes nothing). Returns the upload's row id.
   Result<std::int64_t> Finish(const UploadRecord& upload, std::span<const FrameOutcome> frames);
 
+  // Claim or Finish found the disk full (kUnavailable): gives the disk
+  // reserve's space to the database (Store::ReleaseReserve, from this
+  // thread). True if this call removed it.
+  bool ReleaseReserve();
+
   // How many frames are 'pending' (an indexed count).
   Result<std::int64_t> CountPending();
   Result<UplinkTotals> Totals();

@@ -1,7 +1,8 @@
 // Where the FL-MMD reference comes from, in order: an explicit profile file
 // (a feature CSV: `--reference`, or valuation.mmd.profile), rows saved by an
-// earlier run (the frozen reservoir), else a new reservoir of the first
-// valuation.mmd.reservoir frames.
+// earlier run (the frozen "first" reservoir), else a new reservoir:
+// valuation.mmd.reference "rolling" (the default; saved rows are not used)
+// or "first" (the first valuation.mmd.reservoir frames).
 #pragma once
 
 #include <string>

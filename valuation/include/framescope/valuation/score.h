@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <span>
 
 namespace framescope::valuation {
 
@@ -16,13 +17,20 @@ struct FrameScore {
   double w_s = 1;       // scene dynamics weight
   double mmd = 0;       // FL-MMD d_i; 0 while the reference set is still being collected
   bool mmd_ready = false;
-  double kappa = 0;            // the kappa this value was computed with
-  double value = 0;            // v_i = -(kappa * TNTK_i + mu * d_i)
+  double kappa = 0;  // the kappa this value was computed with
+  double value = 0;  // v_i = -(kappa * TNTK_i + mu * d_i)
+  // The FL-MMD term is in value (kappa_update = "block": not in a block whose
+  // block before had no FL-MMD; otherwise whenever mmd_ready).
+  bool mmd_in_value = false;
   int windows = 0;             // windows aggregated into tntk
   std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final
   // A zero or non-finite feature (black frame, decode error): never selected,
   // kept out of every window. Its other fields are 0.
   bool degenerate = false;
+  // The frame's kernel feature (unit, the window kernel's space), for a
+  // selector that weighs diversity. Points into the scorer: valid until its
+  // next Push or EndSegment. Empty for a degenerate frame.
+  std::span<const double> kernel_feature = {};
 };
 
 }  // namespace framescope::valuation

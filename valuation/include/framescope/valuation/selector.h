@@ -18,8 +18,17 @@
 // time, each holding at most five minutes' worth). A frame is selected only
 // if the policy wants it and every enabled budget allows it.
 //
-// Memory: fixed at creation (block-topk: ceil(rate * block) candidates;
-// threshold: quantile_window values). Offer and Flush allocate nothing when
+// block-topk (ranked by value) also keeps its picks more than
+// selection.min_gap_frames frames apart where the block has room, and with
+// selection.diversity = "logdet" takes them by a greedy log-determinant of
+// their kernel features with the value as quality
+// (docs/valuation-notes.md, "Selection"); its picks depend only on the
+// block's (value, seq, feature) triples, not on their order.
+//
+// Memory: fixed at creation (block-topk: k = ceil(rate * block) candidates,
+// P = min(block, k (2 min_gap_frames + 1)) with suppression or logdet, and
+// for logdet P x kernel_dim features and P x k factors; threshold:
+// quantile_window values). Offer and Flush allocate nothing when
 // `out` has capacity for max_decisions_per_call() more entries.
 // Thread-safety: one thread per selector.
 #pragma once
@@ -27,6 +36,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "framescope/base/status.h"
@@ -46,6 +56,11 @@ struct Candidate {
   // did not run.
   int objects = 0;
   int object_changes = 0;
+  // The frame's kernel feature (FrameScore::kernel_feature), for
+  // diversity = "logdet": read during Offer only (the selector copies it).
+  // Empty, or another width than the selector's kernel_dim: the frame
+  // counts as one that adds no diversity.
+  std::span<const double> feature = {};
 };
 
 struct Decision {
@@ -92,6 +107,8 @@ class Selector {
   virtual Budget& budget() = 0;
 };
 
-Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& config);
+// `kernel_dim`: the width of Candidate::feature; diversity = "logdet" needs it.
+Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& config,
+                                               std::size_t kernel_dim = 0);
 
 }  // namespace framescope::valuation

@@ -12,6 +12,23 @@
 // Push and EndSegment allocate nothing (after the reservoir's one-time
 // kernel build when no profile is given).
 //
+// Kernel features (valuation.features, docs/valuation-notes.md "Kernel
+// features"): "standardised" centres and scales each unit feature by running
+// per-dimension means and variances of the frames before it (an EWMA over
+// about standardise_frames frames; 2 d doubles) and normalises the result,
+// so that unrelated frames are near orthogonal and the window kernel is not
+// rank one; "raw" uses the unit feature as it is. The FL-MMD reference sees
+// the same kernel features when it is "rolling", the unit features when it
+// is a profile or "first" (their rows are kept in that space).
+//
+// kappa = "auto" with kappa_update = "block": one kappa for every frame of a
+// selection block of `kappa_block_frames` final frames (counted as the
+// selector counts its offers), taken from the block before: mean(MMD) /
+// mean(TNTK) when that block had FL-MMD, else 1 / mean(TNTK) and no FL-MMD
+// term; the first block ranks by TNTK alone (kappa = eps, no FL-MMD). A
+// block's ranking then does not depend on the order its frames arrived in.
+// RestartBlock() starts a new block now (a new selector).
+//
 // Segments: a frame with a new segment id ends the previous segment first.
 // At a segment's end, frames whose windows cannot close are scored with the
 // windows that did; a frame that no closed window covers is scored with one
@@ -44,20 +61,26 @@ struct ScorerCounters {
 
 class TemporalScorer {
  public:
-  // `dim` is the feature width d; `reference` the FL-MMD reference (moved in).
+  // `dim` is the feature width d; `reference` the FL-MMD reference (moved
+  // in); `kappa_block_frames` the selector's block (selection.block_frames).
   static Result<TemporalScorer> Create(const config::ValuationConfig& config, std::size_t dim,
-                                       MmdReference reference);
+                                       MmdReference reference, std::int64_t kappa_block_frames);
 
   // REQUIRES: feature.size() == dim(); seq increases. Appends the scores this
   // frame made final (in frame order) to `out`; out never gets more than
   // max_final_per_call() entries from one call, so a reserved vector does
-  // not reallocate.
+  // not reallocate. Their kernel_feature spans stay valid until the next
+  // Push or EndSegment.
   Status Push(std::uint64_t seq, std::uint64_t segment, std::chrono::nanoseconds stream_time,
               std::span<const double> feature, std::vector<FrameScore>& out);
 
   // Ends the current segment (end of stream, camera restart, gap): every
   // pending frame becomes final.
   void EndSegment(std::vector<FrameScore>& out);
+
+  // kappa_update = "block": the next final frame starts a new block, with
+  // the kappa of the frames since the last block start.
+  void RestartBlock();
 
   std::size_t dim() const { return dim_; }
   std::size_t max_final_per_call() const { return pending_.size() + 1; }
@@ -81,15 +104,25 @@ class TemporalScorer {
 
   TemporalScorer() = default;
   Pending* FindPending(std::int64_t pos);
-  void AddPending(const Pending& p);  // REQUIRES: the queue is not full
+  // REQUIRES: the queue is not full. `kernel`: the frame's kernel feature
+  // (dim_ doubles), or null for a degenerate frame.
+  void AddPending(const Pending& p, const double* kernel);
+  void EndSegmentNow(std::vector<FrameScore>& out);  // EndSegment, within a call
   // T of the window over positions [first, first + n) (all in the ring).
   double WindowTrace(std::int64_t first, std::size_t n);
   void ApplyWindow(std::int64_t first, std::size_t n, std::int64_t centre, bool only_uncovered);
   void EmitFinal(std::int64_t up_to_pos, std::uint64_t final_at, bool all,
                  std::vector<FrameScore>& out);
   FrameScore Finalise(const Pending& p, std::uint64_t final_at);
+  // The kernel feature of the unit feature in unit_, into kernel_ (unit_
+  // itself for "raw", or when the frame is the running mean); updates the
+  // running statistics.
+  void KernelFeature();
+  void CountFinal(const FrameScore& f);
 
   config::ValuationConfig config_;
+  bool standardise_ = true;      // features = "standardised"
+  bool kappa_per_block_ = true;  // kappa_update = "block"
   std::size_t dim_ = 0;
   std::size_t w_ = 5, s_ = 2;
   std::vector<double> lambda_pow_;  // lambda^k, k in [0, w]
@@ -97,9 +130,18 @@ class TemporalScorer {
   std::vector<double> gram_;        // w x w ring: gram_[(a % w) * w + (b % w)] = u_a . u_b
   std::vector<double> window_k_;    // w x w scratch: the window's K
   std::vector<double> chol_scratch_;
-  std::vector<double> unit_;      // scratch: the pushed feature, normalised
-  std::vector<Pending> pending_;  // circular queue, fixed capacity
+  std::vector<double> unit_;        // scratch: the pushed feature, normalised
+  std::vector<double> kernel_;      // scratch: its kernel feature (unit)
+  std::vector<double> mean_, var_;  // running per-dimension statistics of unit features
+  std::uint64_t standardised_ = 0;  // frames in them
+  std::vector<Pending> pending_;    // circular queue, fixed capacity
   std::size_t pending_head_ = 0, pending_count_ = 0;
+  std::vector<double> pending_kernel_;  // pending_.size() x dim_: row k is pending_[k]'s
+  // The kernel features of the scores one Push or EndSegment emitted
+  // (max_final_per_call() x dim_): FrameScore::kernel_feature points here,
+  // since a freed pending row may be taken again within the same call.
+  std::vector<double> emitted_kernel_;
+  std::size_t emitted_ = 0;
 
   std::int64_t pos_ = 0;  // next position in the current segment
   std::uint64_t segment_ = 0;
@@ -111,6 +153,17 @@ class TemporalScorer {
   MmdReference reference_;
   double ewma_tntk_ = 0, ewma_mmd_ = 0;
   bool have_ewma_tntk_ = false, have_ewma_mmd_ = false;
+
+  // kappa_update = "block": the running block and the kappa it uses.
+  struct BlockSums {
+    double tntk = 0, mmd = 0;
+    std::uint64_t frames = 0, mmd_frames = 0;
+  };
+  std::int64_t kappa_block_frames_ = 0;
+  std::int64_t finals_in_block_ = 0;
+  BlockSums block_;
+  double block_kappa_ = 0;
+  bool block_mmd_ = false;  // the FL-MMD term is in this block's value
   ScorerCounters counters_;
 };
 

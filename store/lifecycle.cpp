@@ -1,0 +1,274 @@
+// The end of a stored frame's life (docs/store-schema.md, "Lifecycle"):
+// the reads retention decides from, its marks, and crash-safe eviction.
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <limits>
+
+#include "framescope/store/store.h"
+#include "sqlite.h"
+#include "store_impl.h"
+
+namespace framescope::store {
+namespace {
+
+const char* KeepName(Keep k) {
+  return k == Keep::kValidation ? "validation" : k == Keep::kReplay ? "replay" : nullptr;
+}
+
+Keep KeepOf(const Stmt& st, int col) {
+  if (st.IsNull(col)) return Keep::kNone;
+  return st.Text(col) == "validation" ? Keep::kValidation : Keep::kReplay;
+}
+
+std::int64_t NowMs() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// spool/<name> -> <name>: jpeg_path is relative to store.dir.
+std::string SpoolName(const std::string& jpeg_path) {
+  return jpeg_path.substr(jpeg_path.rfind('/') + 1);
+}
+
+void BindKeep(Stmt& st, int i, Keep k) {
+  if (const char* name = KeepName(k))
+    st.Bind(i, std::string(name));
+  else
+    st.BindNull(i);
+}
+
+// Removes the files of rows marked `evicting` (a missing file is what a
+// crash after its unlink leaves), fsyncs the directory, then deletes the
+// rows and their labels.
+Status RemoveMarked(int spool_fd, const std::string& spool_name, sqlite3* db,
+                    const std::vector<std::pair<std::int64_t, std::string>>& rows) {
+  for (const auto& [id, path] : rows) {
+    if (::unlinkat(spool_fd, SpoolName(path).c_str(), 0) != 0 && errno != ENOENT)
+      return ErrnoStatus("evicting frame " + std::to_string(id) + ": cannot remove '" + path + "'",
+                         errno);
+  }
+  // The removals are durable before the rows go: a power loss cannot bring
+  // back a file whose row no longer exists.
+  if (::fsync(spool_fd) != 0) return ErrnoStatus("fsync '" + spool_name + "'", errno);
+  return InTransaction(db, "evicting frames", [&]() -> Status {
+    auto labels = Stmt::Prepare(db, "DELETE FROM labels WHERE frame_id = ?");
+    if (!labels.ok()) return labels.status();
+    auto frames = Stmt::Prepare(db, "DELETE FROM frames WHERE id = ? AND evicting IS NOT NULL");
+    if (!frames.ok()) return frames.status();
+    for (const auto& row : rows) {
+      labels->Bind(1, row.first);
+      FS_RETURN_IF_ERROR(labels->Run("evicting: deleting labels"));
+      frames->Bind(1, row.first);
+      FS_RETURN_IF_ERROR(frames->Run("evicting: deleting the row"));
+    }
+    return Status::Ok();
+  });
+}
+
+}  // namespace
+
+Result<std::vector<SpoolFrame>> Store::Labeled(std::int64_t after_upload_id,
+                                               std::int64_t up_to_upload_id) {
+  auto st = Stmt::Prepare(impl_->db.get(),
+                          "SELECT id, upload_id, captured_at, jpeg_bytes, coalesce(value, 0), keep "
+                          "FROM frames WHERE state = 'labeled' AND evicting IS NULL AND "
+                          "upload_id > ? AND upload_id <= ? ORDER BY id");
+  if (!st.ok()) return st.status();
+  st->Bind(1, after_upload_id).Bind(2, up_to_upload_id);
+  std::vector<SpoolFrame> out;
+  for (;;) {
+    auto more = st->Step("retention: reading labelled frames");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    SpoolFrame f;
+    f.id = st->Int(0);
+    f.upload_id = st->Int(1);
+    f.captured_at_ms = st->Int(2);
+    f.jpeg_bytes = st->Int(3);
+    f.value = st->Real(4);
+    f.keep = KeepOf(*st, 5);
+    out.push_back(f);
+  }
+  return out;
+}
+
+Result<std::vector<std::int64_t>> Store::PhaseCuts() {
+  auto st = Stmt::Prepare(impl_->db.get(),
+                          "SELECT DISTINCT last_upload_id FROM models WHERE last_upload_id > 0 "
+                          "ORDER BY last_upload_id");
+  if (!st.ok()) return st.status();
+  std::vector<std::int64_t> cuts;
+  for (;;) {
+    auto more = st->Step("retention: reading the phase cuts");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    cuts.push_back(st->Int(0));
+  }
+  return cuts;
+}
+
+Result<std::vector<PhaseRecord>> ReadMarkedPhases(sqlite3* db) {
+  auto st = Stmt::Prepare(db,
+                          "SELECT number, after_upload_id, last_upload_id, replay_cap FROM "
+                          "phases ORDER BY number");
+  if (!st.ok()) return st.status();
+  std::vector<PhaseRecord> out;
+  for (;;) {
+    auto more = st->Step("retention: reading the marked phases");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    PhaseRecord p{st->Int(0), st->Int(1), st->Int(2), std::nullopt};
+    if (!st->IsNull(3)) p.replay_cap = st->Int(3);
+    out.push_back(p);
+  }
+  return out;
+}
+
+Result<std::vector<PhaseRecord>> Store::MarkedPhases() {
+  return ReadMarkedPhases(impl_->db.get());
+}
+
+namespace {
+
+Status WriteMarks(sqlite3* db, std::span<const std::pair<std::int64_t, Keep>> marks) {
+  auto st = Stmt::Prepare(db,
+                          "UPDATE frames SET keep = ? WHERE id = ? AND state = 'labeled' AND "
+                          "evicting IS NULL");
+  if (!st.ok()) return st.status();
+  for (const auto& [id, keep] : marks) {
+    BindKeep(*st, 1, keep);
+    st->Bind(2, id);
+    FS_RETURN_IF_ERROR(st->Run("retention: marking frame " + std::to_string(id)));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status Store::MarkPhase(const PhaseRecord& phase,
+                        std::span<const std::pair<std::int64_t, Keep>> marks) {
+  sqlite3* db = impl_->db.get();
+  return InTransaction(db, "retention: marking phase " + std::to_string(phase.number), [&] {
+    auto st = Stmt::Prepare(db,
+                            "INSERT INTO phases (number, after_upload_id, last_upload_id, "
+                            "marked_at) VALUES (?, ?, ?, ?)");
+    if (!st.ok()) return st.status();
+    st->Bind(1, phase.number)
+        .Bind(2, phase.after_upload_id)
+        .Bind(3, phase.last_upload_id)
+        .Bind(4, NowMs());
+    FS_RETURN_IF_ERROR(st->Run("retention: recording phase " + std::to_string(phase.number)));
+    return WriteMarks(db, marks);
+  });
+}
+
+Status Store::CapReplay(std::int64_t number, std::int64_t cap) {
+  auto st = Stmt::Prepare(impl_->db.get(), "UPDATE phases SET replay_cap = ? WHERE number = ?");
+  if (!st.ok()) return st.status();
+  st->Bind(1, cap).Bind(2, number);
+  return st->Run("retention: capping phase " + std::to_string(number) + "'s replay frames at " +
+                 std::to_string(cap));
+}
+
+Status Store::SetKeep(std::span<const std::pair<std::int64_t, Keep>> marks) {
+  if (marks.empty()) return Status::Ok();
+  sqlite3* db = impl_->db.get();
+  return InTransaction(db, "retention: marking frames", [&] { return WriteMarks(db, marks); });
+}
+
+Result<EvictionReport> Store::Evict(std::span<const std::int64_t> ids) {
+  Impl& m = *impl_;
+  sqlite3* db = m.db.get();
+  std::vector<std::pair<std::int64_t, std::string>> marked;
+  EvictionReport report;
+  // 1. Mark, in one transaction, only what may go.
+  Status s = InTransaction(db, "evicting frames", [&]() -> Status {
+    auto look = Stmt::Prepare(db,
+                              "SELECT jpeg_path, jpeg_bytes FROM frames WHERE id = ? AND state = "
+                              "'labeled' AND keep IS NULL AND evicting IS NULL");
+    if (!look.ok()) return look.status();
+    auto mark = Stmt::Prepare(db, "UPDATE frames SET evicting = ? WHERE id = ?");
+    if (!mark.ok()) return mark.status();
+    const std::int64_t now = NowMs();
+    for (std::int64_t id : ids) {
+      look->Bind(1, id);
+      auto row = look->Step("evicting: reading frame " + std::to_string(id));
+      if (!row.ok()) return row.status();
+      std::string path = *row ? look->Text(0) : std::string();
+      const std::int64_t bytes = *row ? look->Int(1) : 0;
+      look->Reset();
+      if (!*row) continue;  // not labelled, kept, or already going: never evicted here
+      mark->Bind(1, now).Bind(2, id);
+      FS_RETURN_IF_ERROR(mark->Run("evicting: marking frame " + std::to_string(id)));
+      marked.emplace_back(id, std::move(path));
+      ++report.frames;
+      report.bytes += static_cast<std::uint64_t>(bytes);
+    }
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  if (marked.empty()) return report;
+  // 2. and 3. Files, then rows. A crash from here on leaves marked rows,
+  // which the next Open finishes.
+  FS_RETURN_IF_ERROR(RemoveMarked(m.spool_fd.get(), m.spool_name, db, marked));
+  spool_bytes_ -= std::min<std::uint64_t>(spool_bytes_, report.bytes);
+  return report;
+}
+
+Status Store::FinishEvictions() {
+  Impl& m = *impl_;
+  auto st = Stmt::Prepare(
+      m.db.get(), "SELECT id, jpeg_path FROM frames WHERE evicting IS NOT NULL ORDER BY id");
+  if (!st.ok()) return st.status();
+  std::vector<std::pair<std::int64_t, std::string>> rows;
+  for (;;) {
+    auto more = st->Step("reconcile: reading interrupted evictions");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    rows.emplace_back(st->Int(0), st->Text(1));
+  }
+  st->Reset();
+  if (rows.empty()) return Status::Ok();
+  FS_RETURN_IF_ERROR(
+      RemoveMarked(m.spool_fd.get(), m.spool_name, m.db.get(), rows).WithContext("reconcile"));
+  report_.evictions_finished = rows.size();
+  report_.notes.push_back(std::to_string(rows.size()) +
+                          " eviction(s) interrupted by a stop: finished (file and row removed)");
+  return Status::Ok();
+}
+
+Result<SpoolCounts> Store::Counts() {
+  Impl& m = *impl_;
+  if (!m.counts) {
+    auto st = Stmt::Prepare(
+        m.db.get(),
+        "SELECT coalesce(sum(state = 'pending'), 0), coalesce(sum(state = 'uploading'), 0), "
+        "coalesce(sum(state = 'labeled'), 0), coalesce(sum(state = 'failed'), 0), "
+        "coalesce(sum(keep IS NOT NULL), 0), coalesce(sum(CASE WHEN keep IS NOT NULL THEN "
+        "jpeg_bytes END), 0), coalesce(min(CASE WHEN state IN ('pending', 'uploading') THEN "
+        "captured_at END), 0) FROM frames WHERE evicting IS NULL");
+    if (!st.ok()) return st.status();
+    m.counts.emplace(std::move(st).value());
+  }
+  Stmt& st = *m.counts;
+  static const std::string kWhat = "counts";  // built once: no allocation per call
+  auto row = st.Step(kWhat);
+  if (!row.ok()) return row.status();
+  SpoolCounts c;
+  c.pending = st.Int(0);
+  c.uploading = st.Int(1);
+  c.labeled = st.Int(2);
+  c.failed = st.Int(3);
+  c.retained_frames = st.Int(4);
+  c.retained_bytes = st.Int(5);
+  c.oldest_pending_at_ms = st.Int(6);
+  st.Reset();
+  return c;
+}
+
+}  // namespace framescope::store
