@@ -310,6 +310,7 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
   if (!outputs || !outputs->is_array())
     return InvalidArgument("response: \"outputs\" must be an array");
   bool have_detections = false;
+  bool have_errors = false;
   std::size_t offset = 0;  // into the binary part, outputs in order
   for (const Json& o : *outputs) {
     if (!o.is_object()) return InvalidArgument("response: an output is not an object");
@@ -338,19 +339,24 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
       auto m = Count(&(*shape)[0], "response: DETECTIONS.shape[0]");
       if (!m.ok()) return m.status();
       if (*m > (1u << 24)) return TooLarge("response: DETECTIONS: too many rows");
-      std::vector<float> values(*m * kDetectionWidth);
+      if (have_detections) return InvalidArgument("response: DETECTIONS listed twice");
+      const std::size_t count = *m * kDetectionWidth;
+      // The declared shape is checked against the bytes or numbers that are
+      // really there before anything is allocated for it: a shape alone
+      // must not make the daemon reserve memory (docs/oracle-protocol.md).
+      if (bin && bin->size() != count * sizeof(float))
+        return InvalidArgument("response: DETECTIONS: " + std::to_string(bin->size()) +
+                               " binary bytes for shape [" + std::to_string(*m) + ", 7]");
+      const Json* data = bin ? nullptr : Member(o, "data");
+      if (!bin && (!data || !data->is_array() || data->size() != count))
+        return InvalidArgument("response: DETECTIONS.data must hold " + std::to_string(count) +
+                               " numbers");
+      std::vector<float> values(count);
       if (bin) {
-        if (bin->size() != values.size() * sizeof(float))
-          return InvalidArgument("response: DETECTIONS: " + std::to_string(bin->size()) +
-                                 " binary bytes for shape [" + std::to_string(*m) + ", 7]");
         // No rows is no bytes, and an empty vector's data() may be null,
         // which memcpy must not be given even for 0 bytes.
         if (!values.empty()) std::memcpy(values.data(), bin->data(), bin->size());
       } else {
-        const Json* data = Member(o, "data");
-        if (!data || !data->is_array() || data->size() != values.size())
-          return InvalidArgument("response: DETECTIONS.data must hold " +
-                                 std::to_string(values.size()) + " numbers");
         for (std::size_t i = 0; i < values.size(); ++i) {
           if (!(*data)[i].is_number())
             return InvalidArgument("response: DETECTIONS.data[" + std::to_string(i) +
@@ -377,6 +383,8 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
       }
       have_detections = true;
     } else if (n == kErrorsOutput) {
+      if (have_errors) return InvalidArgument("response: ERRORS listed twice");
+      have_errors = true;
       if (shape->size() != 1 || !(*shape)[0].is_number_unsigned() ||
           (*shape)[0].get<std::uint64_t>() != images)
         return InvalidArgument("response: ERRORS.shape must be [" + std::to_string(images) + "]");

@@ -1,5 +1,6 @@
 # libFuzzer targets, built by clang in their own tree (tools/dev test):
-#   ctest -L fuzz   runs each for FRAMESCOPE_FUZZ_SECONDS from its seed corpus.
+#   ctest -L fuzz   runs each for FRAMESCOPE_FUZZ_SECONDS from its seed corpus; one
+#                   allocation over 256 MB is a finding (a size taken on trust).
 find_package(nlohmann_json 3.10 REQUIRED)
 set(FRAMESCOPE_FUZZ_SECONDS 45 CACHE STRING "how long each fuzz target runs in ctest")
 
@@ -13,7 +14,7 @@ function(framescope_fuzz name)
   target_compile_options(${name} PRIVATE -fsanitize=fuzzer)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   add_test(NAME ${name} COMMAND ${CMAKE_COMMAND} -E env ASAN_OPTIONS=detect_leaks=1
-    sh -c "mkdir -p ${name}-corpus && exec $<TARGET_FILE:${name}> -max_total_time=${FRAMESCOPE_FUZZ_SECONDS} -seed=1 -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 ${name}-corpus ${F_SEEDS}")
+    sh -c "mkdir -p ${name}-corpus && exec $<TARGET_FILE:${name}> -max_total_time=${FRAMESCOPE_FUZZ_SECONDS} -seed=1 -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=256 -print_final_stats=1 ${name}-corpus ${F_SEEDS}")
   set_tests_properties(${name} PROPERTIES LABELS fuzz TIMEOUT 600)
 endfunction()
 

@@ -1,4 +1,5 @@
-framescope_test(oip_test SOURCES oip_test.cpp LIBS framescope_oracle LABELS unit)
+framescope_test(oip_test SOURCES oip_test.cpp LIBS framescope_oracle framescope_alloc_counter
+  LABELS unit)
 framescope_test(detector_test SOURCES detector_test.cpp LIBS framescope_oracle opencv_videoio
   opencv_imgcodecs LABELS unit)
 framescope_test(server_test SOURCES server_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB

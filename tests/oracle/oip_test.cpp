@@ -6,6 +6,8 @@
 
 #include <cstring>
 
+#include "alloc_counter.h"
+
 namespace {
 
 using namespace framescope;
@@ -231,6 +233,50 @@ TEST(Oip, ResponsesThatDoNotFitTheRequestAreRefused) {
   const std::string nan_row =
       R"({"outputs":[{"name":"DETECTIONS","datatype":"FP32","shape":[1,7],"data":[1e30,0,1,0,0,1,1]}]})";
   EXPECT_FALSE(ParseInferResponse(nan_row, std::nullopt, 1).ok());
+}
+
+// A hostile or broken oracle declares 2^24 detections and sends none: the
+// shape is checked against what is there before anything is allocated for
+// it (the parser once reserved 470 MB first, issue 21).
+TEST(Oip, ADeclaredShapeIsNotAllocatedBeforeItIsChecked) {
+  const std::string huge_json =
+      R"({"outputs":[{"name":"DETECTIONS","datatype":"FP32","shape":[16777216,7],"data":[]}]})";
+  const std::string huge_binary =
+      R"({"outputs":[{"name":"DETECTIONS","datatype":"FP32","shape":[16777216,7],)"
+      R"("parameters":{"binary_data_size":28}}]})";
+  const std::string header_length = std::to_string(huge_binary.size());
+  const std::string binary_body = huge_binary + std::string(28, '\0');
+  framescope::bench::ResetLargestAllocationBytes();
+  auto json = ParseInferResponse(huge_json, std::nullopt, 1);
+  auto binary = ParseInferResponse(binary_body, header_length, 1);
+  const std::size_t largest = framescope::bench::ResetLargestAllocationBytes();
+  ASSERT_FALSE(json.ok());
+  EXPECT_NE(json.status().message().find("DETECTIONS.data must hold 117440512 numbers"),
+            std::string::npos)
+      << json.status().message();
+  ASSERT_FALSE(binary.ok());
+  EXPECT_NE(binary.status().message().find("28 binary bytes for shape [16777216, 7]"),
+            std::string::npos)
+      << binary.status().message();
+  EXPECT_LT(largest, 64u * 1024) << "bytes in one allocation while refusing the shape";
+}
+
+// An output listed twice would store every label twice, or let the second
+// ERRORS overwrite the first: both are refused.
+TEST(Oip, AnOutputListedTwiceIsRefused) {
+  const std::string row =
+      R"({"name":"DETECTIONS","datatype":"FP32","shape":[1,7],"data":[0,0,0.5,0,0,10,10]})";
+  const std::string errors = R"({"name":"ERRORS","datatype":"BYTES","shape":[1],"data":[""]})";
+  auto twice = ParseInferResponse(R"({"outputs":[)" + row + "," + row + "]}", std::nullopt, 1);
+  ASSERT_FALSE(twice.ok());
+  EXPECT_EQ(twice.status().message(), "response: DETECTIONS listed twice");
+  auto errors_twice = ParseInferResponse(
+      R"({"outputs":[)" + row + "," + errors + "," + errors + "]}", std::nullopt, 1);
+  ASSERT_FALSE(errors_twice.ok());
+  EXPECT_EQ(errors_twice.status().message(), "response: ERRORS listed twice");
+  auto once = ParseInferResponse(R"({"outputs":[)" + row + "," + errors + "]}", std::nullopt, 1);
+  ASSERT_TRUE(once.ok()) << once.status().message();
+  EXPECT_EQ(once->detections.size(), 1u);
 }
 
 TEST(Oip, AServerWithoutErrorsOutputLabelledEveryImage) {
