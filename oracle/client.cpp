@@ -114,11 +114,26 @@ class Client::Impl {
     }
     if (code == 200) return;
     std::string msg = "oracle answered HTTP " + std::to_string(code) + ": " + ErrorMessageOf(body);
+    // A redirect, or no such path or model, says the deployment is not
+    // where oracle.url points (a proxy, a model being rolled out), not that
+    // these frames are bad: Unavailable keeps them pending, with back-off,
+    // and never sends them one by one (docs/oracle-protocol.md, "Errors").
+    const bool misrouted = (code >= 300 && code < 400) || code == 404 || code == 405 || code == 421;
+    if (misrouted) {
+      msg = "oracle answered HTTP " + std::to_string(code);
+      char* location = nullptr;
+      if (code >= 300 && code < 400 &&
+          curl_easy_getinfo(c, CURLINFO_REDIRECT_URL, &location) == CURLE_OK && location)
+        msg += " to " + ErrorMessageOf(location);  // printable, at most 200 bytes
+      else
+        msg += ": " + ErrorMessageOf(body);
+      msg += " (a deployment fault: not followed; check oracle.url and oracle.model)";
+    }
     if (code == 401 || code == 403)
       r.status = PermissionDenied(msg);
     else if (code == 413)
       r.status = TooLarge(msg);
-    else if (code == 408 || code == 429 || code >= 500 || code < 200)
+    else if (misrouted || code == 408 || code == 429 || code >= 500 || code < 200)
       r.status = Unavailable(msg);
     else
       r.status = InvalidArgument(msg);

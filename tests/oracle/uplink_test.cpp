@@ -40,6 +40,8 @@ enum class Mode {
   k401,
   k413AboveTwo,
   k400WithTiny,  // a batch holding the tiny image is refused whole
+  k307,          // a proxy redirects
+  k404,          // no such model (a deployment being rolled out)
 };
 
 // A scripted OIP server. In kOk it labels image i of a request with
@@ -148,6 +150,14 @@ class FaultyOracle {
           return;
         }
         break;
+      case Mode::k307:
+        res.status = 307;
+        res.set_header("Location", "https://elsewhere.example/v2/models/framescope-oracle/infer");
+        return;
+      case Mode::k404:
+        res.status = 404;
+        res.set_content(EncodeError("no model framescope-oracle"), "application/json");
+        return;
       case Mode::kOk:
         break;
     }
@@ -362,6 +372,26 @@ TEST_F(UplinkTest, A401KeepsFramesPendingUntilTheTokenIsAccepted) {
   AddFrames(4);
   RunFault(*this, *oracle_, Mode::k401, 2);
   EXPECT_NE(Log().find("bearer token refused"), std::string::npos);
+}
+
+// A redirect or a 404 is the deployment's fault, not the frames': they stay
+// pending and go through once the oracle is back where oracle.url points,
+// each sent once per attempt, never one by one (issue 21: 51 of 51 frames
+// once ended failed, each re-sent alone first).
+TEST_F(UplinkTest, ARedirectOrA404KeepsFramesPendingAndIsNotFollowed) {
+  for (Mode mode : {Mode::k307, Mode::k404}) {
+    AddFrames(5);
+    const int posts_before = oracle_->posts();
+    RunFault(*this, *oracle_, mode, posts_before + 3, [&](Uplink& up) {
+      EXPECT_TRUE(Eventually([&] { return up.stats().uploads_failed.load() >= 3u; }, 30s));
+      EXPECT_EQ(up.stats().frames_rejected.load(), 0u);
+    });
+  }
+  const std::string log = Log();
+  EXPECT_NE(log.find("HTTP 307 to https://elsewhere.example/"), std::string::npos) << log;
+  EXPECT_NE(log.find("HTTP 404: no model framescope-oracle"), std::string::npos) << log;
+  EXPECT_NE(log.find("a deployment fault"), std::string::npos) << log;
+  EXPECT_EQ(log.find("one by one"), std::string::npos) << log;
 }
 
 TEST_F(UplinkTest, TheCircuitOpensAndProbesHealthInsteadOfPosting) {
