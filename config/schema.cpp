@@ -3,6 +3,7 @@
 #include "schema.h"
 
 #include <cmath>
+#include <sstream>
 #include <string>
 
 namespace framescope::config::internal {
@@ -27,6 +28,15 @@ std::string IntRange(std::int64_t v, std::int64_t lo, std::int64_t hi) {
 
 std::string Positive(double v) {
   return std::isfinite(v) && v > 0 ? "" : "must be a finite number > 0";
+}
+
+// [lo, hi], finite: the numbers whose extremes make every frame's value
+// non-finite or degenerate, so the pipeline would run and select nothing.
+std::string Within(double v, double lo, double hi) {
+  if (std::isfinite(v) && v >= lo && v <= hi) return "";
+  std::ostringstream out;
+  out << "must be a finite number in [" << lo << ", " << hi << "]";
+  return out.str();
 }
 
 std::string UnitInterval(double v) {  // (0, 1]
@@ -126,14 +136,17 @@ const Key kKeys[] = {
            }),
     FS_KEY("valuation.lambda", valuation.lambda, "temporal position decay, w_p = lambda^|i - c|",
            [](const Config& c) { return UnitInterval(c.valuation.lambda); }),
-    FS_KEY("valuation.theta", valuation.theta, "scene dynamics threshold",
-           [](const Config& c) { return Positive(c.valuation.theta); }),
-    FS_KEY("valuation.eps", valuation.eps, "ridge added to each window's NTK Gram before Cholesky",
-           [](const Config& c) { return Positive(c.valuation.eps); }),
-    FS_KEY("valuation.beta", valuation.beta, "constant added to every Gram entry (bias term)",
-           [](const Config& c) -> std::string {
-             return std::isfinite(c.valuation.beta) && c.valuation.beta >= 0 ? "" : "must be >= 0";
+    FS_KEY("valuation.theta", valuation.theta, "scene dynamics threshold, in (0, 1e6]",
+           [](const Config& c) {
+             return c.valuation.theta > 0 ? Within(c.valuation.theta, 0, 1e6)
+                                          : std::string("must be a finite number > 0");
            }),
+    FS_KEY("valuation.eps", valuation.eps,
+           "ridge added to each window's NTK Gram before Cholesky, in [1e-9, 1e6]",
+           [](const Config& c) { return Within(c.valuation.eps, 1e-9, 1e6); }),
+    FS_KEY("valuation.beta", valuation.beta,
+           "constant added to every Gram entry (bias term), in [0, 1e6]",
+           [](const Config& c) { return Within(c.valuation.beta, 0, 1e6); }),
     FS_KEY("valuation.dynamics", valuation.dynamics,
            "\"paper\": Eq. 9 verbatim (w_s cancels); \"value\": TNTK divided by w_s",
            [](const Config& c) {
@@ -150,12 +163,12 @@ const Key kKeys[] = {
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
     FS_KEY("valuation.kappa", valuation.kappa,
            "\"auto\" (mean(MMD) / mean(TNTK), updated as kappa_update says) or a fixed number "
-           ">= 0 (0: FL-MMD alone)",
+           "in [0, 1e6] (0: FL-MMD alone)",
            [](const Config& c) -> std::string {
-             return !c.valuation.kappa ||
-                            (std::isfinite(*c.valuation.kappa) && *c.valuation.kappa >= 0)
+             // Past 1e6 kappa times a window's TNTK overflows to -inf.
+             return !c.valuation.kappa || Within(*c.valuation.kappa, 0, 1e6).empty()
                         ? ""
-                        : "must be \"auto\" or a number >= 0";
+                        : "must be \"auto\" or a finite number in [0, 1e+06]";
            }),
     FS_KEY("valuation.kappa_update", valuation.kappa_update,
            "kappa = \"auto\": \"block\" (one kappa per selection block, from the block "
@@ -167,10 +180,9 @@ const Key kKeys[] = {
            "smoothing of the running means behind kappa_update = \"frame\"",
            [](const Config& c) { return UnitInterval(c.valuation.kappa_ewma_alpha); }),
     FS_KEY("valuation.mu", valuation.mu,
-           "weight of FL-MMD; negative rewards novelty instead of target-domain alignment",
-           [](const Config& c) -> std::string {
-             return std::isfinite(c.valuation.mu) ? "" : "must be a finite number";
-           }),
+           "weight of FL-MMD, in [-1e6, 1e6]; negative rewards novelty instead of target-domain "
+           "alignment",
+           [](const Config& c) -> std::string { return Within(c.valuation.mu, -1e6, 1e6); }),
     FS_KEY("valuation.score_every", valuation.score_every,
            "score every N-th frame (a slow box can skip frames on purpose)",
            [](const Config& c) { return IntRange(c.valuation.score_every, 1, 1000); }),
@@ -197,12 +209,22 @@ const Key kKeys[] = {
            "output layer whose (globally average-pooled) value is the feature",
            [](const Config& c) { return NonEmpty(c.valuation.backbone.output); }),
     FS_KEY("valuation.backbone.mean", valuation.backbone.mean,
-           "per-channel mean subtracted before scaling, in the network's channel order",
+           "per-channel mean subtracted before scaling, in the network's channel order; each in "
+           "[-1000, 1000]",
            [](const Config& c) -> std::string {
-             return c.valuation.backbone.mean.size() == 3 ? "" : "must be an array of 3 numbers";
+             const auto& mean = c.valuation.backbone.mean;
+             bool ok = mean.size() == 3;
+             for (double m : mean) ok = ok && Within(m, -1000, 1000).empty();
+             return ok ? "" : "must be an array of 3 finite numbers in [-1000, 1000]";
            }),
-    FS_KEY("valuation.backbone.scale", valuation.backbone.scale, "pixel scale after the mean",
-           [](const Config& c) { return Positive(c.valuation.backbone.scale); }),
+    FS_KEY("valuation.backbone.scale", valuation.backbone.scale,
+           "pixel scale after the mean, in (0, 1000]",
+           [](const Config& c) -> std::string {
+             // 8-bit pixels times more than 1000 only saturate the network.
+             return c.valuation.backbone.scale > 0
+                        ? Within(c.valuation.backbone.scale, 0, 1000)
+                        : std::string("must be a finite number in (0, 1000]");
+           }),
     FS_KEY("valuation.backbone.swap_rb", valuation.backbone.swap_rb,
            "feed RGB (true) or BGR (false)", nullptr),
 

@@ -80,6 +80,33 @@ TEST(Config, ByteSizesTakeUnits) {
             "framescope.toml:2: valuation.window = \"5 B\": expected an integer, got a string");
 }
 
+// Numbers that would leave the pipeline running but inert (every value
+// non-finite or every frame degenerate, so nothing is ever selected) are
+// refused at load with file:line (issue 21), and the sane ones still load.
+TEST(Config, NumbersThatMakeThePipelineInertAreRefused) {
+  const std::pair<const char*, const char*> bad[] = {
+      {"[valuation.backbone]\nmean = [nan, nan, nan]\n",
+       "framescope.toml:2: valuation.backbone.mean"},
+      {"[valuation.backbone]\nmean = [0.0, 1e308, 0.0]\n",
+       "framescope.toml:2: valuation.backbone.mean"},
+      {"[valuation.backbone]\nscale = 1e308\n", "framescope.toml:2: valuation.backbone.scale"},
+      {"[valuation]\nkappa = 1e308\n", "framescope.toml:2: valuation.kappa"},
+      {"[valuation]\nmu = -1e300\n", "framescope.toml:2: valuation.mu"},
+      {"[valuation]\neps = 1e-300\n", "framescope.toml:2: valuation.eps"},
+      {"[valuation]\nbeta = inf\n", "framescope.toml:2: valuation.beta"},
+      {"[valuation]\ntheta = 1e300\n", "framescope.toml:2: valuation.theta"},
+  };
+  for (const auto& [toml, where] : bad) {
+    const std::string e = ErrorOf(toml);
+    EXPECT_EQ(e.rfind(where, 0), 0u) << toml << " -> " << e;
+    EXPECT_NE(e.find("must be"), std::string::npos) << e;
+  }
+  auto ok = Load(
+      "[valuation]\nkappa = 0.0003\nmu = -2.0\n[valuation.backbone]\nmean = [123.7, 116.3, "
+      "103.5]\nscale = 0.017\n");
+  EXPECT_TRUE(ok.ok()) << ok.status().message();
+}
+
 TEST(Config, RetentionMarksAreOrdered) {
   EXPECT_EQ(ErrorOf("[store]\nretain_high_water = 0.5\nretain_low_water = 0.6\n"),
             "framescope.toml:3: store.retain_low_water = 0.6: must be in (0, "
@@ -141,7 +168,8 @@ TEST(Config, KappaIsAutoOrAPositiveNumber) {
   auto zero = Load("[valuation]\nkappa = 0\n");  // FL-MMD alone (framescope:mmd-only)
   ASSERT_TRUE(zero.ok());
   EXPECT_EQ(*zero->valuation.kappa, 0.0);
-  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n").find("must be \"auto\" or a number >= 0"),
+  EXPECT_NE(ErrorOf("[valuation]\nkappa = -1.0\n")
+                .find("must be \"auto\" or a finite number in [0, 1e+06]"),
             std::string::npos);
   EXPECT_NE(ErrorOf("[valuation]\nkappa = \"big\"\n").find("expected \"auto\" or a number"),
             std::string::npos);
@@ -155,7 +183,8 @@ TEST(Config, NestedSectionsAndArrays) {
   EXPECT_EQ(c->valuation.backbone.mean, (std::vector<double>{1, 2.5, 3}));
   EXPECT_EQ(c->valuation.mmd.kernel, "rff");
   EXPECT_EQ(c->learning.classes, (std::vector<std::int64_t>{0, 1, 2}));
-  EXPECT_NE(ErrorOf("[valuation.backbone]\nmean = [1, 2]\n").find("must be an array of 3 numbers"),
+  EXPECT_NE(ErrorOf("[valuation.backbone]\nmean = [1, 2]\n")
+                .find("must be an array of 3 finite numbers in [-1000, 1000]"),
             std::string::npos);
   EXPECT_NE(ErrorOf("[learning]\nclasses = [0, \"car\"]\n").find("expected an array of integers"),
             std::string::npos);
