@@ -2,6 +2,7 @@
 
 #include <dirent.h>
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -10,7 +11,9 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <memory>
 #include <optional>
+#include <string_view>
 
 #include "disk_reserve.h"
 #include "framescope/base/durable_file.h"
@@ -23,6 +26,51 @@ namespace {
 constexpr const char* kDbName = "framescope.db";
 constexpr const char* kSpoolDir = "spool";
 constexpr const char* kQuarantineDir = "quarantine";
+constexpr const char* kLockName = "lock";
+
+// Takes store.dir/lock (flock, exclusive) for as long as the returned fd
+// lives: one process owns a store, so a second daemon on the same store.dir
+// cannot requeue the first one's uploads (docs/store-schema.md, "One owner").
+// The file holds the owner's pid, for the second one's error; it is never
+// removed, so a restart on a full disk finds it there.
+Result<UniqueFd> LockStore(int dir_fd, const std::string& key) {
+  UniqueFd fd(::openat(dir_fd, kLockName, O_RDWR | O_CREAT | O_CLOEXEC, 0640));
+  if (fd.get() < 0) return ErrnoStatus(key + ": cannot open its lock file", errno);
+  if (::flock(fd.get(), LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
+    if (err != EWOULDBLOCK) return ErrnoStatus(key + ": cannot lock it", err);
+    char pid[32] = {};
+    const ssize_t n = ::pread(fd.get(), pid, sizeof pid - 1, 0);
+    std::string owner = n > 0 ? std::string(pid, static_cast<std::size_t>(n)) : "";
+    while (!owner.empty() && (owner.back() == '\n' || owner.back() == ' ')) owner.pop_back();
+    return PermissionDenied(key + ": in use by another process" +
+                            (owner.empty() ? std::string() : " (pid " + owner + ")") +
+                            "; one framescoped per store.dir");
+  }
+  // Best effort: the pid only improves the error above, and a full disk
+  // must not stop the start.
+  const std::string pid = std::to_string(::getpid()) + "\n";
+  if (::ftruncate(fd.get(), 0) == 0) (void)!::pwrite(fd.get(), pid.data(), pid.size(), 0);
+  return fd;
+}
+
+// JPEGs in the spool directory (not temp files, not quarantine).
+std::size_t CountSpoolJpegs(int spool_fd) {
+  int dup = ::dup(spool_fd);
+  if (dup < 0) return 0;
+  std::unique_ptr<DIR, int (*)(DIR*)> d(::fdopendir(dup), &::closedir);
+  if (!d) {
+    ::close(dup);
+    return 0;
+  }
+  ::rewinddir(d.get());
+  std::size_t n = 0;
+  while (dirent* e = ::readdir(d.get())) {
+    std::string_view name = e->d_name;
+    n += name.ends_with(".jpg") && !name.starts_with(kTempPrefix);
+  }
+  return n;
+}
 
 // Migrations from the first release on: kMigrations[v] takes user_version
 // v to v + 1. Never edit a released step; add one.
@@ -104,7 +152,8 @@ CREATE UNIQUE INDEX models_one_active ON models (state) WHERE state = 'active';
 CREATE INDEX frames_by_upload ON frames (upload_id) WHERE state = 'labeled';
 )sql",
     // 4: the spool lifecycle (issue 18): what retention keeps, evictions in
-    // progress, and the phases it has marked.
+    // progress, the phases it has marked, and the totals of upload rows
+    // folded away (UploadQueue keeps the newest history_rows).
     R"sql(
 ALTER TABLE frames ADD COLUMN keep TEXT CHECK (keep IN ('validation', 'replay'));
 ALTER TABLE frames ADD COLUMN evicting INTEGER;
@@ -116,6 +165,14 @@ CREATE TABLE phases (
   marked_at       INTEGER NOT NULL,
   replay_cap      INTEGER
 );
+CREATE TABLE upload_totals (
+  id         INTEGER PRIMARY KEY CHECK (id = 1),
+  uploads    INTEGER NOT NULL,
+  frames     INTEGER NOT NULL,
+  bytes_up   INTEGER NOT NULL,
+  bytes_down INTEGER NOT NULL
+);
+INSERT INTO upload_totals VALUES (1, 0, 0, 0, 0);
 )sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
@@ -191,7 +248,7 @@ Result<std::unique_ptr<Store>> Store::Open(const config::StoreConfig& config) {
     FS_RETURN_IF_ERROR(s.CountSpoolRows());
     return store;
   }
-  FS_RETURN_IF_ERROR(r);
+  if (!r.ok()) return r.WithContext("store.dir = \"" + config.dir + "\": reconciling at start");
   s.reconciled_ = true;
   if (released)
     s.report_.notes.push_back("the disk was full: released the " +
@@ -247,6 +304,9 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
   if (!top.ok()) return top.status().WithContext(key);
   if (::faccessat(top->get(), ".", W_OK, AT_EACCESS) != 0)
     return ErrnoStatus(key + ": not writable", errno);
+  auto lock = LockStore(top->get(), key);
+  if (!lock.ok()) return lock.status();
+  impl->lock_fd = std::move(lock).value();
   impl->spool_name = config.dir + "/" + kSpoolDir;
   auto spool = OpenDir(impl->spool_name);
   if (!spool.ok()) return spool.status().WithContext(key);
@@ -261,6 +321,31 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
   if (rc != SQLITE_OK) return SqliteError(raw, rc, key + ": cannot open '" + db_path + "'");
   sqlite3* db = impl->db.get();
   sqlite3_busy_timeout(db, 5000);
+  // Before anything writes to it (the WAL switch below writes the header):
+  // no schema yet is a new store, or a database that is not ours, or one
+  // that was lost (emptied, replaced) under a spool that still holds
+  // frames. Migrating the last two would re-adopt every JPEG as pending and
+  // upload frames that were labelled already. A file that is not a
+  // database at all fails here too, and is reported below.
+  if (auto early = Stmt::Prepare(db, "PRAGMA user_version"); early.ok()) {
+    auto has = early->Step("schema version");
+    if (has.ok() && *has && early->Int(0) == 0) {
+      auto tables = Stmt::Prepare(db, "SELECT count(*) FROM sqlite_master");
+      if (!tables.ok()) return tables.status().WithContext(key);
+      auto more = tables->Step("reading the schema");
+      if (!more.ok()) return more.status().WithContext(key);
+      if (tables->Int(0) > 0)
+        return Corrupt(key + ": '" + db_path +
+                       "' is a SQLite database but not framescoped's (it has tables and no "
+                       "schema version)");
+      if (std::size_t jpegs = CountSpoolJpegs(impl->spool_fd.get()); jpegs > 0)
+        return Corrupt(key + ": '" + db_path + "' is empty but " + impl->spool_name + " holds " +
+                       std::to_string(jpegs) +
+                       " JPEG(s): the database was lost or replaced; refusing to take them all "
+                       "for pending frames (restore the database, or move the spool away to "
+                       "start afresh)");
+    }
+  }
   // WAL + synchronous = FULL: a committed row survives power loss. The WAL
   // and its index persist across a clean stop, at most journal_size_limit
   // long: a restart on a full disk then finds them allocated instead of

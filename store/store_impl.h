@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "framescope/base/durable_file.h"
 #include "disk_reserve.h"
+#include "framescope/base/durable_file.h"
 #include "framescope/store/store.h"
 #include "sqlite.h"
 
@@ -16,6 +16,7 @@ namespace framescope::store {
 class Store::Impl {
  public:
   std::string dir, spool_name;
+  UniqueFd lock_fd;  // store.dir/lock, flock'ed while this store is open
   UniqueFd spool_fd;
   DbHandle db;
   DiskReserve reserve{std::string()};  // store.dir's; held() and FreeBytes() allocate nothing

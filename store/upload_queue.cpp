@@ -11,9 +11,10 @@ namespace framescope::store {
 class UploadQueue::Impl {
  public:
   std::string dir;
+  std::int64_t history_rows = 0;
   DbHandle db;
   std::optional<Stmt> count_pending, select_pending, claim, insert_upload, set_state, delete_labels,
-      insert_label;
+      insert_label, fold_totals, fold_delete;
 };
 
 bool UploadQueue::ReleaseReserve() {
@@ -23,9 +24,14 @@ bool UploadQueue::ReleaseReserve() {
 UploadQueue::UploadQueue(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 UploadQueue::~UploadQueue() = default;
 
-Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir) {
+Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir,
+                                                       std::int64_t history_rows) {
+  if (history_rows < 1)
+    return InvalidArgument("uplink: history_rows = " + std::to_string(history_rows) +
+                           ": must be >= 1");
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
+  impl->history_rows = history_rows;
   auto opened = OpenMigrated(dir, Store::kSchemaVersion, "uplink");
   if (!opened.ok()) return opened.status();
   impl->db = std::move(opened).value();
@@ -50,6 +56,14 @@ Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir) {
       {&impl->insert_label,
        "INSERT INTO labels (frame_id, class, score, x1, y1, x2, y2, model_version) "
        "VALUES (?, ?, ?, ?, ?, ?, ?, ?)"},
+      // Rows up to ?1 folded into the totals, then deleted, in Finish's
+      // transaction: the sums never count a row twice or lose one.
+      {&impl->fold_totals,
+       "UPDATE upload_totals SET uploads = uploads + t.n, frames = frames + t.f, "
+       "bytes_up = bytes_up + t.u, bytes_down = bytes_down + t.d FROM (SELECT count(*) AS n, "
+       "coalesce(sum(frames), 0) AS f, coalesce(sum(bytes_up), 0) AS u, "
+       "coalesce(sum(bytes_down), 0) AS d FROM uploads WHERE id <= ?1) AS t WHERE id = 1"},
+      {&impl->fold_delete, "DELETE FROM uploads WHERE id <= ?1"},
   };
   for (auto& st : statements) {
     auto p = Stmt::Prepare(db, st.sql);
@@ -121,6 +135,13 @@ Result<std::int64_t> UploadQueue::Finish(const UploadRecord& u,
       up.Bind(9, u.error);
     FS_RETURN_IF_ERROR(up.Run("uplink: recording an upload"));
     upload_id = sqlite3_last_insert_rowid(m.db.get());
+    // Ids keep rising (the newest row is never folded), so frames.upload_id
+    // and the phases' cuts stay comparable after old rows are gone.
+    if (upload_id % kFoldEvery == 0 && upload_id > m.history_rows) {
+      const std::int64_t through = upload_id - m.history_rows;
+      FS_RETURN_IF_ERROR(m.fold_totals->Bind(1, through).Run("uplink: folding old uploads"));
+      FS_RETURN_IF_ERROR(m.fold_delete->Bind(1, through).Run("uplink: folding old uploads"));
+    }
     for (const FrameOutcome& f : frames) {
       Stmt& st = *m.set_state;
       const std::string what = "uplink: finishing frame " + std::to_string(f.id);
@@ -170,10 +191,11 @@ Result<std::int64_t> UploadQueue::CountPending() {
 
 Result<UplinkTotals> UploadQueue::Totals() {
   UplinkTotals t;
-  auto up =
-      Stmt::Prepare(impl_->db.get(),
-                    "SELECT count(*), coalesce(sum(bytes_up), 0), coalesce(sum(bytes_down), 0) "
-                    "FROM uploads");
+  auto up = Stmt::Prepare(impl_->db.get(),
+                          "SELECT (SELECT count(*) FROM uploads) + t.uploads, "
+                          "(SELECT coalesce(sum(bytes_up), 0) FROM uploads) + t.bytes_up, "
+                          "(SELECT coalesce(sum(bytes_down), 0) FROM uploads) + t.bytes_down "
+                          "FROM upload_totals AS t WHERE t.id = 1");
   if (!up.ok()) return up.status();
   FS_RETURN_IF_ERROR(up->Step("uplink: totals").status());
   t.uploads = up->Int(0);

@@ -198,6 +198,74 @@ TEST(Store, AFileThatIsNotADatabaseIsAClearError) {
       << store.status().message();
 }
 
+// One process owns a store: a second daemon on the same store.dir would
+// requeue the first one's uploads and send them twice (issue 21). The
+// second open is refused, naming the directory and the owner; once the
+// first closes, the store opens again.
+TEST(Store, ASecondOpenOfTheSameDirectoryIsRefusedWhileTheFirstLives) {
+  TempDir dir;
+  auto first = Store::Open(Config(dir.path()));
+  ASSERT_TRUE(first.ok()) << first.status().message();
+  auto second = Store::Open(Config(dir.path()));
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().message(),
+            "store.dir = \"" + dir.path() + "\": in use by another process (pid " +
+                std::to_string(::getpid()) + "); one framescoped per store.dir");
+  // Another process too (flock is per open file, not per process).
+  pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) ::_exit(Store::Open(Config(dir.path())).ok() ? 1 : 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "the child opened a locked store";
+  first->reset();
+  auto again = Store::Open(Config(dir.path()));
+  EXPECT_TRUE(again.ok()) << again.status().message();
+}
+
+// A database emptied or replaced under a spool that still holds frames:
+// migrating it afresh would re-adopt every JPEG as pending and upload
+// labelled frames again (issue 21). The start is refused, naming the
+// database and the spool, and nothing is touched.
+TEST(Store, AnEmptyOrForeignDatabaseOverAFullSpoolIsRefused) {
+  TempDir dir;
+  {
+    auto store = Store::Open(Config(dir.path()));
+    ASSERT_TRUE(store.ok());
+    FrameRecord r{1, 1, 1000, -1, 1, 1, 0, 1};
+    ASSERT_TRUE((*store)->AddSelected(r, FakeJpeg(500, 1)).ok());
+  }
+  const std::string db = dir.path() + "/framescope.db";
+  fs::remove(db + "-wal");
+  fs::remove(db + "-shm");
+  std::ofstream(db, std::ios::trunc).close();  // 0 bytes
+  auto empty = Store::Open(Config(dir.path()));
+  ASSERT_FALSE(empty.ok());
+  EXPECT_EQ(empty.status().code(), Code::kCorrupt);
+  EXPECT_NE(empty.status().message().find("'" + db + "' is empty but " + dir.path() +
+                                          "/spool holds 1 JPEG(s)"),
+            std::string::npos)
+      << empty.status().message();
+  EXPECT_EQ(fs::file_size(db), 0u) << "nothing migrated";
+  EXPECT_TRUE(fs::exists(dir.path() + "/spool/1000-1-1.jpg"));
+
+  fs::remove(db);
+  sqlite3* other = nullptr;
+  ASSERT_EQ(sqlite3_open(db.c_str(), &other), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(other, "CREATE TABLE notes (t TEXT)", nullptr, nullptr, nullptr),
+            SQLITE_OK);
+  sqlite3_close(other);
+  auto foreign = Store::Open(Config(dir.path()));
+  ASSERT_FALSE(foreign.ok());
+  EXPECT_NE(foreign.status().message().find("is a SQLite database but not framescoped's"),
+            std::string::npos)
+      << foreign.status().message();
+
+  // A new store (no spool yet, or an empty one) still starts.
+  TempDir fresh;
+  EXPECT_TRUE(Store::Open(Config(fresh.path())).ok());
+}
+
 TEST(Store, AnUnusableDirectoryIsAClearError) {
   TempDir dir;
   std::ofstream(dir.path() + "/file") << "x";

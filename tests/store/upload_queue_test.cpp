@@ -108,6 +108,47 @@ TEST(UploadQueue, ARepeatedFinishWritesNoLabelTwice) {
   EXPECT_EQ(QueryText(Db(dir), "SELECT count(*) FROM uploads"), "2");
 }
 
+// The uploads table stays bounded for a vehicle that runs for months: past
+// history_rows the oldest rows are folded into upload_totals, in the same
+// transaction, so the lifetime totals still count every attempt and ids keep
+// rising (frames.upload_id and the phases' cuts compare with them).
+TEST(UploadQueue, OldUploadRowsAreFoldedIntoTotalsAndIdsKeepRising) {
+  TempDir dir;
+  auto store = OpenStore(dir.path());
+  auto ids = AddFrames(*store, 1);
+  constexpr std::int64_t kHistory = 20;
+  auto q = std::move(UploadQueue::Open(dir.path(), kHistory)).value();
+  std::int64_t last_id = 0, up = 0, down = 0;
+  const int attempts = 3 * UploadQueue::kFoldEvery + 5;
+  for (int i = 1; i <= attempts; ++i) {
+    UploadRecord rec{i, 100 + i, 10 + i, 1, 503, "", "busy"};
+    auto id = q->Finish(rec, {});
+    ASSERT_TRUE(id.ok()) << id.status().message();
+    EXPECT_GT(*id, last_id);
+    last_id = *id;
+    up += 100 + i;
+    down += 10 + i;
+    const auto rows = std::stoll(QueryText(Db(dir), "SELECT count(*) FROM uploads"));
+    ASSERT_LE(rows, kHistory + UploadQueue::kFoldEvery - 1) << "after upload " << i;
+  }
+  // The frame labelled now carries an id above every folded one.
+  ASSERT_EQ(q->Claim(1)->size(), 1u);
+  std::vector<FrameOutcome> out = {{ids[0], Outcome::kLabeled, {{0, 0.9, 1, 2, 3, 4}}, ""}};
+  auto labelled_by = q->Finish(UploadRecord{0, 7, 3, 1, 200, "v1", ""}, out);
+  ASSERT_TRUE(labelled_by.ok());
+  EXPECT_EQ(*labelled_by, last_id + 1);
+  auto t = q->Totals();
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(t->uploads, attempts + 1);
+  EXPECT_EQ(t->bytes_up, up + 7);
+  EXPECT_EQ(t->bytes_down, down + 3);
+  EXPECT_EQ(QueryText(Db(dir), "SELECT min(id) FROM uploads"),
+            std::to_string(3 * UploadQueue::kFoldEvery - kHistory + 1));
+  EXPECT_EQ(QueryText(Db(dir), "SELECT uploads FROM upload_totals"),
+            std::to_string(3 * UploadQueue::kFoldEvery - kHistory));
+  EXPECT_FALSE(UploadQueue::Open(dir.path(), 0).ok());
+}
+
 TEST(UploadQueue, OpenRequeuesFramesLeftUploading) {
   TempDir dir;
   std::vector<std::int64_t> ids;
@@ -142,7 +183,8 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   ASSERT_EQ(sqlite3_open(Db(dir).c_str(), &db), SQLITE_OK);
   ASSERT_EQ(
       sqlite3_exec(db,
-                   "DROP TABLE phases; DROP INDEX frames_evicting; ALTER TABLE frames DROP "
+                   "DROP TABLE upload_totals; DROP TABLE phases; DROP INDEX frames_evicting; ALTER "
+                   "TABLE frames DROP "
                    "COLUMN keep; ALTER TABLE frames DROP COLUMN evicting; "
                    "DROP TABLE models; DROP INDEX frames_by_upload; "
                    "DROP TABLE labels; DROP TABLE uploads; ALTER TABLE frames DROP COLUMN "

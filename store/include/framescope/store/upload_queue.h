@@ -61,15 +61,26 @@ struct FrameOutcome {
 };
 
 struct UplinkTotals {
+  // Every upload attempt since the store was made, folded rows included.
   std::int64_t uploads = 0, bytes_up = 0, bytes_down = 0;
   std::int64_t pending = 0, uploading = 0, labeled = 0, failed = 0;
 };
 
 class UploadQueue {
  public:
+  // Upload attempts kept as rows in `uploads`, newest first (about 100
+  // bytes each: 10,000 is about 1 MB, weeks of a vehicle's uploads). Older
+  // rows are folded into `upload_totals`, so Totals() still counts every
+  // attempt ever made (docs/store-schema.md, "What stays bounded").
+  static constexpr std::int64_t kUploadHistoryRows = 10000;
+  // Folding runs on every kFoldEvery-th upload: `uploads` holds at most
+  // history_rows + kFoldEvery - 1 rows.
+  static constexpr std::int64_t kFoldEvery = 64;
+
   // `dir` is store.dir. Fails if the database is missing or not at
   // Store::kSchemaVersion (Store::Open must run first).
-  static Result<std::unique_ptr<UploadQueue>> Open(const std::string& dir);
+  static Result<std::unique_ptr<UploadQueue>> Open(const std::string& dir,
+                                                   std::int64_t history_rows = kUploadHistoryRows);
   ~UploadQueue();
   UploadQueue(const UploadQueue&) = delete;
   UploadQueue& operator=(const UploadQueue&) = delete;
