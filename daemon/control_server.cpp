@@ -9,9 +9,11 @@
 #include <systemd/sd-daemon.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cstring>
+#include <string_view>
 
 namespace framescope::daemon {
 namespace {
@@ -22,14 +24,22 @@ std::int64_t NowNs() {
   return Clock::now().time_since_epoch().count();
 }
 
-// Creates the parent directory if missing (by hand; under systemd it is the
-// unit's RuntimeDirectory).
+// The packaged default's directory (ControlServer::kDefaultDirectory) is made
+// if missing; any other must exist: the daemon creates no directory the
+// config did not name.
 Status EnsureParent(const std::string& path) {
   const auto slash = path.rfind('/');
   if (slash == std::string::npos || slash == 0) return Status::Ok();
   const std::string dir = path.substr(0, slash);
-  if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST)
-    return ErrnoStatus("control.socket = \"" + path + "\": cannot create '" + dir + "'", errno);
+  if (dir == ControlServer::kDefaultDirectory) {
+    if (::mkdir(dir.c_str(), 0755) != 0 && errno != EEXIST)
+      return ErrnoStatus("control.socket = \"" + path + "\": cannot create '" + dir + "'", errno);
+    return Status::Ok();
+  }
+  struct stat st;
+  if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode))
+    return InvalidArgument("control.socket = \"" + path + "\": its directory '" + dir +
+                           "' does not exist (it is not created: make it, or choose another)");
   return Status::Ok();
 }
 
@@ -65,6 +75,7 @@ struct Client {
   UniqueFd fd;
   std::string buffer;  // reserved once: kMaxRequestBytes, never more
   Clock::time_point last_activity{};
+  bool eof = false;  // the client closed its end: serve what it sent, then close
 };
 
 bool SendAll(int fd, const std::string& data) {
@@ -129,15 +140,23 @@ void ControlServer::Loop() {
   for (Client& c : clients) c.buffer.reserve(ipc::kMaxRequestBytes);
   std::array<pollfd, kMaxClients + 2> fds;
   char chunk[1024];
+  auto has_request = [](const Client& c) {
+    return c.fd.valid() && c.buffer.find('\n') != std::string::npos;
+  };
   while (!stop_.load(std::memory_order_relaxed)) {
     beat_ns_.store(NowNs(), std::memory_order_relaxed);
     std::size_t n = 0, open = 0;
+    bool buffered = false;  // a complete request waits: do not sleep in poll
     fds[n++] = {wake_.get(), POLLIN, 0};
-    for (const Client& c : clients) open += c.fd.valid();
+    for (const Client& c : clients) {
+      open += c.fd.valid();
+      buffered = buffered || has_request(c);
+    }
     // All slots taken: new connections wait in the listen backlog.
     fds[n++] = {open < clients.size() ? listen_.get() : -1, POLLIN, 0};
-    for (const Client& c : clients) fds[n++] = {c.fd.valid() ? c.fd.get() : -1, POLLIN, 0};
-    if (::poll(fds.data(), n, 500) < 0 && errno != EINTR) break;
+    for (const Client& c : clients)
+      fds[n++] = {c.fd.valid() && !c.eof ? c.fd.get() : -1, POLLIN, 0};
+    if (::poll(fds.data(), n, buffered ? 0 : 500) < 0 && errno != EINTR) break;
     const auto now = Clock::now();
     if (fds[1].revents & POLLIN) {
       UniqueFd fd(::accept4(listen_.get(), nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK));
@@ -149,6 +168,7 @@ void ControlServer::Loop() {
             c.fd = std::move(fd);
             c.buffer.clear();
             c.last_activity = now;
+            c.eof = false;
             break;
           }
       }
@@ -156,48 +176,54 @@ void ControlServer::Loop() {
     for (std::size_t i = 0; i < clients.size(); ++i) {
       Client& c = clients[i];
       if (!c.fd.valid()) continue;
-      if (!(fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR))) {
-        if (now - c.last_activity > kIdleTimeout) c.fd.Reset();
-        continue;
-      }
-      ssize_t got = ::recv(c.fd.get(), chunk, sizeof chunk, 0);
-      if (got < 0 && (errno == EAGAIN || errno == EINTR)) continue;
-      if (got <= 0) {
-        c.fd.Reset();
-        continue;
-      }
-      c.last_activity = now;
-      bool close = false;
-      for (ssize_t k = 0; k < got && !close; ++k) {
-        if (chunk[k] != '\n') {
-          if (c.buffer.size() + 1 >= ipc::kMaxRequestBytes) {
-            refused_.fetch_add(1, std::memory_order_relaxed);
-            (void)SendAll(
-                c.fd.get(),
-                ipc::EncodeControlError(
-                    {"bad_request", "request longer than " +
-                                        std::to_string(ipc::kMaxRequestBytes - 1) + " bytes"}));
-            close = true;
-            break;
-          }
-          c.buffer.push_back(chunk[k]);
+      const std::size_t room = ipc::kMaxRequestBytes - c.buffer.size();
+      if (!c.eof && (fds[i + 2].revents & (POLLIN | POLLHUP | POLLERR)) && room > 0) {
+        ssize_t got = ::recv(c.fd.get(), chunk, std::min(sizeof chunk, room), 0);
+        if (got < 0 && errno != EAGAIN && errno != EINTR) {
+          c.fd.Reset();
           continue;
         }
-        ipc::ControlRequest req;
-        ipc::ControlError err;
-        std::string answer;
-        if (!ipc::ParseControlRequest(c.buffer, req, err)) {
-          refused_.fetch_add(1, std::memory_order_relaxed);
-          answer = ipc::EncodeControlError(err);
-        } else {
-          Reply r = handler_(req);
-          served_.fetch_add(1, std::memory_order_relaxed);
-          answer = r.ok ? ipc::EncodeControlOk(r.result) : ipc::EncodeControlError(r.error);
+        if (got == 0) c.eof = true;
+        if (got > 0) {
+          c.buffer.append(chunk, static_cast<std::size_t>(got));  // within the reserve
+          c.last_activity = now;
         }
-        c.buffer.clear();
-        if (!SendAll(c.fd.get(), answer)) close = true;
       }
-      if (close) c.fd.Reset();
+      // One request per client per turn, with a beat after each: a client
+      // that sends many (a reload flood) neither starves the others nor
+      // keeps the watchdog from hearing this thread (issue 21).
+      const std::size_t end = c.buffer.find('\n');
+      if (end == std::string::npos) {
+        if (c.eof) {
+          c.fd.Reset();
+        } else if (c.buffer.size() + 1 >= ipc::kMaxRequestBytes) {
+          refused_.fetch_add(1, std::memory_order_relaxed);
+          (void)SendAll(
+              c.fd.get(),
+              ipc::EncodeControlError(
+                  {"bad_request",
+                   "request longer than " + std::to_string(ipc::kMaxRequestBytes - 1) + " bytes"}));
+          c.fd.Reset();
+        } else if (now - c.last_activity > kIdleTimeout) {
+          c.fd.Reset();
+        }
+        continue;
+      }
+      ipc::ControlRequest req;
+      ipc::ControlError err;
+      std::string answer;
+      if (!ipc::ParseControlRequest(std::string_view(c.buffer).substr(0, end), req, err)) {
+        refused_.fetch_add(1, std::memory_order_relaxed);
+        answer = ipc::EncodeControlError(err);
+      } else {
+        Reply r = handler_(req);
+        served_.fetch_add(1, std::memory_order_relaxed);
+        answer = r.ok ? ipc::EncodeControlOk(r.result) : ipc::EncodeControlError(r.error);
+      }
+      beat_ns_.store(NowNs(), std::memory_order_relaxed);
+      c.buffer.erase(0, end + 1);
+      c.last_activity = Clock::now();
+      if (!SendAll(c.fd.get(), answer)) c.fd.Reset();
     }
   }
 }

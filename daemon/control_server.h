@@ -2,12 +2,17 @@
 // stream socket, one request per line, for framescopectl.
 //
 // The socket is the one systemd passed (socket activation, sd_listen_fds)
-// or `control.socket`, created with mode 0660 (group: the process's group,
+// or `control.socket` (its directory must exist, but for kDefaultDirectory),
+// created with mode 0660 (group: the process's group,
 // `framescope` under the packaged unit). At most kMaxClients connections at
 // once (more wait in the listen backlog); each has a fixed read buffer of
 // ipc::kMaxRequestBytes, and is closed after kIdleTimeout without a
 // complete request or when a request is too long. A bad request gets an
-// error object; the handler runs on this thread and must not block for long.
+// error object. Requests are served one per client per turn, so a client
+// that sends many waits its turn behind the others. The handler runs on
+// this thread and must return within kHandlerBound: the thread beats after
+// every request, and the watchdog (service.cpp) expects a beat within
+// 10 s.
 //
 // Thread-safety: Create, Start, Stop on the owning thread; the handler is
 // called on the control thread only.
@@ -37,8 +42,13 @@ class ControlServer {
   };
   using Handler = std::function<Reply(const ipc::ControlRequest&)>;
 
+  // The packaged default socket's directory: systemd makes it under the unit
+  // (RuntimeDirectory=framescope), Create makes it by hand. Any other
+  // socket directory must exist already.
+  static constexpr const char* kDefaultDirectory = "/run/framescope";
   static constexpr int kMaxClients = 8;
   static constexpr std::chrono::seconds kIdleTimeout{5};
+  static constexpr std::chrono::seconds kHandlerBound{5};
 
   // Binds (or adopts the socket-activated fd). Errors name the path.
   static Result<std::unique_ptr<ControlServer>> Create(const std::string& path, Handler handler);
@@ -48,8 +58,9 @@ class ControlServer {
   void Stop();
   const std::string& path() const { return path_; }
   bool socket_activated() const { return activated_; }
-  // Watchdog: steady-clock ns of the thread's last loop iteration (at least
-  // every 500 ms while it runs).
+  // Watchdog: steady-clock ns of the thread's last loop iteration or
+  // request served (at least every 500 ms while idle, and after each
+  // request).
   std::int64_t last_beat_ns() const { return beat_ns_.load(std::memory_order_relaxed); }
   std::uint64_t requests_served() const { return served_.load(std::memory_order_relaxed); }
   std::uint64_t requests_refused() const { return refused_.load(std::memory_order_relaxed); }

@@ -28,6 +28,8 @@ using Json = nlohmann::json;
 // frame's work (pipeline), or once a second / once per request (uplink).
 constexpr milliseconds kPipelineDeadline{10000};
 constexpr milliseconds kControlDeadline{10000};
+static_assert(ControlServer::kHandlerBound < kControlDeadline,
+              "a request that waits its whole bound must not look like a hung thread");
 // The learning thread beats every 200 ms, and per frame while it validates.
 constexpr milliseconds kLearningDeadline{30000};
 
@@ -604,9 +606,13 @@ ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
     std::unique_lock lock(reload_mu_);
     const std::uint64_t generation = reload_generation_;
     reload_requested_ = true;
-    if (!reload_cv_.wait_for(lock, std::chrono::seconds(20),
+    // Bounded below the control thread's watchdog deadline; a reload still
+    // running then finishes on its own, and says so in the journal.
+    if (!reload_cv_.wait_for(lock, ControlServer::kHandlerBound,
                              [&] { return reload_generation_ != generation; }))
-      return fail("failed", "the reload did not finish within 20 s");
+      return fail("failed", "the reload did not finish within " +
+                                std::to_string(ControlServer::kHandlerBound.count()) +
+                                " s; it goes on, and the journal says how it ended");
     if (last_reload_.rfind("ok", 0) != 0) return fail("failed", last_reload_);
     reply.result = {{"outcome", last_reload_}};
   } else if (cmd == "retrain" || cmd == "model-list" || cmd == "model-rollback") {

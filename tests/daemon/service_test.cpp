@@ -9,6 +9,8 @@
 #include <time.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -214,6 +216,74 @@ TEST_F(Service, AHungThreadStopsTheWatchdogPings) {
   EXPECT_EQ(notify.Count("WATCHDOG=1"), pings) << "no ping while a thread is stuck";
 }
 
+// A reload flood on the control socket (issue 21: no WATCHDOG=1 for 46 s
+// once): seven clients each send bursts of 40 reloads for 30 s. The control
+// thread serves one request per client per turn and beats after each, so
+// the watchdog keeps pinging, and an eighth, well-behaved client (the
+// operator's framescopectl) is still answered.
+TEST_F(Service, AReloadFloodStarvesNeitherTheWatchdogNorOtherClients) {
+  NotifySocket notify(dir_.path() + "/notify.sock");
+  const std::string cfg = Config("[camera]\npace = \"native\"\nat_end = \"loop\"\n");
+  Start(cfg, {notify.env(), "WATCHDOG_USEC=2000000"});
+  ASSERT_TRUE(Eventually([&] { return Ctl("status") == 0; }, 60s)) << Slurp(Log());
+  ASSERT_TRUE(Eventually([&] { return notify.Count("WATCHDOG=1") >= 2; }, 60s)) << Slurp(Log());
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::strncpy(a.sun_path, Socket().c_str(), sizeof a.sun_path - 1);
+  std::string burst;
+  for (int k = 0; k < 40; ++k) burst += "{\"v\":1,\"cmd\":\"reload\"}\n";
+  std::atomic<int> answers{0};
+  const auto flood_start = Clock::now();
+  const auto flood_end = flood_start + 30s;
+  std::vector<std::thread> flood;
+  for (int t = 0; t < 7; ++t)
+    flood.emplace_back([&] {
+      while (Clock::now() < flood_end) {
+        const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+        if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+          ::close(fd);
+          std::this_thread::sleep_for(50ms);
+          continue;
+        }
+        (void)!::send(fd, burst.data(), burst.size(), MSG_NOSIGNAL);
+        timeval tv{1, 0};
+        ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+        char buf[4096];
+        while (Clock::now() < flood_end) {
+          const ssize_t n = ::recv(fd, buf, sizeof buf, 0);
+          if (n == 0) break;
+          if (n < 0) continue;  // the 1 s receive timeout: look at the clock again
+          answers += static_cast<int>(std::count(buf, buf + n, '\n'));
+        }
+        ::close(fd);
+      }
+    });
+  // Meanwhile the operator asks, and is answered (framescopectl waits 25 s).
+  std::this_thread::sleep_for(5s);
+  const auto asked = Clock::now();
+  std::string out;
+  EXPECT_EQ(Ctl("status", &out), 0) << out;
+  const double waited_s = std::chrono::duration<double>(Clock::now() - asked).count();
+  for (auto& t : flood) t.join();
+  EXPECT_LT(waited_s, 20) << "framescopectl status waited its turn this long";
+  EXPECT_GT(answers.load(), 20) << "the flood's reloads were served";
+  // The pings went on through the flood: never a gap the watchdog would
+  // have called a hung thread (the control thread's deadline is 10 s).
+  std::vector<Clock::time_point> pings;
+  for (const auto& m : notify.messages())
+    if (m.text == "WATCHDOG=1" && m.at >= flood_start - 2s) pings.push_back(m.at);
+  ASSERT_GE(pings.size(), 2u);
+  double widest_gap_s = 0;
+  for (std::size_t i = 1; i < pings.size(); ++i)
+    widest_gap_s =
+        std::max(widest_gap_s, std::chrono::duration<double>(pings[i] - pings[i - 1]).count());
+  EXPECT_LT(widest_gap_s, 9.0) << "seconds without WATCHDOG=1 during the flood";
+  EXPECT_EQ(Slurp(Log()).find("withholding WATCHDOG=1"), std::string::npos) << Slurp(Log());
+  ::kill(pid_, SIGTERM);
+  EXPECT_EQ(Wait(pid_), 0) << Slurp(Log());
+  pid_ = -1;
+}
+
 TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
   const std::string cfg = Config(
       "[camera]\npace = \"native\"\nfps = 40\nat_end = \"loop\"\n[selection]\npolicy = "
@@ -370,8 +440,7 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
                       stats["frames_pending"].dump() + "\n"),
             std::string::npos)
       << prom;
-  EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_s gauge\n"), std::string::npos)
-      << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_s gauge\n"), std::string::npos) << prom;
   EXPECT_NE(prom.find("# TYPE framescope_frames_evicted_total counter\n"), std::string::npos)
       << prom;
   const std::string family = "# TYPE framescope_frames_pending ";
