@@ -42,6 +42,21 @@ Result<ImageSize> JpegSize(std::span<const std::uint8_t> b) {
   return Corrupt("JPEG: no frame header (SOF) before the scan or the end of the data");
 }
 
+Result<ImageSize> CheckedJpegSize(std::span<const std::uint8_t> b, std::int64_t max_pixels) {
+  auto size = JpegSize(b);
+  if (!size.ok()) return size.status();
+  const std::int64_t pixels = std::int64_t{size->width} * size->height;
+  if (pixels > max_pixels)
+    return Corrupt("JPEG of " + std::to_string(size->width) + "x" + std::to_string(size->height) +
+                   " pixels: over the limit of " + std::to_string(max_pixels));
+  std::size_t end = b.size();
+  while (end > 2 && b[end - 1] == 0x00) --end;  // some encoders pad with zeros
+  if (end < 4 || b[end - 2] != 0xFF || b[end - 1] != 0xD9)
+    return Corrupt("truncated JPEG: " + std::to_string(b.size()) +
+                   " bytes without the end-of-image marker");
+  return size;
+}
+
 Result<ImageSize> JpegFileSize(const std::string& path) {
   UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
   if (!fd.valid()) return NotFound("cannot open '" + path + "': " + std::strerror(errno));

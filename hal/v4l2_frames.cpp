@@ -4,6 +4,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <span>
+
+#include "framescope/base/jpeg_size.h"
 
 namespace framescope::hal {
 
@@ -123,6 +126,15 @@ Status ToBgr(const RawFrame& raw, int reduction, cv::Mat& bgr) {
     case PixelFormat::kMjpeg: {
       if (raw.bytes < 4 || raw.data[0] != 0xff || raw.data[1] != 0xd8)
         return Corrupt("MJPEG frame does not start with a JPEG SOI marker");
+      // The header first: a frame of another size would make the decoder
+      // allocate for whatever it declares (issue 21). No end-of-image check:
+      // some cameras send bytes after it.
+      auto declared = JpegSize(std::span<const std::uint8_t>(raw.data, raw.bytes));
+      if (!declared.ok()) return Corrupt("MJPEG frame: " + declared.status().message());
+      if (declared->width != w || declared->height != h)
+        return Corrupt("MJPEG frame declares " + std::to_string(declared->width) + "x" +
+                       std::to_string(declared->height) + ", not the negotiated " +
+                       std::to_string(w) + "x" + std::to_string(h));
       const cv::Size want = ReducedSize(raw.size, reduction);
       if (bgr.size() != want || bgr.type() != CV_8UC3)
         return Internal("MJPEG: destination is not the reduced size");

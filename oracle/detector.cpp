@@ -9,6 +9,7 @@
 
 #include "framescope/base/boxes.h"
 #include "framescope/base/hex.h"
+#include "framescope/base/jpeg_size.h"
 
 namespace framescope::oracle {
 namespace {
@@ -135,6 +136,8 @@ std::vector<Detection> Detector::Detect(const cv::Mat& bgr) {
 Result<std::vector<Detection>> Detector::DetectEncoded(std::span<const std::uint8_t> bytes) {
   if (bytes.size() < 4 || bytes[0] != 0xFF || bytes[1] != 0xD8)
     return Corrupt("not a JPEG (" + std::to_string(bytes.size()) + " bytes, no SOI marker)");
+  if (auto size = CheckedJpegSize(bytes, impl_->options.max_image_pixels); !size.ok())
+    return size.status();
   cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8U, const_cast<std::uint8_t*>(bytes.data()));
   cv::Mat img;
   try {

@@ -11,6 +11,7 @@
 
 namespace {
 
+using framescope::CheckedJpegSize;
 using framescope::JpegFileSize;
 using framescope::JpegSize;
 
@@ -27,6 +28,43 @@ std::string Write(const framescope::testing::TempDir& dir, const std::string& na
       .write(reinterpret_cast<const char*>(bytes.data()),
              static_cast<std::streamsize>(bytes.size()));
   return path;
+}
+
+// The checks before decoding bytes from elsewhere (issue 21): a header
+// declaring more pixels than allowed, and a file cut short, are refused
+// with what is wrong; a complete one, zero padding after it included, passes.
+TEST(JpegSize, CheckedRefusesTooManyPixelsAndTruncatedData) {
+  auto jpeg = Jpeg(64, 48);
+  auto ok = CheckedJpegSize(jpeg, 64 * 48);
+  ASSERT_TRUE(ok.ok()) << ok.status().message();
+  EXPECT_EQ(ok->width, 64);
+  auto padded = jpeg;
+  padded.insert(padded.end(), 100, 0x00);
+  EXPECT_TRUE(CheckedJpegSize(padded, 64 * 48).ok());
+
+  auto fewer = CheckedJpegSize(jpeg, 64 * 48 - 1);
+  ASSERT_FALSE(fewer.ok());
+  EXPECT_EQ(fewer.status().message(), "JPEG of 64x48 pixels: over the limit of 3071");
+
+  // The same bytes, the frame header saying 20000 x 20000.
+  auto huge = jpeg;
+  for (std::size_t i = 2; i + 9 < huge.size(); ++i)
+    if (huge[i] == 0xFF && huge[i + 1] == 0xC0) {
+      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
+      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
+      break;
+    }
+  ASSERT_EQ(JpegSize(huge)->width, 20000);
+  auto refused = CheckedJpegSize(huge, 40000000);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().message(), "JPEG of 20000x20000 pixels: over the limit of 40000000");
+
+  const auto big = Jpeg(320, 240);
+  const std::vector<std::uint8_t> cut(big.begin(), big.begin() + static_cast<long>(big.size() / 2));
+  auto truncated = CheckedJpegSize(cut, 40000000);
+  ASSERT_FALSE(truncated.ok());
+  EXPECT_EQ(truncated.status().message(), "truncated JPEG: " + std::to_string(cut.size()) +
+                                              " bytes without the end-of-image marker");
 }
 
 TEST(JpegSize, ReadsTheFrameHeader) {

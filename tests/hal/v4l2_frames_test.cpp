@@ -142,6 +142,20 @@ TEST(ToBgr, MjpegDecodesAtReducedScaleIntoTheSlot) {
             r, other);
   EXPECT_EQ(s.code(), Code::kCorrupt);
   EXPECT_NE(s.message().find("not the negotiated"), std::string::npos) << s.message();
+  // A frame whose header declares 20000 x 20000 (issue 21: the decoder
+  // would allocate 1.2 GB for it) is refused from the header alone.
+  auto huge = jpeg;
+  for (std::size_t i = 2; i + 9 < huge.size(); ++i)
+    if (huge[i] == 0xFF && huge[i + 1] == 0xC0) {
+      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
+      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
+      break;
+    }
+  s = ToBgr({PixelFormat::kMjpeg, huge.data(), huge.size(), full, 0}, r, bgr);
+  EXPECT_EQ(s.code(), Code::kCorrupt);
+  EXPECT_NE(s.message().find("declares 20000x20000, not the negotiated 768x576"), std::string::npos)
+      << s.message();
+  EXPECT_EQ(bgr.data, before);
   // A truncated JPEG: libjpeg pads it, or fails; never a crash.
   jpeg.resize(64);
   s = ToBgr({PixelFormat::kMjpeg, jpeg.data(), jpeg.size(), full, 0}, r, bgr);

@@ -79,6 +79,35 @@ TEST(Detector, RefusesWhatIsNotAJpeg) {
   EXPECT_EQ(r.status().code(), Code::kCorrupt) << r.status().message();
 }
 
+// Issue 21: a tiny JPEG declaring 20000 x 20000 cost 5.8 s and 1.2 GB and
+// was answered as an image; the first 1000 bytes of a JPEG were "labelled"
+// as an image with nothing in it. Both are refused before decoding (the
+// size check comes first, so the message is the size's), with what is wrong.
+TEST(Detector, AHugeOrTruncatedJpegIsRefusedBeforeDecoding) {
+  auto det = Load(0.3f);
+  ASSERT_TRUE(det);
+  const auto jpeg = VtestJpegs(1)[0];
+  ASSERT_GT(jpeg.size(), 8000u);
+  auto huge = jpeg;
+  bool patched = false;
+  for (std::size_t i = 2; i + 9 < huge.size() && !patched; ++i)
+    if (huge[i] == 0xFF && huge[i + 1] >= 0xC0 && huge[i + 1] <= 0xC2) {
+      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
+      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
+      patched = true;
+    }
+  ASSERT_TRUE(patched);
+  auto r = det->DetectEncoded(huge);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), Code::kCorrupt);
+  EXPECT_EQ(r.status().message(), "JPEG of 20000x20000 pixels: over the limit of 40000000");
+  const std::vector<std::uint8_t> first_1000(jpeg.begin(), jpeg.begin() + 1000);
+  auto cut = det->DetectEncoded(first_1000);
+  ASSERT_FALSE(cut.ok());
+  EXPECT_EQ(cut.status().message(), "truncated JPEG: 1000 bytes without the end-of-image marker");
+  EXPECT_TRUE(det->DetectEncoded(jpeg).ok()) << "and the whole JPEG is still labelled";
+}
+
 TEST(Detector, AMissingModelIsAClearError) {
   DetectorOptions o;
   o.model_path = "/nonexistent/centernet.onnx";

@@ -1,6 +1,7 @@
 // libFuzzer target for the oracle's wire parsers: the binary tensor
 // extension header, the JSON, the BYTES framing and base64, on both the
-// server's side (requests) and the vehicle's (responses).
+// server's side (requests) and the vehicle's (responses), and the JPEG
+// header check the oracle runs on every image before decoding it.
 //
 // Input layout: byte 0 picks what is parsed and whether an
 // Inference-Header-Content-Length is sent; bytes 1-2 give that length
@@ -12,6 +13,7 @@
 #include <cstdlib>
 #include <string>
 
+#include "framescope/base/jpeg_size.h"
 #include "framescope/oracle/oip.h"
 
 using namespace framescope::oracle;
@@ -27,7 +29,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (mode & 2)
     header = std::string_view(reinterpret_cast<const char*>(data + 3), size - 3 > 8 ? 8 : size - 3);
 
-  switch ((mode >> 2) % 3) {
+  switch ((mode >> 2) % 4) {
     case 0: {
       RequestLimits limits;
       limits.max_images = 16;
@@ -48,6 +50,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     case 1: {
       auto r = ParseInferResponse(body, header, 1 + (mode >> 4));
       if (r.ok() && r->errors.size() != 1u + (mode >> 4)) std::abort();
+      break;
+    }
+    case 3: {
+      // The oracle's check of an image before decoding (base/jpeg_size.h):
+      // what it accepts has a frame header within the limit.
+      const auto bytes = std::span<const std::uint8_t>(data + 3, size - 3);
+      constexpr std::int64_t kLimit = 1 << 20;
+      auto checked = framescope::CheckedJpegSize(bytes, kLimit);
+      auto plain = framescope::JpegSize(bytes);
+      if (checked.ok() &&
+          (!plain.ok() || plain->width != checked->width || plain->height != checked->height ||
+           std::int64_t{checked->width} * checked->height > kLimit))
+        std::abort();
       break;
     }
     default: {

@@ -23,4 +23,12 @@ Result<ImageSize> JpegSize(std::span<const std::uint8_t> bytes);
 // header; kNotFound when it cannot be opened or read.
 Result<ImageSize> JpegFileSize(const std::string& path);
 
+// JpegSize for bytes about to be decoded that came from elsewhere (an
+// oracle's clients, a camera): also kCorrupt when the image has more than
+// `max_pixels` pixels (a 220-byte file can declare 20000 x 20000, which a
+// decoder would allocate 1.2 GB for) or when the data does not end with the
+// end-of-image marker, zero padding aside (a truncated file, which a
+// decoder would fill with grey and return as an image).
+Result<ImageSize> CheckedJpegSize(std::span<const std::uint8_t> bytes, std::int64_t max_pixels);
+
 }  // namespace framescope

@@ -31,6 +31,9 @@ struct DetectorOptions {
   float score_threshold = 0.3f;
   float nms_iou = 0.5f;
   int max_detections = 100;
+  // A JPEG declaring more pixels is refused before it is decoded (8K UHD is
+  // 33 million): a tiny file must not cost a decoder's gigabyte.
+  std::int64_t max_image_pixels = 40'000'000;
   // Detector::version() of an earlier Load of the same file; empty: Load
   // hashes the file (the server hashes once for all its workers).
   std::string version;
@@ -43,8 +46,9 @@ class Detector {
 
   // Detections in `image`'s pixels, best first, with Detection::image = 0.
   std::vector<Detection> Detect(const cv::Mat& bgr);
-  // Decodes a JPEG (or any image OpenCV reads) first; kCorrupt when it is
-  // not one, naming why.
+  // Decodes a JPEG first; kCorrupt, naming why, when it is not one, is
+  // truncated, or has more than max_image_pixels (base/jpeg_size.h,
+  // CheckedJpegSize; nothing is decoded then).
   Result<std::vector<Detection>> DetectEncoded(std::span<const std::uint8_t> bytes);
 
   // "centernet-mbv3-<first 12 hex digits of the model file's sha256>".
