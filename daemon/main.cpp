@@ -1,7 +1,9 @@
 // framescoped: the FrameScope daemon (foreground, logs to stderr; a
 // Type=notify service under systemd, see service.h).
 //   framescoped --config FILE [--models-dir DIR]
-//   framescoped --check-config --config FILE     validate, print the effective config, exit 0 or 1
+//   framescoped --check-config --config FILE     validate the file and the deployment (models,
+//                                                credentials, directories), print the effective
+//                                                config, exit 0 or 1
 //   framescoped --print-schema                   every key: path, default, what it does
 #include <signal.h>
 #include <sys/signalfd.h>
@@ -12,6 +14,7 @@
 #include <cstring>
 #include <string>
 
+#include "deployment_check.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
 #include "log.h"
@@ -60,13 +63,17 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "framescoped: %s\n", config.status().message().c_str());
     return 1;
   }
-  if (check) {
-    std::fputs(framescope::config::ToToml(*config).c_str(), stdout);
-    return 0;
-  }
   if (models_dir.empty()) {
     const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
     models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
+  }
+  if (check) {
+    // The file, then whether it can start here (deployment_check.h).
+    const auto problems = framescope::daemon::CheckDeployment(*config, models_dir);
+    for (const std::string& p : problems) std::fprintf(stderr, "framescoped: %s\n", p.c_str());
+    if (!problems.empty()) return 1;
+    std::fputs(framescope::config::ToToml(*config).c_str(), stdout);
+    return 0;
   }
 
   // Signals are read from a signalfd by the main thread only; every thread

@@ -21,6 +21,10 @@ framescope_test(training_set_test SOURCES training_set_test.cpp
   LIBS framescope_daemon opencv_imgcodecs LABELS unit)
 framescope_test(retention_test SOURCES retention_test.cpp
   LIBS framescope_daemon framescope_store opencv_imgcodecs LABELS unit)
+framescope_test(deployment_check_test SOURCES deployment_check_test.cpp LIBS framescope_daemon
+  LABELS unit)
+target_compile_definitions(deployment_check_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>")
+add_dependencies(deployment_check_test framescoped)
 framescope_test(model_pruning_test SOURCES model_pruning_test.cpp
   LIBS framescope_daemon framescope_store LABELS unit)
 # The learning loop end to end (learning_loop.h): on a fixed camera, and on
