@@ -41,6 +41,22 @@ bool Budget::Allows(std::chrono::nanoseconds now, std::uint64_t bytes) {
   return true;
 }
 
+std::size_t Budget::Grantable(std::chrono::nanoseconds now, std::chrono::nanoseconds span,
+                              std::uint64_t bytes) const {
+  // Bounded by the largest count a bucket could ever hold, so the casts
+  // below never see an out-of-range double.
+  double grant = 1e9;
+  const auto end = now + std::max(span, std::chrono::nanoseconds{0});
+  auto tokens_at_end = [&](Bucket b) {
+    Refill(b, end);
+    return b.tokens;
+  };
+  if (frames_.enabled) grant = std::min(grant, tokens_at_end(frames_));
+  if (bytes_.enabled && bytes > 0)
+    grant = std::min(grant, tokens_at_end(bytes_) / static_cast<double>(bytes));
+  return grant <= 0 ? 0 : static_cast<std::size_t>(grant);
+}
+
 void Budget::Charge(std::uint64_t bytes) {
   if (frames_.enabled) frames_.tokens -= 1.0;
   if (bytes_.enabled) bytes_.tokens -= static_cast<double>(bytes);

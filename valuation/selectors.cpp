@@ -65,12 +65,12 @@ class BlockTopK final : public Selector {
   }
 
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
-    ++in_block_;
+    if (++in_block_ == 1) BeginBlock(c);
     last_time_ = c.stream_time;
     const Candidate ranked = Ranked(c);
     if (!c.eligible || k_ == 0) {
       out.push_back({c.seq, false});
-    } else if (heap_.size() < pool_) {
+    } else if (heap_.size() < block_pool_) {
       heap_.push_back({ranked, static_cast<std::uint32_t>(heap_.size())});
       KeepFeature(heap_.back().row, c.feature);
       std::push_heap(heap_.begin(), heap_.end(), BetterHeld);
@@ -129,7 +129,22 @@ class BlockTopK final : public Selector {
   }
   static bool BetterHeld(const Held& a, const Held& b) { return Better(a.c, b.c); }
 
+  // The candidates this block holds: pool_, or under a budget enough for
+  // the picks it can grant by the block's end, at least one (selector.h).
+  // The block's span is guessed from the one before; the first block, with
+  // nothing to go by, holds pool_.
+  void BeginBlock(const Candidate& first) {
+    block_start_ = first.stream_time;
+    block_pool_ = pool_;
+    if (!budget_.enabled() || last_span_.count() <= 0) return;
+    const std::size_t grant =
+        std::clamp<std::size_t>(budget_.Grantable(first.stream_time, last_span_, first.jpeg_bytes),
+                                1, std::max<std::size_t>(k_, 1));
+    block_pool_ = std::min(pool_, PoolSize(block_, grant, gap_, logdet_));
+  }
+
   void EndBlock(std::vector<Decision>& out) {
+    if (in_block_ > 0) last_span_ = last_time_ - block_start_;
     // A short last block selects its own share, not a full block's.
     std::size_t take = std::min(
         heap_.size(),
@@ -258,13 +273,15 @@ class BlockTopK final : public Selector {
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double rate_;
   std::size_t block_, k_;
-  bool logdet_;          // diversity = "logdet" (ranked by value only)
-  std::size_t dim_;      // kernel feature width; 0 without logdet
-  double value_weight_;  // logdet_value_weight
-  std::uint64_t gap_;    // min_gap_frames, 0 for the baselines
-  std::size_t pool_;     // candidates held: see PoolSize
+  bool logdet_;                 // diversity = "logdet" (ranked by value only)
+  std::size_t dim_;             // kernel feature width; 0 without logdet
+  double value_weight_;         // logdet_value_weight
+  std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
+  std::size_t pool_;            // candidates held: see PoolSize
+  std::size_t block_pool_ = 0;  // this block's: pool_, or fewer under a budget (BeginBlock)
   std::size_t in_block_ = 0;
   std::chrono::nanoseconds last_time_{0};
+  std::chrono::nanoseconds block_start_{0}, last_span_{0};  // stream time
   std::vector<Held> heap_;
   std::vector<char> chosen_;  // per heap_ entry at the block's end; capacity pool_
   // logdet only, all fixed at creation: pool_ x dim_ features (by Held::row),

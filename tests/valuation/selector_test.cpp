@@ -470,6 +470,60 @@ TEST(Budget, BytesTheUplinkSentBeyondTheJpegsAreChargedToo) {
   EXPECT_EQ(n_plain - n_charged, 40u);  // 2 MB / 50 kB
 }
 
+// Under a budget, block-topk holds only what the budget can grant (a 30 fps
+// camera at rate 0.1 with frames_per_hour = 360 once JPEG-encoded about 85%
+// of its frames to hold 150 candidates a block for one pick). The picks are
+// the same as a reference that ranks each whole block best first and lets
+// the same budget grant picks in that order: the best frames of the block.
+TEST(Budget, BlockTopKHoldsOnlyWhatTheBudgetCanGrantAndPicksTheSame) {
+  auto c = Policy("block-topk", 0.1);
+  c.block_frames = 300;
+  c.min_gap_frames = 0;
+  c.frames_per_hour = 360;
+  auto s = MakeSelector(c);
+  const std::size_t n = 300 * 40;  // 40 blocks, 400 s of a 30 fps stream
+  const auto values = Random(n, 21);
+  const auto at = [](std::size_t i) { return std::chrono::nanoseconds(i * 1'000'000'000 / 30); };
+  std::vector<Decision> out;
+  std::map<std::uint64_t, bool> decided;
+  std::size_t held = 0, most_held_after_first_block = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    out.clear();
+    (*s)->Offer(Candidate{i, values[i], at(i), 110'000, true}, out);
+    held += 1;
+    held -= out.size();
+    for (const auto& d : out) decided[d.seq] = d.selected;
+    if (i >= 300) most_held_after_first_block = std::max(most_held_after_first_block, held);
+  }
+  out.clear();
+  (*s)->Flush(out);
+  for (const auto& d : out) decided[d.seq] = d.selected;
+  ASSERT_EQ(decided.size(), n);
+  // The bucket starts with 30 tokens (five minutes), then refills one per
+  // 10 s block: from the second block on, a block holds a handful, not 30.
+  EXPECT_LE(most_held_after_first_block, 5u);
+
+  Budget reference(c);
+  std::map<std::uint64_t, bool> expected;
+  for (std::size_t b = 0; b < n / 300; ++b) {
+    std::vector<std::size_t> block(300);
+    for (std::size_t k = 0; k < 300; ++k) block[k] = b * 300 + k;
+    std::sort(block.begin(), block.end(), [&](std::size_t x, std::size_t y) {
+      return values[x] != values[y] ? values[x] > values[y] : x < y;
+    });
+    for (std::size_t k = 0; k < 300; ++k) {
+      bool pick = false;
+      if (k < 30 && reference.Allows(at(b * 300 + 299), 110'000)) {
+        reference.Charge(110'000);
+        pick = true;
+      }
+      expected[block[k]] = pick;
+    }
+  }
+  EXPECT_EQ(Picks(decided), Picks(expected));
+  EXPECT_GE(Count(decided), 30u + 37u);  // the burst, then about one a block
+}
+
 TEST(MakeSelector, UnknownPolicyIsAnError) {
   auto s = MakeSelector(Policy("best", 0.1));
   ASSERT_FALSE(s.ok());

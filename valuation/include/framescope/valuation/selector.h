@@ -25,6 +25,15 @@
 // (docs/valuation-notes.md, "Selection"); its picks depend only on the
 // block's (value, seq, feature) triples, not on their order.
 //
+// Under a budget, block-topk holds only as many candidates as the picks the
+// budget can grant in the block (from its tokens and the last block's stream
+// span): P is then computed for that many picks instead of k. On a 30 fps
+// camera at rate 0.1 with frames_per_hour = 360 a block can grant about one
+// pick, and holding 150 candidates would JPEG-encode most frames for
+// nothing. The picks are the same (best first, gap apart, as many as the
+// budget grants), except with logdet, whose greedy choice sees fewer
+// candidates.
+//
 // Memory: fixed at creation (block-topk: k = ceil(rate * block) candidates,
 // P = min(block, k (2 min_gap_frames + 1)) with suppression or logdet, and
 // for logdet P x kernel_dim features and P x k factors; threshold:
@@ -78,6 +87,13 @@ class Budget {
   // Bytes that went up beyond what Charge counted (request headers, retries):
   // the byte bucket may go negative, and later frames wait for the refill.
   void ChargeBytes(std::uint64_t bytes);
+  // Whether any bucket is enabled (frames_per_hour or uplink_bytes_per_hour).
+  bool enabled() const { return frames_.enabled || bytes_.enabled; }
+  // How many frames of `bytes` each the buckets could grant by `now + span`
+  // if nothing else were charged: what a block starting at `now` and
+  // lasting `span` of stream time can select at most. Changes nothing.
+  std::size_t Grantable(std::chrono::nanoseconds now, std::chrono::nanoseconds span,
+                        std::uint64_t bytes) const;
 
  private:
   struct Bucket {
