@@ -660,6 +660,9 @@ void Pipeline::SpoolLoop() {
   Clock::time_point paused_since{};
   std::uint64_t lost_in_episode = 0;
   std::uint64_t refused_bytes = 0;  // the frame that found the spool full
+  bool reference_unsaved = false;   // reference_rows_ handed over, not yet saved
+  int reference_failures = 0;
+  Clock::time_point next_reference_try{};
   counters_.reserve_held.store(store_->reserve_held(), std::memory_order_relaxed);
   // Once per episode. A full disk gives the reserve to the database at
   // once: retention's marks and evictions, the uplink's labels and the
@@ -710,9 +713,22 @@ void Pipeline::SpoolLoop() {
   while (true) {
     Beat(kSpool);
     retention_.Tick(*store_, counters_, /*quota_reached=*/false);
-    if (reference_ready_.exchange(false, std::memory_order_acquire)) {
+    // The FL-MMD reference, handed over once: saved, or retried every 10 s
+    // until it is (a full disk must not lose it for good; issue 21). The
+    // warning is logged once, the success after a failure too.
+    if (reference_ready_.exchange(false, std::memory_order_acquire)) reference_unsaved = true;
+    if (reference_unsaved && Clock::now() >= next_reference_try) {
       Status s = store_->SaveReference(backbone_.dim(), reference_rows_);
-      if (!s.ok()) Log(kWarning, "could not save the FL-MMD reference: %s", s.message().c_str());
+      if (s.ok()) {
+        reference_unsaved = false;
+        if (reference_failures > 0)
+          Log(kNotice, "saved the FL-MMD reference after %d failed tries", reference_failures);
+      } else {
+        if (reference_failures++ == 0)
+          Log(kWarning, "could not save the FL-MMD reference (retrying every 10 s): %s",
+              s.message().c_str());
+        next_reference_try = Clock::now() + std::chrono::seconds(10);
+      }
     }
     if (counters_.selection_paused.load(std::memory_order_relaxed)) {
       const auto now = Clock::now();
