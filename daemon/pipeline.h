@@ -1,4 +1,4 @@
-// The capture-to-spool pipeline of ARCHITECTURE.md:
+// The capture-to-spool pipeline of docs/architecture.md:
 //
 //   capture thread   Source::Read into a free FramePool slot (none free:
 //                    the frame is read into a scratch frame and counted as

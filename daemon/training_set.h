@@ -1,4 +1,4 @@
-// The data of one retrain (VALUATION.md "Experience replay", paper section
+// The data of one retrain (docs/valuation.md, "Replay", paper section
 // 6), from the labelled frames of every phase so far:
 //   validation  every phase's evenly spaced validation_share, held out for
 //               good (the same frames each time: EvenlySpaced is a pure

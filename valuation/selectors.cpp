@@ -1,5 +1,5 @@
-// The policies of VALUATION.md. The event and density baselines rank by what
-// the on-vehicle detector saw (Candidate::objects, object_changes).
+// The policies of docs/valuation.md, "Selection under a budget". The event and density baselines
+// rank by what the on-vehicle detector saw (Candidate::objects, object_changes).
 #include <algorithm>
 #include <cmath>
 #include <limits>

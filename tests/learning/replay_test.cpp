@@ -9,7 +9,7 @@
 namespace framescope::learning {
 namespace {
 
-// VALUATION.md's worked example: p = 4, gamma = 0.7, N_replay = 180 gives
+// docs/valuation.md's worked example: p = 4, gamma = 0.7, N_replay = 180 gives
 // weights 0.343, 0.49, 0.7, ratios 0.22, 0.32, 0.46 and "about 39, 58, 83".
 // Exactly, the shares are 40.27, 57.53, 82.19; largest remainder gives 40,
 // 58, 82 (the document's figures come from the ratios rounded to two

@@ -141,7 +141,7 @@ TEST(EvalScore, TheDefaultStandardisesTheFeatures) {
 }
 
 // Random features, written and scored through the binary, against the
-// formulas of VALUATION.md computed here the slow way: 1e-6 relative.
+// formulas of docs/valuation.md computed here the slow way: 1e-6 relative.
 class EvalFormulas : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(EvalFormulas, AgreeToOneInAMillion) {

@@ -1,4 +1,4 @@
-// The formulas of VALUATION.md written the slow, obvious way (whole segment
+// The formulas of docs/valuation.md written the slow, obvious way (whole segment
 // at once, explicit matrix inverse), to check the streaming scorer against.
 #pragma once
 

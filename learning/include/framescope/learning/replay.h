@@ -1,4 +1,4 @@
-// Experience replay (VALUATION.md, paper section 6): the training set of
+// Experience replay (docs/valuation.md, "Replay", paper section 6): the training set of
 // phase p is the new phase's frames plus a replay share from phases i < p,
 // split by weights gamma^(p-i), normalised.
 #pragma once

@@ -1,5 +1,5 @@
 // The uplink thread: pending frames from the store, in batches, to the
-// oracle; labels back into the store (ARCHITECTURE.md, "The way a frame
+// oracle; labels back into the store (docs/architecture.md, "The way a frame
 // travels").
 //
 // Batching: a batch goes when `batch_frames` are pending, or when the first

@@ -1,4 +1,4 @@
-// Frame-level domain discrepancy, FL-MMD (paper Eq. 10, VALUATION.md):
+// Frame-level domain discrepancy, FL-MMD (paper Eq. 10, docs/valuation.md):
 //   d_i = sqrt(max(0, k(u,u) - 2/n sum_k k(u, r_k) + 1/n^2 sum_kl k(r_k, r_l)))
 // against a reference set R of unit features of the target domain.
 //

@@ -1,4 +1,4 @@
-// The window kernel of VALUATION.md: T = trace((K + eps I)^-1) by Cholesky.
+// The window kernel of docs/valuation.md: T = trace((K + eps I)^-1) by Cholesky.
 #pragma once
 
 #include <cstddef>

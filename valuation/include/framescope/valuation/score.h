@@ -12,7 +12,7 @@ struct FrameScore {
   std::uint64_t seq = 0;
   std::uint64_t segment = 0;
   std::chrono::nanoseconds stream_time{0};
-  double tntk = 0;      // TNTK_i after aggregation (VALUATION.md), in the configured dynamics mode
+  double tntk = 0;  // TNTK_i after aggregation (docs/valuation.md), in the configured dynamics mode
   double dynamics = 0;  // M_i = 1 - cos(u_i, u_{i+1})
   double w_s = 1;       // scene dynamics weight
   double mmd = 0;       // FL-MMD d_i; 0 while the reference set is still being collected

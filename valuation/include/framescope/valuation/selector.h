@@ -1,4 +1,4 @@
-// Selection under a budget (paper Eq. 1, VALUATION.md "Selection under a
+// Selection under a budget (paper Eq. 1, docs/valuation.md, "Selection under a
 // budget"). Every policy, FrameScope's and the baselines', sits behind one
 // interface, so the daemon can run any of them and the evaluation can compare.
 //

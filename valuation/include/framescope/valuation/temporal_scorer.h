@@ -1,4 +1,4 @@
-// The streaming FrameScope score of VALUATION.md: scene dynamics, windows
+// The streaming FrameScope score of docs/valuation.md: scene dynamics, windows
 // with stride, the windowed NTK trace, per-frame aggregation in either
 // dynamics mode, FL-MMD, and the value with kappa auto or fixed.
 //
@@ -33,7 +33,7 @@
 // At a segment's end, frames whose windows cannot close are scored with the
 // windows that did; a frame that no closed window covers is scored with one
 // trailing window of the segment's last min(w, length) frames (so a segment
-// shorter than w forms one partial window, as VALUATION.md says).
+// shorter than w forms one partial window, as docs/valuation-notes.md says).
 //
 // Thread-safety: one thread per scorer.
 #pragma once
