@@ -330,7 +330,7 @@ void Retention::Tick(store::Store& store, Counters& counters, bool quota_reached
       // read as a full disk (Store::AddSelected refuses without one). A
       // disk without room for it pauses selection until it has.
       store.HoldReserve();
-      ran_once_ = false;                                     // judge the new limits now
+      ran_once_ = false;  // judge the new limits now
     }
   }
   const auto now = Clock::now();
