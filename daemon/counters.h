@@ -2,12 +2,27 @@
 // by any (relaxed atomics: a counter is a statistic, it orders nothing).
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <nlohmann/json.hpp>
 #include <string>
 
 namespace framescope::daemon {
+
+// A latency histogram as Prometheus histograms count it: per bucket, the
+// observations at most its upper bound (kept per bucket here; the exposition
+// makes them cumulative), plus their sum and count. One writer thread;
+// relaxed like every counter. Observe allocates nothing.
+struct LatencyHistogram {
+  static constexpr std::array<double, 12> kBoundsSeconds = {0.005, 0.01, 0.025, 0.05, 0.1, 0.25,
+                                                            0.5,   1,    2.5,   5,    10,  30};
+  std::array<std::atomic<std::uint64_t>, kBoundsSeconds.size() + 1> buckets{};  // last: +Inf
+  std::atomic<std::uint64_t> sum_ns{0};
+  std::atomic<std::uint64_t> count{0};
+
+  void Observe(std::uint64_t ns);
+};
 
 struct Counters {
   std::atomic<std::uint64_t> frames_captured{0};         // capture thread
@@ -44,6 +59,11 @@ struct Counters {
   std::atomic<std::uint64_t> score_to_durable_ns_max{0};
   std::atomic<std::uint64_t> capture_to_durable_ns_sum{0};  // spool thread
   std::atomic<std::uint64_t> capture_to_durable_ns_max{0};
+  // The same three latencies as histograms, for the metrics textfile (a
+  // lifetime maximum says nothing about now once one stall has set it).
+  LatencyHistogram capture_to_score;      // valuation thread
+  LatencyHistogram score_to_durable;      // spool thread
+  LatencyHistogram capture_to_durable;    // spool thread
   std::atomic<bool> source_ended{false};  // capture: a file source at its end (at_end = "idle")
   std::atomic<std::uint64_t> frames_detected{0};         // valuation: frames the head ran on
   std::atomic<std::uint64_t> objects_detected{0};        // valuation: boxes it found in them

@@ -500,6 +500,7 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
   counters_.frames_scored.fetch_add(1, std::memory_order_relaxed);
   counters_.capture_to_score_ns_sum.fetch_add(latency, std::memory_order_relaxed);
   StoreMax(counters_.capture_to_score_ns_max, latency);
+  counters_.capture_to_score.Observe(latency);
   if (score.degenerate) counters_.frames_degenerate.fetch_add(1, std::memory_order_relaxed);
 
   if (uplink_extra_) {
@@ -778,11 +779,13 @@ void Pipeline::SpoolLoop() {
         const auto latency = static_cast<std::uint64_t>(durable_ns - item->scored_ns);
         counters_.score_to_durable_ns_sum.fetch_add(latency, std::memory_order_relaxed);
         StoreMax(counters_.score_to_durable_ns_max, latency);
+        counters_.score_to_durable.Observe(latency);
         // Includes the time the selector held the frame (block-topk waits
         // for the end of its block): what an operator waits for.
         const auto end_to_end = static_cast<std::uint64_t>(durable_ns - item->captured_ns);
         counters_.capture_to_durable_ns_sum.fetch_add(end_to_end, std::memory_order_relaxed);
         StoreMax(counters_.capture_to_durable_ns_max, end_to_end);
+        counters_.capture_to_durable.Observe(end_to_end);
         LogEvent(kInfo, kMsgFrameSelected,
                  {{"FRAMESCOPE_SEQ", std::to_string(item->record.seq)},
                   {"FRAMESCOPE_VALUE", std::to_string(item->record.value)},

@@ -69,7 +69,10 @@ Service::Service(std::string config_path, const config::Config& config)
     : config_path_(std::move(config_path)),
       config_(config),
       config_store_dir_(config.store.dir),
-      started_(Clock::now()) {}
+      started_(Clock::now()),
+      start_time_seconds_(
+          std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch())
+              .count()) {}
 
 Service::~Service() {
   if (control_) control_->Stop();
@@ -478,7 +481,19 @@ void Service::Tick(bool force) {
 
 void Service::WriteMetrics(Clock::time_point now) {
   last_metrics_ = now;
-  Status s = WriteTextfile(config_.metrics.textfile, PrometheusText(StatsJson()));
+  MetricsContext context;
+  context.version = FRAMESCOPE_VERSION;
+  context.start_time_seconds = start_time_seconds_;
+  context.paused_by_operator = pipeline_->paused();
+  {
+    std::lock_guard lock(uplink_mu_);
+    if (uplink_) {
+      const int state = uplink_stats_.state.load(std::memory_order_relaxed);
+      context.uplink_state = state == 0 ? "ok" : state == 1 ? "backing_off" : "circuit_open";
+    }
+  }
+  Status s = WriteTextfile(config_.metrics.textfile,
+                           PrometheusText(StatsJson(), pipeline_->counters(), context));
   if (!s.ok() && !metrics_failing_) Log(kWarning, "%s", s.message().c_str());  // once per episode
   metrics_failing_ = !s.ok();
 }

@@ -68,6 +68,7 @@ class Service {
   std::unique_ptr<Learner> learner_;  // null when learning is off; its calls are thread-safe
   SystemdNotify notify_;
   std::chrono::steady_clock::time_point started_;
+  double start_time_seconds_ = 0;  // wall clock, Unix seconds: process_start_time_seconds
   // Reload requested over the control socket: the main thread does it and
   // bumps the generation; the control thread waits for it.
   std::mutex reload_mu_;

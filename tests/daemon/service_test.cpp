@@ -6,10 +6,12 @@
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
+#include <sys/wait.h>
 #include <time.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -440,13 +442,47 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
                       stats["frames_pending"].dump() + "\n"),
             std::string::npos)
       << prom;
-  EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_s gauge\n"), std::string::npos) << prom;
+  EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_seconds gauge\n"), std::string::npos)
+      << prom;
   EXPECT_NE(prom.find("# TYPE framescope_frames_evicted_total counter\n"), std::string::npos)
       << prom;
   const std::string family = "# TYPE framescope_frames_pending ";
   EXPECT_EQ(prom.find(family, prom.find(family) + 1), std::string::npos)
       << "one frames_pending family, not two";
   EXPECT_FALSE(std::filesystem::exists(metrics + ".tmp"));
+  // Latencies as histograms whose count is the frames they measured, the
+  // states a Prometheus user alerts on, and the build.
+  EXPECT_NE(prom.find("# TYPE framescope_capture_to_score_seconds histogram\n"), std::string::npos)
+      << prom;
+  // (The file was written at exit, after the last window's frames were
+  // scored: compare with its own count, not the stats read before the stop.)
+  const auto value_of = [&](const std::string& name) {
+    const auto at = prom.find("\n" + name + " ");
+    return at == std::string::npos
+               ? std::string("missing")
+               : prom.substr(at + name.size() + 2, prom.find('\n', at + 1) - at - name.size() - 2);
+  };
+  EXPECT_EQ(value_of("framescope_capture_to_score_seconds_count"),
+            value_of("framescope_frames_scored_total"))
+      << prom;
+  EXPECT_EQ(value_of("framescope_capture_to_durable_seconds_count"),
+            value_of("framescope_frames_selected_total"))
+      << prom;
+  EXPECT_NE(prom.find("framescope_uplink_state{state=\"off\"} 1\n"), std::string::npos) << prom;
+  EXPECT_NE(prom.find("framescope_paused_by_operator 0\n"), std::string::npos) << prom;
+  EXPECT_NE(prom.find("framescope_build_info{version=\""), std::string::npos) << prom;
+  EXPECT_EQ(prom.find("no metric family"), std::string::npos) << "a stats key without HELP\n"
+                                                              << prom;
+  // Prometheus' own linter (issue 19: 38 problems once): HELP and TYPE for
+  // every family, base units, _total counters.
+  const std::string lint = dir_.path() + "/promtool.out";
+  const int rc =
+      std::system(("promtool check metrics <" + metrics + " >" + lint + " 2>&1").c_str());
+  ASSERT_TRUE(WIFEXITED(rc)) << rc;
+  EXPECT_NE(WEXITSTATUS(rc), 127) << "promtool is missing: tools/dev test installs Debian's "
+                                     "prometheus package for it";
+  EXPECT_EQ(WEXITSTATUS(rc), 0) << Slurp(lint) << "\n" << prom;
+  EXPECT_EQ(Slurp(lint), "") << prom;
 }
 
 TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {
