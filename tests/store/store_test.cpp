@@ -1,6 +1,7 @@
 #include "framescope/store/store.h"
 
 #include <gtest/gtest.h>
+#include <poll.h>
 #include <sqlite3.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -299,9 +300,15 @@ TEST(StoreCrash, KillNineNeverLosesOrCorrupts) {
   std::mt19937 rng(12345);
   std::uint64_t total_rows = 0;
   for (int round = 0; round < 20; ++round) {
+    // The kill lands 0-40 ms after the writer's first durable frame, so it
+    // finds frames being stored however slow the machine (a fixed delay
+    // from the fork once met a busy machine still opening the store).
+    int stored[2];
+    ASSERT_EQ(::pipe(stored), 0);
     pid_t child = ::fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
+      ::close(stored[0]);
       auto store = Store::Open(Config(dir.path()));
       if (!store.ok()) ::_exit(3);
       for (std::uint64_t seq = 0;; ++seq) {
@@ -310,9 +317,14 @@ TEST(StoreCrash, KillNineNeverLosesOrCorrupts) {
                  ->AddSelected(r, FakeJpeg(2000 + seq % 500, static_cast<std::uint8_t>(seq)))
                  .ok())
           ::_exit(4);
+        if (seq == 0) (void)!::write(stored[1], "s", 1);
       }
     }
-    ::usleep(std::uniform_int_distribution<int>(2000, 40000)(rng));
+    ::close(stored[1]);
+    pollfd first{stored[0], POLLIN, 0};
+    ASSERT_EQ(::poll(&first, 1, 120000), 1) << "round " << round << ": no frame stored in 120 s";
+    ::close(stored[0]);
+    ::usleep(std::uniform_int_distribution<int>(0, 40000)(rng));
     ::kill(child, SIGKILL);
     int status = 0;
     ::waitpid(child, &status, 0);
@@ -339,7 +351,7 @@ TEST(StoreCrash, KillNineNeverLosesOrCorrupts) {
     EXPECT_GE(rows->size(), total_rows) << "rows lost";
     total_rows = rows->size();
   }
-  EXPECT_GT(total_rows, 20u);
+  EXPECT_GE(total_rows, 20u) << "at least the one frame of each round that the kill waited for";
 }
 
 }  // namespace
