@@ -55,16 +55,17 @@ TEST(Framescoped, CheckConfigValidatesAndPrintsTheEffectiveConfig) {
   TempDir dir;
   std::string good = WriteConfig(dir, "[valuation]\nwindow = 7\n");
   std::string out_path = dir.path() + "/out.txt";
-  std::string cmd =
-      std::string(FRAMESCOPED) + " --check-config --config " + good + " > " + out_path;
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  // The check loads the models too (deployment_check.h): from the build's.
+  const std::string models = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR + " ";
+  std::string cmd = models + FRAMESCOPED + " --check-config --config " + good + " > " + out_path;
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << Slurp(out_path);
   std::string out = Slurp(out_path);
   EXPECT_NE(out.find("[valuation]\nwindow = 7\n"), std::string::npos) << out;
   EXPECT_NE(out.find("[store]\ndir = \"" + dir.path() + "/store\""), std::string::npos) << out;
 
   std::string bad = dir.path() + "/bad.toml";
   std::ofstream(bad) << "[valuation]\nwindow = 1\n";
-  cmd = std::string(FRAMESCOPED) + " --check-config --config " + bad + " 2> " + out_path;
+  cmd = models + FRAMESCOPED + " --check-config --config " + bad + " 2> " + out_path;
   int rc = std::system(cmd.c_str());
   EXPECT_EQ(WEXITSTATUS(rc), 1);
   EXPECT_EQ(Slurp(out_path),
