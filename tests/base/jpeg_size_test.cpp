@@ -7,6 +7,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "../support/jpeg_header.h"
 #include "../support/temp_dir.h"
 
 namespace {
@@ -48,12 +49,7 @@ TEST(JpegSize, CheckedRefusesTooManyPixelsAndTruncatedData) {
 
   // The same bytes, the frame header saying 20000 x 20000.
   auto huge = jpeg;
-  for (std::size_t i = 2; i + 9 < huge.size(); ++i)
-    if (huge[i] == 0xFF && huge[i + 1] == 0xC0) {
-      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
-      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
-      break;
-    }
+  ASSERT_TRUE(framescope::testing::DeclareJpegSize(huge, 20000, 20000));
   ASSERT_EQ(JpegSize(huge)->width, 20000);
   auto refused = CheckedJpegSize(huge, 40000000);
   ASSERT_FALSE(refused.ok());

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "../support/jpeg_header.h"
 #include "../support/temp_dir.h"
 #include "framescope/hal/source.h"
 
@@ -145,12 +146,7 @@ TEST(ToBgr, MjpegDecodesAtReducedScaleIntoTheSlot) {
   // A frame whose header declares 20000 x 20000 (issue 21: the decoder
   // would allocate 1.2 GB for it) is refused from the header alone.
   auto huge = jpeg;
-  for (std::size_t i = 2; i + 9 < huge.size(); ++i)
-    if (huge[i] == 0xFF && huge[i + 1] == 0xC0) {
-      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
-      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
-      break;
-    }
+  ASSERT_TRUE(framescope::testing::DeclareJpegSize(huge, 20000, 20000));
   s = ToBgr({PixelFormat::kMjpeg, huge.data(), huge.size(), full, 0}, r, bgr);
   EXPECT_EQ(s.code(), Code::kCorrupt);
   EXPECT_NE(s.message().find("declares 20000x20000, not the negotiated 768x576"), std::string::npos)

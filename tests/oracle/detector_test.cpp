@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../support/jpeg_header.h"
 #include "oracle_support.h"
 
 namespace {
@@ -89,14 +90,7 @@ TEST(Detector, AHugeOrTruncatedJpegIsRefusedBeforeDecoding) {
   const auto jpeg = VtestJpegs(1)[0];
   ASSERT_GT(jpeg.size(), 8000u);
   auto huge = jpeg;
-  bool patched = false;
-  for (std::size_t i = 2; i + 9 < huge.size() && !patched; ++i)
-    if (huge[i] == 0xFF && huge[i + 1] >= 0xC0 && huge[i + 1] <= 0xC2) {
-      huge[i + 5] = 20000 >> 8, huge[i + 6] = 20000 & 0xFF;
-      huge[i + 7] = 20000 >> 8, huge[i + 8] = 20000 & 0xFF;
-      patched = true;
-    }
-  ASSERT_TRUE(patched);
+  ASSERT_TRUE(framescope::testing::DeclareJpegSize(huge, 20000, 20000));
   auto r = det->DetectEncoded(huge);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), Code::kCorrupt);
