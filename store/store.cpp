@@ -10,6 +10,7 @@
 #include <cinttypes>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <memory>
 #include <optional>
@@ -54,21 +55,32 @@ Result<UniqueFd> LockStore(int dir_fd, const std::string& key) {
   return fd;
 }
 
-// JPEGs in the spool directory (not temp files, not quarantine).
-std::size_t CountSpoolJpegs(int spool_fd) {
-  int dup = ::dup(spool_fd);
-  if (dup < 0) return 0;
+// Calls `fn` with every name in the directory `dir_fd` (not "." or ".."),
+// read from a duplicate of the fd so the caller's stays usable. `fn` may
+// remove the entry it is given. Errors name `dir_name`.
+Status ForEachName(int dir_fd, const std::string& dir_name,
+                   const std::function<void(const std::string&)>& fn) {
+  int dup = ::dup(dir_fd);
+  if (dup < 0) return ErrnoStatus("cannot read '" + dir_name + "'", errno);
   std::unique_ptr<DIR, int (*)(DIR*)> d(::fdopendir(dup), &::closedir);
   if (!d) {
     ::close(dup);
-    return 0;
+    return ErrnoStatus("cannot read '" + dir_name + "'", errno);
   }
   ::rewinddir(d.get());
-  std::size_t n = 0;
   while (dirent* e = ::readdir(d.get())) {
-    std::string_view name = e->d_name;
-    n += name.ends_with(".jpg") && !name.starts_with(kTempPrefix);
+    const std::string name = e->d_name;
+    if (name != "." && name != "..") fn(name);
   }
+  return Status::Ok();
+}
+
+// JPEGs in the spool directory (not temp files, not quarantine).
+Result<std::size_t> CountSpoolJpegs(int spool_fd, const std::string& spool_name) {
+  std::size_t n = 0;
+  FS_RETURN_IF_ERROR(ForEachName(spool_fd, spool_name, [&](const std::string& name) {
+    n += name.ends_with(".jpg") && !name.starts_with(kTempPrefix);
+  }));
   return n;
 }
 
@@ -338,9 +350,11 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
         return Corrupt(key + ": '" + db_path +
                        "' is a SQLite database but not framescoped's (it has tables and no "
                        "schema version)");
-      if (std::size_t jpegs = CountSpoolJpegs(impl->spool_fd.get()); jpegs > 0)
+      auto jpegs = CountSpoolJpegs(impl->spool_fd.get(), impl->spool_name);
+      if (!jpegs.ok()) return jpegs.status().WithContext(key);
+      if (*jpegs > 0)
         return Corrupt(key + ": '" + db_path + "' is empty but " + impl->spool_name + " holds " +
-                       std::to_string(jpegs) +
+                       std::to_string(*jpegs) +
                        " JPEG(s): the database was lost or replaced; refusing to take them all "
                        "for pending frames (restore the database, or move the spool away to "
                        "start afresh)");
@@ -402,27 +416,15 @@ Status Store::Reconcile() {
   FS_RETURN_IF_ERROR(FinishEvictions());
   // The spool as it is on disk.
   std::map<std::string, bool> files;  // name -> matched by a row
-  {
-    int dup = ::dup(m.spool_fd.get());
-    if (dup < 0) return ErrnoStatus("cannot read '" + m.spool_name + "'", errno);
-    std::unique_ptr<DIR, int (*)(DIR*)> d(::fdopendir(dup), &::closedir);
-    if (!d) {
-      ::close(dup);
-      return ErrnoStatus("cannot read '" + m.spool_name + "'", errno);
+  FS_RETURN_IF_ERROR(ForEachName(m.spool_fd.get(), m.spool_name, [&](const std::string& name) {
+    if (name.rfind(kTempPrefix, 0) == 0 && name.size() > 4 && name.ends_with(kTempSuffix)) {
+      // Never renamed into place, so never recorded or counted.
+      ::unlinkat(m.spool_fd.get(), name.c_str(), 0);
+      ++report_.temp_files_removed;
+      return;
     }
-    ::rewinddir(d.get());
-    while (dirent* e = ::readdir(d.get())) {
-      std::string name = e->d_name;
-      if (name == "." || name == "..") continue;
-      if (name.rfind(kTempPrefix, 0) == 0 && name.size() > 4 && name.ends_with(kTempSuffix)) {
-        // Never renamed into place, so never recorded or counted.
-        ::unlinkat(m.spool_fd.get(), name.c_str(), 0);
-        ++report_.temp_files_removed;
-        continue;
-      }
-      if (name.ends_with(".jpg")) files[name] = false;
-    }
-  }
+    if (name.ends_with(".jpg")) files[name] = false;
+  }));
   FS_RETURN_IF_ERROR(Exec(db, "BEGIN IMMEDIATE", "reconcile"));
   auto rollback = [&](Status s) {
     (void)Exec(db, "ROLLBACK", "rollback");
