@@ -4,13 +4,18 @@
 //   BM_Backbone/head_map:1  the same pass also computing the stride-4
 //                           head_features map (the rest of CenterNet): the
 //                           frames the pretrained head runs on
-//   BM_DetectionHead        the pretrained head (centernet-head, person and
-//                           car) on that map: lift, linear layer, decoding
+//   BM_DetectionHead/gradient:0  the pretrained head (centernet-head, person
+//                           and car) on that map: lift, linear layer, decoding
+//   BM_DetectionHead/gradient:1  the same, then the head-gradient kernel's
+//                           feature from that pass (learning/head_gradient.h):
+//                           what valuation.kernel = "head-gradient" adds to
+//                           every frame besides the stride-4 map
 #include <benchmark/benchmark.h>
 
 #include <opencv2/videoio.hpp>
 
 #include "framescope/learning/head.h"
+#include "framescope/learning/head_gradient.h"
 #include "framescope/valuation/backbone.h"
 
 namespace {
@@ -71,11 +76,16 @@ void BM_DetectionHead(benchmark::State& state) {
   const cv::Mat& m = backbone->feature_map();
   const framescope::learning::FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
   framescope::learning::HeadScratch scratch;
+  const bool gradient = state.range(0) != 0;
+  std::vector<double> g(framescope::learning::HeadGradientDim(*head));
   std::size_t boxes = 0;
   for (auto _ : state) {
     auto found = head->Detect(view, frame.cols, frame.rows, {}, scratch);
+    if (gradient)
+      framescope::learning::HeadGradient(*head, view, found, frame.cols, frame.rows, scratch, g);
     boxes = found.size();
     benchmark::DoNotOptimize(found.data());
+    benchmark::DoNotOptimize(g.data());
   }
   state.counters["boxes"] = static_cast<double>(boxes);
   state.SetItemsProcessed(state.iterations());
@@ -89,4 +99,9 @@ BENCHMARK(BM_Backbone)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
-BENCHMARK(BM_DetectionHead)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DetectionHead)
+    ->ArgName("gradient")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();

@@ -161,6 +161,24 @@ const Key kKeys[] = {
     FS_KEY("valuation.standardise_frames", valuation.standardise_frames,
            "frames the running mean and variance of features = \"standardised\" span",
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
+    FS_KEY("valuation.kernel", valuation.kernel,
+           "what the window kernel compares: \"pooled\" (the backbone's pooled feature) or "
+           "\"head-gradient\" (the on-vehicle head's loss gradient at its own detections; needs "
+           "learning.head and a rolling FL-MMD reference)",
+           [](const Config& c) -> std::string {
+             const auto& v = c.valuation;
+             std::string bad = OneOf(v.kernel, {"pooled", "head-gradient"});
+             if (!bad.empty() || v.kernel == "pooled") return bad;
+             // The feature is the head's: without one from the start there
+             // is nothing to value with, and a frozen reference (a profile or
+             // the first frames) would hold another head's gradients.
+             if (!c.learning.enabled || c.learning.head.empty())
+               return "\"head-gradient\" needs learning.enabled = true and a learning.head";
+             if (!v.mmd.profile.empty() || v.mmd.reference != "rolling")
+               return "\"head-gradient\" needs valuation.mmd.reference = \"rolling\" and no "
+                      "valuation.mmd.profile";
+             return "";
+           }),
     FS_KEY("valuation.kappa", valuation.kappa,
            "\"auto\" (mean(MMD) / mean(TNTK), updated as kappa_update says) or a fixed number "
            "in [0, 1e6] (0: FL-MMD alone)",

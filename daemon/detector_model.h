@@ -4,7 +4,10 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
+#include "framescope/base/status.h"
+#include "framescope/config/config.h"
 #include "framescope/learning/head.h"
 
 namespace framescope::daemon {
@@ -13,5 +16,13 @@ struct DetectorModel {
   std::int64_t version = 0;  // in the store's models table
   learning::DetectionHead head;
 };
+
+// learning.head's head.json (relative: in `models_dir`), narrowed to
+// learning.classes when it has them all (a COCO head has all 80; a head
+// from bootstrap keeps its own). The learner imports it as the first
+// version; the valuation thread sizes the head-gradient kernel from it.
+// Errors name learning.head.
+Result<learning::DetectionHead> ReadInitialHead(const config::LearningConfig& learning,
+                                                const std::string& models_dir);
 
 }  // namespace framescope::daemon

@@ -197,19 +197,12 @@ Status Learner::ImportInitialHead() {
   // A relative directory is one of the models directory (centernet-head:
   // the pretrained CenterNet's own output layers, tools/models/export_head.py).
   const std::string& dir = options_.learning.head;
-  auto head = learning::DetectionHead::Load(valuation::ResolveModelPath(dir, options_.models_dir) +
-                                            "/head.json");
-  if (!head.ok())
-    return InvalidArgument("learning.head = \"" + dir + "\": " + head.status().message());
+  auto head = ReadInitialHead(options_.learning, options_.models_dir);
+  if (!head.ok()) return head.status();
   const std::string why = Mismatch(head->backbone(), options_.backbone, options_.models_dir);
   if (!why.empty()) return InvalidArgument("learning.head = \"" + dir + "\": " + why);
   if (Status map = CheckMapOutput(head->backbone().output); !map.ok())
     return InvalidArgument("learning.head = \"" + dir + "\": " + map.message());
-  // Narrowed to learning.classes when it has them all (a COCO head has all
-  // 80); otherwise it keeps its own, as a head from bootstrap does.
-  const std::vector<int> classes(options_.learning.classes.begin(),
-                                 options_.learning.classes.end());
-  if (auto narrowed = head->WithClasses(classes); narrowed.ok()) head = std::move(narrowed);
   const std::string name = "initial-" + std::to_string(UnixMs());
   FS_RETURN_IF_ERROR(MakeDir(models_root_ + "/" + name));
   FS_RETURN_IF_ERROR(head->Save(models_root_ + "/" + name + "/head.json"));

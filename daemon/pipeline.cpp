@@ -4,6 +4,7 @@
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 
+#include "framescope/learning/head_gradient.h"
 #include "framescope/valuation/reference_loader.h"
 #include "log.h"
 #include "message_ids.h"
@@ -46,15 +47,25 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
   if (!backbone.ok()) return backbone.status();
   auto store = store::Store::Open(config.store);
   if (!store.ok()) return store.status();
+  // The kernel's feature: the pooled one, or the head's gradient, whose
+  // width is the initial head's (every version after it is trained from it).
+  const bool head_gradient = config.valuation.kernel == "head-gradient";
+  std::size_t kernel_dim = backbone->dim();
+  if (head_gradient) {
+    auto head = ReadInitialHead(config.learning, models_dir);
+    if (!head.ok())
+      return InvalidArgument("valuation.kernel = \"head-gradient\": " + head.status().message());
+    kernel_dim = learning::HeadGradientDim(*head);
+  }
   std::vector<double> saved;
   FS_RETURN_IF_ERROR((*store)->LoadReference(backbone->dim(), saved));
-  auto reference = valuation::LoadReference(config.valuation.mmd, "", backbone->dim(), saved);
+  if (head_gradient) saved.clear();  // unit features of the pooled kernel: not this space
+  auto reference = valuation::LoadReference(config.valuation.mmd, "", kernel_dim, saved);
   if (!reference.ok()) return reference.status();
-  auto scorer = valuation::TemporalScorer::Create(config.valuation, backbone->dim(),
-                                                  std::move(reference).value(),
-                                                  config.selection.block_frames);
+  auto scorer = valuation::TemporalScorer::Create(
+      config.valuation, kernel_dim, std::move(reference).value(), config.selection.block_frames);
   if (!scorer.ok()) return scorer.status();
-  auto selector = valuation::MakeSelector(config.selection, backbone->dim());
+  auto selector = valuation::MakeSelector(config.selection, kernel_dim);
   if (!selector.ok()) return selector.status();
   auto n1 = ipc::Notifier::Create();
   auto n2 = ipc::Notifier::Create();
@@ -66,7 +77,9 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
       new Pipeline(config, std::move(source).value(), std::move(backbone).value(),
                    std::move(scorer).value(), std::move(selector).value(), std::move(store).value(),
                    std::move(n1).value(), std::move(n2).value(), std::move(n3).value()));
-  p->reference_saved_ = !saved.empty() || !config.valuation.mmd.profile.empty();
+  // The saved first frames are pooled unit features, for `profile build`: a
+  // head-gradient daemon has none to give.
+  p->reference_saved_ = !saved.empty() || !config.valuation.mmd.profile.empty() || head_gradient;
   if (!p->reference_saved_ && p->scorer_.reference().rolling())
     p->first_rows_.reserve(static_cast<std::size_t>(config.valuation.mmd.reservoir) *
                            p->backbone_.dim());
@@ -120,7 +133,8 @@ Pipeline::Pipeline(const config::Config& config, std::unique_ptr<hal::Source> so
   scores_.reserve(scorer_.max_final_per_call());
   decisions_.reserve(selector_->max_decisions_per_call() * (scorer_.max_final_per_call() + 1));
   feature_.resize(backbone_.dim());
-  feature64_.resize(backbone_.dim());
+  head_gradient_ = config.valuation.kernel == "head-gradient";
+  feature64_.resize(scorer_.dim());
 }
 
 Pipeline::~Pipeline() {
@@ -404,10 +418,12 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
       model.reset();
     }
   }
-  const bool run_head = model && detect_countdown_ == 0;
+  // The head-gradient kernel needs the head on every frame.
+  const bool run_head = model && (detect_countdown_ == 0 || head_gradient_);
   FS_RETURN_IF_ERROR(backbone_.Extract(frame.bgr, feature_, run_head));
   Detect(slot, run_head ? model.get() : nullptr);
-  for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
+  if (!head_gradient_)
+    for (std::size_t k = 0; k < feature_.size(); ++k) feature64_[k] = feature_[k];
   pending_slots_[(pending_head_ + pending_count_) % pending_slots_.size()] = slot;
   ++pending_count_;
   scores_.clear();
@@ -446,17 +462,35 @@ void Pipeline::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
   const hal::Frame& frame = pool_[slot];
   // A frame the head skips keeps the last count and has no change.
   slot_detections_[slot] = {last_objects_, 0};
-  if (detect_countdown_ > 0) {
-    --detect_countdown_;
-    return;
-  }
+  const bool counts = detect_countdown_ == 0;  // the event and density policies' turn
+  if (!counts) --detect_countdown_;
+  // With the head-gradient kernel the head runs on every frame; a frame
+  // without a usable head gets a zero feature, which the scorer reports as
+  // degenerate and never selects.
+  if (head_gradient_) std::fill(feature64_.begin(), feature64_.end(), 0.0);
+  if (!counts && !head_gradient_) return;
   const cv::Mat& map = backbone_.feature_map();
   if (!model || map.dims != 4) return;
-  detect_countdown_ = static_cast<std::uint64_t>(config_.learning.detect_every - 1);
   learning::DecodeOptions options;
   options.score_threshold = static_cast<float>(config_.learning.score_threshold);
   const learning::FeatureMapView view{map.ptr<float>(), map.size[1], map.size[2], map.size[3]};
   auto boxes = model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
+  if (head_gradient_ && map.size[1] == model->head.channels()) {
+    if (learning::HeadGradientDim(model->head) == feature64_.size()) {
+      learning::HeadGradient(model->head, view, boxes, frame.bgr.cols, frame.bgr.rows,
+                             detect_scratch_, feature64_);
+    } else if (model->version != unusable_detector_version_) {
+      Log(kWarning,
+          "valuation.kernel = \"head-gradient\": detector v%lld has %zu gradient values where "
+          "the scorer was made for %zu; frames are not valued until a head of that shape is "
+          "active (restart to take this one's)",
+          static_cast<long long>(model->version), learning::HeadGradientDim(model->head),
+          feature64_.size());
+      unusable_detector_version_ = model->version;
+    }
+  }
+  if (!counts) return;
+  detect_countdown_ = static_cast<std::uint64_t>(config_.learning.detect_every - 1);
   // Changes are counted within a segment: after a gap, loop or reopen the
   // scene before is not the scene now.
   const std::uint64_t segment = frame.segment + segment_bump_;

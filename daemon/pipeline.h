@@ -188,8 +188,9 @@ class Pipeline {
   std::vector<Held> held_;
   std::vector<valuation::FrameScore> scores_;
   std::vector<valuation::Decision> decisions_;
-  std::vector<float> feature_;
-  std::vector<double> feature64_;
+  std::vector<float> feature_;     // the backbone's pooled feature
+  std::vector<double> feature64_;  // the kernel's: feature_, or the head's gradient
+  bool head_gradient_ = false;     // valuation.kernel = "head-gradient"; fixed at Create
   std::uint64_t segment_bump_ = 0;
   std::chrono::steady_clock::time_point last_frame_mono_{};
   bool have_last_frame_ = false;

@@ -6,16 +6,14 @@
 #include <numeric>
 #include <sstream>
 
+#include "focal_loss.h"
 #include "framescope/base/durable_file.h"
 #include "json_file.h"
 
 namespace framescope::learning {
 namespace {
 
-constexpr float kAlpha = 2.0f;  // focal exponent on the probability
-constexpr float kBeta = 4.0f;   // down-weighting of negatives near a centre
 constexpr float kBeta1 = 0.9f, kBeta2 = 0.999f, kAdamEps = 1e-8f;
-constexpr float kProbEps = 1e-6f;
 
 nlohmann::json Flat(const Eigen::MatrixXf& m) {
   return std::vector<float>(m.data(), m.data() + m.size());
@@ -82,27 +80,13 @@ double HeadTrainer::Accumulate(const Example& e, Eigen::MatrixXf* grad_w, Eigen:
   const bool want_grad = grad_w != nullptr;
   if (want_grad) grad_z_.setZero(logits.rows(), logits.cols());
   double loss = 0;
-  // Focal loss on every cell read: positives -(1-p)^a log p, negatives
-  // -(1-y)^b p^a log(1-p); d/dz through p' = p (1 - p).
+  // Focal loss on every cell read (focal_loss.h).
   for (Eigen::Index j = 0; j < logits.cols(); ++j) {
     const Eigen::Index cell = sampled ? cells_[static_cast<std::size_t>(j)] : j;
     const float weight =
         sampled && static_cast<std::size_t>(j) >= object_cells ? background_weight : 1.0f;
     for (int k = 0; k < k_count; ++k) {
-      const float z = logits(k, j);
-      const float p = std::clamp(1.0f / (1.0f + std::exp(-z)), kProbEps, 1 - kProbEps);
-      const float y = t.heat(k, cell);
-      float l, g;
-      if (y >= 1.0f) {
-        const float q = 1 - p;
-        l = -std::pow(q, kAlpha) * std::log(p);
-        g = kAlpha * p * std::pow(q, kAlpha) * std::log(p) - std::pow(q, kAlpha + 1);
-      } else {
-        const float neg = std::pow(1 - y, kBeta);
-        l = -neg * std::pow(p, kAlpha) * std::log(1 - p);
-        g = -neg *
-            (kAlpha * std::pow(p, kAlpha) * (1 - p) * std::log(1 - p) - std::pow(p, kAlpha + 1));
-      }
+      const auto [l, g] = FocalHeat(logits(k, j), t.heat(k, cell));
       loss += static_cast<double>(weight * l);
       if (want_grad) grad_z_(k, j) = weight * g;
     }

@@ -152,6 +152,23 @@ TEST(Config, CrossKeyConstraintNamesBothKeys) {
             "stride leaves frames outside every window)");
 }
 
+TEST(Config, TheHeadGradientKernelNeedsAHeadAndARollingReference) {
+  EXPECT_EQ(ErrorOf("[valuation]\nkernel = \"head-gradient\"\n"),
+            "framescope.toml:2: valuation.kernel = \"head-gradient\": \"head-gradient\" needs "
+            "learning.enabled = true and a learning.head");
+  const std::string with_head = "[learning]\nhead = \"centernet-head\"\n";
+  EXPECT_EQ(ErrorOf(with_head + "[valuation]\nkernel = \"head-gradient\"\n[valuation.mmd]\n"
+                                "reference = \"first\"\n"),
+            "framescope.toml:4: valuation.kernel = \"head-gradient\": \"head-gradient\" needs "
+            "valuation.mmd.reference = \"rolling\" and no valuation.mmd.profile");
+  EXPECT_NE(ErrorOf("[valuation]\nkernel = \"gradient\"\n").find("must be one of"),
+            std::string::npos);
+  auto c = Load(with_head + "[valuation]\nkernel = \"head-gradient\"\n");
+  ASSERT_TRUE(c.ok()) << c.status().message();
+  EXPECT_EQ(c->valuation.kernel, "head-gradient");
+  EXPECT_EQ(Load("")->valuation.kernel, "pooled");
+}
+
 TEST(Config, AClientCertificateNeedsItsKey) {
   EXPECT_EQ(ErrorOf("[oracle]\nclient_cert = \"/etc/framescope/vehicle.pem\"\n"),
             "framescope.toml:2: oracle.client_cert = \"/etc/framescope/vehicle.pem\": "

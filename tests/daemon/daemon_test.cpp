@@ -253,6 +253,42 @@ TEST(Framescoped, ThePretrainedHeadIsTheFirstModelAndFindsPeople) {
   EXPECT_GE(counter("objects_detected"), 2 * counter("frames_detected")) << text;
 }
 
+// valuation.kernel = "head-gradient": the kernel's feature is the pretrained
+// head's loss gradient at its own detections, computed on every frame (the
+// head runs on each), while the event and density count still runs every
+// detect_every-th. No frame is left without a feature, and the block takes
+// its 10%.
+TEST(Framescoped, TheHeadGradientKernelValuesEveryFrameWithTheHead) {
+  TempDir dir;
+  const std::string images = dir.path() + "/images";
+  fs::create_directories(images);
+  {
+    cv::VideoCapture cap(kVtest);
+    cv::Mat f;
+    char name[32];
+    for (int i = 0; i < 60 && cap.read(f); ++i) {
+      std::snprintf(name, sizeof name, "/%04d.jpg", i);
+      cv::imwrite(images + name, f);
+    }
+  }
+  std::string cfg = WriteConfig(
+      dir, "[camera]\nsource = \"images:" + images +
+               "\"\npace = \"max\"\nat_end = \"exit\"\n[valuation]\nkernel = \"head-gradient\"\n"
+               "[learning]\nhead = \"centernet-head\"\ndetect_every = 4\n");
+  std::string log = dir.path() + "/log.txt";
+  ASSERT_EQ(Wait(Spawn({"--config", cfg}, log)), 0) << Slurp(log);
+  const std::string text = Slurp(log);
+  const auto counter = [&](const std::string& name) {
+    const std::size_t at = text.find("<6>" + name + " ");
+    return at == std::string::npos ? -1 : std::stoll(text.substr(at + name.size() + 4));
+  };
+  EXPECT_EQ(counter("frames_scored"), 60) << text;
+  EXPECT_EQ(counter("frames_degenerate"), 0) << text;
+  EXPECT_EQ(counter("frames_selected"), 6) << text;  // ceil(0.1 * 60) in the one short block
+  EXPECT_EQ(counter("frames_detected"), 15) << text;
+  EXPECT_EQ(text.find("head-gradient"), std::string::npos) << "no warning expected:\n" << text;
+}
+
 TEST(Framescoped, StartupErrorsAreClearAndNonZero) {
   TempDir dir;
   std::ofstream(dir.path() + "/store") << "a file where the store directory should be";

@@ -11,6 +11,7 @@
 #include <random>
 #include <unordered_map>
 
+#include "framescope/learning/head_gradient.h"
 #include "framescope/learning/validation.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
@@ -141,10 +142,19 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   std::filesystem::create_directories(arm_dir, ec);
   if (ec) return IoError("cannot create '" + arm_dir + "': " + ec.message());
 
-  auto reference = MakeReference(config.valuation.mmd, prepared);
+  // valuation.kernel = "head-gradient": the kernel's feature is the arm's
+  // current head's gradient on the frame's map, as in Pipeline::Detect.
+  const bool head_gradient = config.valuation.kernel == "head-gradient";
+  const std::size_t kernel_dim =
+      head_gradient ? learning::HeadGradientDim(prepared.initial_head) : prepared.dim;
+  if (head_gradient && prepared.reference == "source_domain")
+    return InvalidArgument("method '" + arm.method.name +
+                           "': the head-gradient kernel has no source-domain profile (its "
+                           "reference is the stream's own); use scenario.reference = \"stream\"");
+  auto reference = MakeReference(config.valuation.mmd, prepared, kernel_dim);
   if (!reference.ok()) return reference.status();
   auto scorer = valuation::TemporalScorer::Create(
-      config.valuation, prepared.dim, std::move(*reference), config.selection.block_frames);
+      config.valuation, kernel_dim, std::move(*reference), config.selection.block_frames);
   if (!scorer.ok()) return scorer.status();
 
   // event and density read a detector on every frame: the vehicle's head,
@@ -164,7 +174,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   std::vector<valuation::FrameScore> scores;
   scores.reserve(scorer->max_final_per_call());
   std::vector<valuation::Decision> decisions;
-  std::vector<double> feature(prepared.dim);
+  std::vector<double> feature(kernel_dim);
   learning::HeadScratch scratch;
   std::uint64_t seq = 0;
   ArmResult result;
@@ -291,7 +301,14 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
           previous_segment = f.segment_id;
         }
       }
-      std::copy(row.begin(), row.end(), feature.begin());
+      if (head_gradient) {
+        const auto map = f.segment->Map(f.index);
+        const auto boxes = head.Detect(map, f.segment->width, f.segment->height, decode, scratch);
+        learning::HeadGradient(head, map, boxes, f.segment->width, f.segment->height, scratch,
+                               feature);
+      } else {
+        std::copy(row.begin(), row.end(), feature.begin());
+      }
       ++seq;
       const auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(
           1e9 * static_cast<double>(seq) / std::max(1.0, f.segment->fps)));

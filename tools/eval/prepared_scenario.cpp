@@ -43,13 +43,13 @@ std::vector<bool> HeldOut(std::size_t n, double share, std::size_t chunk) {
 }
 
 Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
-                                              const PreparedScenario& prepared) {
+                                              const PreparedScenario& prepared, std::size_t dim) {
   if (prepared.reference == "source_domain") {
     auto rows = valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim);
     if (!rows.ok()) return rows.status();
     return valuation::MmdReference::FromProfile(mmd, *rows);
   }
-  return valuation::LoadReference(mmd, "", prepared.dim);
+  return valuation::LoadReference(mmd, "", dim);
 }
 
 learning::DetectionHead TrainHead(learning::DetectionHead head,

@@ -61,9 +61,10 @@ struct PrepareOptions {
 
 // The FL-MMD reference an arm's scorer starts with: the source domain's
 // rows (scenario.reference = "source_domain"), else what the daemon would
-// load: valuation.mmd.profile, or an empty reservoir the stream fills.
+// load: valuation.mmd.profile, or an empty reservoir the stream fills with
+// kernel features `dim` wide (prepared.dim, or the head's gradient's).
 Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
-                                              const PreparedScenario& prepared);
+                                              const PreparedScenario& prepared, std::size_t dim);
 
 Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& scenario,
                                                   const PrepareOptions& options);

@@ -71,6 +71,10 @@ struct ValuationConfig {
   // "raw": the pooled features as they are (release 1).
   std::string features = "standardised";
   std::int64_t standardise_frames = 256;
+  // What a frame's kernel feature is: "pooled", the backbone's pooled
+  // feature; "head-gradient", the on-vehicle head's loss gradient at its own
+  // detections (learning/head_gradient.h), which needs learning.head.
+  std::string kernel = "pooled";
   std::optional<double> kappa;  // empty: "auto"
   // kappa = "auto": "block" re-estimates kappa once per selection block,
   // from the block before; "frame": a running mean per frame (release 1).

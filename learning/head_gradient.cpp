@@ -1,0 +1,40 @@
+#include "framescope/learning/head_gradient.h"
+
+#include "focal_loss.h"
+#include "framescope/learning/targets.h"
+
+namespace framescope::learning {
+
+std::size_t HeadGradientDim(const DetectionHead& head) {
+  return static_cast<std::size_t>(head.classes()) * static_cast<std::size_t>(head.features());
+}
+
+void HeadGradient(const DetectionHead& head, const FeatureMapView& map,
+                  std::span<const Box> pseudo_labels, int frame_width, int frame_height,
+                  HeadScratch& scratch, std::span<double> out) {
+  const int k_count = head.classes();
+  const auto cells = static_cast<Eigen::Index>(map.cells());
+  const Targets targets =
+      EncodeTargets(pseudo_labels, head, map.width, map.height, frame_width, frame_height);
+  scratch.grad_z.resize(k_count, cells);
+  for (Eigen::Index c = 0; c < cells; ++c)
+    for (int k = 0; k < k_count; ++k)
+      scratch.grad_z(k, c) = FocalHeat(scratch.logits(k, c), targets.heat(k, c)).grad;
+  // As the trainer (trainer.cpp): dL/dW = (dZ F - (dZ 1) m^T) diag(s), so the
+  // standardised features are never formed. F is what Forward read.
+  const Eigen::Map<const Eigen::MatrixXf> f =
+      head.lifted()
+          ? Eigen::Map<const Eigen::MatrixXf>(scratch.lifted.data(), cells, head.features())
+          : Eigen::Map<const Eigen::MatrixXf>(map.data, cells, map.channels);
+  scratch.gradient.resize(k_count, head.features());
+  scratch.gradient.noalias() = scratch.grad_z * f;
+  const Eigen::VectorXf row_sums = scratch.grad_z.rowwise().sum();
+  for (Eigen::Index j = 0; j < scratch.gradient.cols(); ++j)
+    for (int k = 0; k < k_count; ++k) {
+      const float g = (scratch.gradient(k, j) - row_sums(k) * head.mean()(j)) * head.inv_std()(j);
+      out[static_cast<std::size_t>(k) * static_cast<std::size_t>(head.features()) +
+          static_cast<std::size_t>(j)] = static_cast<double>(g);
+    }
+}
+
+}  // namespace framescope::learning
