@@ -177,8 +177,9 @@ void Pipeline::SetTestHang(const std::string& thread, std::chrono::milliseconds 
 }
 
 Status Pipeline::SwapSelection(const config::SelectionConfig& selection) {
-  // The backbone's width is fixed at Create: read from this thread safely.
-  auto next = valuation::MakeSelector(selection, backbone_.dim());
+  // The kernel's width (scorer_.dim()) is fixed at Create and never written
+  // again, so this thread may read it while the valuation thread scores.
+  auto next = valuation::MakeSelector(selection, scorer_.dim());
   if (!next.ok()) return next.status();
   if ((*next)->max_held() + 1 > held_capacity_)
     return InvalidArgument("the new policy may hold " + std::to_string((*next)->max_held()) +
