@@ -24,6 +24,7 @@ if(BUILD_TESTING OR FRAMESCOPE_FUZZ_ONLY)
   find_package(GTest REQUIRED)
 endif()
 
+find_package(CLI11 2.1 CONFIG REQUIRED)  # every program's command line (base/command_line.h)
 add_subdirectory(base)
 if(FRAMESCOPE_FUZZ_ONLY)
   include(tests/fuzz.cmake)

@@ -5,7 +5,6 @@ add_library(framescope_daemon pipeline.cpp counters.cpp log.cpp systemd_notify.c
   learner.cpp retention.cpp model_pruning.cpp deployment_check.cpp
   detector_model.cpp)
 target_include_directories(framescope_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_definitions(framescope_daemon PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(framescope_daemon PUBLIC framescope_hal framescope_valuation framescope_store framescope_ipc
   framescope_oracle framescope_learning
   framescope_config PRIVATE opencv_imgcodecs PkgConfig::LIBSYSTEMD framescope_warnings)

@@ -15,6 +15,7 @@
 #include <string>
 
 #include "deployment_check.h"
+#include "framescope/base/command_line.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
 #include "log.h"
@@ -23,41 +24,33 @@
 using framescope::daemon::kErr;
 using framescope::daemon::Log;
 
-namespace {
-
-int Usage() {
-  std::fputs(
-      "usage: framescoped --config FILE [--models-dir DIR]\n"
-      "       framescoped --check-config --config FILE\n"
-      "       framescoped --print-schema\n",
-      stderr);
-  return 2;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   std::string config_path, models_dir;
-  bool check = false;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--check-config") {
-      check = true;
-    } else if (a == "--print-schema") {
-      for (const auto& k : framescope::config::Schema())
-        std::printf("%s\t%s\t%s\n", k.path.c_str(), k.default_toml.c_str(), k.doc.c_str());
-      return 0;
-    } else if ((a == "--config" || a == "--models-dir") && i + 1 < argc) {
-      (a == "--config" ? config_path : models_dir) = argv[++i];
-    } else if (a == "--help" || a == "-h") {
-      Usage();
-      return 0;
-    } else {
-      std::fprintf(stderr, "framescoped: unknown argument '%s'\n", a.c_str());
-      return Usage();
-    }
+  bool check = false, print_schema = false;
+  CLI::App app{
+      "framescoped: values every camera frame and keeps the few worth labelling "
+      "(framescoped(8))",
+      "framescoped"};
+  // No ExistingFile check: LoadFile's error names the file and the cause.
+  app.add_option("--config", config_path, "the framescope.toml to run (framescope.toml(5))");
+  app.add_option("--models-dir", models_dir,
+                 "where relative model paths are found (default: $FRAMESCOPE_MODELS_DIR, else "
+                 "the installed models)");
+  app.add_flag("--check-config", check,
+               "validate --config and the deployment (models, credentials, directories), print "
+               "the effective config, exit 0 or 1");
+  app.add_flag("--print-schema", print_schema, "print every key: path, default, what it does");
+  if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
+  if (print_schema) {
+    for (const auto& k : framescope::config::Schema())
+      std::printf("%s\t%s\t%s\n", k.path.c_str(), k.default_toml.c_str(), k.doc.c_str());
+    return 0;
   }
-  if (config_path.empty()) return Usage();
+  if (config_path.empty()) {
+    std::fputs("framescoped: --config is required\nRun with --help for more information.\n",
+               stderr);
+    return 2;
+  }
   auto config = framescope::config::LoadFile(config_path);
   if (!config.ok()) {
     std::fprintf(stderr, "framescoped: %s\n", config.status().message().c_str());

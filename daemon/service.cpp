@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "framescope/base/version.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/store.h"
 #include "log.h"
@@ -482,7 +483,7 @@ void Service::Tick(bool force) {
 void Service::WriteMetrics(Clock::time_point now) {
   last_metrics_ = now;
   MetricsContext context;
-  context.version = FRAMESCOPE_VERSION;
+  context.version = framescope::Version();
   context.start_time_seconds = start_time_seconds_;
   context.paused_by_operator = pipeline_->paused();
   {

@@ -30,3 +30,11 @@ set_tests_properties(train_cli_test eval_cli_test PROPERTIES TIMEOUT 1800)
 # As learning_e2e_test: alone, so the nice-19 trainer is not starved by the
 # tests beside it.
 set_tests_properties(train_cli_test eval_cli_test PROPERTIES RUN_SERIAL TRUE)
+framescope_test(command_line_test SOURCES command_line_test.cpp LABELS unit)
+target_compile_definitions(command_line_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}"
+  FRAMESCOPED="$<TARGET_FILE:framescoped>" FRAMESCOPECTL="$<TARGET_FILE:framescopectl>"
+  FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>" FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>"
+  FRAMESCOPE_ORACLE="$<TARGET_FILE:framescope-oracle>"
+  FRAMESCOPE_ORACLE_LOAD="$<TARGET_FILE:framescope-oracle-load>")
+add_dependencies(command_line_test framescoped framescopectl framescope-eval framescope-train
+  framescope-oracle framescope-oracle-load)

@@ -252,8 +252,10 @@ TEST(EvalScore, BadInputGetsAClearErrorAndNonZeroExit) {
   EXPECT_NE(r.err.find("is not an ONNX model OpenCV can load"), std::string::npos) << r.err;
 
   r = Eval("score --features " + wide + " --bogus 1");
-  EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.err.find("unknown flag '--bogus'"), std::string::npos);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err.rfind("framescope-eval: The following arguments were not expected: ", 0), 0u)
+      << r.err;
+  EXPECT_NE(r.err.find("--bogus"), std::string::npos) << r.err;
   for (const auto& out : {r.out}) EXPECT_TRUE(out.empty());
 }
 
@@ -346,11 +348,14 @@ TEST(EvalBootstrap, TrainsAFirstHeadOnFootageTheOracleLabels) {
 
   r = Eval("bootstrap --video " + vtest);
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("give --out and exactly one of --video or --images"), std::string::npos)
+  EXPECT_NE(r.err.find("framescope-eval: --out is required"), std::string::npos) << r.err;
+  r = Eval("bootstrap --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("give exactly one of --video PATH or --images DIR"), std::string::npos)
       << r.err;
   r = Eval("bootstrap --video " + vtest + " --every 0 --out " + out);
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("--every = 0: must be an integer >= 1"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--every: '0' must be an integer >= 1"), std::string::npos) << r.err;
   r = Eval("bootstrap --video /nonexistent.avi --out " + out + " " + kModels);
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cannot open '/nonexistent.avi'"), std::string::npos) << r.err;

@@ -375,7 +375,9 @@ TEST(EvalRunErrors, BadInputGetsAClearErrorAndNoRun) {
   EXPECT_NE(r.err.find("the scenario has no method 'event'"), std::string::npos) << r.err;
   r = Eval("run --scenario " + dir + "/ok.toml --out " + dir + " --frobnicate 1");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("run: unknown flag '--frobnicate'"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("framescope-eval: The following arguments were not expected: --frobnicate"),
+            std::string::npos)
+      << r.err;
   r = Eval("merge --out " + dir + "/m " + dir + "/nothing-here");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("cannot read '" + dir + "/nothing-here/validation.json'"), std::string::npos)

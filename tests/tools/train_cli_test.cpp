@@ -229,7 +229,9 @@ TEST_F(TrainCli, BadInputGetsItsExitCodeAndANamedError) {
 
   r = Train({"--manifest", dir_ + "/manifest.jsonl", "--out", dir_ + "/x", "--steps", "0"});
   EXPECT_EQ(r.exit_code, 64);
-  EXPECT_NE(r.err.find("--steps = 0: must be 1..1000000"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("framescope-train: --steps: Value 0 not in range 1 to 1000000"),
+            std::string::npos)
+      << r.err;
 }
 
 }  // namespace

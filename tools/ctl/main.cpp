@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "framescope/base/command_line.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
 #include "framescope/ipc/control_protocol.h"
@@ -24,27 +25,6 @@ namespace {
 
 using Json = nlohmann::json;
 constexpr int kOk = 0, kFailed = 1, kUsage = 2, kUnreachable = 3, kUnavailable = 4;
-
-constexpr const char* kUsageText =
-    "usage: framescopectl [--socket PATH | --config FILE] [--json] COMMAND\n"
-    "commands:\n"
-    "  status            state, rates, counters, budgets, spool, uplink, model\n"
-    "  stats             the counters\n"
-    "  select now        select the next frame, whatever the policy\n"
-    "  pause | resume    stop / restart selecting (frames are still scored)\n"
-    "  flush             upload what is pending now\n"
-    "  reload            reload the config file (as systemctl reload)\n"
-    "  profile build     write the frozen FL-MMD reference as a profile file\n"
-    "  retrain           retrain the detector now, without waiting for an idle window\n"
-    "  model list        the detector's versions, their AP@50 and state\n"
-    "  model rollback VERSION   make an earlier version active again\n"
-    "exit codes: 0 ok, 1 failed, 2 usage, 3 daemon unreachable, 4 not available\n";
-
-int Usage(const std::string& why) {
-  if (!why.empty()) std::fprintf(stderr, "framescopectl: %s\n", why.c_str());
-  std::fputs(kUsageText, stderr);
-  return kUsage;
-}
 
 // One request, one response line; at most 10 s.
 int Call(const std::string& path, const std::string& command, const Json& args,
@@ -87,29 +67,68 @@ int Call(const std::string& path, const std::string& command, const Json& args,
   return kOk;
 }
 
+// "12.3 MiB": a byte count for people.
+std::string Bytes(double bytes) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+  int u = 0;
+  while (bytes >= 1024 && u < 4) bytes /= 1024, ++u;
+  char b[32];
+  std::snprintf(b, sizeof b, u ? "%.1f %s" : "%.0f %s", bytes, units[u]);
+  return b;
+}
+
+// "35 s", "4 min", "2.5 h".
+std::string Age(double s) {
+  char b[32];
+  if (s < 120)
+    std::snprintf(b, sizeof b, "%.0f s", s);
+  else if (s < 7200)
+    std::snprintf(b, sizeof b, "%.0f min", s / 60);
+  else
+    std::snprintf(b, sizeof b, "%.1f h", s / 3600);
+  return b;
+}
+
 void PrintStatus(const Json& s) {
-  std::printf("framescoped (pid %lld), up %.0f s\n", s.value("pid", 0LL), s.value("uptime_s", 0.0));
+  std::printf("framescoped (pid %lld), up %s\n", s.value("pid", 0LL),
+              Age(s.value("uptime_s", 0.0)).c_str());
   std::printf("  %s\n", s.value("status", "").c_str());
   const Json& cam = s["camera"];
-  std::printf("camera:    %s, %.1f fps\n", cam.value("source", "").c_str(), cam.value("fps", 0.0));
+  const Json& counters = s["counters"];
+  // A file source that ended has no rate; "0.0 fps" would read as a stall.
+  const bool ended = counters.value("source_ended", false);
+  char rate[32];
+  std::snprintf(rate, sizeof rate, "%.1f fps", cam.value("fps", 0.0));
+  std::printf("camera:    %s, %s\n", cam.value("source", "").c_str(),
+              ended ? "ended (the source has no more frames)" : rate);
   const Json& sel = s["selection"];
   const Json& sp = s["spool"];
   const char* full = !sel.value("paused_spool_full", false) ? ""
                      : sp.value("disk_full", false)         ? ", PAUSED: disk full"
                                                             : ", PAUSED: spool full";
-  std::printf("selection: %s at rate %g, block %lld frames, %lld frames/h, %lld bytes/h%s%s\n",
+  // 0 means "no limit" for both budgets (framescope.toml(5)).
+  const long long frames_per_hour = sel.value("frames_per_hour", 0LL);
+  const long long bytes_per_hour = sel.value("uplink_bytes_per_hour", 0LL);
+  const std::string frames_budget =
+      frames_per_hour > 0 ? std::to_string(frames_per_hour) + " frames/h" : "no frame limit";
+  const std::string bytes_budget =
+      bytes_per_hour > 0 ? Bytes(static_cast<double>(bytes_per_hour)) + "/h" : "no byte limit";
+  std::printf("selection: %s at rate %g, block %lld frames, %s, %s%s%s\n",
               sel.value("policy", "").c_str(), sel.value("rate", 0.0),
-              sel.value("block_frames", 0LL), sel.value("frames_per_hour", 0LL),
-              sel.value("uplink_bytes_per_hour", 0LL),
+              sel.value("block_frames", 0LL), frames_budget.c_str(), bytes_budget.c_str(),
               sel.value("paused_by_operator", false) ? ", PAUSED by the operator" : "", full);
-  std::printf("spool:     %s, %.1f of %.1f MiB%s\n", sp.value("dir", "").c_str(),
-              sp.value("bytes", 0.0) / (1 << 20), sp.value("quota_bytes", 0.0) / (1 << 20),
+  std::printf("spool:     %s, %s of %s%s\n", sp.value("dir", "").c_str(),
+              Bytes(sp.value("bytes", 0.0)).c_str(), Bytes(sp.value("quota_bytes", 0.0)).c_str(),
               sp.value("reserve_bytes", 0LL) > 0 && !sp.value("reserve_held", true)
                   ? ", disk reserve not held"
                   : "");
   const Json& up = s["uplink"];
-  std::printf("uplink:    %s%s%s\n", up.value("state", "").c_str(),
-              up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str());
+  const long long pending = sp.value("frames_pending", 0LL);
+  std::string waiting = std::to_string(pending) + " frames pending";
+  if (pending > 0) waiting += ", the oldest " + Age(sp.value("oldest_pending_age_s", 0.0)) + " old";
+  std::printf("uplink:    %s%s%s; %s\n", up.value("state", "").c_str(),
+              up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str(),
+              waiting.c_str());
   const Json& m = s["model"];
   if (m.is_null()) {
     std::printf("model:     learning off\n");
@@ -145,56 +164,60 @@ void PrintModels(const Json& r) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string socket = "/run/framescope/control.sock";
+  std::string socket = "/run/framescope/control.sock", config_path, command;
   bool json = false;
-  std::vector<std::string> words;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--json") {
-      json = true;
-    } else if (a == "--socket" && i + 1 < argc) {
-      socket = argv[++i];
-    } else if (a == "--config" && i + 1 < argc) {
-      auto c = framescope::config::LoadFile(argv[++i]);
-      if (!c.ok()) return Usage(c.status().message());
-      socket = c->control.socket;
-    } else if (a == "--help" || a == "-h") {
-      std::fputs(kUsageText, stdout);
-      return kOk;
-    } else if (!a.empty() && a[0] == '-') {
-      return Usage("unknown option '" + a + "'");
-    } else {
-      words.push_back(a);
+  long long version = 0;
+  CLI::App app{
+      "framescopectl: operate a running framescoped over its control socket "
+      "(framescopectl(1)).\nExit codes: 0 ok, 1 failed, 2 usage, 3 daemon unreachable, "
+      "4 not available",
+      "framescopectl"};
+  // Options are taken before or after the command ("status --json").
+  app.fallthrough();
+  app.require_subcommand(1);
+  app.add_option("--socket", socket, "the daemon's control socket")->capture_default_str();
+  app.add_option("--config", config_path, "take the socket from this framescope.toml");
+  app.add_flag("--json", json, "print the daemon's answer as JSON");
+  auto command_is = [&command](const char* name) { return [&command, name] { command = name; }; };
+  app.add_subcommand("status", "state, rates, counters, budgets, spool, uplink, model")
+      ->callback(command_is("status"));
+  app.add_subcommand("stats", "the counters")->callback(command_is("stats"));
+  auto* select = app.add_subcommand("select", "select a frame now");
+  select->require_subcommand(1);
+  select->add_subcommand("now", "select the next frame, whatever the policy")
+      ->callback(command_is("select-now"));
+  app.add_subcommand("pause", "stop selecting (frames are still scored)")
+      ->callback(command_is("pause"));
+  app.add_subcommand("resume", "start selecting again")->callback(command_is("resume"));
+  app.add_subcommand("flush", "upload what is pending now")->callback(command_is("flush"));
+  app.add_subcommand("reload", "reload the config file (as systemctl reload)")
+      ->callback(command_is("reload"));
+  auto* profile = app.add_subcommand("profile", "FL-MMD profiles");
+  profile->require_subcommand(1);
+  profile->add_subcommand("build", "write the frozen FL-MMD reference as a profile file")
+      ->callback(command_is("profile-build"));
+  app.add_subcommand("retrain", "retrain the detector now, without waiting for an idle window")
+      ->callback(command_is("retrain"));
+  auto* model = app.add_subcommand("model", "the detector's versions");
+  model->require_subcommand(1);
+  model->add_subcommand("list", "the detector's versions, their AP@50 and state")
+      ->callback(command_is("model-list"));
+  auto* rollback = model->add_subcommand("rollback", "make an earlier version active again");
+  rollback->add_option("VERSION", version, "the version (framescopectl model list)")
+      ->required()
+      ->check(framescope::PositiveInteger());
+  rollback->callback(command_is("model-rollback"));
+  if (auto exit = framescope::ParseCommandLine(app, argc, argv, kUsage)) return *exit;
+  if (!config_path.empty()) {
+    auto c = framescope::config::LoadFile(config_path);
+    if (!c.ok()) {
+      std::fprintf(stderr, "framescopectl: %s\n", c.status().message().c_str());
+      return kUsage;
     }
+    socket = c->control.socket;
   }
-  if (words.empty()) return Usage("no command");
-  std::string command = words[0];
-  std::size_t expected = command == "select" || command == "profile" || command == "model" ? 2 : 1;
-  if (command == "model" && words.size() > 1 && words[1] == "rollback") expected = 3;
-  if (words.size() != expected) return Usage("wrong arguments for '" + command + "'");
   Json args = Json::object();
-  if (command == "select") {
-    if (words[1] != "now") return Usage("select takes 'now'");
-    command = "select-now";
-  } else if (command == "profile") {
-    if (words[1] != "build") return Usage("profile takes 'build'");
-    command = "profile-build";
-  } else if (command == "model") {
-    if (words[1] != "list" && words[1] != "rollback")
-      return Usage("model takes 'list' or 'rollback VERSION'");
-    if (words[1] == "rollback") {
-      char* end = nullptr;
-      const long long v = std::strtoll(words[2].c_str(), &end, 10);
-      if (words[2].empty() || *end != '\0' || v <= 0)
-        return Usage("model rollback VERSION: '" + words[2] + "' is not a version number");
-      args["version"] = v;
-    }
-    command = "model-" + words[1];
-  } else if (command != "status" && command != "stats" && command != "pause" &&
-             command != "resume" && command != "flush" && command != "reload" &&
-             command != "retrain") {
-    return Usage("unknown command '" + command + "'");
-  }
+  if (command == "model-rollback") args["version"] = version;
   std::string line;
   if (int rc = Call(socket, command, args, line); rc != kOk) return rc;
   auto r = framescope::ipc::ParseControlResponse(line);
@@ -214,6 +237,21 @@ int main(int argc, char** argv) {
       std::printf("%s %s\n", k.c_str(), v.dump().c_str());
   } else if (command == "model-list") {
     PrintModels(*r);
+  } else if (command == "select-now") {
+    std::printf("the next scored frame will be selected (%lld selected so far)\n",
+                r->value("selected_so_far", 0LL));
+  } else if (command == "pause" || command == "resume") {
+    std::printf("selection %s\n", r->value("paused", false)
+                                      ? "paused (frames are still scored; resume to select)"
+                                      : "resumed");
+  } else if (command == "flush") {
+    std::printf("uploading now: %lld frames pending\n", r->value("pending", 0LL));
+  } else if (command == "reload") {
+    std::printf("%s\n", r->value("outcome", "").c_str());
+  } else if (command == "retrain") {
+    const Json& v = (*r)["active_version"];
+    std::printf("retrain requested; the learner is %s (active model %s)\n",
+                r->value("state", "").c_str(), v.is_null() ? "none" : ("v" + v.dump()).c_str());
   } else {
     for (const auto& [k, v] : r->items()) std::printf("%s: %s\n", k.c_str(), v.dump().c_str());
   }

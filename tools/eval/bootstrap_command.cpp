@@ -20,6 +20,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -27,6 +28,7 @@
 
 #include "commands.h"
 #include "footage.h"
+#include "framescope/base/command_line.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
 #include "framescope/hal/source.h"
@@ -41,20 +43,9 @@
 namespace framescope::tools {
 namespace {
 
-constexpr const char* kUsage =
-    "bootstrap: usage: bootstrap --video PATH|--images DIR --out DIR [--every N] "
-    "[--max-frames N] [--steps N] [--validation-share S] [--trainer PATH] [--config FILE] "
-    "[--models-dir DIR]";
-
 int Fail(const Status& s) {
   std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
   return s.code() == Code::kInvalidArgument ? 2 : 1;
-}
-
-bool PositiveInt(const std::string& s, long long& out) {
-  char* end = nullptr;
-  out = std::strtoll(s.c_str(), &end, 10);
-  return !s.empty() && *end == '\0' && out > 0;
 }
 
 // framescope-train installed next to this binary (or in the build tree's tools/train).
@@ -82,48 +73,15 @@ int RunTrainer(const std::vector<std::string>& argv) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
-}  // namespace
-
-int BootstrapCommand(int argc, char** argv) {
+struct BootstrapArgs {
   std::string video, images, out, config_path, models_dir, trainer = DefaultTrainer();
   long long every = 1, max_frames = 400, steps = 300;
   double validation_share = 0.2;
-  for (int i = 0; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (i + 1 >= argc) return Fail(InvalidArgument("bootstrap: " + flag + " needs a value"));
-    const std::string v = argv[++i];
-    if (flag == "--video") {
-      video = v;
-    } else if (flag == "--images") {
-      images = v;
-    } else if (flag == "--out") {
-      out = v;
-    } else if (flag == "--config") {
-      config_path = v;
-    } else if (flag == "--models-dir") {
-      models_dir = v;
-    } else if (flag == "--trainer") {
-      trainer = v;
-    } else if (flag == "--every" || flag == "--max-frames" || flag == "--steps") {
-      long long n = 0;
-      if (!PositiveInt(v, n))
-        return Fail(
-            InvalidArgument("bootstrap: " + flag + " = " + v + ": must be an integer >= 1"));
-      (flag == "--every" ? every : flag == "--steps" ? steps : max_frames) = n;
-    } else if (flag == "--validation-share") {
-      char* end = nullptr;
-      validation_share = std::strtod(v.c_str(), &end);
-      if (v.empty() || *end != '\0' || !(validation_share > 0 && validation_share < 1))
-        return Fail(
-            InvalidArgument("bootstrap: --validation-share = " + v + ": must be in (0, 1)"));
-    } else {
-      return Fail(InvalidArgument("bootstrap: unknown flag '" + flag + "'\n" + kUsage));
-    }
-  }
-  if (video.empty() == images.empty() || out.empty())
-    return Fail(InvalidArgument(std::string("bootstrap: give --out and exactly one of --video or "
-                                            "--images\n") +
-                                kUsage));
+};
+
+int Bootstrap(BootstrapArgs& a) {
+  auto& [video, images, out, config_path, models_dir, trainer, every, max_frames, steps,
+         validation_share] = a;
   auto footage = OpenFootage(video, images, config_path, models_dir);
   if (!footage.ok()) return Fail(footage.status());
   const config::Config& cfg = footage->config;
@@ -240,6 +198,40 @@ int BootstrapCommand(int argc, char** argv) {
   std::printf("\nuse it: [learning] head = \"%s\"\n",
               std::filesystem::absolute(out).string().c_str());
   return 0;
+}
+
+}  // namespace
+
+void AddBootstrapCommand(CLI::App& app, CommandRun& run) {
+  auto a = std::make_shared<BootstrapArgs>();
+  auto* cmd = app.add_subcommand(
+      "bootstrap",
+      "the first on-vehicle head, for learning.head: every N-th frame labelled by the oracle's "
+      "detector in-process, trained with framescope-train, validated on an evenly spaced "
+      "share; MODEL/head.json, MODEL/bootstrap.json, the frames and manifest in MODEL/data/");
+  auto* video = cmd->add_option("--video", a->video, "the footage, a video file");
+  cmd->add_option("--images", a->images, "the footage, a directory of images")->excludes(video);
+  cmd->add_option("--out", a->out, "the model directory to write")->required();
+  cmd->add_option("--every", a->every, "label every N-th frame")
+      ->check(framescope::PositiveInteger())
+      ->capture_default_str();
+  cmd->add_option("--max-frames", a->max_frames, "frames labelled, at most")
+      ->check(framescope::PositiveInteger())
+      ->capture_default_str();
+  cmd->add_option("--steps", a->steps, "framescope-train --steps")
+      ->check(framescope::PositiveInteger())
+      ->capture_default_str();
+  cmd->add_option("--validation-share", a->validation_share, "share held out for validation")
+      ->check(CLI::Range(1e-9, 1 - 1e-9))
+      ->capture_default_str();
+  cmd->add_option("--trainer", a->trainer, "the trainer to run")->capture_default_str();
+  cmd->add_option("--config", a->config_path, "a framescope.toml (default: built-in defaults)");
+  cmd->add_option("--models-dir", a->models_dir, "where relative model paths are found");
+  cmd->callback([a, &run] {
+    if (a->video.empty() == a->images.empty())
+      throw CLI::ValidationError("bootstrap", "give exactly one of --video PATH or --images DIR");
+    run = [a] { return Bootstrap(*a); };
+  });
 }
 
 }  // namespace framescope::tools

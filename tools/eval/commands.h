@@ -1,18 +1,26 @@
+// framescope-eval's commands. Each Add*Command registers its subcommand and
+// its options on `app` (base/command_line.h); when the command line names
+// it, `run` is set to the command, which returns the process exit code.
 #pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
 
 namespace framescope::tools {
 
-// framescope-eval score ...; returns the process exit code.
-int ScoreCommand(int argc, char** argv);
+using CommandRun = std::function<int()>;
+
+// framescope-eval score ...
+void AddScoreCommand(CLI::App& app, CommandRun& run);
 // framescope-eval profile build ...
-int ProfileCommand(int argc, char** argv);
+void AddProfileCommand(CLI::App& app, CommandRun& run);
 // framescope-eval bootstrap ...
-int BootstrapCommand(int argc, char** argv);
+void AddBootstrapCommand(CLI::App& app, CommandRun& run);
 // framescope-eval run --scenario FILE --out DIR ...
-int RunCommand(int argc, char** argv);
+void AddRunCommand(CLI::App& app, CommandRun& run);
 // framescope-eval merge --out DIR RUN_DIR...
-int MergeCommand(int argc, char** argv);
+void AddMergeCommand(CLI::App& app, CommandRun& run);
 // framescope-eval report DIR
-int ReportCommand(int argc, char** argv);
+void AddReportCommand(CLI::App& app, CommandRun& run);
 
 }  // namespace framescope::tools

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 
 #include "commands.h"
 #include "evaluation_files.h"
@@ -21,27 +22,16 @@ int Fail(const Status& s) {
   return s.code() == Code::kInvalidArgument ? 2 : 1;
 }
 
-}  // namespace
-
-int MergeCommand(int argc, char** argv) {
+struct MergeArgs {
   std::string out;
   std::vector<std::string> runs;
-  bool report = true;
-  for (int i = 0; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) {
-      out = argv[++i];
-    } else if (a == "--no-report") {
-      report = false;
-    } else if (a.rfind("--", 0) == 0) {
-      return Fail(InvalidArgument("merge: unknown flag '" + a +
-                                  "'\nmerge: usage: merge --out DIR [--no-report] RUN_DIR..."));
-    } else {
-      runs.push_back(a);
-    }
-  }
-  if (out.empty() || runs.empty())
-    return Fail(InvalidArgument("merge: usage: merge --out DIR [--no-report] RUN_DIR..."));
+  bool no_report = false;
+};
+
+int Merge(MergeArgs& a) {
+  const std::string& out = a.out;
+  const std::vector<std::string>& runs = a.runs;
+  const bool report = !a.no_report;
   std::error_code ec;
   std::filesystem::create_directories(out + "/arms", ec);
   if (ec) return Fail(IoError("cannot create '" + out + "/arms': " + ec.message()));
@@ -107,12 +97,30 @@ int MergeCommand(int argc, char** argv) {
   return 0;
 }
 
-int ReportCommand(int argc, char** argv) {
-  if (argc != 1 || std::string(argv[0]).rfind("--", 0) == 0)
-    return Fail(InvalidArgument("report: usage: report DIR (a run's or a merge's output)"));
-  if (Status s = WriteReport(argv[0]); !s.ok()) return Fail(s);
-  std::printf("report: %s/report.md\n", argv[0]);
-  return 0;
+}  // namespace
+
+void AddMergeCommand(CLI::App& app, CommandRun& run) {
+  auto a = std::make_shared<MergeArgs>();
+  auto* cmd = app.add_subcommand(
+      "merge", "joins runs of one scenario (say, one --only arm each) into DIR and reports");
+  cmd->add_option("--out", a->out, "the merged run's directory")->required();
+  cmd->add_flag("--no-report", a->no_report, "merge the results only");
+  cmd->add_option("RUN_DIR", a->runs, "the runs to join")->required();
+  cmd->callback([a, &run] { run = [a] { return Merge(*a); }; });
+}
+
+void AddReportCommand(CLI::App& app, CommandRun& run) {
+  auto dir = std::make_shared<std::string>();
+  auto* cmd =
+      app.add_subcommand("report", "writes DIR/report.md and DIR/plots/ again from DIR's results");
+  cmd->add_option("DIR", *dir, "a run's or a merge's output")->required();
+  cmd->callback([dir, &run] {
+    run = [dir] {
+      if (Status s = WriteReport(*dir); !s.ok()) return Fail(s);
+      std::printf("report: %s/report.md\n", dir->c_str());
+      return 0;
+    };
+  });
 }
 
 }  // namespace framescope::tools

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -44,29 +45,12 @@ Status WriteCsv(const std::string& path, const std::vector<std::vector<float>>& 
   return Status::Ok();
 }
 
-}  // namespace
-
-int ProfileCommand(int argc, char** argv) {
-  if (argc < 1 || std::string(argv[0]) != "build")
-    return Fail(
-        InvalidArgument("profile: usage: profile build --video PATH|--images DIR --out PROFILE "
-                        "[--config FILE] [--models-dir DIR]"));
+struct ProfileArgs {
   std::string video, images, out, config_path, models_dir;
-  for (int i = 1; i < argc; ++i) {
-    std::string flag = argv[i];
-    std::string* target = flag == "--video"        ? &video
-                          : flag == "--images"     ? &images
-                          : flag == "--out"        ? &out
-                          : flag == "--config"     ? &config_path
-                          : flag == "--models-dir" ? &models_dir
-                                                   : nullptr;
-    if (!target) return Fail(InvalidArgument("profile build: unknown flag '" + flag + "'"));
-    if (i + 1 >= argc) return Fail(InvalidArgument("profile build: " + flag + " needs a value"));
-    *target = argv[++i];
-  }
-  if (video.empty() == images.empty() || out.empty())
-    return Fail(InvalidArgument(
-        "profile build: give --out and exactly one of --video PATH or --images DIR"));
+};
+
+int BuildProfile(ProfileArgs& a) {
+  auto& [video, images, out, config_path, models_dir] = a;
   auto footage = OpenFootage(video, images, config_path, models_dir);
   if (!footage.ok()) return Fail(footage.status());
   const config::Config& cfg = footage->config;
@@ -114,6 +98,30 @@ int ProfileCommand(int argc, char** argv) {
                sample.size(), seen, backbone->dim(),
                degenerate ? ", degenerate frames skipped" : "");
   return 0;
+}
+
+}  // namespace
+
+void AddProfileCommand(CLI::App& app, CommandRun& run) {
+  auto a = std::make_shared<ProfileArgs>();
+  auto* profile = app.add_subcommand("profile", "FL-MMD profiles");
+  profile->require_subcommand(1);
+  auto* cmd = profile->add_subcommand(
+      "build",
+      "a FL-MMD reference from target-domain footage: a uniform sample of "
+      "valuation.mmd.reservoir unit backbone features, as a feature CSV for "
+      "valuation.mmd.profile or --reference");
+  auto* video = cmd->add_option("--video", a->video, "the footage, a video file");
+  cmd->add_option("--images", a->images, "the footage, a directory of images")->excludes(video);
+  cmd->add_option("--out", a->out, "the profile CSV to write")->required();
+  cmd->add_option("--config", a->config_path, "a framescope.toml (default: built-in defaults)");
+  cmd->add_option("--models-dir", a->models_dir, "where relative model paths are found");
+  cmd->callback([a, &run] {
+    if (a->video.empty() == a->images.empty())
+      throw CLI::ValidationError("profile build",
+                                 "give exactly one of --video PATH or --images DIR");
+    run = [a] { return BuildProfile(*a); };
+  });
 }
 
 }  // namespace framescope::tools

@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -31,10 +32,6 @@
 
 namespace framescope::tools {
 namespace {
-
-constexpr const char* kUsage =
-    "run: usage: run --scenario FILE --out DIR [--cache DIR] [--only METHOD:RATE:SEED]... "
-    "[--jobs N] [--models-dir DIR] [--no-report]";
 
 int Fail(const Status& s) {
   std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
@@ -85,42 +82,16 @@ Result<ArmSpec> ParseOnly(const std::string& text, const scenario::Scenario& sc)
   return arm;
 }
 
-}  // namespace
-
-int RunCommand(int argc, char** argv) {
+struct RunArgs {
   std::string scenario_path, out, cache, models_dir;
   std::vector<std::string> only;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  bool report = true;
-  for (int i = 0; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--no-report") {
-      report = false;
-      continue;
-    }
-    if (i + 1 >= argc) return Fail(InvalidArgument("run: " + flag + " needs a value"));
-    const std::string v = argv[++i];
-    if (flag == "--scenario") {
-      scenario_path = v;
-    } else if (flag == "--out") {
-      out = v;
-    } else if (flag == "--cache") {
-      cache = v;
-    } else if (flag == "--models-dir") {
-      models_dir = v;
-    } else if (flag == "--only") {
-      only.push_back(v);
-    } else if (flag == "--jobs") {
-      char* end = nullptr;
-      jobs = static_cast<int>(std::strtol(v.c_str(), &end, 10));
-      if (v.empty() || *end != '\0' || jobs < 1 || jobs > 256)
-        return Fail(InvalidArgument("run: --jobs = " + v + ": must be 1..256"));
-    } else {
-      return Fail(InvalidArgument("run: unknown flag '" + flag + "'\n" + kUsage));
-    }
-  }
-  if (scenario_path.empty() || out.empty())
-    return Fail(InvalidArgument(std::string("run: --scenario and --out are required\n") + kUsage));
+  bool no_report = false;
+};
+
+int Run(RunArgs& args) {
+  auto& [scenario_path, out, cache, models_dir, only, jobs, no_report] = args;
+  const bool report = !no_report;
   auto sc = scenario::LoadScenario(scenario_path);
   if (!sc.ok()) return Fail(sc.status());
   std::vector<ArmSpec> arms;
@@ -241,6 +212,26 @@ int RunCommand(int argc, char** argv) {
   if (Status s = WriteReport(out); !s.ok()) return Fail(s);
   std::printf("run: report in %s/report.md\n", out.c_str());
   return 0;
+}
+
+}  // namespace
+
+void AddRunCommand(CLI::App& app, CommandRun& run) {
+  auto a = std::make_shared<RunArgs>();
+  auto* cmd = app.add_subcommand(
+      "run",
+      "an evaluation scenario (docs/evaluation.md): every method, rate and seed it names, "
+      "through the daemon's valuation, selection, replay, trainer and validation; "
+      "DIR/results.csv, DIR/report.md, DIR/plots/*.png");
+  cmd->add_option("--scenario", a->scenario_path, "the scenario file")->required();
+  cmd->add_option("--out", a->out, "the run's directory")->required();
+  cmd->add_option("--cache", a->cache,
+                  "frames, features and oracle labels, kept between runs (default: DIR/cache)");
+  cmd->add_option("--only", a->only, "run only this arm, METHOD:RATE:SEED (repeatable)");
+  cmd->add_option("--jobs", a->jobs, "arms at once (default: the CPUs)")->check(CLI::Range(1, 256));
+  cmd->add_option("--models-dir", a->models_dir, "where relative model paths are found");
+  cmd->add_flag("--no-report", a->no_report, "write results.csv only");
+  cmd->callback([a, &run] { run = [a] { return Run(*a); }; });
 }
 
 }  // namespace framescope::tools

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <deque>
+#include <memory>
 #include <optional>
 #include <string>
 
@@ -30,35 +31,6 @@ struct ScoreArgs {
 int Fail(const Status& s) {
   std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
   return 1;
-}
-
-Result<ScoreArgs> Parse(int argc, char** argv) {
-  ScoreArgs a;
-  for (int i = 0; i < argc; ++i) {
-    std::string flag = argv[i];
-    std::string* target = nullptr;
-    if (flag == "--features")
-      target = &a.features;
-    else if (flag == "--video")
-      target = &a.video;
-    else if (flag == "--reference")
-      target = &a.reference;
-    else if (flag == "--config")
-      target = &a.config;
-    else if (flag == "--models-dir")
-      target = &a.models_dir;
-    else
-      return InvalidArgument("score: unknown flag '" + flag + "' (see framescope-eval --help)");
-    if (i + 1 >= argc) return InvalidArgument("score: " + flag + " needs a value");
-    *target = argv[++i];
-  }
-  if (a.features.empty() == a.video.empty())
-    return InvalidArgument("score: give exactly one of --features FILE or --video PATH");
-  if (a.models_dir.empty()) {
-    const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
-    a.models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
-  }
-  return a;
 }
 
 // Rows wait here, in frame order, until the selector has decided them.
@@ -227,16 +199,40 @@ int ScoreVideo(const ScoreArgs& args, config::Config cfg) {
 
 }  // namespace
 
-int ScoreCommand(int argc, char** argv) {
-  auto args = Parse(argc, argv);
-  if (!args.ok()) return Fail(args.status());
-  config::Config cfg;
-  if (!args->config.empty()) {
-    auto loaded = config::LoadFile(args->config);
-    if (!loaded.ok()) return Fail(loaded.status());
-    cfg = *loaded;
-  }
-  return args->video.empty() ? ScoreFeatures(*args, cfg) : ScoreVideo(*args, cfg);
+void AddScoreCommand(CLI::App& app, CommandRun& run) {
+  auto a = std::make_shared<ScoreArgs>();
+  auto* cmd = app.add_subcommand(
+      "score", "prints one CSV line per frame: seq,tntk,dynamics,w_s,mmd,value,final_at,selected");
+  auto* features = cmd->add_option("--features", a->features,
+                                   "one feature vector per line (comma-separated floats, frame "
+                                   "order)");
+  auto* video = cmd->add_option("--video", a->video,
+                                "runs the configured backbone on every frame of a video");
+  features->excludes(video);
+  cmd->add_option("--reference", a->reference,
+                  "FL-MMD reference features (default: valuation.mmd.profile, else the first "
+                  "valuation.mmd.reservoir frames)");
+  cmd->add_option("--config", a->config, "a framescope.toml (default: built-in defaults)");
+  cmd->add_option("--models-dir", a->models_dir,
+                  "where relative model paths are found (default: $FRAMESCOPE_MODELS_DIR, else "
+                  "the installed models)");
+  cmd->callback([a, &run] {
+    if (a->features.empty() == a->video.empty())
+      throw CLI::ValidationError("score", "give exactly one of --features FILE or --video PATH");
+    run = [a] {
+      if (a->models_dir.empty()) {
+        const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
+        a->models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
+      }
+      config::Config cfg;
+      if (!a->config.empty()) {
+        auto loaded = config::LoadFile(a->config);
+        if (!loaded.ok()) return Fail(loaded.status());
+        cfg = *loaded;
+      }
+      return a->video.empty() ? ScoreFeatures(*a, cfg) : ScoreVideo(*a, cfg);
+    };
+  });
 }
 
 }  // namespace framescope::tools

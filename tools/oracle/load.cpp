@@ -19,6 +19,7 @@
 #include <thread>
 #include <vector>
 
+#include "framescope/base/command_line.h"
 #include "framescope/oracle/client.h"
 
 namespace {
@@ -44,35 +45,26 @@ int main(int argc, char** argv) {
   std::string token_file, video = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
   long batch = 1, connections = 2, requests = 50;
   double seconds = 60;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    if (i + 1 >= argc) return Fail("unknown or incomplete argument '" + a + "'");
-    const char* v = argv[++i];
-    if (a == "--url")
-      c.url = v;
-    else if (a == "--ca-file")
-      c.ca_file = v;
-    else if (a == "--token-file")
-      token_file = v;
-    else if (a == "--model")
-      c.model = v;
-    else if (a == "--video")
-      video = v;
-    else if (a == "--batch")
-      batch = std::strtol(v, nullptr, 10);
-    else if (a == "--connections")
-      connections = std::strtol(v, nullptr, 10);
-    else if (a == "--requests")
-      requests = std::strtol(v, nullptr, 10);
-    else if (a == "--seconds")
-      seconds = std::strtod(v, nullptr);
-    else
-      return Fail("unknown argument '" + a + "'");
-  }
-  if (c.url.empty()) return Fail("--url is required");
-  if (batch < 1 || batch > 1024 || connections < 1 || connections > 256 || requests < 1 ||
-      seconds <= 0)
-    return Fail("--batch, --connections, --requests and --seconds must be positive (and bounded)");
+  CLI::App app{"framescope-oracle-load: a bounded load generator for an OIP oracle over HTTPS",
+               "framescope-oracle-load"};
+  app.add_option("--url", c.url, "the oracle, https://HOST:PORT")->required();
+  app.add_option("--ca-file", c.ca_file, "CA that signed the oracle's certificate");
+  app.add_option("--token-file", token_file, "the bearer token");
+  app.add_option("--model", c.model, "the model name")->capture_default_str();
+  app.add_option("--video", video, "footage the batches are cut from")->capture_default_str();
+  app.add_option("--batch", batch, "frames per request")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  app.add_option("--connections", connections, "connections posting at once")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--requests", requests, "requests in all, at most")
+      ->check(CLI::Range(1L, 100000000L))
+      ->capture_default_str();
+  app.add_option("--seconds", seconds, "time limit")
+      ->check(CLI::Range(1e-3, 86400.0))
+      ->capture_default_str();
+  if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
   auto token = framescope::oracle::LoadToken(token_file);
   if (!token.ok()) return Fail(token.status().message());
   c.token = *token;

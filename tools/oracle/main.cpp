@@ -9,29 +9,11 @@
 #include <string>
 #include <thread>
 
+#include "framescope/base/command_line.h"
 #include "framescope/oracle/client.h"
 #include "framescope/oracle/server.h"
 
 namespace {
-
-constexpr const char* kUsage =
-    "usage: framescope-oracle --cert FILE --key FILE [options]\n"
-    "  --listen HOST:PORT     address to serve on (default 127.0.0.1:8443; port 0: any free port)\n"
-    "  --port-file FILE       write the port actually bound to FILE (for scripts and tests)\n"
-    "  --cert FILE --key FILE server certificate chain and private key (PEM)\n"
-    "  --client-ca FILE       require client certificates signed by this CA (mTLS)\n"
-    "  --token-file FILE      bearer token clients must send (default: the systemd credential\n"
-    "                         oracle-token); --no-token serves without one (lab use)\n"
-    "  --model FILE           centernet.onnx (default: MODELS_DIR/centernet.onnx)\n"
-    "  --models-dir DIR       default $FRAMESCOPE_MODELS_DIR or the installed models\n"
-    "  --model-name NAME      name in /v2/models/NAME (default framescope-oracle)\n"
-    "  --score-threshold X    lowest detection score returned (default 0.3)\n"
-    "  --workers N            inference threads, one detector each (default 2)\n"
-    "  --queue N              requests that may wait for a worker before 503 (default 8)\n"
-    "  --threads N            HTTP connection threads (default 32)\n"
-    "  --max-batch N          images per request before 413 (default 64)\n"
-    "  --max-body-bytes N     request body limit before 413 (default 67108864)\n"
-    "  --retry-after S        Retry-After of a 503 (default 1)\n";
 
 void LogLine(int priority, std::string_view line) {
   std::string s = "<" + std::to_string(priority) + ">framescope-oracle: ";
@@ -54,78 +36,47 @@ int main(int argc, char** argv) {
   framescope::oracle::ServerOptions o;
   std::string listen = "127.0.0.1:8443", token_file, port_file, models_dir, model;
   bool no_token = false;
-  for (int i = 1; i < argc; ++i) {
-    std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) {
-        std::fprintf(stderr, "framescope-oracle: %s needs a value\n%s", a.c_str(), kUsage);
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    auto number = [&](long long lo, long long hi) {
-      const char* v = value();
-      long long n = 0;
-      if (!ParseInt(v, lo, hi, n)) {
-        std::fprintf(stderr, "framescope-oracle: %s %s: must be an integer in [%lld, %lld]\n",
-                     a.c_str(), v, lo, hi);
-        std::exit(2);
-      }
-      return n;
-    };
-    if (a == "--listen")
-      listen = value();
-    else if (a == "--port-file")
-      port_file = value();
-    else if (a == "--cert")
-      o.cert_file = value();
-    else if (a == "--key")
-      o.key_file = value();
-    else if (a == "--client-ca")
-      o.client_ca_file = value();
-    else if (a == "--token-file")
-      token_file = value();
-    else if (a == "--no-token")
-      no_token = true;
-    else if (a == "--model")
-      model = value();
-    else if (a == "--models-dir")
-      models_dir = value();
-    else if (a == "--model-name")
-      o.model_name = value();
-    else if (a == "--score-threshold") {
-      const char* v = value();
-      char* end = nullptr;
-      double t = std::strtod(v, &end);
-      if (!end || *end || !(t >= 0 && t <= 1)) {
-        std::fprintf(stderr, "framescope-oracle: --score-threshold %s: must be in [0, 1]\n", v);
-        return 2;
-      }
-      o.detector.score_threshold = static_cast<float>(t);
-    } else if (a == "--workers")
-      o.workers = static_cast<int>(number(1, 64));
-    else if (a == "--queue")
-      o.queue_depth = static_cast<std::size_t>(number(1, 4096));
-    else if (a == "--threads")
-      o.connection_threads = static_cast<int>(number(1, 256));
-    else if (a == "--max-batch")
-      o.limits.max_images = static_cast<std::size_t>(number(1, 4096));
-    else if (a == "--max-body-bytes")
-      o.max_body_bytes = static_cast<std::size_t>(number(1024, 1LL << 32));
-    else if (a == "--retry-after")
-      o.retry_after_s = static_cast<int>(number(1, 3600));
-    else if (a == "--help" || a == "-h") {
-      std::fputs(kUsage, stdout);
-      return 0;
-    } else {
-      std::fprintf(stderr, "framescope-oracle: unknown argument '%s'\n%s", a.c_str(), kUsage);
-      return 2;
-    }
-  }
-  if (o.cert_file.empty() || o.key_file.empty()) {
-    std::fprintf(stderr, "framescope-oracle: --cert and --key are required\n%s", kUsage);
-    return 2;
-  }
+  CLI::App app{
+      "framescope-oracle: the reference labelling oracle, Open Inference Protocol over "
+      "HTTPS with the CenterNet detector (docs/oracle-protocol.md)",
+      "framescope-oracle"};
+  app.add_option("--listen", listen, "HOST:PORT to serve on (port 0: any free port)")
+      ->capture_default_str();
+  app.add_option("--port-file", port_file,
+                 "write the port actually bound to FILE (for scripts and tests)");
+  app.add_option("--cert", o.cert_file, "server certificate chain (PEM)")->required();
+  app.add_option("--key", o.key_file, "server private key (PEM)")->required();
+  app.add_option("--client-ca", o.client_ca_file,
+                 "require client certificates signed by this CA (mTLS)");
+  app.add_option("--token-file", token_file,
+                 "bearer token clients must send (default: the systemd credential oracle-token)");
+  app.add_flag("--no-token", no_token, "serve without a token (lab use)");
+  app.add_option("--model", model, "centernet.onnx (default: MODELS_DIR/centernet.onnx)");
+  app.add_option("--models-dir", models_dir,
+                 "default $FRAMESCOPE_MODELS_DIR or the installed models");
+  app.add_option("--model-name", o.model_name, "name in /v2/models/NAME")->capture_default_str();
+  app.add_option("--score-threshold", o.detector.score_threshold, "lowest detection score returned")
+      ->check(CLI::Range(0.0f, 1.0f))
+      ->capture_default_str();
+  app.add_option("--workers", o.workers, "inference threads, one detector each")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--queue", o.queue_depth, "requests that may wait for a worker before 503")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{4096}))
+      ->capture_default_str();
+  app.add_option("--threads", o.connection_threads, "HTTP connection threads")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_option("--max-batch", o.limits.max_images, "images per request before 413")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{4096}))
+      ->capture_default_str();
+  app.add_option("--max-body-bytes", o.max_body_bytes, "request body limit before 413")
+      ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 32))
+      ->capture_default_str();
+  app.add_option("--retry-after", o.retry_after_s, "Retry-After of a 503, in seconds")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
+  if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
   const auto colon = listen.rfind(':');
   long long port = 0;
   if (colon == std::string::npos || !ParseInt(listen.c_str() + colon + 1, 0, 65535, port)) {

@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "framescope/base/command_line.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/learning/head.h"
@@ -41,25 +42,6 @@ constexpr int kNoInput = 66;     // EX_NOINPUT: an image cannot be read
 constexpr int kCantCreate = 73;  // EX_CANTCREAT: the output directory
 constexpr int kStopped = 75;     // EX_TEMPFAIL: stopped on request; run again to resume
 
-void Usage(std::FILE* to) {
-  std::fputs(
-      "usage: framescope-train --manifest FILE --out DIR [--model DIR] [--init DIR]\n"
-      "                        [--steps N] [--batch N] [--learning-rate X] [--seed N]\n"
-      "                        [--negative-cells N] [--checkpoint-every N] [--models-dir DIR] "
-      "[--classes 0,2]\n"
-      "                        [--backbone FILE] [--input WxH] [--output LAYER]\n"
-      "\n"
-      "Trains the detection head on the manifest's \"train\" lines (JSON lines,\n"
-      "docs/learning.md), warm-started from DIR/head.json of --model, else from\n"
-      "--init's (a pretrained head, e.g. centernet-head in the models directory, its\n"
-      "--classes taken), else a fresh head for --classes on --backbone at --input;\n"
-      "writes --out/head.json.\n"
-      "Checkpoints to --out/checkpoint.json; SIGTERM stops after the current step\n"
-      "(exit 75) and the same command resumes. Exit codes: 0 done, 64 usage,\n"
-      "65 bad manifest or model, 66 unreadable image, 73 output, 75 stopped, 1 other.\n",
-      to);
-}
-
 struct Args {
   std::string manifest, out, model, init, models_dir;
   int steps = 100, batch = 16, checkpoint_every = 10, negative_cells = 512;
@@ -70,83 +52,66 @@ struct Args {
   int input_width = 384, input_height = 288;
 };
 
-bool ParseInt(const char* s, long lo, long hi, long& out) {
-  char* end = nullptr;
-  errno = 0;
-  out = std::strtol(s, &end, 10);
-  return errno == 0 && end != s && *end == '\0' && out >= lo && out <= hi;
-}
-
-// Returns a usage error message, or "" when the arguments are good.
-std::string Parse(int argc, char** argv, Args& a) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    if (flag == "--help" || flag == "-h") return "help";
-    if (i + 1 >= argc) return flag + " needs a value";
-    const char* v = argv[++i];
-    long n = 0;
-    if (flag == "--manifest") {
-      a.manifest = v;
-    } else if (flag == "--out") {
-      a.out = v;
-    } else if (flag == "--model") {
-      a.model = v;
-    } else if (flag == "--init") {
-      a.init = v;
-    } else if (flag == "--models-dir") {
-      a.models_dir = v;
-    } else if (flag == "--steps") {
-      if (!ParseInt(v, 1, 1000000, n))
-        return "--steps = " + std::string(v) + ": must be 1..1000000";
-      a.steps = static_cast<int>(n);
-    } else if (flag == "--batch") {
-      if (!ParseInt(v, 1, 4096, n)) return "--batch = " + std::string(v) + ": must be 1..4096";
-      a.batch = static_cast<int>(n);
-    } else if (flag == "--negative-cells") {
-      if (!ParseInt(v, 0, 1000000, n))
-        return "--negative-cells = " + std::string(v) + ": must be 0..1000000";
-      a.negative_cells = static_cast<int>(n);
-    } else if (flag == "--checkpoint-every") {
-      if (!ParseInt(v, 1, 1000000, n))
-        return "--checkpoint-every = " + std::string(v) + ": must be >= 1";
-      a.checkpoint_every = static_cast<int>(n);
-    } else if (flag == "--seed") {
-      if (!ParseInt(v, 0, 0x7fffffffL, n))
-        return "--seed = " + std::string(v) + ": must be a non-negative integer";
-      a.seed = static_cast<std::uint64_t>(n);
-    } else if (flag == "--learning-rate") {
-      char* end = nullptr;
-      a.learning_rate = std::strtof(v, &end);
-      if (end == v || *end || !(a.learning_rate > 0) || a.learning_rate > 1)
-        return "--learning-rate = " + std::string(v) + ": must be in (0, 1]";
-    } else if (flag == "--classes") {
-      a.classes.clear();
-      std::string s = v;
-      for (std::size_t p = 0; p <= s.size();) {
-        const std::size_t q = std::min(s.find(',', p), s.size());
-        if (!ParseInt(s.substr(p, q - p).c_str(), 0, 1000, n))
-          return "--classes = " + s + ": must be comma-separated class ids";
-        a.classes.push_back(static_cast<int>(n));
-        p = q + 1;
-      }
-    } else if (flag == "--backbone") {
-      a.backbone = v;
-    } else if (flag == "--output") {
-      a.output = v;
-    } else if (flag == "--input") {
-      int w = 0, h = 0;
-      char tail = 0;
-      if (std::sscanf(v, "%dx%d%c", &w, &h, &tail) != 2 || w < 32 || h < 32 || w % 32 || h % 32)
-        return "--input = " + std::string(v) + ": must be WxH, multiples of 32";
-      a.input_width = w;
-      a.input_height = h;
-    } else {
-      return "unknown flag " + flag;
-    }
-  }
-  if (a.manifest.empty()) return "--manifest is required";
-  if (a.out.empty()) return "--out is required";
-  return "";
+// The command line (docs/learning.md, "The trainer's contract"); usage
+// errors exit kUsage, as the contract says.
+std::optional<int> Parse(int argc, char** argv, Args& a) {
+  CLI::App app{
+      "framescope-train: trains the detection head on the manifest's \"train\" lines (JSON "
+      "lines, docs/learning.md), warm-started from DIR/head.json of --model, else from --init's "
+      "(a pretrained head, e.g. centernet-head in the models directory, its --classes taken), "
+      "else a fresh head for --classes on --backbone at --input; writes --out/head.json.\n"
+      "Checkpoints to --out/checkpoint.json; SIGTERM stops after the current step (exit 75) "
+      "and the same command resumes. Exit codes: 0 done, 64 usage, 65 bad manifest or model, "
+      "66 unreadable image, 73 output, 75 stopped, 1 other.",
+      "framescope-train"};
+  app.add_option("--manifest", a.manifest, "the dataset manifest (JSON lines)")->required();
+  app.add_option("--out", a.out, "the output directory")->required();
+  app.add_option("--model", a.model, "warm start from DIR/head.json");
+  app.add_option("--init", a.init, "a pretrained head directory to start from");
+  app.add_option("--models-dir", a.models_dir,
+                 "where relative model paths are found (default: $FRAMESCOPE_MODELS_DIR, else "
+                 "the installed models)");
+  app.add_option("--steps", a.steps, "optimiser steps")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  app.add_option("--batch", a.batch, "frames per step")
+      ->check(CLI::Range(1, 4096))
+      ->capture_default_str();
+  app.add_option("--learning-rate", a.learning_rate, "Adam's step size")
+      ->check(CLI::Range(1e-12f, 1.0f))
+      ->capture_default_str();
+  app.add_option("--seed", a.seed, "the sampling seed")
+      ->check(CLI::Range(std::uint64_t{0}, std::uint64_t{0x7fffffff}))
+      ->capture_default_str();
+  app.add_option("--negative-cells", a.negative_cells,
+                 "background cells a step reads per frame (0: every cell)")
+      ->check(CLI::Range(0, 1000000))
+      ->capture_default_str();
+  app.add_option("--checkpoint-every", a.checkpoint_every, "steps between checkpoints")
+      ->check(CLI::Range(1, 1000000))
+      ->capture_default_str();
+  app.add_option("--classes", a.classes, "COCO class ids of a fresh head, comma-separated")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
+  app.add_option("--backbone", a.backbone, "a fresh head's backbone")->capture_default_str();
+  app.add_option("--output", a.output, "the backbone output a fresh head reads")
+      ->capture_default_str();
+  std::string input;
+  app.add_option("--input", input, "a fresh head's backbone input, WxH, multiples of 32")
+      ->check(
+          [&a](const std::string& v) -> std::string {
+            int w = 0, h = 0;
+            char tail = 0;
+            if (std::sscanf(v.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 32 || h < 32 ||
+                w % 32 || h % 32)
+              return "must be WxH, multiples of 32";
+            a.input_width = w;
+            a.input_height = h;
+            return "";
+          },
+          "WxH");
+  return framescope::ParseCommandLine(app, argc, argv, kUsage);
 }
 
 // The lowest CPU and I/O priority: nice 19, the idle I/O class. The daemon
@@ -177,16 +142,7 @@ std::string Fixed(double x, int digits = 4) {
 
 int main(int argc, char** argv) {
   Args args;
-  const std::string usage = Parse(argc, argv, args);
-  if (usage == "help") {
-    Usage(stdout);
-    return kDone;
-  }
-  if (!usage.empty()) {
-    std::fprintf(stderr, "framescope-train: %s\n", usage.c_str());
-    Usage(stderr);
-    return kUsage;
-  }
+  if (auto exit = Parse(argc, argv, args)) return *exit;
   if (args.models_dir.empty()) {
     const char* env = std::getenv("FRAMESCOPE_MODELS_DIR");
     args.models_dir = env && *env ? env : FRAMESCOPE_DEFAULT_MODELS_DIR;
