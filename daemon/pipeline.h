@@ -145,6 +145,9 @@ class Pipeline {
   // Valuation-thread helpers.
   Status ValueFrame(ipc::SlotIndex slot);
   // Runs the head (when due) on the frame in `slot`; records what it saw.
+  // With valuation.kernel = "head-gradient" it runs on every frame and
+  // writes the frame's kernel feature into feature64_ (zeros without a
+  // usable head).
   void Detect(ipc::SlotIndex slot, const DetectorModel* model);
   // A rolling reference: adds this frame's unit feature to first_rows_.
   void CollectFirstRows();
