@@ -3,8 +3,9 @@
 // it, `run` is set to the command, which returns the process exit code.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <functional>
+
+#include "framescope/base/command_line.h"
 
 namespace framescope::tools {
 

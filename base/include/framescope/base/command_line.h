@@ -11,7 +11,14 @@
 //   if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
 #pragma once
 
+// GCC 12 at -O2 (the Debian package's flags) sees a "potential null pointer
+// dereference" in libstdc++ code inlined into CLI11's string splitting;
+// the warning is about the library's code, not ours, so it is silenced
+// for CLI11's headers only.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wnull-dereference"
 #include <CLI/CLI.hpp>
+#pragma GCC diagnostic pop
 #include <optional>
 
 #include "framescope/base/version.h"
