@@ -47,6 +47,21 @@ using framescope::testing::Slurp;
 using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
 
+// The first `frames` frames of vtest.avi as JPEGs in dir/images (an
+// "images:" source); returns that directory.
+std::string VtestImages(const TempDir& dir, int frames) {
+  const std::string images = dir.path() + "/images";
+  fs::create_directories(images);
+  cv::VideoCapture cap(kVtest);
+  cv::Mat f;
+  char name[32];
+  for (int i = 0; i < frames && cap.read(f); ++i) {
+    std::snprintf(name, sizeof name, "/%04d.jpg", i);
+    cv::imwrite(images + name, f);
+  }
+  return images;
+}
+
 std::string IntegrityCheck(const std::string& db_path) {
   return framescope::testing::QueryText(db_path, "PRAGMA integrity_check");
 }
@@ -223,17 +238,7 @@ TEST(Framescoped, KillNineAtRandomMomentsLosesAndCorruptsNothing) {
 // it runs on (every 4th here). vtest.avi is a crowd: it finds people.
 TEST(Framescoped, ThePretrainedHeadIsTheFirstModelAndFindsPeople) {
   TempDir dir;
-  const std::string images = dir.path() + "/images";
-  fs::create_directories(images);
-  {
-    cv::VideoCapture cap(kVtest);
-    cv::Mat f;
-    char name[32];
-    for (int i = 0; i < 40 && cap.read(f); ++i) {
-      std::snprintf(name, sizeof name, "/%04d.jpg", i);
-      cv::imwrite(images + name, f);
-    }
-  }
+  const std::string images = VtestImages(dir, 40);
   std::string cfg = WriteConfig(dir, "[camera]\nsource = \"images:" + images +
                                          "\"\npace = \"max\"\nat_end = \"exit\"\n[learning]\n"
                                          "head = \"centernet-head\"\ndetect_every = 4\n");
@@ -260,17 +265,7 @@ TEST(Framescoped, ThePretrainedHeadIsTheFirstModelAndFindsPeople) {
 // its 10%.
 TEST(Framescoped, TheHeadGradientKernelValuesEveryFrameWithTheHead) {
   TempDir dir;
-  const std::string images = dir.path() + "/images";
-  fs::create_directories(images);
-  {
-    cv::VideoCapture cap(kVtest);
-    cv::Mat f;
-    char name[32];
-    for (int i = 0; i < 60 && cap.read(f); ++i) {
-      std::snprintf(name, sizeof name, "/%04d.jpg", i);
-      cv::imwrite(images + name, f);
-    }
-  }
+  const std::string images = VtestImages(dir, 60);
   std::string cfg = WriteConfig(
       dir, "[camera]\nsource = \"images:" + images +
                "\"\npace = \"max\"\nat_end = \"exit\"\n[valuation]\nkernel = \"head-gradient\"\n"
