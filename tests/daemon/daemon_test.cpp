@@ -19,6 +19,7 @@
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
+#include "../support/vtest_images.h"
 #include "framescope/store/store.h"
 
 namespace {
@@ -47,19 +48,8 @@ using framescope::testing::Slurp;
 using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
 
-// The first `frames` frames of vtest.avi as JPEGs in dir/images (an
-// "images:" source); returns that directory.
 std::string VtestImages(const TempDir& dir, int frames) {
-  const std::string images = dir.path() + "/images";
-  fs::create_directories(images);
-  cv::VideoCapture cap(kVtest);
-  cv::Mat f;
-  char name[32];
-  for (int i = 0; i < frames && cap.read(f); ++i) {
-    std::snprintf(name, sizeof name, "/%04d.jpg", i);
-    cv::imwrite(images + name, f);
-  }
-  return images;
+  return framescope::testing::WriteVtestJpegs(dir.path() + "/images", frames);
 }
 
 std::string IntegrityCheck(const std::string& db_path) {

@@ -18,6 +18,7 @@
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 #include "../support/tls.h"
+#include "../support/vtest_images.h"
 #include "framescope/oracle/detector.h"
 #include "framescope/store/store.h"
 #include "framescope/store/upload_queue.h"
@@ -69,16 +70,7 @@ class OracleE2E : public ::testing::Test {
 
   // The first `n` frames of vtest.avi as JPEG files, for a shorter stream.
   std::string ImagesDir(int n) {
-    const std::string d = Path("images");
-    fs::create_directories(d);
-    cv::VideoCapture cap(kVtest);
-    cv::Mat f;
-    char name[32];
-    for (int i = 0; i < n && cap.read(f); ++i) {
-      std::snprintf(name, sizeof name, "/%04d.jpg", i);
-      cv::imwrite(d + name, f);
-    }
-    return "images:" + d;
+    return "images:" + framescope::testing::WriteVtestJpegs(Path("images"), n);
   }
 
   std::string WriteConfig(const std::string& source, int port) {
