@@ -3,6 +3,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <string>
+#include <vector>
 
 namespace framescope {
 
@@ -12,7 +13,16 @@ std::optional<int> ParseCommandLine(CLI::App& app, int argc, const char* const* 
   app.failure_message([](const CLI::App* failed, const CLI::Error& e) {
     const CLI::App* root = failed;
     while (root->get_parent() != nullptr) root = root->get_parent();
-    return root->get_name() + ": " + e.what() + "\nRun with --help for more information.\n";
+    std::string what = e.what();
+    // CLI11 2.x lists unexpected arguments last-first ("1 --frobnicate" for
+    // "--frobnicate 1"); name them in the order the user typed them.
+    if (dynamic_cast<const CLI::ExtrasError*>(&e) != nullptr) {
+      const std::vector<std::string> extras = failed->remaining();
+      what = extras.size() == 1 ? "The following argument was not expected:"
+                                : "The following arguments were not expected:";
+      for (const std::string& arg : extras) what += " " + arg;
+    }
+    return root->get_name() + ": " + what + "\nRun with --help for more information.\n";
   });
   app.set_version_flag("--version", app.get_name() + " " + Version(), "print the version and exit");
   try {

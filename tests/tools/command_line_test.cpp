@@ -64,6 +64,15 @@ TEST(CommandLine, AUsageErrorNamesTheProgramAndTheOption) {
     EXPECT_EQ(r.err.rfind(std::string(p.name) + ": ", 0), 0u) << p.name << ": " << r.err;
     EXPECT_TRUE(r.out.empty()) << p.name << ": " << r.out;
   }
+  // Unexpected arguments are named in the order they were typed (CLI11
+  // itself lists them last-first).
+  const auto extras = Invoke(kPrograms[0], "--frobnicate 1 --zap");
+  EXPECT_EQ(extras.exit_code, 2);
+  EXPECT_EQ(extras.err.rfind("framescoped: The following arguments were not expected: "
+                             "--frobnicate 1 --zap\n",
+                             0),
+            0u)
+      << extras.err;
   const auto bad_value = Invoke(kPrograms[3], "--manifest m --out o --steps 0");
   EXPECT_EQ(bad_value.exit_code, 64);
   EXPECT_NE(bad_value.err.find("--steps: Value 0 not in range 1 to 1000000"), std::string::npos)
