@@ -6,6 +6,8 @@
 #include <sstream>
 #include <string>
 
+#include "framescope/base/identity.h"
+
 namespace framescope::config::internal {
 namespace {
 
@@ -65,6 +67,11 @@ std::string TimeWindow(const std::string& v) {
 
 const Key kKeys[] = {
     // [camera]
+    FS_KEY("camera.name", camera.name,
+           "the camera's name in requests to the oracle; empty: from camera.source",
+           [](const Config& c) -> std::string {
+             return c.camera.name.empty() ? "" : IdentityError(c.camera.name);
+           }),
     FS_KEY("camera.source", camera.source,
            "\"file:PATH\" (any video OpenCV reads), \"images:DIR\" (sorted image files), "
            "\"v4l2:DEVICE\" (a V4L2 capture device, /dev/video0 or /dev/v4l/by-id/...)",
@@ -442,6 +449,10 @@ const Key kKeys[] = {
            "background cells per frame a trainer step reads, a uniform sample weighted to "
            "stand for all of them; 0: every cell",
            [](const Config& c) { return IntRange(c.learning.negative_cells, 0, 1000000); }),
+    FS_KEY("learning.nice", learning.nice,
+           "CPU priority (nice value) of the trainer and of validation: 19 the lowest; "
+           "lower it only on a box with CPU to spare",
+           [](const Config& c) { return IntRange(c.learning.nice, 1, 19); }),
     FS_KEY("learning.trainer", learning.trainer,
            "trainer command (docs/learning.md); empty: framescope-train next to framescoped",
            [](const Config& c) -> std::string {
@@ -491,6 +502,14 @@ const Key kKeys[] = {
            }),
     FS_KEY("metrics.interval_ms", metrics.interval_ms, "how often the metrics file is rewritten",
            [](const Config& c) { return IntRange(c.metrics.interval_ms, 500, 3600000); }),
+
+    // [fleet]
+    FS_KEY("fleet.vehicle_id", fleet.vehicle_id,
+           "the vehicle's name to the oracle; empty: derived from /etc/machine-id (never the "
+           "raw id)",
+           [](const Config& c) -> std::string {
+             return c.fleet.vehicle_id.empty() ? "" : IdentityError(c.fleet.vehicle_id);
+           }),
 
     // [log]
     FS_KEY("log.level", log.level, "err | warning | notice | info | debug (changes live on reload)",

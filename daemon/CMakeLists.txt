@@ -3,7 +3,7 @@ pkg_check_modules(LIBSYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_library(framescope_daemon pipeline.cpp counters.cpp log.cpp systemd_notify.cpp control_server.cpp
   service.cpp metrics.cpp idle_monitor.cpp trainer_process.cpp training_set.cpp
   learner.cpp retention.cpp model_pruning.cpp deployment_check.cpp
-  detector_model.cpp)
+  detector_model.cpp fleet_identity.cpp)
 target_include_directories(framescope_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(framescope_daemon PUBLIC framescope_hal framescope_valuation framescope_store framescope_ipc
   framescope_oracle framescope_learning

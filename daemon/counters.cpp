@@ -5,15 +5,6 @@
 
 namespace framescope::daemon {
 
-void LatencyHistogram::Observe(std::uint64_t ns) {
-  const double seconds = 1e-9 * static_cast<double>(ns);
-  std::size_t b = 0;
-  while (b < kBoundsSeconds.size() && seconds > kBoundsSeconds[b]) ++b;
-  buckets[b].fetch_add(1, std::memory_order_relaxed);
-  sum_ns.fetch_add(ns, std::memory_order_relaxed);
-  count.fetch_add(1, std::memory_order_relaxed);
-}
-
 double Counters::OldestPendingAgeS() const {
   const std::int64_t at = oldest_pending_at_ms.load(std::memory_order_relaxed);
   if (at == 0) return 0;

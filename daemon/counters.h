@@ -8,21 +8,11 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "framescope/base/prometheus.h"
+
 namespace framescope::daemon {
 
-// A latency histogram as Prometheus histograms count it: per bucket, the
-// observations at most its upper bound (kept per bucket here; the exposition
-// makes them cumulative), plus their sum and count. One writer thread;
-// relaxed like every counter. Observe allocates nothing.
-struct LatencyHistogram {
-  static constexpr std::array<double, 12> kBoundsSeconds = {0.005, 0.01, 0.025, 0.05, 0.1, 0.25,
-                                                            0.5,   1,    2.5,   5,    10,  30};
-  std::array<std::atomic<std::uint64_t>, kBoundsSeconds.size() + 1> buckets{};  // last: +Inf
-  std::atomic<std::uint64_t> sum_ns{0};
-  std::atomic<std::uint64_t> count{0};
-
-  void Observe(std::uint64_t ns);
-};
+using prometheus::LatencyHistogram;
 
 struct Counters {
   std::atomic<std::uint64_t> frames_captured{0};         // capture thread

@@ -268,9 +268,11 @@ void Learner::RequestRetrain() {
 }
 
 void Learner::Loop() {
-  // This thread runs validation through the backbone: lowest CPU priority
-  // (on Linux, setpriority on a thread id applies to that thread only).
-  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), 19);
+  // This thread runs validation through the backbone: the trainer's low CPU
+  // priority (on Linux, setpriority on a thread id applies to that thread
+  // only).
+  ::setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()),
+                static_cast<int>(options_.learning.nice));
   auto next_attempt = Clock::now();
   bool stopping_trainer = false;  // SIGTERM sent because the idle window ended
   std::vector<std::string> lines;
@@ -524,15 +526,15 @@ std::vector<std::string> Learner::TrainerCommand() const {
 }
 
 Status Learner::SpawnTrainer() {
-  auto child = TrainerProcess::Spawn(TrainerCommand());
+  auto child = TrainerProcess::Spawn(TrainerCommand(), static_cast<int>(options_.learning.nice));
   if (!child.ok()) return child.status();
   trainer_ = std::move(child).value();
   {
     std::lock_guard lock(mu_);
     state_ = "training phase " + std::to_string(job_->phase);
   }
-  Log(kInfo, "learning: trainer %s started (pid %d, nice 19, idle I/O)", options_.trainer.c_str(),
-      static_cast<int>(trainer_->pid()));
+  Log(kInfo, "learning: trainer %s started (pid %d, nice %lld, idle I/O)", options_.trainer.c_str(),
+      static_cast<int>(trainer_->pid()), static_cast<long long>(options_.learning.nice));
   return Status::Ok();
 }
 

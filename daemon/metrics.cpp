@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <iterator>
 
+#include "framescope/base/prometheus.h"
 #include "framescope/base/unique_fd.h"
 
 namespace framescope::daemon {
@@ -104,24 +105,6 @@ const Family* Find(const std::string& key) {
   return nullptr;
 }
 
-void Header(std::string& out, const char* name, const char* type, const char* help) {
-  out += "# HELP ";
-  out += name;
-  out += ' ';
-  out += help;
-  out += "\n# TYPE ";
-  out += name;
-  out += ' ';
-  out += type;
-  out += '\n';
-}
-
-std::string Number(double v) {
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
 void Append(std::string& out, const std::string& key, const nlohmann::json& v) {
   if (std::find(std::begin(kReplaced), std::end(kReplaced), key) != std::end(kReplaced)) return;
   const Family* f = Find(key);
@@ -136,45 +119,17 @@ void Append(std::string& out, const std::string& key, const nlohmann::json& v) {
     value = v.get<double>() * f->scale;
   else
     return;
-  Header(out, f->name, f->kind == Kind::kCounter ? "counter" : "gauge", f->help);
+  prometheus::AppendHeader(out, f->name, f->kind == Kind::kCounter ? "counter" : "gauge", f->help);
   out += f->name;
   out += ' ';
-  out += v.is_number_unsigned() && f->scale == 1 ? v.dump() : Number(value);
+  out += v.is_number_unsigned() && f->scale == 1 ? v.dump() : prometheus::Number(value);
   out += '\n';
 }
 
 void AppendHistogram(std::string& out, const char* name, const char* help,
                      const LatencyHistogram& h) {
-  Header(out, name, "histogram", help);
-  std::uint64_t cumulative = 0;
-  for (std::size_t b = 0; b < h.buckets.size(); ++b) {
-    cumulative += h.buckets[b].load(std::memory_order_relaxed);
-    out += name;
-    out += "_bucket{le=\"";
-    char bound[16] = "+Inf";
-    if (b < LatencyHistogram::kBoundsSeconds.size())
-      std::snprintf(bound, sizeof bound, "%g", LatencyHistogram::kBoundsSeconds[b]);
-    out += bound;
-    out += "\"} " + std::to_string(cumulative) + "\n";
-  }
-  out += std::string(name) + "_sum " +
-         Number(1e-9 * static_cast<double>(h.sum_ns.load(std::memory_order_relaxed))) + "\n";
-  // The count is the +Inf bucket's: read once, so the two always agree.
-  out += std::string(name) + "_count " + std::to_string(cumulative) + "\n";
-}
-
-// A label value as the exposition format escapes it.
-std::string Label(const std::string& v) {
-  std::string out;
-  for (char c : v) {
-    if (c == '\\' || c == '"') out += '\\';
-    if (c == '\n') {
-      out += "\\n";
-      continue;
-    }
-    out += c;
-  }
-  return out;
+  prometheus::AppendHeader(out, name, "histogram", help);
+  prometheus::AppendHistogram(out, name, "", h);
 }
 
 }  // namespace
@@ -195,20 +150,22 @@ std::string PrometheusText(const nlohmann::json& stats, const Counters& counters
                   "From capture to a selected frame on disk (block-topk holds frames to the end "
                   "of their block).",
                   counters.capture_to_durable);
-  Header(out, "framescope_paused_by_operator", "gauge",
-         "1 while selection is paused by the operator (framescopectl pause).");
+  prometheus::AppendHeader(out, "framescope_paused_by_operator", "gauge",
+                           "1 while selection is paused by the operator (framescopectl pause).");
   out += std::string("framescope_paused_by_operator ") + (context.paused_by_operator ? "1" : "0") +
          "\n";
-  Header(out, "framescope_uplink_state", "gauge",
-         "The uplink's state: 1 for the current one (off, ok, backing_off, circuit_open).");
+  prometheus::AppendHeader(
+      out, "framescope_uplink_state", "gauge",
+      "The uplink's state: 1 for the current one (off, ok, backing_off, circuit_open).");
   for (const char* state : {"off", "ok", "backing_off", "circuit_open"})
     out += std::string("framescope_uplink_state{state=\"") + state + "\"} " +
            (context.uplink_state == state ? "1" : "0") + "\n";
-  Header(out, "framescope_build_info", "gauge", "framescoped's version, as a label; always 1.");
-  out += "framescope_build_info{version=\"" + Label(context.version) + "\"} 1\n";
-  Header(out, "process_start_time_seconds", "gauge",
-         "Start time of the process since the Unix epoch, in seconds.");
-  out += "process_start_time_seconds " + Number(context.start_time_seconds) + "\n";
+  prometheus::AppendHeader(out, "framescope_build_info", "gauge",
+                           "framescoped's version, as a label; always 1.");
+  out += "framescope_build_info{version=\"" + prometheus::LabelValue(context.version) + "\"} 1\n";
+  prometheus::AppendHeader(out, "process_start_time_seconds", "gauge",
+                           "Start time of the process since the Unix epoch, in seconds.");
+  out += "process_start_time_seconds " + prometheus::Number(context.start_time_seconds) + "\n";
   return out;
 }
 

@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "fleet_identity.h"
 #include "framescope/base/version.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/store.h"
@@ -158,8 +159,12 @@ Status Service::StartUplink(const config::Config& config) {
       Log(kWarning,
           "oracle: no bearer token (oracle.token_file is empty and there is no "
           "credential oracle-token); the oracle will likely refuse");
+    auto who = ResolveFleetIdentity(config);
+    if (!who.ok()) return who.status();
     oracle::UplinkOptions u;
     u.client.url = o.url;
+    u.client.from = {who->vehicle_id, who->camera};
+    u.client.user_agent = who->user_agent;
     u.client.model = o.model;
     u.client.token = std::move(token).value();
     u.client.ca_file = o.ca_file;
@@ -227,14 +232,15 @@ int Service::Run(int signal_fd) {
   }
   const auto& c = config_;
   const std::string& camera = pipeline_->camera_description();
+  std::string oracle = c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url;
+  if (auto who = ResolveFleetIdentity(c); who.ok() && !c.oracle.url.empty())
+    oracle += " as vehicle " + who->vehicle_id + ", camera " + who->camera;
   LogEvent(kNotice, kMsgStarted, {{"FRAMESCOPE_CAMERA", c.camera.source}},
            "started: %s%s%s%s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, "
            "control %s",
            c.camera.source.c_str(), camera.empty() ? "" : " (", camera.c_str(),
            camera.empty() ? "" : ")", c.store.dir.c_str(), c.selection.policy.c_str(),
-           c.selection.rate, pipeline_->pool_slots(),
-           c.oracle.url.empty() ? "none (frames stay pending)" : c.oracle.url.c_str(),
-           control_->path().c_str());
+           c.selection.rate, pipeline_->pool_slots(), oracle.c_str(), control_->path().c_str());
   pipeline_->Start();
   {
     std::lock_guard lock(uplink_mu_);
@@ -582,6 +588,17 @@ Json Service::StatusJson() const {
         {"state",
          uplink_ ? UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) : "off"},
         {"batch_frames", c.oracle.batch_frames}};
+    // What an operator acts on when the uplink is not ok: why the last
+    // attempt failed, how long ago, and when the next one is due.
+    const auto now_ns = std::chrono::steady_clock::now().time_since_epoch().count();
+    const auto failure = uplink_stats_.last_failure();
+    j["uplink"]["last_error"] = failure.message;
+    j["uplink"]["last_error_age_s"] = failure.message.empty()
+                                          ? Json(nullptr)
+                                          : Json(1e-9 * double(now_ns - failure.at_steady_ns));
+    const std::int64_t next = uplink_stats_.next_attempt_steady_ns.load(std::memory_order_relaxed);
+    j["uplink"]["next_attempt_in_s"] =
+        next == 0 || !uplink_ ? Json(nullptr) : Json(std::max(0.0, 1e-9 * double(next - now_ns)));
   }
   j["capacities"] = {{"frame_pool_slots", pipeline_->pool_slots()},
                      {"control_clients", ControlServer::kMaxClients}};

@@ -18,7 +18,7 @@ constexpr std::size_t kMaxLine = 4096;
 
 // In the child, between fork and exec: async-signal-safe calls only (the
 // daemon has other threads, whose locks the child may have copied held).
-[[noreturn]] void ExecChild(char* const* argv, int out_fd, pid_t parent) {
+[[noreturn]] void ExecChild(char* const* argv, int out_fd, pid_t parent, int nice) {
   // A daemon killed with -9 takes its trainer with it (SIGTERM: it
   // checkpoints first), so the restarted daemon's trainer never races an
   // orphan on the same directory. The "parent" is the forking thread: the
@@ -29,7 +29,7 @@ constexpr std::size_t kMaxLine = 4096;
   sigemptyset(&none);
   ::sigprocmask(SIG_SETMASK, &none, nullptr);
   for (int sig : {SIGTERM, SIGINT, SIGHUP, SIGPIPE}) ::signal(sig, SIG_DFL);
-  ::setpriority(PRIO_PROCESS, 0, 19);
+  ::setpriority(PRIO_PROCESS, 0, nice);
   constexpr int kIoprioWhoProcess = 1, kIoprioClassIdle = 3, kIoprioClassShift = 13;
   ::syscall(SYS_ioprio_set, kIoprioWhoProcess, 0, kIoprioClassIdle << kIoprioClassShift);
   if (::dup2(out_fd, STDOUT_FILENO) < 0) ::_exit(127);
@@ -42,8 +42,8 @@ constexpr std::size_t kMaxLine = 4096;
 
 }  // namespace
 
-Result<std::unique_ptr<TrainerProcess>> TrainerProcess::Spawn(
-    const std::vector<std::string>& argv) {
+Result<std::unique_ptr<TrainerProcess>> TrainerProcess::Spawn(const std::vector<std::string>& argv,
+                                                              int nice) {
   if (argv.empty() || argv[0].empty() || argv[0][0] != '/')
     return InvalidArgument("trainer: the command must be an absolute path");
   if (::access(argv[0].c_str(), X_OK) != 0)
@@ -59,7 +59,7 @@ Result<std::unique_ptr<TrainerProcess>> TrainerProcess::Spawn(
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) return ErrnoStatus("trainer: fork", errno);
-  if (pid == 0) ExecChild(args.data(), write_end.get(), parent);
+  if (pid == 0) ExecChild(args.data(), write_end.get(), parent, nice);
   write_end.Reset();
   ::fcntl(read_end.get(), F_SETFL, ::fcntl(read_end.get(), F_GETFL) | O_NONBLOCK);
   return std::unique_ptr<TrainerProcess>(new TrainerProcess(pid, std::move(read_end)));

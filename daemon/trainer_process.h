@@ -1,6 +1,6 @@
 // The trainer as a child process (docs/learning.md, "The trainer contract"):
-// fork, then in the child the lowest CPU and I/O priority (nice 19, the idle
-// I/O class), the default signal mask and dispositions (the daemon blocks
+// fork, then in the child a low CPU priority (learning.nice, 19 by default)
+// and the idle I/O class, the default signal mask and dispositions (the daemon blocks
 // SIGTERM for its signalfd), stdout a pipe to the daemon, stderr the
 // daemon's (the journal), every other descriptor closed, and SIGTERM when
 // the thread that spawned it ends (PR_SET_PDEATHSIG: kill -9 of the daemon
@@ -26,10 +26,12 @@ namespace framescope::daemon {
 
 class TrainerProcess {
  public:
-  // argv[0] is the executable's absolute path. Fails (naming it) when it
-  // is not executable or fork fails; an exec that fails in the child exits
-  // 127, as a shell does.
-  static Result<std::unique_ptr<TrainerProcess>> Spawn(const std::vector<std::string>& argv);
+  // argv[0] is the executable's absolute path; nice is the child's nice
+  // value (1-19: learning.nice). Fails (naming it) when it is not
+  // executable or fork fails; an exec that fails in the child exits 127,
+  // as a shell does.
+  static Result<std::unique_ptr<TrainerProcess>> Spawn(const std::vector<std::string>& argv,
+                                                       int nice = 19);
   ~TrainerProcess();
   TrainerProcess(const TrainerProcess&) = delete;
   TrainerProcess& operator=(const TrainerProcess&) = delete;

@@ -11,6 +11,8 @@
 #include <mutex>
 #include <sstream>
 
+#include "framescope/base/version.h"
+
 namespace framescope::oracle {
 namespace {
 
@@ -38,6 +40,8 @@ class Client::Impl {
   std::unique_ptr<CURL, CurlEasyCloser> curl;
   std::unique_ptr<curl_slist, SlistCloser> auth_header;  // holds the token: never printed
   std::string infer_url, ready_url;
+  std::string user_agent;      // CURLOPT_USERAGENT keeps a pointer to it
+  std::uint64_t requests = 0;  // infer requests so far: their ids
   // Per transfer.
   std::string body;
   std::optional<std::string> header_length;
@@ -171,6 +175,8 @@ Result<std::unique_ptr<Client>> Client::Create(const ClientOptions& o) {
   curl_easy_setopt(c, CURLOPT_XFERINFOFUNCTION, &Impl::OnProgress);
   curl_easy_setopt(c, CURLOPT_XFERINFODATA, impl.get());
   curl_easy_setopt(c, CURLOPT_PROTOCOLS_STR, "https,http");
+  impl->user_agent = o.user_agent.empty() ? std::string("framescope/") + Version() : o.user_agent;
+  curl_easy_setopt(c, CURLOPT_USERAGENT, impl->user_agent.c_str());
   curl_easy_setopt(c, CURLOPT_FOLLOWLOCATION, 0L);  // a redirect must not carry the token elsewhere
   curl_easy_setopt(c, CURLOPT_SSL_VERIFYPEER, o.insecure ? 0L : 1L);
   curl_easy_setopt(c, CURLOPT_SSL_VERIFYHOST, o.insecure ? 0L : 2L);
@@ -200,7 +206,11 @@ Result<std::unique_ptr<Client>> Client::Create(const ClientOptions& o) {
 Reply Client::Infer(std::span<const std::span<const std::uint8_t>> images) {
   Impl& m = *impl_;
   Reply r;
-  Encoded req = EncodeInferRequest(images, /*binary_output=*/true, "");
+  ++m.requests;
+  const std::string id =
+      (m.options.from.vehicle_id.empty() ? std::string("request") : m.options.from.vehicle_id) +
+      "-" + std::to_string(m.requests);
+  Encoded req = EncodeInferRequest(images, /*binary_output=*/true, id, m.options.from);
   CURL* c = m.curl.get();
   // Per-request headers: the shared ones plus the JSON header's length.
   curl_slist* headers = nullptr;

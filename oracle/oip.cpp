@@ -5,6 +5,7 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "framescope/base/identity.h"
 #include "framescope/base/json_depth.h"
 
 namespace framescope::oracle {
@@ -137,6 +138,17 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
   InferRequest req;
   if (const Json* id = Member(j, "id"); id && id->is_string()) req.id = id->get<std::string>();
   req.binary_output = WantsBinary(j);
+  for (auto [key, field] :
+       {std::pair{"vehicle_id", &req.from.vehicle_id}, std::pair{"camera", &req.from.camera}}) {
+    const Json* v = Param(j, key);
+    if (!v) continue;
+    const std::string what = std::string("request: parameters.") + key;
+    if (!v->is_string()) return InvalidArgument(what + ": must be a string");
+    const std::string& s = v->get_ref<const std::string&>();
+    if (const std::string why = IdentityError(s); !why.empty())
+      return InvalidArgument(what + " " + why);
+    *field = s;
+  }
 
   const Json* inputs = Member(j, "inputs");
   if (!inputs || !inputs->is_array() || inputs->size() != 1)
@@ -204,7 +216,7 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
 }
 
 Encoded EncodeInferRequest(std::span<const std::span<const std::uint8_t>> images,
-                           bool binary_output, std::string_view id) {
+                           bool binary_output, std::string_view id, const RequestIdentity& from) {
   std::string data;
   std::size_t total = 0;
   for (const auto& im : images) total += 4 + im.size();
@@ -220,6 +232,10 @@ Encoded EncodeInferRequest(std::span<const std::span<const std::uint8_t>> images
       {"outputs", Json::array({{{"name", kDetectionsOutput}, {"parameters", out_params}},
                                {{"name", kErrorsOutput}, {"parameters", out_params}}})},
   };
+  Json params = Json::object();
+  if (!from.vehicle_id.empty()) params["vehicle_id"] = from.vehicle_id;
+  if (!from.camera.empty()) params["camera"] = from.camera;
+  if (!params.empty()) j["parameters"] = std::move(params);
   Encoded e;
   e.body = Dump(j);
   e.header_length = e.body.size();

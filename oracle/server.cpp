@@ -9,9 +9,13 @@
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <thread>
 #include <vector>
+
+#include "framescope/base/prometheus.h"
+#include "framescope/base/version.h"
 
 namespace framescope::oracle {
 namespace {
@@ -119,18 +123,21 @@ class InferenceQueue {
   bool stop_ = false;
 };
 
-bool ConstantTimeEqual(std::string_view a, std::string_view b) {
-  unsigned char diff = a.size() == b.size() ? 0 : 1;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    diff |= static_cast<unsigned char>(a[i] ^ (i < b.size() ? b[i] : 0));
-  return diff == 0;
-}
-
 // What a request's log line says besides the request and response.
 struct RequestInfo {
   Clock::time_point start = Clock::now();
   bool timed = true;  // false for errors httplib answers before any handler runs
+  bool infer = false;
   std::size_t images = 0, detections = 0;
+  std::string vehicle;  // the token's client, or the vehicle the request names; "": unknown
+  std::string camera;
+};
+
+// One vehicle's (or other client's) share of /metrics.
+struct ClientStats {
+  std::map<int, std::uint64_t> requests;  // by HTTP status
+  std::uint64_t images = 0, received_bytes = 0, sent_bytes = 0;
+  prometheus::LatencyHistogram infer;
 };
 
 void SetError(httplib::Response& res, int status, std::string_view message) {
@@ -164,13 +171,24 @@ class Server::Impl {
     }
   }
 
-  bool Authorized(const httplib::Request& req, httplib::Response& res) {
-    if (options.token.empty()) return true;  // allow_no_token
+  std::shared_ptr<const TokenTable> Tokens() {
+    std::lock_guard lock(tokens_mu);
+    return tokens;
+  }
+
+  // Checks the bearer token; on success `info.vehicle` is its client's name
+  // ("" for the shared token).
+  bool Authorized(const httplib::Request& req, httplib::Response& res, RequestInfo& info) {
+    const std::shared_ptr<const TokenTable> table = Tokens();
+    if (!table) return true;  // allow_no_token
     const std::string h = req.get_header_value("Authorization");
     constexpr std::string_view kBearer = "Bearer ";
-    if (h.size() > kBearer.size() && std::string_view(h).substr(0, kBearer.size()) == kBearer &&
-        ConstantTimeEqual(std::string_view(h).substr(kBearer.size()), options.token))
-      return true;
+    if (h.size() > kBearer.size() && std::string_view(h).substr(0, kBearer.size()) == kBearer) {
+      if (auto who = table->Find(std::string_view(h).substr(kBearer.size()))) {
+        info.vehicle = std::move(*who);
+        return true;
+      }
+    }
     res.set_header("WWW-Authenticate", "Bearer");
     SetError(res, 401, h.empty() ? "missing bearer token" : "bearer token refused");
     return false;
@@ -185,7 +203,8 @@ class Server::Impl {
   }
 
   void Infer(const httplib::Request& req, httplib::Response& res, RequestInfo& info) {
-    if (!KnownModel(req, res) || !Authorized(req, res)) return;
+    info.infer = true;
+    if (!Authorized(req, res, info) || !KnownModel(req, res)) return;
     std::optional<std::string_view> header_length;
     std::string hl;
     if (req.has_header(std::string(kHeaderLengthField))) {
@@ -198,6 +217,15 @@ class Server::Impl {
                parsed.status().message());
       return;
     }
+    const std::string& named = parsed->from.vehicle_id;
+    if (!named.empty() && !info.vehicle.empty() && named != info.vehicle) {
+      SetError(res, 403,
+               "the bearer token is '" + info.vehicle + "''s, the request names vehicle '" + named +
+                   "'");
+      return;
+    }
+    if (info.vehicle.empty()) info.vehicle = named;
+    info.camera = parsed->from.camera;
     InferResponse resp;
     resp.model_name = options.model_name;
     resp.model_version = version;
@@ -221,21 +249,94 @@ class Server::Impl {
     }
   }
 
+  // The client's stats, created on first use; past kMaxMetricVehicles the
+  // rest share "other", so a shared token's callers cannot grow the map
+  // without bound. Called with stats_mu held.
+  ClientStats& StatsFor(const std::string& vehicle) {
+    const std::string& label = vehicle.empty() ? kUnknownVehicle : vehicle;
+    auto it = stats.find(label);
+    if (it != stats.end()) return *it->second;
+    if (stats.size() >= Server::kMaxMetricVehicles) {
+      auto& other = stats[kOtherVehicles];
+      if (!other) other = std::make_unique<ClientStats>();
+      return *other;
+    }
+    return *(stats[label] = std::make_unique<ClientStats>());
+  }
+
+  void Count(const httplib::Request& req, int status, const httplib::Response& res,
+             const RequestInfo& info) {
+    std::lock_guard lock(stats_mu);
+    ClientStats& s = StatsFor(info.vehicle);
+    ++s.requests[status];
+    s.images += info.images;
+    s.received_bytes += req.body.size();
+    s.sent_bytes += res.body.size();
+    if (info.infer && info.timed)
+      s.infer.Observe(static_cast<std::uint64_t>(
+          std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - info.start).count()));
+  }
+
+  std::string MetricsText() {
+    using prometheus::AppendHeader;
+    using prometheus::LabelValue;
+    std::string out;
+    std::lock_guard lock(stats_mu);
+    AppendHeader(out, "framescope_oracle_requests_total", "counter",
+                 "HTTP requests answered, by vehicle (or other client) and status code.");
+    for (const auto& [vehicle, s] : stats)
+      for (const auto& [code, n] : s->requests)
+        out += "framescope_oracle_requests_total{vehicle=\"" + LabelValue(vehicle) + "\",code=\"" +
+               std::to_string(code) + "\"} " + std::to_string(n) + "\n";
+    const std::pair<const char*, const char*> sums[] = {
+        {"framescope_oracle_images_total", "Images received in infer requests."},
+        {"framescope_oracle_received_bytes_total", "Request body bytes received."},
+        {"framescope_oracle_sent_bytes_total", "Response body bytes sent."}};
+    for (int k = 0; k < 3; ++k) {
+      AppendHeader(out, sums[k].first, "counter", sums[k].second);
+      for (const auto& [vehicle, s] : stats) {
+        const std::uint64_t v = k == 0 ? s->images : k == 1 ? s->received_bytes : s->sent_bytes;
+        out += std::string(sums[k].first) + "{vehicle=\"" + LabelValue(vehicle) + "\"} " +
+               std::to_string(v) + "\n";
+      }
+    }
+    AppendHeader(out, "framescope_oracle_infer_duration_seconds", "histogram",
+                 "From an infer request's arrival to its answer, by vehicle.");
+    for (const auto& [vehicle, s] : stats)
+      prometheus::AppendHistogram(out, "framescope_oracle_infer_duration_seconds",
+                                  "vehicle=\"" + LabelValue(vehicle) + "\"", s->infer);
+    AppendHeader(out, "framescope_oracle_clients", "gauge",
+                 "Clients with a bearer token of their own (0: one shared token, or none).");
+    const auto table = Tokens();
+    out += "framescope_oracle_clients " +
+           std::to_string(table && !table->shared() ? table->size() : 0) + "\n";
+    AppendHeader(out, "framescope_oracle_build_info", "gauge",
+                 "framescope-oracle's version and its model's, as labels; always 1.");
+    out += "framescope_oracle_build_info{version=\"" + LabelValue(Version()) +
+           "\",model_version=\"" + LabelValue(version) + "\"} 1\n";
+    AppendHeader(out, "process_start_time_seconds", "gauge",
+                 "Start time of the process since the Unix epoch, in seconds.");
+    out += "process_start_time_seconds " + prometheus::Number(start_time_seconds) + "\n";
+    return out;
+  }
+
   void Log(const httplib::Request& req, const httplib::Response& res, const RequestInfo& info) {
+    // A handler that set no status succeeded: httplib sends 200 after it returns.
+    const int status = res.status == -1 ? 200 : res.status;
+    Count(req, status, res, info);
     if (!options.log) return;
     char latency[32] = "-";
     if (info.timed)
       std::snprintf(latency, sizeof latency, "%.1f",
                     std::chrono::duration<double, std::milli>(Clock::now() - info.start).count());
-    // A handler that set no status succeeded: httplib sends 200 after it returns.
-    const int status = res.status == -1 ? 200 : res.status;
-    char line[512];
+    char line[640];
     std::snprintf(line, sizeof line,
                   "%s %s %d images=%zu detections=%zu bytes_in=%zu bytes_out=%zu latency_ms=%s "
-                  "from=%s",
+                  "from=%s vehicle=%s camera=%s",
                   req.method.c_str(), req.path.substr(0, 128).c_str(), status, info.images,
                   info.detections, req.body.size(), res.body.size(), latency,
-                  req.remote_addr.c_str());
+                  req.remote_addr.c_str(), info.vehicle.empty() ? "-" : info.vehicle.c_str(),
+                  info.camera.empty() ? "-" : info.camera.c_str());
     options.log(line);
   }
 
@@ -249,8 +350,18 @@ class Server::Impl {
     };
   }
 
+  static constexpr const char* kUnknownVehicle = "-";      // unauthenticated, or never named
+  static constexpr const char* kOtherVehicles = "_other";  // no identity starts with '_'
+
   ServerOptions options;
   std::string version;
+  double start_time_seconds = 0;
+  // Null only with allow_no_token. Replaced whole by ReloadTokens; a request
+  // keeps the table it started with (shared_ptr copy under the lock).
+  std::mutex tokens_mu;
+  std::shared_ptr<const TokenTable> tokens;
+  std::mutex stats_mu;
+  std::map<std::string, std::unique_ptr<ClientStats>> stats;  // at most kMaxMetricVehicles + 1
   InferenceQueue queue;
   std::vector<std::unique_ptr<Detector>> detectors;
   std::vector<std::thread> workers;
@@ -271,11 +382,22 @@ Server::~Server() {
 }
 
 Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
-  if (o.token.empty() && !o.allow_no_token)
+  if (o.token.empty() && o.tokens_file.empty() && !o.allow_no_token)
     return InvalidArgument("no bearer token configured (refusing to serve without one)");
+  if (!o.token.empty() && !o.tokens_file.empty())
+    return InvalidArgument("a shared token and a tokens file: choose one");
   if (o.workers < 1 || o.queue_depth < 1 || o.connection_threads < 1)
     return InvalidArgument("workers, queue depth and connection threads must be >= 1");
   auto impl = std::make_unique<Impl>(o);
+  impl->start_time_seconds =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  if (!o.tokens_file.empty()) {
+    auto table = TokenTable::Load(o.tokens_file);
+    if (!table.ok()) return table.status();
+    impl->tokens = std::make_shared<const TokenTable>(std::move(table).value());
+  } else if (!o.token.empty()) {
+    impl->tokens = std::make_shared<const TokenTable>(TokenTable::Shared(o.token));
+  }
   DetectorOptions detector = o.detector;
   for (int i = 0; i < o.workers; ++i) {
     auto d = Detector::Load(detector);
@@ -320,8 +442,18 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   using Res = httplib::Response&;
   http.Get("/v2/health/live", m->Logged([](Req, Res res, RequestInfo&) { res.status = 200; }));
   http.Get("/v2/health/ready", m->Logged([](Req, Res res, RequestInfo&) { res.status = 200; }));
-  http.Get(R"(/v2/models/([^/]+))", m->Logged([m](Req req, Res res, RequestInfo&) {
-    if (!m->KnownModel(req, res) || !m->Authorized(req, res)) return;
+  http.Get("/v2", m->Logged([m](Req req, Res res, RequestInfo& info) {
+    if (!m->Authorized(req, res, info)) return;
+    res.set_content(std::string(R"({"name":"framescope-oracle","version":")") + Version() +
+                        R"(","extensions":["binary_tensor_data"]})",
+                    "application/json");
+  }));
+  http.Get("/metrics", m->Logged([m](Req req, Res res, RequestInfo& info) {
+    if (!m->Authorized(req, res, info)) return;
+    res.set_content(m->MetricsText(), "text/plain; version=0.0.4; charset=utf-8");
+  }));
+  http.Get(R"(/v2/models/([^/]+))", m->Logged([m](Req req, Res res, RequestInfo& info) {
+    if (!m->Authorized(req, res, info) || !m->KnownModel(req, res)) return;
     std::string meta =
         R"({"name":")" + m->options.model_name + R"(","versions":[")" + m->version +
         R"("],"platform":"framescope-oracle","inputs":[{"name":"IMAGES","datatype":"BYTES","shape":[-1]}],)"
@@ -329,8 +461,8 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
         R"({"name":"ERRORS","datatype":"BYTES","shape":[-1]}]})";
     res.set_content(meta, "application/json");
   }));
-  http.Get(R"(/v2/models/([^/]+)/ready)", m->Logged([m](Req req, Res res, RequestInfo&) {
-    if (m->KnownModel(req, res) && m->Authorized(req, res)) res.status = 200;
+  http.Get(R"(/v2/models/([^/]+)/ready)", m->Logged([m](Req req, Res res, RequestInfo& info) {
+    if (m->Authorized(req, res, info) && m->KnownModel(req, res)) res.status = 200;
   }));
   http.Post(R"(/v2/models/([^/]+)/infer)",
             m->Logged([m](Req req, Res res, RequestInfo& info) { m->Infer(req, res, info); }));
@@ -352,6 +484,18 @@ int Server::port() const {
 }
 const std::string& Server::model_version() const {
   return impl_->version;
+}
+
+Result<std::size_t> Server::ReloadTokens() {
+  if (impl_->options.tokens_file.empty())
+    return InvalidArgument("no tokens file to reload (the oracle was started without --tokens)");
+  auto table = TokenTable::Load(impl_->options.tokens_file);
+  if (!table.ok()) return table.status();
+  auto fresh = std::make_shared<const TokenTable>(std::move(table).value());
+  const std::size_t n = fresh->size();
+  std::lock_guard lock(impl_->tokens_mu);
+  impl_->tokens = std::move(fresh);
+  return n;
 }
 
 Status Server::Run() {

@@ -176,6 +176,17 @@ void Uplink::StoreRecords() {
   store_full_ = false;
 }
 
+void UplinkStats::RecordFailure(std::string message) {
+  std::lock_guard lock(failure_mu_);
+  failure_.message = std::move(message);
+  failure_.at_steady_ns = Clock::now().time_since_epoch().count();
+}
+
+UplinkStats::Failure UplinkStats::last_failure() const {
+  std::lock_guard lock(failure_mu_);
+  return failure_;
+}
+
 milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
   const int shift = std::min(failures_in_row_, 20);
   const std::int64_t cap =
@@ -250,7 +261,10 @@ void Uplink::Loop() {
       Reply probe = client_->Ready();
       if (!probe.status.ok()) {
         ++failures_in_row_;
+        stats_->RecordFailure("health probe: " + probe.status.message());
         next_attempt = Clock::now() + NextBackoff(probe.retry_after_s);
+        stats_->next_attempt_steady_ns.store(next_attempt.time_since_epoch().count(),
+                                             std::memory_order_relaxed);
         continue;
       }
       Log(kNotice, "uplink: oracle ready again; trying one batch");
@@ -287,6 +301,8 @@ void Uplink::Loop() {
                           " failed attempts; probing /v2/health/ready until the oracle answers");
       stats_->state.store(open ? 2 : 1, std::memory_order_relaxed);
       next_attempt = Clock::now() + NextBackoff(pending_retry_after_);
+      stats_->next_attempt_steady_ns.store(next_attempt.time_since_epoch().count(),
+                                           std::memory_order_relaxed);
     } else {
       if (failures_in_row_ > 0)
         Log(kNotice,
@@ -295,6 +311,7 @@ void Uplink::Loop() {
       failures_in_row_ = 0;
       episode_error_.clear();
       stats_->state.store(0, std::memory_order_relaxed);
+      stats_->next_attempt_steady_ns.store(0, std::memory_order_relaxed);
       next_attempt = Clock::now();
     }
     pending_retry_after_.reset();
@@ -426,6 +443,7 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   }
   if (code == Code::kTooLarge || code == Code::kInvalidArgument) return Status::Ok();
   transient = true;
+  stats_->RecordFailure(reply.status.message());
   // Once per episode (and again if the reason changes), not once per attempt.
   if (reply.status.message() != episode_error_) {
     episode_error_ = reply.status.message();

@@ -88,12 +88,12 @@ Status Exec(sqlite3* db, const char* sql, const std::string& what) {
 }
 
 Result<DbHandle> OpenMigrated(const std::string& dir, std::int64_t schema_version,
-                              const std::string& who) {
+                              const std::string& who, Access access) {
   const std::string path = dir + "/framescope.db";
   sqlite3* raw = nullptr;
   // No SQLITE_OPEN_CREATE: the store must exist already.
-  int rc =
-      sqlite3_open_v2(path.c_str(), &raw, SQLITE_OPEN_READWRITE | SQLITE_OPEN_NOMUTEX, nullptr);
+  const int mode = access == Access::kReadOnly ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
+  int rc = sqlite3_open_v2(path.c_str(), &raw, mode | SQLITE_OPEN_NOMUTEX, nullptr);
   DbHandle db(raw);
   if (rc != SQLITE_OK) return SqliteError(raw, rc, who + ": cannot open '" + path + "'");
   sqlite3_busy_timeout(raw, 5000);

@@ -66,11 +66,13 @@ Status InTransaction(sqlite3* db, const std::string& what, F&& body) {
   return s;
 }
 
+enum class Access { kReadWrite, kReadOnly };
+
 // A second connection to store.dir's database, which Store::Open created
-// and migrated: read-write, never created, synchronous = FULL, a 5 s busy
-// wait; refused unless its schema version is `schema_version`. `who`
-// prefixes the errors ("uplink", "models").
+// and migrated: never created, synchronous = FULL, a 5 s busy wait; refused
+// unless its schema version is `schema_version`. `who` prefixes the errors
+// ("uplink", "models").
 Result<DbHandle> OpenMigrated(const std::string& dir, std::int64_t schema_version,
-                              const std::string& who);
+                              const std::string& who, Access access = Access::kReadWrite);
 
 }  // namespace framescope::store

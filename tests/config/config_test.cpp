@@ -75,6 +75,9 @@ TEST(Config, ByteSizesTakeUnits) {
   EXPECT_EQ(
       ErrorOf("[store]\nquota_bytes = \"1 kB\"\n"),
       "framescope.toml:2: store.quota_bytes = 1000: out of range [1048576, 1125899906842624]");
+  // The trainer never runs at the daemon's own priority, nor above it.
+  EXPECT_EQ(ErrorOf("[learning]\nnice = 0\n"),
+            "framescope.toml:2: learning.nice = 0: out of range [1, 19]");
   // Only byte keys take units.
   EXPECT_EQ(ErrorOf("[valuation]\nwindow = \"5 B\"\n"),
             "framescope.toml:2: valuation.window = \"5 B\": expected an integer, got a string");

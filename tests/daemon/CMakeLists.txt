@@ -25,6 +25,9 @@ framescope_test(deployment_check_test SOURCES deployment_check_test.cpp LIBS fra
   LABELS unit)
 target_compile_definitions(deployment_check_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>")
 add_dependencies(deployment_check_test framescoped)
+framescope_test(fleet_identity_test SOURCES fleet_identity_test.cpp LIBS framescope_daemon
+  LABELS unit)
+target_compile_definitions(fleet_identity_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")
 framescope_test(model_pruning_test SOURCES model_pruning_test.cpp
   LIBS framescope_daemon framescope_store LABELS unit)
 # The learning loop end to end (learning_loop.h): on a fixed camera, and on

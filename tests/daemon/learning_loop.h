@@ -97,6 +97,11 @@ class LearningLoop : public ::testing::Test {
                         << c.min_new_labels << "\nsteps = " << c.steps
                         << "\nbatch = 16\n"
                            "validation_share = 0.25\nmax_regression = 0.05\nseed = 1\n"
+                           // nice 10, not 19: the tests beside this one in
+                           // its session run at nice 0, and a nice-19
+                           // trainer would get about 1.5% of a core
+                           // (docs/testing.md, "Tests under load").
+                           "nice = 10\n"
                            "replay_share = "
                         << c.replay_share << "\ntrainer = \"" << FRAMESCOPE_TRAIN << "\"\n"
                         << c.learning

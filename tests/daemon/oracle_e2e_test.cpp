@@ -52,12 +52,15 @@ class OracleE2E : public ::testing::Test {
 
   std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
 
+  // The oracle as a fleet runs it: one token per vehicle (this daemon is
+  // car-7), reread on SIGHUP.
   void StartOracle(int port) {
     const std::string log = Path("oracle-" + std::to_string(++oracle_starts_) + ".log");
+    std::ofstream(Path("tokens.txt")) << "car-7 " << TestPki::token() << "\ncar-8 another-token\n";
     oracle_ = framescope::testing::Spawn(
         FRAMESCOPE_ORACLE,
         {"--listen", "127.0.0.1:" + std::to_string(port), "--cert", pki_.path("server.pem"),
-         "--key", pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
+         "--key", pki_.path("server.key"), "--token-file", Path("tokens.txt"), "--workers", "1"},
         log, {kModelsEnv});
     ASSERT_TRUE(WaitForLog(log, "serving model", 60s)) << Slurp(log);
     oracle_log_ = log;
@@ -83,7 +86,8 @@ class OracleE2E : public ::testing::Test {
                         << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
                         << pki_.path("ca.pem")
                         << "\"\nbatch_frames = 4\nbatch_max_delay_ms = 300\nbackoff_max_ms = 1000\n"
-                           "drain_timeout_ms = 180000\n[control]\nsocket = \""
+                           "drain_timeout_ms = 180000\n[fleet]\nvehicle_id = \"car-7\"\n"
+                           "[control]\nsocket = \""
                         << Path("control.sock") << "\"\n";
     return path;
   }
@@ -175,6 +179,17 @@ TEST_F(OracleE2E, EverySelectedFrameOfVtestEndsLabelledWithItsPeople) {
   const std::string olog = Slurp(oracle_log_);
   EXPECT_NE(olog.find("POST /v2/models/framescope-oracle/infer 200 images=4"), std::string::npos);
   EXPECT_NE(olog.find("latency_ms="), std::string::npos);
+  // Each line names the vehicle (its token's) and the camera (the file's).
+  EXPECT_NE(olog.find("vehicle=car-7 camera=vtest"), std::string::npos) << olog;
+  EXPECT_EQ(olog.find("vehicle=-"), std::string::npos) << olog;
+  EXPECT_NE(log.find("oracle https://127.0.0.1:" + std::to_string(port) +
+                     " as vehicle car-7, camera vtest"),
+            std::string::npos)
+      << log;
+  // SIGHUP rereads the tokens file.
+  std::ofstream(Path("tokens.txt")) << "car-8 another-token\n";
+  ::kill(oracle_, SIGHUP);
+  EXPECT_TRUE(WaitForLog(oracle_log_, "tokens reloaded: 1 clients", 60s)) << Slurp(oracle_log_);
 }
 
 TEST_F(OracleE2E, FramesWaitForAnOracleThatStartsLateAndSurviveItDyingMidBatch) {

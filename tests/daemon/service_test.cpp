@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "../support/net.h"
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
@@ -489,6 +490,44 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
                                      "prometheus package for it";
   EXPECT_EQ(WEXITSTATUS(rc), 0) << Slurp(lint) << "\n" << prom;
   EXPECT_EQ(Slurp(lint), "") << prom;
+}
+
+TEST_F(Service, StatusSaysWhyTheUplinkIsBackingOffAndWhenItTriesAgain) {
+  // An oracle URL where nothing listens: every attempt is refused.
+  const int port = framescope::testing::FreePort();
+  std::ofstream(dir_.path() + "/token") << "t0ken\n";
+  Start(
+      Config("[camera]\npace = \"max\"\nat_end = \"idle\"\n[oracle]\nurl = "
+             "\"https://127.0.0.1:" +
+             std::to_string(port) + "\"\ntoken_file = \"" + dir_.path() +
+             "/token\"\nbatch_frames = 1\nbackoff_max_ms = 60000\n"
+             "[fleet]\nvehicle_id = \"car-7\"\n"));
+  nlohmann::json up;
+  ASSERT_TRUE(Eventually(
+      [&] {
+        std::string out;
+        if (Ctl("status --json", &out) != 0) return false;
+        auto j = nlohmann::json::parse(out, nullptr, false);
+        if (!j.is_object()) return false;
+        up = j["uplink"];
+        return up.value("state", "") != "ok" && !up.value("last_error", "").empty() &&
+               up["next_attempt_in_s"].is_number();
+      },
+      240s))
+      << up.dump() << Slurp(Log());
+  EXPECT_NE(up["last_error"].get<std::string>().find("127.0.0.1:" + std::to_string(port)),
+            std::string::npos)
+      << up.dump();
+  EXPECT_GE(up["last_error_age_s"].get<double>(), 0);
+  EXPECT_LE(up["next_attempt_in_s"].get<double>(), 60.0) << "at most backoff_max_ms away";
+  std::string human;
+  ASSERT_EQ(Ctl("status", &human), 0) << human;
+  EXPECT_NE(human.find("           last error "), std::string::npos) << human;
+  EXPECT_NE(human.find(" ago: "), std::string::npos) << human;
+  EXPECT_NE(human.find("oracle https://127.0.0.1:" + std::to_string(port)), std::string::npos)
+      << human;
+  EXPECT_NE(human.find("; next try in "), std::string::npos) << human;
+  EXPECT_NE(Slurp(Log()).find("as vehicle car-7, camera vtest"), std::string::npos);
 }
 
 TEST_F(Service, GarbageOnTheControlSocketChangesNothing) {

@@ -49,6 +49,16 @@ TEST(TrainerProcess, LinesExitCodeAndTheLowestPriorities) {
   ::pthread_sigmask(SIG_UNBLOCK, &block, nullptr);
 }
 
+TEST(TrainerProcess, TheChildRunsAtTheNiceValueItIsGiven) {
+  auto p = TrainerProcess::Spawn(
+      {"/bin/sh", "-c", "echo \"nice=$(cut -d' ' -f19 /proc/self/stat)\""}, 7);
+  ASSERT_TRUE(p.ok()) << p.status().message();
+  std::vector<std::string> lines;
+  EXPECT_EQ(Finish(**p, lines), 0);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], "nice=7");
+}
+
 TEST(TrainerProcess, TerminateAsksTheChildToStop) {
   auto p = TrainerProcess::Spawn({"/bin/sh", "-c",
                                   "trap 'echo stopped step=4; exit 75' TERM; echo ready; "

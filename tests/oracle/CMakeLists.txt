@@ -6,3 +6,5 @@ framescope_test(server_test SOURCES server_test.cpp LIBS framescope_oracle PkgCo
   opencv_videoio opencv_imgcodecs LABELS unit)
 framescope_test(uplink_test SOURCES uplink_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB
   LABELS unit)
+target_compile_definitions(server_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")
+framescope_test(tokens_test SOURCES tokens_test.cpp LIBS framescope_oracle LABELS unit)

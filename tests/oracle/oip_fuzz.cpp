@@ -36,10 +36,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       limits.max_image_bytes = 4096;
       auto r = ParseInferRequest(body, header, limits);
       if (r.ok()) {
-        Encoded e = EncodeInferRequest(r->images, r->binary_output, r->id);
+        Encoded e = EncodeInferRequest(r->images, r->binary_output, r->id, r->from);
         std::string l = std::to_string(*e.header_length);
         auto again = ParseInferRequest(e.body, l, limits);
         if (!again.ok() || again->images.size() != r->images.size()) std::abort();
+        if (again->from.vehicle_id != r->from.vehicle_id || again->from.camera != r->from.camera)
+          std::abort();
         for (std::size_t i = 0; i < r->images.size(); ++i)
           if (!std::equal(r->images[i].begin(), r->images[i].end(), again->images[i].begin(),
                           again->images[i].end()))

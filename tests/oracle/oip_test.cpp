@@ -40,6 +40,36 @@ TEST(Oip, BinaryRequestRoundTrips) {
   EXPECT_EQ(e.body.size(), *e.header_length + 3 * 4 + a.size() + c.size());
 }
 
+TEST(Oip, TheSendersIdentityRoundTripsAndABadOneIsRefused) {
+  auto a = Bytes("\xFF\xD8 image \xFF\xD9");
+  std::vector<std::span<const std::uint8_t>> images{a};
+  Encoded e = EncodeInferRequest(images, true, "car-7-1", {"car-7", "front"});
+  auto r = ParseInferRequest(e.body, std::to_string(*e.header_length), {});
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  EXPECT_EQ(r->from.vehicle_id, "car-7");
+  EXPECT_EQ(r->from.camera, "front");
+  // Without an identity the request has no parameters at all, as before.
+  e = EncodeInferRequest(images, true, "");
+  EXPECT_EQ(e.body.find("\"parameters\":{\"vehicle_id\""), std::string::npos);
+  r = ParseInferRequest(e.body, std::to_string(*e.header_length), {});
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(r->from.vehicle_id, "");
+  const std::string bad_id =
+      R"({"parameters":{"vehicle_id":"car 7"},"inputs":[{"name":"IMAGES","datatype":"BYTES",)"
+      R"("shape":[0],"parameters":{"content_type":"base64"},"data":[]}]})";
+  r = ParseInferRequest(bad_id, std::nullopt, {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message().find("request: parameters.vehicle_id must be 1-64 characters"),
+            0u)
+      << r.status().message();
+  const std::string not_string =
+      R"({"parameters":{"camera":7},"inputs":[{"name":"IMAGES","datatype":"BYTES",)"
+      R"("shape":[0],"parameters":{"content_type":"base64"},"data":[]}]})";
+  r = ParseInferRequest(not_string, std::nullopt, {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().message(), "request: parameters.camera: must be a string");
+}
+
 TEST(Oip, Base64RequestRoundTrips) {
   auto a = Bytes(std::string("\x00\x01\xFE\xFF", 4)), b = Bytes("hello world");
   std::vector<std::span<const std::uint8_t>> images{a, b};

@@ -7,6 +7,8 @@
 #include <httplib.h>
 
 #include <atomic>
+#include <cstdlib>
+#include <fstream>
 #include <future>
 #include <mutex>
 
@@ -296,6 +298,159 @@ TEST_F(ServerTest, StartUpErrorsNameTheFile) {
   o = TestServerOptions(pki);
   o.token.clear();
   EXPECT_FALSE(Server::Create(o).ok());
+}
+
+// A fleet: one token per vehicle, and one for the Prometheus scraper.
+class FleetServerTest : public ServerTest {
+ protected:
+  void SetUp() override {
+    ServerTest::SetUp();
+    tokens_ = pki.path("tokens.txt");
+    WriteTokens("# vehicle token\ncar-7 " + TestPki::token() + "\ncar-8 token-of-car-8\n" +
+                "prometheus token-of-the-scraper\n");
+    ServerOptions o = TestServerOptions(pki);
+    o.token.clear();
+    o.tokens_file = tokens_;
+    o.log = [this](std::string_view line) {
+      std::lock_guard lock(log_mu_);
+      log_ += std::string(line) + "\n";
+    };
+    server_ = Start(o);
+    ASSERT_TRUE(server_);
+  }
+  void WriteTokens(const std::string& text) { std::ofstream(tokens_) << text; }
+  std::string Log() {
+    std::lock_guard lock(log_mu_);
+    return log_;
+  }
+  Reply InferAs(const std::string& token, const std::string& vehicle, const std::string& camera,
+                const std::vector<std::vector<std::uint8_t>>& jpegs) {
+    ClientOptions c = ClientFor(pki, *server_);
+    c.token = token;
+    c.from = {vehicle, camera};
+    return MakeClient(c)->Infer(Spans(jpegs));
+  }
+  httplib::Result Get(const std::string& path, const std::string& token) {
+    httplib::SSLClient cli("127.0.0.1", server_->port());
+    cli.set_ca_cert_path(pki.path("ca.pem").c_str());
+    cli.enable_server_certificate_verification(true);
+    cli.set_read_timeout(60, 0);
+    return cli.Get(path.c_str(), {{"Authorization", "Bearer " + token}});
+  }
+
+  std::string tokens_;
+  std::mutex log_mu_;
+  std::string log_;
+  std::unique_ptr<RunningServer> server_;
+};
+
+TEST_F(FleetServerTest, EachVehicleIsNamedByItsTokenInTheLogAndTheMetrics) {
+  auto jpegs = VtestJpegs(2);
+  Reply r = InferAs(TestPki::token(), "car-7", "front", jpegs);
+  ASSERT_TRUE(r.status.ok()) << r.status.message();
+  EXPECT_EQ(r.response.id, "car-7-1") << "the request's id names the vehicle and counts";
+  // A token that belongs to another vehicle than the request names: 403.
+  r = InferAs("token-of-car-8", "car-7", "front", jpegs);
+  EXPECT_EQ(r.http_status, 403);
+  EXPECT_NE(r.status.message().find("the bearer token is 'car-8''s, the request names vehicle "
+                                    "'car-7'"),
+            std::string::npos)
+      << r.status.message();
+  // Naming no vehicle, the token's is used.
+  r = InferAs("token-of-car-8", "", "", {jpegs[0]});
+  ASSERT_TRUE(r.status.ok()) << r.status.message();
+  const std::string log = Log();
+  EXPECT_NE(log.find("POST /v2/models/framescope-oracle/infer 200 images=2"), std::string::npos);
+  EXPECT_NE(log.find("vehicle=car-7 camera=front"), std::string::npos) << log;
+  EXPECT_NE(log.find("403 images=0 detections=0"), std::string::npos) << log;
+  EXPECT_NE(log.find("vehicle=car-8 camera=-"), std::string::npos) << log;
+  EXPECT_EQ(log.find(TestPki::token()), std::string::npos) << "a token must never be logged";
+
+  auto metrics = Get("/metrics", "token-of-the-scraper");
+  ASSERT_TRUE(metrics);
+  ASSERT_EQ(metrics->status, 200) << metrics->body;
+  const std::string& m = metrics->body;
+  EXPECT_NE(m.find("framescope_oracle_requests_total{vehicle=\"car-7\",code=\"200\"} 1"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("framescope_oracle_requests_total{vehicle=\"car-8\",code=\"403\"} 1"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("framescope_oracle_images_total{vehicle=\"car-7\"} 2"), std::string::npos) << m;
+  EXPECT_NE(m.find("framescope_oracle_images_total{vehicle=\"car-8\"} 1"), std::string::npos) << m;
+  EXPECT_NE(m.find("framescope_oracle_infer_duration_seconds_count{vehicle=\"car-7\"} 1"),
+            std::string::npos)
+      << m;
+  EXPECT_NE(m.find("framescope_oracle_clients 3"), std::string::npos) << m;
+  EXPECT_NE(m.find("model_version=\"" + server_->server().model_version() + "\"} 1"),
+            std::string::npos)
+      << m;
+  // Prometheus' own linter passes it (Debian's prometheus package).
+  const std::string file = pki.path("oracle.prom"), lint = pki.path("promtool.out");
+  std::ofstream(file) << m;
+  const int rc = std::system(("promtool check metrics <" + file + " >" + lint + " 2>&1").c_str());
+  ASSERT_NE(WEXITSTATUS(rc), 127) << "promtool is missing: tools/dev test installs Debian's "
+                                     "prometheus package";
+  std::ifstream in(lint);
+  const std::string problems{std::istreambuf_iterator<char>(in), {}};
+  EXPECT_EQ(WEXITSTATUS(rc), 0) << problems << m;
+  // Metrics need a token too.
+  auto anonymous = Get("/metrics", "not-a-token");
+  ASSERT_TRUE(anonymous);
+  EXPECT_EQ(anonymous->status, 401);
+}
+
+TEST_F(FleetServerTest, ServerMetadataNeedsAToken) {
+  auto meta = Get("/v2", "token-of-car-8");
+  ASSERT_TRUE(meta);
+  EXPECT_EQ(meta->status, 200);
+  EXPECT_NE(meta->body.find("\"name\":\"framescope-oracle\""), std::string::npos) << meta->body;
+  EXPECT_NE(meta->body.find("\"version\":\"" + std::string(FRAMESCOPE_VERSION) + "\""),
+            std::string::npos)
+      << meta->body;
+  EXPECT_EQ(Get("/v2", "nope")->status, 401);
+  // An unknown model is not named to a caller without a token.
+  auto unknown = Get("/v2/models/other", "nope");
+  ASSERT_TRUE(unknown);
+  EXPECT_EQ(unknown->status, 401);
+  EXPECT_EQ(unknown->body.find("framescope-oracle"), std::string::npos) << unknown->body;
+}
+
+TEST_F(FleetServerTest, ReloadingTheTokensAddsAndRemovesVehiclesAndKeepsThemOnAnError) {
+  auto jpegs = VtestJpegs(1);
+  WriteTokens("car-7 " + TestPki::token() + "\ncar-9 token-of-car-9\n");
+  auto n = server_->server().ReloadTokens();
+  ASSERT_TRUE(n.ok()) << n.status().message();
+  EXPECT_EQ(*n, 2u);
+  EXPECT_TRUE(InferAs("token-of-car-9", "car-9", "", jpegs).status.ok());
+  EXPECT_EQ(InferAs("token-of-car-8", "car-8", "", jpegs).http_status, 401);
+  // A broken file is refused, naming the line; the tokens stay as they were.
+  WriteTokens("car-7 " + TestPki::token() + "\ncar-9 token-of-car-9\ncar-7 again\n");
+  n = server_->server().ReloadTokens();
+  ASSERT_FALSE(n.ok());
+  EXPECT_NE(n.status().message().find(tokens_ + ":3: 'car-7' is listed twice (also at " + tokens_ +
+                                      ":1)"),
+            std::string::npos)
+      << n.status().message();
+  EXPECT_TRUE(InferAs("token-of-car-9", "car-9", "", jpegs).status.ok());
+}
+
+TEST_F(ServerTest, WithTheSharedTokenTheRequestNamesTheVehicle) {
+  ServerOptions o = TestServerOptions(pki);
+  std::mutex log_mu;
+  std::string log;
+  o.log = [&](std::string_view line) {
+    std::lock_guard lock(log_mu);
+    log += std::string(line) + "\n";
+  };
+  auto server = Start(o);
+  ASSERT_TRUE(server);
+  ClientOptions c = ClientFor(pki, *server);
+  c.from = {"bus-12", "rear"};
+  Reply r = MakeClient(c)->Infer(Spans(VtestJpegs(1)));
+  ASSERT_TRUE(r.status.ok()) << r.status.message();
+  std::lock_guard lock(log_mu);
+  EXPECT_NE(log.find("vehicle=bus-12 camera=rear"), std::string::npos) << log;
 }
 
 }  // namespace

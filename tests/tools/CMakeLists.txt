@@ -38,3 +38,9 @@ target_compile_definitions(command_line_test PRIVATE FRAMESCOPE_VERSION="${PROJE
   FRAMESCOPE_ORACLE_LOAD="$<TARGET_FILE:framescope-oracle-load>")
 add_dependencies(command_line_test framescoped framescopectl framescope-eval framescope-train
   framescope-oracle framescope-oracle-load)
+framescope_test(gallery_test SOURCES gallery_test.cpp
+  LIBS framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
+target_compile_definitions(gallery_test PRIVATE FRAMESCOPECTL="$<TARGET_FILE:framescopectl>"
+  GALLERY_SCREENSHOT="${CMAKE_BINARY_DIR}/test-artefacts/gallery.png")
+file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/test-artefacts)
+add_dependencies(gallery_test framescopectl)

@@ -20,6 +20,7 @@
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
 #include "framescope/ipc/control_protocol.h"
+#include "gallery.h"
 
 namespace {
 
@@ -129,6 +130,14 @@ void PrintStatus(const Json& s) {
   std::printf("uplink:    %s%s%s; %s\n", up.value("state", "").c_str(),
               up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str(),
               waiting.c_str());
+  if (const std::string error = up.value("last_error", ""); !error.empty()) {
+    const Json& age = up["last_error_age_s"];
+    const Json& next = up["next_attempt_in_s"];
+    std::printf("           last error%s: %s%s\n",
+                age.is_number() ? (" " + Age(age.get<double>()) + " ago").c_str() : "",
+                error.c_str(),
+                next.is_number() ? ("; next try in " + Age(next.get<double>())).c_str() : "");
+  }
   const Json& m = s["model"];
   if (m.is_null()) {
     std::printf("model:     learning off\n");
@@ -159,6 +168,46 @@ void PrintModels(const Json& r) {
                 v.value("state", "").c_str(), v.value("phase", 0LL), v.value("train_frames", 0LL),
                 v.value("replay_frames", 0LL), Ap(v["map50"]).c_str(),
                 Ap(v["parent_map50"]).c_str(), v.value("note", "").c_str());
+}
+
+// The store read directly (StoreView: read-only, beside the daemon); its
+// directory from --store, --config, or the running daemon's status.
+int Gallery(const std::string& socket, framescope::ctl::GalleryOptions options, bool json) {
+  if (options.store_dir.empty()) {
+    std::string line;
+    if (int rc = Call(socket, "status", Json::object(), line); rc != kOk) {
+      std::fprintf(stderr,
+                   "framescopectl: gallery: no --store or --config, and the daemon's store.dir "
+                   "cannot be asked for\n");
+      return rc;
+    }
+    auto r = framescope::ipc::ParseControlResponse(line);
+    if (!r.ok()) {
+      std::fprintf(stderr, "framescopectl: %s\n", r.status().message().c_str());
+      return kFailed;
+    }
+    options.store_dir = (*r)["spool"].value("dir", "");
+  }
+  auto summary = framescope::ctl::WriteGallery(options);
+  if (!summary.ok()) {
+    std::fprintf(stderr, "framescopectl: %s\n", summary.status().message().c_str());
+    return kFailed;
+  }
+  if (json) {
+    std::printf("%s\n", Json{{"index", options.out_dir + "/index.html"},
+                             {"frames", summary->frames},
+                             {"labelled", summary->labelled},
+                             {"unreadable", summary->unreadable}}
+                            .dump(2)
+                            .c_str());
+  } else {
+    std::printf("%s/index.html: the newest %zu frames (%zu labelled%s)\n", options.out_dir.c_str(),
+                summary->frames, summary->labelled,
+                summary->unreadable
+                    ? (", " + std::to_string(summary->unreadable) + " unreadable").c_str()
+                    : "");
+  }
+  return kOk;
 }
 
 }  // namespace
@@ -207,6 +256,17 @@ int main(int argc, char** argv) {
       ->required()
       ->check(framescope::PositiveInteger());
   rollback->callback(command_is("model-rollback"));
+  framescope::ctl::GalleryOptions gallery;
+  auto* gallery_cmd = app.add_subcommand(
+      "gallery", "write a static HTML page of the newest selected frames, their boxes and values");
+  gallery_cmd->add_option("--out", gallery.out_dir, "the page's directory (created if missing)")
+      ->required();
+  gallery_cmd->add_option("--frames", gallery.frames, "how many of the newest frames")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{10000}))
+      ->capture_default_str();
+  gallery_cmd->add_option("--store", gallery.store_dir,
+                          "store.dir to read (default: the running daemon's, or --config's)");
+  gallery_cmd->callback(command_is("gallery"));
   if (auto exit = framescope::ParseCommandLine(app, argc, argv, kUsage)) return *exit;
   if (!config_path.empty()) {
     auto c = framescope::config::LoadFile(config_path);
@@ -215,7 +275,9 @@ int main(int argc, char** argv) {
       return kUsage;
     }
     socket = c->control.socket;
+    if (gallery.store_dir.empty()) gallery.store_dir = c->store.dir;
   }
+  if (command == "gallery") return Gallery(socket, gallery, json);
   Json args = Json::object();
   if (command == "model-rollback") args["version"] = version;
   std::string line;

@@ -34,7 +34,7 @@ bool ParseInt(const char* text, long long lo, long long hi, long long& out) {
 
 int main(int argc, char** argv) {
   framescope::oracle::ServerOptions o;
-  std::string listen = "127.0.0.1:8443", token_file, port_file, models_dir, model;
+  std::string listen = "127.0.0.1:8443", token_file, tokens_file, port_file, models_dir, model;
   bool no_token = false;
   CLI::App app{
       "framescope-oracle: the reference labelling oracle, Open Inference Protocol over "
@@ -49,8 +49,11 @@ int main(int argc, char** argv) {
   app.add_option("--client-ca", o.client_ca_file,
                  "require client certificates signed by this CA (mTLS)");
   app.add_option("--token-file", token_file,
-                 "bearer token clients must send (default: the systemd credential oracle-token)");
-  app.add_flag("--no-token", no_token, "serve without a token (lab use)");
+                 "the bearer token every client sends, or one per client as 'NAME TOKEN' lines, "
+                 "reread on SIGHUP (docs/oracle-protocol.md); default: the systemd credential "
+                 "oracle-token");
+  auto* no_token_opt = app.add_flag("--no-token", no_token, "serve without a token (lab use)");
+  app.get_option("--token-file")->excludes(no_token_opt);
   app.add_option("--model", model, "centernet.onnx (default: MODELS_DIR/centernet.onnx)");
   app.add_option("--models-dir", models_dir,
                  "default $FRAMESCOPE_MODELS_DIR or the installed models");
@@ -85,7 +88,10 @@ int main(int argc, char** argv) {
   }
   o.host = listen.substr(0, colon);
   o.port = static_cast<int>(port);
-  if (!no_token) {
+  if (!no_token) tokens_file = framescope::oracle::TokensFileIfTable(token_file);
+  if (!tokens_file.empty()) {
+    o.tokens_file = tokens_file;
+  } else if (!no_token) {
     auto token = framescope::oracle::LoadToken(token_file);
     if (!token.ok() || token->empty()) {
       std::fprintf(stderr, "framescope-oracle: %s\n",
@@ -108,11 +114,13 @@ int main(int argc, char** argv) {
   o.detector.model_path = model;
   o.log = [](std::string_view line) { LogLine(6, line); };
 
-  // Signals go to one thread that stops the server; the rest never see them.
+  // Signals go to one thread, which stops the server (SIGINT, SIGTERM) or
+  // rereads the tokens file (SIGHUP); the other threads never see them.
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   auto server = framescope::oracle::Server::Create(o);
@@ -131,7 +139,13 @@ int main(int argc, char** argv) {
   framescope::oracle::Server* raw = server->get();
   std::thread stopper([raw, signals] {
     int sig = 0;
-    sigwait(&signals, &sig);
+    while (sigwait(&signals, &sig) == 0 && sig == SIGHUP) {
+      auto n = raw->ReloadTokens();
+      if (n.ok())
+        LogLine(5, "tokens reloaded: " + std::to_string(*n) + " clients");
+      else
+        LogLine(3, "tokens not reloaded, keeping the old ones: " + n.status().message());
+    }
     LogLine(5, std::string(strsignal(sig)) + ": stopping");
     raw->Stop();
   });
@@ -139,7 +153,8 @@ int main(int argc, char** argv) {
   LogLine(5, "serving model " + o.model_name + " (" + (*server)->model_version() + ") on https://" +
                  o.host + ":" + std::to_string((*server)->port()) + ", " +
                  std::to_string(o.workers) + " workers, queue " + std::to_string(o.queue_depth) +
-                 (o.client_ca_file.empty() ? "" : ", mTLS"));
+                 (o.client_ca_file.empty() ? "" : ", mTLS") +
+                 (o.tokens_file.empty() ? "" : ", tokens from " + o.tokens_file));
   framescope::Status s = (*server)->Run();
   if (!s.ok()) {
     std::fprintf(stderr, "framescope-oracle: %s\n", s.message().c_str());

@@ -114,10 +114,15 @@ std::optional<int> Parse(int argc, char** argv, Args& a) {
   return framescope::ParseCommandLine(app, argc, argv, kUsage);
 }
 
-// The lowest CPU and I/O priority: nice 19, the idle I/O class. The daemon
-// sets both in the child before exec as well, so a plug-in trainer gets them.
+// A low CPU and I/O priority: the idle I/O class, and nice 19 unless the
+// process already runs at a lowered priority. The daemon sets both in the
+// child before exec (nice = learning.nice), so a plug-in trainer gets them
+// too; run by hand at nice 0 this lowers itself to 19, and `nice -n 10
+// framescope-train ...` keeps 10.
 void LowerPriority() {
-  ::setpriority(PRIO_PROCESS, 0, 19);
+  errno = 0;
+  const int current = ::getpriority(PRIO_PROCESS, 0);
+  if (errno == 0 && current <= 0) ::setpriority(PRIO_PROCESS, 0, 19);
   constexpr int kIoprioWhoProcess = 1, kIoprioClassIdle = 3, kIoprioClassShift = 13;
   ::syscall(SYS_ioprio_set, kIoprioWhoProcess, 0, kIoprioClassIdle << kIoprioClassShift);
 }

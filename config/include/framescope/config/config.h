@@ -21,6 +21,9 @@ namespace framescope::config {
 
 struct CameraConfig {
   std::string source = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
+  // How the oracle knows this camera (base/identity.h); empty: from the
+  // source ("video0" for v4l2:/dev/video0, "vtest" for file:.../vtest.avi).
+  std::string name;
   double fps = 0;                      // 0: the source's own rate (images: 10)
   std::string pace = "native";         // native | max
   std::string at_end = "exit";         // exit | idle | loop
@@ -173,6 +176,9 @@ struct LearningConfig {
   // 0: every cell.
   std::int64_t negative_cells = 512;
   std::string trainer;  // empty: the framescope-train next to framescoped
+  // CPU priority (nice value, 1-19) of the trainer child and of the
+  // learning thread's validation: 19 the lowest, the default.
+  std::int64_t nice = 19;
   std::int64_t max_train_frames = 400;
   std::int64_t seed = 0;  // replay draws and trainer seeds; 0: from the clock
   IdleConfig idle;
@@ -180,6 +186,13 @@ struct LearningConfig {
 
 struct ControlConfig {
   std::string socket = "/run/framescope/control.sock";
+};
+
+// Who this vehicle is to the oracle (docs/oracle-protocol.md, "Who is calling").
+struct FleetConfig {
+  // An identity (base/identity.h); empty: derived from /etc/machine-id
+  // (an application-specific hash of it, never the id itself).
+  std::string vehicle_id;
 };
 
 struct MetricsConfig {
@@ -197,6 +210,7 @@ struct Config {
   SelectionConfig selection;
   StoreConfig store;
   OracleConfig oracle;
+  FleetConfig fleet;
   LearningConfig learning;
   ControlConfig control;
   LogConfig log;

@@ -44,6 +44,11 @@ struct ClientOptions {
   std::int64_t timeout_ms = 30000;
   std::size_t max_response_bytes = 16u << 20;
   const std::atomic<bool>* cancel = nullptr;
+  // Who is calling (docs/oracle-protocol.md, "Who is calling"): sent in
+  // every infer request's parameters, and its id is "VEHICLE-N" (N counts
+  // this client's requests). The User-Agent header; empty: framescope/VERSION.
+  RequestIdentity from;
+  std::string user_agent;
 };
 
 struct Reply {

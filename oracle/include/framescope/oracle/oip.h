@@ -50,8 +50,17 @@ struct RequestLimits {
   std::size_t max_image_bytes = 16u << 20;
 };
 
+// Who sends a request: request-level parameters "vehicle_id" and "camera"
+// (docs/oracle-protocol.md, "Who is calling"), each an identity
+// (base/identity.h) or absent ("").
+struct RequestIdentity {
+  std::string vehicle_id;
+  std::string camera;
+};
+
 struct InferRequest {
   std::string id;
+  RequestIdentity from;
   bool binary_output = false;  // the client asked for binary outputs
   // Views into the body the request was parsed from (binary form) or into
   // `decoded` (base64 form; vectors, so moving the request keeps them valid).
@@ -81,7 +90,8 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
                                        std::optional<std::string_view> header_length,
                                        const RequestLimits& limits);
 Encoded EncodeInferRequest(std::span<const std::span<const std::uint8_t>> images,
-                           bool binary_output, std::string_view id);
+                           bool binary_output, std::string_view id,
+                           const RequestIdentity& from = {});
 // The all-JSON, base64 form (small requests, curl).
 std::string EncodeInferRequestBase64(std::span<const std::span<const std::uint8_t>> images,
                                      std::string_view id);

@@ -3,9 +3,18 @@
 // detector. `framescope-oracle` (tools/oracle) is a thin main around it.
 //
 //   GET  /v2/health/live, /v2/health/ready   no token needed (probes)
-//   GET  /v2/models/{model}                   metadata
+//   GET  /v2                                  server metadata
+//   GET  /v2/models/{model}                   model metadata
 //   GET  /v2/models/{model}/ready
 //   POST /v2/models/{model}/infer             labels a batch
+//   GET  /metrics                             Prometheus text, per vehicle
+//
+// Who calls: one shared token, or a tokens file naming each client
+// (tokens.h). A per-vehicle token names the vehicle; with the shared token
+// the vehicle is the one the request names (parameters.vehicle_id), and a
+// request whose named vehicle is not its token's is refused (403). The
+// vehicle goes into each request's log line and the metrics' labels (at
+// most kMaxMetricVehicles of them; later ones count as "other").
 //
 // Limits, each answered with its HTTP status and an OIP error body naming it:
 // a body over max_body_bytes or a batch over max_images: 413; inference
@@ -29,6 +38,7 @@
 #include "framescope/base/status.h"
 #include "framescope/oracle/detector.h"
 #include "framescope/oracle/oip.h"
+#include "framescope/oracle/tokens.h"
 
 namespace framescope::oracle {
 
@@ -38,7 +48,8 @@ struct ServerOptions {
   std::string cert_file;
   std::string key_file;
   std::string client_ca_file;  // non-empty: mTLS, clients must present a certificate it signed
-  std::string token;           // required bearer token; empty only with allow_no_token
+  std::string token;           // the shared bearer token; or tokens_file; or allow_no_token
+  std::string tokens_file;     // per-client tokens (tokens.h), reread by ReloadTokens
   bool allow_no_token = false;
   std::string model_name = "framescope-oracle";
   int workers = 2;
@@ -62,8 +73,13 @@ class Server {
   Server(const Server&) = delete;
   Server& operator=(const Server&) = delete;
 
+  static constexpr std::size_t kMaxMetricVehicles = 1000;
+
   int port() const;
   const std::string& model_version() const;
+  // Rereads tokens_file; on an error keeps the tokens it had. Returns how
+  // many clients the file names. Any thread, while Run serves.
+  Result<std::size_t> ReloadTokens();
   // Serves until Stop. Stop may come from another thread at any moment,
   // even before Run has begun listening (then Run returns at once).
   Status Run();

@@ -81,6 +81,22 @@ struct UplinkStats {
   std::atomic<std::uint64_t> bytes_up_beyond_jpegs{0};
   std::atomic<std::uint64_t> frames_pending{0};
   std::atomic<int> state{0};  // 0 ok, 1 backing off, 2 circuit open
+  // When the next attempt (a batch, or a probe with the circuit open) is
+  // due, in steady-clock nanoseconds; 0: as soon as frames are pending.
+  std::atomic<std::int64_t> next_attempt_steady_ns{0};
+
+  // Why the last attempt failed, and when (steady clock); kept after the
+  // oracle comes back, so an operator sees what happened last.
+  struct Failure {
+    std::string message;  // "" until an attempt fails
+    std::int64_t at_steady_ns = 0;
+  };
+  void RecordFailure(std::string message);
+  Failure last_failure() const;
+
+ private:
+  mutable std::mutex failure_mu_;  // a string cannot be an atomic
+  Failure failure_;
 };
 
 class Uplink {

@@ -1,0 +1,68 @@
+#include "framescope/store/store_view.h"
+
+#include "sqlite.h"
+
+namespace framescope::store {
+
+struct StoreView::Impl {
+  std::string dir;
+  DbHandle db;
+};
+
+StoreView::StoreView(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+StoreView::~StoreView() = default;
+
+Result<std::unique_ptr<StoreView>> StoreView::Open(const std::string& dir) {
+  auto impl = std::make_unique<Impl>();
+  impl->dir = dir;
+  auto db = OpenMigrated(dir, Store::kSchemaVersion, "store view", Access::kReadOnly);
+  if (!db.ok()) return db.status();
+  impl->db = std::move(db).value();
+  return std::unique_ptr<StoreView>(new StoreView(std::move(impl)));
+}
+
+Result<std::vector<ViewedFrame>> StoreView::Newest(std::size_t limit) {
+  sqlite3* db = impl_->db.get();
+  auto frames = Stmt::Prepare(db,
+                              "SELECT id, segment, seq, captured_at, value, tntk, mmd, dynamics, "
+                              "w_s, state, jpeg_path, jpeg_bytes FROM frames ORDER BY id DESC "
+                              "LIMIT ?");
+  if (!frames.ok()) return frames.status();
+  auto labels = Stmt::Prepare(db,
+                              "SELECT class, score, x1, y1, x2, y2 FROM labels WHERE frame_id = ? "
+                              "ORDER BY id");
+  if (!labels.ok()) return labels.status();
+  frames->Bind(1, static_cast<std::int64_t>(limit));
+  std::vector<ViewedFrame> out;
+  while (true) {
+    auto more = frames->Step("store view: reading frames");
+    if (!more.ok()) return more.status();
+    if (!*more) break;
+    ViewedFrame f;
+    f.id = frames->Int(0);
+    f.record.segment = static_cast<std::uint64_t>(frames->Int(1));
+    f.record.seq = static_cast<std::uint64_t>(frames->Int(2));
+    f.record.captured_at_ms = frames->Int(3);
+    f.record.value = frames->Real(4);
+    f.record.tntk = frames->Real(5);
+    f.record.mmd = frames->Real(6);
+    f.record.dynamics = frames->Real(7);
+    f.record.w_s = frames->Real(8);
+    f.state = frames->Text(9);
+    f.jpeg_path = impl_->dir + "/" + frames->Text(10);
+    f.jpeg_bytes = frames->Int(11);
+    labels->Reset();
+    labels->Bind(1, f.id);
+    while (true) {
+      auto row = labels->Step("store view: reading labels");
+      if (!row.ok()) return row.status();
+      if (!*row) break;
+      f.labels.push_back({labels->Int(0), labels->Real(1), labels->Real(2), labels->Real(3),
+                          labels->Real(4), labels->Real(5)});
+    }
+    out.push_back(std::move(f));
+  }
+  return out;
+}
+
+}  // namespace framescope::store
