@@ -1,6 +1,7 @@
 #include "metrics.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -181,6 +182,10 @@ Status WriteTextfile(const std::string& path, const std::string& text) {
     if (n <= 0) return ErrnoStatus("metrics.textfile = \"" + path + "\": write", errno);
     done += static_cast<std::size_t>(n);
   }
+  // 0644 whatever the umask (the unit's UMask=0027): node_exporter runs as
+  // another user, and counters are not secret.
+  if (::fchmod(fd.get(), 0644) != 0)
+    return ErrnoStatus("metrics.textfile = \"" + path + "\": chmod", errno);
   fd.Reset();
   if (::rename(tmp.c_str(), path.c_str()) != 0)
     return ErrnoStatus("metrics.textfile = \"" + path + "\": rename", errno);

@@ -8,3 +8,6 @@ framescope_test(uplink_test SOURCES uplink_test.cpp LIBS framescope_oracle PkgCo
   LABELS unit)
 target_compile_definitions(server_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")
 framescope_test(tokens_test SOURCES tokens_test.cpp LIBS framescope_oracle LABELS unit)
+framescope_test(triton_model_test SOURCES triton_model_test.cpp
+  LIBS framescope_oracle opencv_videoio opencv_imgcodecs nlohmann_json::nlohmann_json LABELS unit)
+target_compile_definitions(triton_model_test PRIVATE FRAMESCOPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
