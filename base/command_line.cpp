@@ -16,8 +16,10 @@ std::optional<int> ParseCommandLine(CLI::App& app, int argc, const char* const* 
     std::string what = e.what();
     // CLI11 2.x lists unexpected arguments last-first ("1 --frobnicate" for
     // "--frobnicate 1"); name them in the order the user typed them.
-    if (dynamic_cast<const CLI::ExtrasError*>(&e) != nullptr) {
-      const std::vector<std::string> extras = failed->remaining();
+    // (Recursively: with fallthrough, a subcommand's extras are its
+    // parent's to report.)
+    if (const std::vector<std::string> extras = failed->remaining(true);
+        dynamic_cast<const CLI::ExtrasError*>(&e) != nullptr && !extras.empty()) {
       what = extras.size() == 1 ? "The following argument was not expected:"
                                 : "The following arguments were not expected:";
       for (const std::string& arg : extras) what += " " + arg;

@@ -53,6 +53,7 @@ nlohmann::json Counters::ToJson() const {
       {"disk_full", disk_full.load(std::memory_order_relaxed)},
       {"reserve_held", reserve_held.load(std::memory_order_relaxed)},
       {"frames_evicted", get(frames_evicted)},
+      {"frames_evicted_open_phase", get(frames_evicted_open_phase)},
       {"evicted_bytes", get(evicted_bytes)},
       {"frames_retained", get(frames_retained)},
       {"retained_bytes", get(retained_bytes)},

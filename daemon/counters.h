@@ -38,6 +38,9 @@ struct Counters {
   // Spool thread: retention (retention.h) and the store's own counts,
   // refreshed about every second whether or not the uplink runs.
   std::atomic<std::uint64_t> frames_evicted{0};
+  // Of frames_evicted: labelled frames no retrain had covered yet (the
+  // quota holds fewer than a retrain wants; the learner reads it).
+  std::atomic<std::uint64_t> frames_evicted_open_phase{0};
   std::atomic<std::uint64_t> evicted_bytes{0};
   std::atomic<std::uint64_t> frames_retained{0};
   std::atomic<std::uint64_t> retained_bytes{0};

@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "control_server.h"
+#include "fleet_identity.h"
 #include "framescope/learning/head.h"
 #include "framescope/oracle/client.h"
 #include "framescope/valuation/backbone.h"
@@ -85,6 +86,7 @@ std::vector<std::string> CheckDeployment(const config::Config& c, const std::str
   if (!c.oracle.url.empty()) {
     if (auto token = oracle::LoadToken(c.oracle.token_file); !token.ok())
       out.push_back(token.status().message());
+    if (auto who = ResolveFleetIdentity(c); !who.ok()) out.push_back(who.status().message());
     const std::pair<const char*, const std::string*> files[] = {
         {"oracle.ca_file", &c.oracle.ca_file},
         {"oracle.client_cert", &c.oracle.client_cert},

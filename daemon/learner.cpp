@@ -413,7 +413,14 @@ Status Learner::MaybeStartRetrain(bool asked) {
     fresh = std::move(labeled).value();
   }
   const auto need = static_cast<std::size_t>(options_.learning.min_new_labels);
-  if (fresh.size() < need) {
+  // A quota too small for `need` new frames: retention has evicted some no
+  // retrain covered, so `need` can never be on disk at once. Train on what
+  // there is (at least kQuotaBoundFloor frames, or `need` if smaller).
+  const std::uint64_t evicted = options_.open_phase_evictions ? options_.open_phase_evictions() : 0;
+  constexpr std::size_t kQuotaBoundFloor = 10;
+  const bool quota_bound =
+      evicted > open_evictions_at_retrain_ && fresh.size() >= std::min(need, kQuotaBoundFloor);
+  if (fresh.size() < need && !quota_bound) {
     const std::string state = "waiting for labels (" + std::to_string(fresh.size()) + " of " +
                               std::to_string(need) + " since the last retrain)";
     if (asked)
@@ -424,6 +431,13 @@ Status Learner::MaybeStartRetrain(bool asked) {
     SetState(state);
     return Status::Ok();
   }
+  if (fresh.size() < need)
+    Log(kNotice,
+        "learning: retraining on the %zu frames labelled since the last retrain, fewer than "
+        "learning.min_new_labels = %zu: the spool (store.quota_bytes) cannot hold more, and "
+        "retention evicted %llu such frames",
+        fresh.size(), need, static_cast<unsigned long long>(evicted - open_evictions_at_retrain_));
+  open_evictions_at_retrain_ = evicted;
   auto marked = registry_->MarkedPhases();
   if (!marked.ok()) return marked.status();
   std::set<std::int64_t> marked_numbers;

@@ -69,6 +69,11 @@ class Learner {
     // Frames waiting for labels while the oracle is reachable (0 when it is
     // not, or there is no oracle): a retrain waits for them.
     std::function<std::uint64_t()> labels_in_flight;
+    // Labelled frames retention evicted before a retrain covered them (its
+    // last resort when the quota holds fewer than min_new_labels); null: 0.
+    // Once it moves, a retrain takes the new frames there are instead of
+    // waiting for min_new_labels that can never all be on disk at once.
+    std::function<std::uint64_t()> open_phase_evictions;
     // Swaps the model the valuation thread runs (nullptr: none).
     std::function<void(std::shared_ptr<const DetectorModel>)> install;
     std::string loadavg_path;  // empty: sysinfo(2); tests give a file
@@ -135,6 +140,8 @@ class Learner {
   std::unique_ptr<Job> job_;  // the retrain on disk, if any
   bool job_asked_ = false;    // the operator asked for it: idle windows do not pause it
   std::mt19937_64 rng_;
+  // open_phase_evictions() when the last retrain started (learning thread).
+  std::uint64_t open_evictions_at_retrain_ = 0;
   std::uint64_t last_captured_ = 0;
   std::chrono::steady_clock::time_point last_frame_at_;
   std::chrono::steady_clock::time_point last_sample_{};

@@ -62,6 +62,9 @@ constexpr Family kFamilies[] = {
      "1 while store.reserve_bytes is held back for the database."},
     {"frames_evicted", "framescope_frames_evicted_total", Kind::kCounter,
      "Labelled frames evicted by retention."},
+    {"frames_evicted_open_phase", "framescope_frames_evicted_open_phase_total", Kind::kCounter,
+     "Labelled frames evicted before a retrain covered them (the quota is too small for "
+     "learning.min_new_labels)."},
     {"evicted_bytes", "framescope_evicted_bytes_total", Kind::kCounter,
      "Bytes of JPEGs evicted by retention."},
     {"frames_retained", "framescope_frames_retained", Kind::kGauge,

@@ -378,6 +378,7 @@ void Retention::Pass(store::Store& store, Counters& counters) {
     return;
   }
   counters.frames_evicted.fetch_add(r->evicted_frames, std::memory_order_relaxed);
+  counters.frames_evicted_open_phase.fetch_add(r->evicted_open_phase, std::memory_order_relaxed);
   counters.evicted_bytes.fetch_add(r->evicted_bytes, std::memory_order_relaxed);
   counters.spool_bytes.store(store.spool_bytes(), std::memory_order_relaxed);
   if (r->phases_marked > 0)

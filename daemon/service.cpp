@@ -118,6 +118,9 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
     Pipeline* p = s->pipeline_.get();
     o.frames_captured = [p] { return Get(p->counters().frames_captured); };
     o.source_ended = [p] { return p->counters().source_ended.load(std::memory_order_relaxed); };
+    o.open_phase_evictions = [p] {
+      return p->counters().frames_evicted_open_phase.load(std::memory_order_relaxed);
+    };
     o.labels_in_flight = [raw]() -> std::uint64_t {
       std::lock_guard lock(raw->uplink_mu_);
       if (!raw->uplink_ || raw->uplink_stats_.state.load(std::memory_order_relaxed) != 0) return 0;

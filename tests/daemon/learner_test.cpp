@@ -123,6 +123,7 @@ class LearnerTest : public ::testing::Test {
     o.power_supply_dir = Path("no-power-supply");
     o.frames_captured = [this] { return frames_.load(); };
     o.source_ended = [] { return false; };
+    o.open_phase_evictions = [this] { return open_evictions_.load(); };
     o.install = [this](std::shared_ptr<const DetectorModel> m) {
       std::lock_guard lock(mu_);
       installed_.push_back(m ? m->version : 0);
@@ -159,6 +160,7 @@ class LearnerTest : public ::testing::Test {
   std::vector<std::vector<std::uint8_t>> jpegs_;
   std::uint64_t seq_ = 0;
   std::atomic<std::uint64_t> frames_{0};
+  std::atomic<std::uint64_t> open_evictions_{0};
   std::mutex mu_;
   std::vector<std::int64_t> installed_;
   std::unique_ptr<Learner> learner_;
@@ -247,6 +249,30 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
             std::string::npos)
       << gone.status().message();
   EXPECT_EQ(learner_->StatusJson()["active_version"], 1);
+}
+
+TEST_F(LearnerTest, AQuotaTooSmallForMinNewLabelsStillRetrains) {
+  Label(20);
+  StartLearner();
+  learner_->RequestRetrain();
+  ASSERT_TRUE(
+      Eventually([&] { return State().rfind("waiting for labels (20 of 30", 0) == 0; }, 120s))
+      << State();
+  // Retention had to evict labelled frames no retrain covered: 30 new
+  // frames can never be on disk at once, so the 20 there are do.
+  open_evictions_ = 4;
+  learner_->RequestRetrain();
+  ASSERT_TRUE(Eventually([&] { return learner_->StatusJson()["active_version"] == 1; }, 600s))
+      << State();
+  const auto v1 = learner_->ListModels()->at("versions")[0];
+  EXPECT_EQ(v1["validation_frames"], 4);  // 0.2 of 20
+  EXPECT_EQ(v1["train_frames"], 16);
+  // The next phase waits for min_new_labels again until evictions move on.
+  Label(5);
+  learner_->RequestRetrain();
+  ASSERT_TRUE(
+      Eventually([&] { return State().rfind("waiting for labels (5 of 30", 0) == 0; }, 120s))
+      << State();
 }
 
 TEST_F(LearnerTest, ImportsLearningHeadAsTheFirstVersion) {
