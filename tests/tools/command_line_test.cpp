@@ -1,7 +1,6 @@
 // Every program's command line in one style (base/command_line.h): --help
 // and --version on stdout with exit 0, a usage error on stderr that starts
-// with the program's name, with exit 2 (framescope-train: 64, its
-// contract's EX_USAGE).
+// with the program's name, with exit 2.
 #include <gtest/gtest.h>
 
 #include <string>
@@ -20,7 +19,7 @@ const Program kPrograms[] = {
     {"framescoped", FRAMESCOPED, 2},
     {"framescopectl", FRAMESCOPECTL, 2},
     {"framescope-eval", FRAMESCOPE_EVAL, 2},
-    {"framescope-train", FRAMESCOPE_TRAIN, 64},
+    {"framescope-train", FRAMESCOPE_TRAIN, 2},
     {"framescope-oracle", FRAMESCOPE_ORACLE, 2},
     {"framescope-oracle-load", FRAMESCOPE_ORACLE_LOAD, 2},
 };
@@ -74,7 +73,7 @@ TEST(CommandLine, AUsageErrorNamesTheProgramAndTheOption) {
             0u)
       << extras.err;
   const auto bad_value = Invoke(kPrograms[3], "--manifest m --out o --steps 0");
-  EXPECT_EQ(bad_value.exit_code, 64);
+  EXPECT_EQ(bad_value.exit_code, 2);
   EXPECT_NE(bad_value.err.find("--steps: Value 0 not in range 1 to 1000000"), std::string::npos)
       << bad_value.err;
   const auto bad_version = Invoke(kPrograms[1], "model rollback five");

@@ -228,7 +228,7 @@ TEST_F(TrainCli, BadInputGetsItsExitCodeAndANamedError) {
   EXPECT_NE(r.err.find("no \"train\" lines"), std::string::npos) << r.err;
 
   r = Train({"--manifest", dir_ + "/manifest.jsonl", "--out", dir_ + "/x", "--steps", "0"});
-  EXPECT_EQ(r.exit_code, 64);
+  EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("framescope-train: --steps: Value 0 not in range 1 to 1000000"),
             std::string::npos)
       << r.err;

@@ -34,9 +34,10 @@ namespace {
 
 using namespace framescope;
 
-// sysexits.h: the codes a caller can act on (docs/learning.md).
+// The codes a caller can act on (docs/learning.md): a usage error is 2, as
+// for every FrameScope program; the others are sysexits.h's.
 constexpr int kDone = 0;
-constexpr int kUsage = 64;       // EX_USAGE
+constexpr int kUsage = 2;
 constexpr int kDataError = 65;   // EX_DATAERR: the manifest or the current model is bad
 constexpr int kNoInput = 66;     // EX_NOINPUT: an image cannot be read
 constexpr int kCantCreate = 73;  // EX_CANTCREAT: the output directory
@@ -61,7 +62,7 @@ std::optional<int> Parse(int argc, char** argv, Args& a) {
       "(a pretrained head, e.g. centernet-head in the models directory, its --classes taken), "
       "else a fresh head for --classes on --backbone at --input; writes --out/head.json.\n"
       "Checkpoints to --out/checkpoint.json; SIGTERM stops after the current step (exit 75) "
-      "and the same command resumes. Exit codes: 0 done, 64 usage, 65 bad manifest or model, "
+      "and the same command resumes. Exit codes: 0 done, 2 usage, 65 bad manifest or model, "
       "66 unreadable image, 73 output, 75 stopped, 1 other.",
       "framescope-train"};
   app.add_option("--manifest", a.manifest, "the dataset manifest (JSON lines)")->required();
