@@ -59,8 +59,7 @@ TEST(Oip, TheSendersIdentityRoundTripsAndABadOneIsRefused) {
       R"("shape":[0],"parameters":{"content_type":"base64"},"data":[]}]})";
   r = ParseInferRequest(bad_id, std::nullopt, {});
   ASSERT_FALSE(r.ok());
-  EXPECT_EQ(r.status().message().find("request: parameters.vehicle_id must be 1-64 characters"),
-            0u)
+  EXPECT_EQ(r.status().message().find("request: parameters.vehicle_id must be 1-64 characters"), 0u)
       << r.status().message();
   const std::string not_string =
       R"({"parameters":{"camera":7},"inputs":[{"name":"IMAGES","datatype":"BYTES",)"
