@@ -250,7 +250,7 @@ class Server::Impl {
   }
 
   // The client's stats, created on first use; past kMaxMetricVehicles the
-  // rest share "other", so a shared token's callers cannot grow the map
+  // rest share "_other", so a shared token's callers cannot grow the map
   // without bound. Called with stats_mu held.
   ClientStats& StatsFor(const std::string& vehicle) {
     const std::string& label = vehicle.empty() ? kUnknownVehicle : vehicle;

@@ -14,7 +14,7 @@
 // the vehicle is the one the request names (parameters.vehicle_id), and a
 // request whose named vehicle is not its token's is refused (403). The
 // vehicle goes into each request's log line and the metrics' labels (at
-// most kMaxMetricVehicles of them; later ones count as "other").
+// most kMaxMetricVehicles of them; later ones count as "_other").
 //
 // Limits, each answered with its HTTP status and an OIP error body naming it:
 // a body over max_body_bytes or a batch over max_images: 413; inference
