@@ -17,6 +17,7 @@
 #include <string_view>
 
 #include "disk_reserve.h"
+#include "frame_row.h"
 #include "framescope/base/durable_file.h"
 #include "sqlite.h"
 #include "store_impl.h"
@@ -594,30 +595,15 @@ Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<
 }
 
 Result<std::vector<StoredFrame>> Store::List() {
-  auto st =
-      Stmt::Prepare(impl_->db.get(),
-                    "SELECT id, segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, state, "
-                    "jpeg_path, jpeg_bytes FROM frames ORDER BY id");
+  const std::string sql = std::string("SELECT ") + kFrameRowColumns + " FROM frames ORDER BY id";
+  auto st = Stmt::Prepare(impl_->db.get(), sql.c_str());
   if (!st.ok()) return st.status();
   std::vector<StoredFrame> out;
   while (true) {
     auto more = st->Step("listing frames");
     if (!more.ok()) return more.status();
     if (!*more) break;
-    StoredFrame f;
-    f.id = st->Int(0);
-    f.record.segment = static_cast<std::uint64_t>(st->Int(1));
-    f.record.seq = static_cast<std::uint64_t>(st->Int(2));
-    f.record.captured_at_ms = st->Int(3);
-    f.record.value = st->Real(4);
-    f.record.tntk = st->Real(5);
-    f.record.mmd = st->Real(6);
-    f.record.dynamics = st->Real(7);
-    f.record.w_s = st->Real(8);
-    f.state = st->Text(9);
-    f.jpeg_path = st->Text(10);
-    f.jpeg_bytes = st->Int(11);
-    out.push_back(std::move(f));
+    out.push_back(ReadFrameRow(*st));
   }
   return out;
 }

@@ -1,5 +1,6 @@
 #include "framescope/store/store_view.h"
 
+#include "frame_row.h"
 #include "sqlite.h"
 
 namespace framescope::store {
@@ -23,10 +24,9 @@ Result<std::unique_ptr<StoreView>> StoreView::Open(const std::string& dir) {
 
 Result<std::vector<ViewedFrame>> StoreView::Newest(std::size_t limit) {
   sqlite3* db = impl_->db.get();
-  auto frames = Stmt::Prepare(db,
-                              "SELECT id, segment, seq, captured_at, value, tntk, mmd, dynamics, "
-                              "w_s, state, jpeg_path, jpeg_bytes FROM frames ORDER BY id DESC "
-                              "LIMIT ?");
+  const std::string sql =
+      std::string("SELECT ") + kFrameRowColumns + " FROM frames ORDER BY id DESC LIMIT ?";
+  auto frames = Stmt::Prepare(db, sql.c_str());
   if (!frames.ok()) return frames.status();
   auto labels = Stmt::Prepare(db,
                               "SELECT class, score, x1, y1, x2, y2 FROM labels WHERE frame_id = ? "
@@ -38,19 +38,13 @@ Result<std::vector<ViewedFrame>> StoreView::Newest(std::size_t limit) {
     auto more = frames->Step("store view: reading frames");
     if (!more.ok()) return more.status();
     if (!*more) break;
+    const StoredFrame stored = ReadFrameRow(*frames);
     ViewedFrame f;
-    f.id = frames->Int(0);
-    f.record.segment = static_cast<std::uint64_t>(frames->Int(1));
-    f.record.seq = static_cast<std::uint64_t>(frames->Int(2));
-    f.record.captured_at_ms = frames->Int(3);
-    f.record.value = frames->Real(4);
-    f.record.tntk = frames->Real(5);
-    f.record.mmd = frames->Real(6);
-    f.record.dynamics = frames->Real(7);
-    f.record.w_s = frames->Real(8);
-    f.state = frames->Text(9);
-    f.jpeg_path = impl_->dir + "/" + frames->Text(10);
-    f.jpeg_bytes = frames->Int(11);
+    f.id = stored.id;
+    f.record = stored.record;
+    f.state = stored.state;
+    f.jpeg_path = impl_->dir + "/" + stored.jpeg_path;
+    f.jpeg_bytes = stored.jpeg_bytes;
     labels->Reset();
     labels->Bind(1, f.id);
     while (true) {
