@@ -195,7 +195,6 @@ Result<std::unique_ptr<Client>> Client::Create(const ClientOptions& o) {
     curl_easy_setopt(c, CURLOPT_SSLKEY, o.client_key_file.c_str());
   }
   curl_slist* headers = nullptr;
-  headers = curl_slist_append(headers, "Expect:");  // no 100-continue round trip
   if (!o.token.empty())
     headers = curl_slist_append(headers, ("Authorization: Bearer " + o.token).c_str());
   impl->auth_header.reset(headers);
@@ -217,6 +216,12 @@ Reply Client::Infer(std::span<const std::span<const std::uint8_t>> images) {
   for (curl_slist* h = m.auth_header.get(); h; h = h->next)
     headers = curl_slist_append(headers, h->data);
   headers = curl_slist_append(headers, "Content-Type: application/octet-stream");
+  // A big batch first asks whether the server will take it (100-continue),
+  // so that a refusal (401, 413, 503) costs one round trip instead of the
+  // body's bytes on a metered uplink; the reference server answers small
+  // refused bodies after reading them (docs/oracle-protocol.md, "Limits").
+  headers = curl_slist_append(
+      headers, req.body.size() > kExpectContinueBytes ? "Expect: 100-continue" : "Expect:");
   headers = curl_slist_append(
       headers,
       (std::string(kHeaderLengthField) + ": " + std::to_string(*req.header_length)).c_str());

@@ -1,9 +1,14 @@
+# The tests' raw HTTPS clients and scripted oracles (the product does not use it).
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+find_package(OpenSSL REQUIRED)  # hostile_clients_test speaks TLS by hand
 framescope_test(oip_test SOURCES oip_test.cpp LIBS framescope_oracle framescope_alloc_counter
   LABELS unit)
 framescope_test(detector_test SOURCES detector_test.cpp LIBS framescope_oracle opencv_videoio
   opencv_imgcodecs LABELS unit)
 framescope_test(server_test SOURCES server_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB
   opencv_videoio opencv_imgcodecs LABELS unit)
+framescope_test(hostile_clients_test SOURCES hostile_clients_test.cpp LIBS framescope_oracle
+  PkgConfig::HTTPLIB OpenSSL::SSL opencv_videoio opencv_imgcodecs LABELS unit)
 framescope_test(uplink_test SOURCES uplink_test.cpp LIBS framescope_oracle PkgConfig::HTTPLIB
   LABELS unit)
 target_compile_definitions(server_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")

@@ -144,6 +144,33 @@ TEST_F(ServerTest, RefusesMissingAndWrongTokens) {
   }
 }
 
+// A refusal decided at the headers reaches the client as its status, not
+// as a reset connection: small bodies are read and dropped first, big ones
+// never leave the client (Expect: 100-continue). The uplink needs the
+// status: 413 halves its batch, 401 is logged as a credentials problem.
+TEST_F(ServerTest, ARefusedBatchIsAnsweredNotReset) {
+  ServerOptions o = TestServerOptions(pki);
+  o.max_body_bytes = 200000;
+  auto server = Start(o);
+  ASSERT_TRUE(server);
+  ClientOptions c = ClientFor(pki, *server);
+  c.token = "wrong";
+  auto wrong = MakeClient(c);
+  auto right = MakeClient(ClientFor(pki, *server));
+  const std::vector<std::vector<std::uint8_t>> small{std::vector<std::uint8_t>(150000, 0xFF)};
+  const std::vector<std::vector<std::uint8_t>> medium{std::vector<std::uint8_t>(600000, 0xFF)};
+  const std::vector<std::vector<std::uint8_t>> big{std::vector<std::uint8_t>(3000000, 0xFF)};
+  for (int i = 0; i < 8; ++i) {
+    Reply r = wrong->Infer(Spans(small));
+    EXPECT_EQ(r.http_status, 401) << "round " << i << ": " << r.status.message();
+    r = right->Infer(Spans(medium));
+    EXPECT_EQ(r.http_status, 413) << "round " << i << ": " << r.status.message();
+    r = right->Infer(Spans(big));
+    EXPECT_EQ(r.http_status, 413) << "round " << i << ": " << r.status.message();
+    EXPECT_LT(r.bytes_up, 1000000) << "a refused big batch was sent anyway";
+  }
+}
+
 TEST_F(ServerTest, MalformedRequestsGet400WithAMessage) {
   auto server = Start(TestServerOptions(pki));
   ASSERT_TRUE(server);

@@ -19,7 +19,7 @@ void LogLine(int priority, std::string_view line) {
   std::string s = "<" + std::to_string(priority) + ">framescope-oracle: ";
   s.append(line);
   s += '\n';
-  // One write per line: lines from connection threads never interleave.
+  // One write per line: lines from the event-loop threads never interleave.
   (void)!::write(STDERR_FILENO, s.data(), s.size());
 }
 
@@ -67,14 +67,33 @@ int main(int argc, char** argv) {
   app.add_option("--queue", o.queue_depth, "requests that may wait for a worker before 503")
       ->check(CLI::Range(std::size_t{1}, std::size_t{4096}))
       ->capture_default_str();
-  app.add_option("--threads", o.connection_threads, "HTTP connection threads")
-      ->check(CLI::Range(1, 256))
+  app.add_option("--threads", o.http_threads,
+                 "HTTP event-loop threads, each serving many connections")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--max-connections", o.max_connections, "open connections at most, all clients")
+      ->check(CLI::Range(1, 65536))
+      ->capture_default_str();
+  app.add_option("--max-connections-per-address", o.max_connections_per_address,
+                 "open connections at most from one client address")
+      ->check(CLI::Range(1, 65536))
+      ->capture_default_str();
+  app.add_option("--header-timeout", o.header_timeout_s,
+                 "seconds for the TLS handshake and a request's headers")
+      ->check(CLI::Range(1, 3600))
+      ->capture_default_str();
+  app.add_option("--body-timeout", o.body_timeout_s, "seconds for a request's whole body")
+      ->check(CLI::Range(1, 3600))
       ->capture_default_str();
   app.add_option("--max-batch", o.limits.max_images, "images per request before 413")
       ->check(CLI::Range(std::size_t{1}, std::size_t{4096}))
       ->capture_default_str();
   app.add_option("--max-body-bytes", o.max_body_bytes, "request body limit before 413")
       ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 32))
+      ->capture_default_str();
+  app.add_option("--max-buffered-bytes", o.max_buffered_bytes,
+                 "request body bytes held at once, all connections, before 503")
+      ->check(CLI::Range(std::size_t{1024}, std::size_t{1} << 36))
       ->capture_default_str();
   app.add_option("--retry-after", o.retry_after_s, "Retry-After of a 503, in seconds")
       ->check(CLI::Range(1, 3600))

@@ -16,15 +16,31 @@
 // vehicle goes into each request's log line and the metrics' labels (at
 // most kMaxMetricVehicles of them; later ones count as "_other").
 //
-// Limits, each answered with its HTTP status and an OIP error body naming it:
-// a body over max_body_bytes or a batch over max_images: 413; inference
-// queue full (queue_depth requests waiting for a worker): 503 with
-// Retry-After; bad or missing token: 401; malformed headers or JSON: 400. A
-// JPEG that does not decode fails that image (ERRORS[i]), not the batch.
+// Limits, each answered with its HTTP status and an OIP error body naming it
+// (docs/oracle-protocol.md, "Limits"): a Content-Length over max_body_bytes
+// or a batch over max_images: 413; request line and headers over
+// max_header_bytes, or more than max_headers header lines: 431; two
+// Content-Length headers, or one with Transfer-Encoding: 400; every worker
+// busy and queue_depth requests waiting: 503 with Retry-After; bodies being
+// received by others already holding max_buffered_bytes: 503 with
+// Retry-After; bad or missing token: 401, answered as soon as the headers
+// are in, before any body byte is read. A JPEG that does not decode fails
+// that image (ERRORS[i]), not the batch.
 //
-// Threads: `connection_threads` read and write HTTP (connections beyond
-// them wait in a bounded queue, then in the kernel's listen backlog);
-// `workers` threads each own a Detector and run the inferences.
+// Hostile clients (docs/oracle-protocol.md, "Hostile clients"): the front
+// is libmicrohttpd's event loop, so a connection costs a socket and at most
+// max_header_bytes of memory, never a thread. The TLS handshake and the
+// headers must arrive within header_timeout_s of the connection (or of the
+// previous answer on a kept-alive one), the body within body_timeout_s of
+// its headers, and no connection may sit silent for idle_timeout_s; one
+// past its deadline is cut. At most max_connections at once, at most
+// max_connections_per_address from one client address; more are closed at
+// accept.
+//
+// Threads: `http_threads` event loops serve every connection; `workers`
+// threads each own a Detector and run the inferences, while the
+// connection waits suspended (no thread held). One more thread cuts
+// connections past their deadline.
 // Thread-safety: Create and the destructor on one thread; Run blocks that
 // thread until Stop, which any thread may call.
 #pragma once
@@ -54,11 +70,18 @@ struct ServerOptions {
   std::string model_name = "framescope-oracle";
   int workers = 2;
   std::size_t queue_depth = 8;
-  int connection_threads = 32;  // more than workers + queue_depth, so a full queue is a fast 503
+  int http_threads = 2;  // event loops; each serves many connections
   std::size_t max_body_bytes = 64u << 20;
+  std::size_t max_buffered_bytes = 128u << 20;  // request bodies held at once, all connections
+  std::size_t max_header_bytes = 32u << 10;     // request line and headers of one request
+  int max_headers = 64;                         // header lines of one request
+  int max_connections = 512;
+  int max_connections_per_address = 32;  // a fleet behind one NAT address shares it
   RequestLimits limits;
   int retry_after_s = 1;
-  int read_timeout_s = 30;
+  int header_timeout_s = 10;  // TLS handshake and headers, from connect or the last answer
+  int body_timeout_s = 120;   // the whole body, from its headers
+  int idle_timeout_s = 30;    // no byte either way for this long: cut
   DetectorOptions detector;
   // One line per request; called from connection threads, must be thread-safe.
   std::function<void(std::string_view line)> log;
