@@ -5,6 +5,9 @@
 #   systemd-analyze security --offline=true   overall exposure <= 2.0
 #   journalctl --update-catalog       the catalog compiles into a temporary root
 #   docs/man                          every config key documented; groff -ww clean
+#   framescope@.service               the same, for an instance; and it is
+#                                     framescope.service with only the
+#                                     instance's changes
 #   framescope-oracle.service         the same: verify clean, exposure <= 2.0
 #   unit_test.sh SOURCE_DIR FRAMESCOPED FRAMESCOPE_ORACLE
 set -eu
@@ -23,6 +26,23 @@ score=$(systemd-analyze security --offline=true --no-pager "$work/framescope.ser
 [ -n "$score" ] || { echo "no exposure score"; exit 1; }
 echo "exposure $score"
 awk -v s="$score" 'BEGIN { exit !(s <= 2.0) }' || { echo "exposure $score > 2.0"; exit 1; }
+# The per-camera template: the single unit with only the instance's
+# changes (the sed below is how it was made), and clean for an instance.
+sed -e '1i # One framescoped per camera: framescope@NAME.service runs /etc/framescope/NAME.toml,\n# whose store.dir and control.socket must be its own (docs/operations.md,\n# "Several cameras"); a second daemon on one store.dir is refused. Generated\n# from framescope.service: tests/packaging/unit_test.sh checks that the two\n# differ only in what the instance name changes.' \
+  -e 's|^Description=FrameScope: |Description=FrameScope camera %i: |' \
+  -e 's|--config /etc/framescope/framescope.toml|--config /etc/framescope/%i.toml|' \
+  -e 's|^StateDirectory=framescope$|StateDirectory=framescope/%i|' \
+  -e 's|^RuntimeDirectory=framescope$|RuntimeDirectory=framescope/%i|' \
+  "$src/packaging/framescope.service" | diff - "$src/packaging/framescope@.service" || {
+  echo "framescope@.service has drifted from framescope.service (regenerate it with the sed above)"; exit 1; }
+sed "s|/usr/bin/framescoped|$framescoped|" "$src/packaging/framescope@.service" >"$work/framescope@front.service"
+out=$(systemd-analyze verify --man=no "$work/framescope@front.service" 2>&1) || {
+  echo "systemd-analyze verify framescope@front.service failed:"; echo "$out"; exit 1; }
+if [ -n "$out" ]; then echo "verify complained about framescope@front.service:"; echo "$out"; exit 1; fi
+score=$(systemd-analyze security --offline=true --no-pager "$work/framescope@front.service" 2>&1 |
+  sed -n 's/.*Overall exposure level for framescope@front.service: \([0-9.]*\).*/\1/p')
+echo "template exposure $score"
+awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }' || { echo "template exposure ${score:-none} > 2.0"; exit 1; }
 # The oracle's unit, the same way.
 sed "s|/usr/bin/framescope-oracle|$oracle|" "$src/packaging/framescope-oracle.service" \
   >"$work/framescope-oracle.service"
