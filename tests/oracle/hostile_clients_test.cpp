@@ -25,6 +25,7 @@ extern "C" std::size_t __sanitizer_get_current_allocated_bytes();
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <fstream>
 #include <string>
 #include <thread>
@@ -261,6 +262,10 @@ TEST_F(HostileClients, SlowAndSilentConnectionsNeitherStallOthersNorStayOpen) {
   for (auto& t : slow_headers)
     EXPECT_TRUE(ClosedByPeerWithin(t->fd(), 3s)) << "slow headers stayed open";
   prober.Stop();
+  std::printf(
+      "measured: 40 slow or silent connections for 12 s: %d probes, slowest %ld ms, "
+      "held memory +%ld bytes\n",
+      prober.probes(), prober.slowest_ms(), max_held - held_before);
   EXPECT_GE(prober.probes(), 10);
   EXPECT_EQ(prober.failed(), 0);
   EXPECT_LT(prober.slowest_ms(), 2000) << "a well-behaved client waited";
@@ -268,6 +273,40 @@ TEST_F(HostileClients, SlowAndSilentConnectionsNeitherStallOthersNorStayOpen) {
       << "memory grew by " << (max_held - held_before) << " bytes";
   for (int fd : silent) ::close(fd);
   for (int fd : dripping) ::close(fd);
+}
+
+// A client with a token that sends its body a byte at a time holds its
+// share of the body budget only until the body deadline, and the cut is
+// counted where an operator looks.
+TEST_F(HostileClients, ABodyDrippedPastItsDeadlineIsCutAndCounted) {
+  ServerOptions o = TestServerOptions(pki);
+  o.body_timeout_s = 3;
+  auto server = Start(o);
+  ASSERT_TRUE(server);
+  RawTls t(server->port());
+  ASSERT_TRUE(t.ok());
+  ASSERT_TRUE(
+      t.Write("POST /v2/models/framescope-oracle/infer HTTP/1.1\r\nHost: x\r\n"
+              "Authorization: Bearer " +
+              TestPki::token() + "\r\nContent-Length: 100000\r\n\r\n"));
+  const auto start = Clock::now();
+  bool cut = false;
+  while (!cut && Clock::now() - start < 20s) {
+    cut = !t.Write("x") || ClosedByPeerWithin(t.fd(), 200ms);
+  }
+  const auto took = std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - start);
+  EXPECT_TRUE(cut) << "a dripped body outlived its deadline";
+  EXPECT_GE(took.count(), 2500) << "cut before its deadline";
+  httplib::SSLClient cli("127.0.0.1", server->port());
+  cli.set_ca_cert_path(pki.path("ca.pem").c_str());
+  cli.enable_server_certificate_verification(true);
+  auto m = cli.Get("/metrics", {{"Authorization", "Bearer " + TestPki::token()}});
+  ASSERT_TRUE(m);
+  EXPECT_NE(m->body.find("framescope_oracle_connections_cut_total{phase=\"body\"} 1\n"),
+            std::string::npos)
+      << m->body;
+  EXPECT_NE(m->body.find("framescope_oracle_buffered_bytes 0\n"), std::string::npos)
+      << "the cut request's reservation was not given back";
 }
 
 TEST_F(HostileClients, OneAddressGetsAtMostItsShareOfConnections) {
@@ -303,33 +342,51 @@ TEST_F(HostileClients, UnauthenticatedBodiesAreRefusedBeforeAByteOfThemIsRead) {
   std::atomic<int> refused{0}, answered{0};
   std::vector<std::thread> attackers;
   const std::string chunk(1 << 20, 'x');
+  // For 8 s, 32 attackers over and over: half read the answer to their
+  // headers first, half blast the 64 MiB body at once as the review did.
+  const auto stop_at = Clock::now() + 8s;
+  std::atomic<int> attempts{0};
   for (int i = 0; i < 32; ++i)
-    attackers.emplace_back([&] {
-      RawTls t(server->port());
-      if (!t.ok()) return;
-      t.Write("POST /v2/models/framescope-oracle/infer HTTP/1.1\r\nHost: x\r\nContent-Length: " +
-              std::to_string(o.max_body_bytes) + "\r\n\r\n");
-      // The answer comes without a byte of the body, and the connection closes.
-      int status = 0;
-      const std::string reply = t.ReadAll();
-      if (StatusLines(reply, &status) == 1) answered.fetch_add(1);
-      if (status == 401) refused.fetch_add(1);
-      // Blast the body anyway: nobody reads it, so no memory holds it.
-      for (int mb = 0; mb < 64 && t.Write(chunk); ++mb) {
-        const long now_held = HeldBytes();
-        for (long m = max_held.load();
-             now_held > m && !max_held.compare_exchange_weak(m, now_held);) {
+    attackers.emplace_back([&, reader = i % 2 == 0] {
+      while (Clock::now() < stop_at) {
+        RawTls t(server->port());
+        if (!t.ok()) continue;
+        attempts.fetch_add(1);
+        t.Write("POST /v2/models/framescope-oracle/infer HTTP/1.1\r\nHost: x\r\nContent-Length: " +
+                std::to_string(o.max_body_bytes) + "\r\n\r\n");
+        if (reader) {
+          // The answer comes without a byte of the body, and the connection closes.
+          int status = 0;
+          const std::string reply = t.ReadAll();
+          if (StatusLines(reply, &status) == 1) answered.fetch_add(1);
+          if (status == 401) refused.fetch_add(1);
+        }
+        // Blast the body: nobody reads it, so no memory holds it.
+        for (int mb = 0; mb < 64 && t.Write(chunk); ++mb) {
         }
       }
     });
+  std::thread sampler([&] {
+    while (Clock::now() < stop_at + 1s) {
+      const long now_held = HeldBytes();
+      if (now_held > max_held.load()) max_held.store(now_held);
+      std::this_thread::sleep_for(20ms);
+    }
+  });
   for (auto& a : attackers) a.join();
+  sampler.join();
   prober.Stop();
+  std::printf(
+      "measured: 32 attackers sending unauthenticated 64 MiB bodies for 8 s (%d connections): "
+      "%d probes, slowest %ld ms, held memory +%ld bytes\n",
+      attempts.load(), prober.probes(), prober.slowest_ms(), max_held.load() - held_before);
+  EXPECT_GE(prober.probes(), 10);
   EXPECT_EQ(prober.failed(), 0);
   EXPECT_LT(prober.slowest_ms(), 2000) << "a well-behaved client waited";
   EXPECT_LT(max_held.load() - held_before, 64l << 20)
       << "memory grew by " << (max_held.load() - held_before) << " bytes";
-  EXPECT_EQ(answered.load(), 32);
-  EXPECT_EQ(refused.load(), 32);
+  EXPECT_GE(answered.load(), 16);
+  EXPECT_EQ(refused.load(), answered.load()) << "an answer other than 401";
 }
 
 TEST_F(HostileClients, AuthenticatedBodiesShareABoundedBuffer) {
