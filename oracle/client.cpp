@@ -219,7 +219,8 @@ Reply Client::Infer(std::span<const std::span<const std::uint8_t>> images) {
   // A big batch first asks whether the server will take it (100-continue),
   // so that a refusal (401, 413, 503) costs one round trip instead of the
   // body's bytes on a metered uplink; the reference server answers small
-  // refused bodies after reading them (docs/oracle-protocol.md, "Limits").
+  // refused bodies after reading them (docs/oracle-protocol.md, "Limits and
+  // hostile clients").
   headers = curl_slist_append(
       headers, req.body.size() > kExpectContinueBytes ? "Expect: 100-continue" : "Expect:");
   headers = curl_slist_append(

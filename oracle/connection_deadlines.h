@@ -1,9 +1,9 @@
-// The oracle's connection deadlines (docs/oracle-protocol.md, "Hostile
-// clients"). libmicrohttpd only knows an inactivity timeout, which a client
-// dripping one byte at a time resets for ever; this table holds each open
-// connection's deadline for its current phase and a sweeper thread shuts
-// down the socket of one that is past it, so the event loop sees the
-// connection end and frees it.
+// The oracle's connection deadlines (docs/oracle-protocol.md, "Limits and
+// hostile clients"). libmicrohttpd only knows an inactivity timeout, which
+// a client dripping one byte at a time resets for ever; this table holds
+// each open connection's deadline for its current phase and a sweeper
+// thread shuts down the socket of one that is past it, so the event loop
+// sees the connection end and frees it.
 //
 // Why shutdown(2) from another thread is safe: an entry is removed (under
 // mu_) by Closed(), which libmicrohttpd calls from its

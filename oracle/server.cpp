@@ -1,8 +1,9 @@
 // The oracle's HTTP front is libmicrohttpd (docs/oracle-protocol.md,
-// "Hostile clients" says why): this file maps its callbacks onto the OIP
-// routes, checks who calls before any body is read, and hands inferences to
-// the workers while the connection waits suspended. Deadlines live in
-// connection_deadlines.cpp, the wire format in oip.cpp.
+// "Limits and hostile clients", says why and is the contract): this file
+// maps its callbacks onto the OIP routes, checks who calls before any body
+// is read, and hands inferences to the workers while the connection waits
+// suspended. Deadlines live in connection_deadlines.cpp, the wire format in
+// oip.cpp.
 #include "framescope/oracle/server.h"
 
 #include <arpa/inet.h>
@@ -756,7 +757,9 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
       o.body_timeout_s < 1 || o.idle_timeout_s < 1 || o.max_headers < 1)
     return InvalidArgument("connection limits and timeouts must be >= 1");
   if (o.max_buffered_bytes < o.max_body_bytes)
-    return InvalidArgument("max_buffered_bytes must hold at least one body of max_body_bytes");
+    return InvalidArgument("--max-buffered-bytes (" + std::to_string(o.max_buffered_bytes) +
+                           ") must be at least --max-body-bytes (" +
+                           std::to_string(o.max_body_bytes) + ")");
   auto impl = std::make_unique<Impl>(o);
   Impl* m = impl.get();
   m->start_time_seconds =

@@ -36,7 +36,8 @@ inline constexpr std::string_view kHeaderLengthField = "Inference-Header-Content
 // Bodies above this send "Expect: 100-continue" (the client) so that a
 // refusal comes before the body; the reference server reads and discards a
 // refused body up to this size before it answers, so that the client sees
-// the answer and not a reset (docs/oracle-protocol.md, "Limits").
+// the answer and not a reset (docs/oracle-protocol.md, "Limits and hostile
+// clients").
 inline constexpr std::size_t kExpectContinueBytes = 1u << 20;
 inline constexpr std::string_view kImagesInput = "IMAGES";
 inline constexpr std::string_view kDetectionsOutput = "DETECTIONS";

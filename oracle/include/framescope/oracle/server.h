@@ -17,7 +17,7 @@
 // most kMaxMetricVehicles of them; later ones count as "_other").
 //
 // Limits, each answered with its HTTP status and an OIP error body naming it
-// (docs/oracle-protocol.md, "Limits"): a Content-Length over max_body_bytes
+// (docs/oracle-protocol.md, "Limits and hostile clients"): a Content-Length over max_body_bytes
 // or a batch over max_images: 413; request line and headers over
 // max_header_bytes, or more than max_headers header lines: 431; two
 // Content-Length headers, or one with Transfer-Encoding: 400; every worker
@@ -27,7 +27,7 @@
 // are in, before any body byte is read. A JPEG that does not decode fails
 // that image (ERRORS[i]), not the batch.
 //
-// Hostile clients (docs/oracle-protocol.md, "Hostile clients"): the front
+// Hostile clients (the same section): the front
 // is libmicrohttpd's event loop, so a connection costs a socket and at most
 // max_header_bytes of memory, never a thread. The TLS handshake and the
 // headers must arrive within header_timeout_s of the connection (or of the
@@ -83,7 +83,7 @@ struct ServerOptions {
   int body_timeout_s = 120;   // the whole body, from its headers
   int idle_timeout_s = 30;    // no byte either way for this long: cut
   DetectorOptions detector;
-  // One line per request; called from connection threads, must be thread-safe.
+  // One line per request; called from the event-loop threads, must be thread-safe.
   std::function<void(std::string_view line)> log;
 };
 
