@@ -16,16 +16,20 @@ framescoped=$2
 oracle=$3
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+# check_unit FILE: systemd-analyze verify is silent, the exposure is <= 2.0.
+check_unit() {
+  name=$(basename "$1")
+  out=$(systemd-analyze verify --man=no "$1" 2>&1) || {
+    echo "systemd-analyze verify $name failed:"; echo "$out"; exit 1; }
+  if [ -n "$out" ]; then echo "systemd-analyze verify complained about $name:"; echo "$out"; exit 1; fi
+  score=$(systemd-analyze security --offline=true --no-pager "$1" 2>&1 |
+    sed -n "s/.*Overall exposure level for $name: \([0-9.]*\).*/\1/p")
+  echo "$name exposure ${score:-none}"
+  awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }' || { echo "$name exposure ${score:-none} > 2.0"; exit 1; }
+}
 # verify wants ExecStart= to exist: point it at the binary just built.
 sed "s|/usr/bin/framescoped|$framescoped|" "$src/packaging/framescope.service" >"$work/framescope.service"
-out=$(systemd-analyze verify --man=no "$work/framescope.service" 2>&1) || {
-  echo "systemd-analyze verify failed:"; echo "$out"; exit 1; }
-if [ -n "$out" ]; then echo "systemd-analyze verify complained:"; echo "$out"; exit 1; fi
-score=$(systemd-analyze security --offline=true --no-pager "$work/framescope.service" 2>&1 |
-  sed -n 's/.*Overall exposure level for framescope.service: \([0-9.]*\).*/\1/p')
-[ -n "$score" ] || { echo "no exposure score"; exit 1; }
-echo "exposure $score"
-awk -v s="$score" 'BEGIN { exit !(s <= 2.0) }' || { echo "exposure $score > 2.0"; exit 1; }
+check_unit "$work/framescope.service"
 # The per-camera template: the single unit with only the instance's
 # changes (the sed below is how it was made), and clean for an instance.
 sed -e '1i # One framescoped per camera: framescope@NAME.service runs /etc/framescope/NAME.toml,\n# whose store.dir and control.socket must be its own (docs/operations.md,\n# "Several cameras"); a second daemon on one store.dir is refused. Generated\n# from framescope.service: tests/packaging/unit_test.sh checks that the two\n# differ only in what the instance name changes.' \
@@ -36,23 +40,11 @@ sed -e '1i # One framescoped per camera: framescope@NAME.service runs /etc/frame
   "$src/packaging/framescope.service" | diff - "$src/packaging/framescope@.service" || {
   echo "framescope@.service has drifted from framescope.service (regenerate it with the sed above)"; exit 1; }
 sed "s|/usr/bin/framescoped|$framescoped|" "$src/packaging/framescope@.service" >"$work/framescope@front.service"
-out=$(systemd-analyze verify --man=no "$work/framescope@front.service" 2>&1) || {
-  echo "systemd-analyze verify framescope@front.service failed:"; echo "$out"; exit 1; }
-if [ -n "$out" ]; then echo "verify complained about framescope@front.service:"; echo "$out"; exit 1; fi
-score=$(systemd-analyze security --offline=true --no-pager "$work/framescope@front.service" 2>&1 |
-  sed -n 's/.*Overall exposure level for framescope@front.service: \([0-9.]*\).*/\1/p')
-echo "template exposure $score"
-awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }' || { echo "template exposure ${score:-none} > 2.0"; exit 1; }
+check_unit "$work/framescope@front.service"
 # The oracle's unit, the same way.
 sed "s|/usr/bin/framescope-oracle|$oracle|" "$src/packaging/framescope-oracle.service" \
   >"$work/framescope-oracle.service"
-out=$(systemd-analyze verify --man=no "$work/framescope-oracle.service" 2>&1) || {
-  echo "systemd-analyze verify framescope-oracle.service failed:"; echo "$out"; exit 1; }
-if [ -n "$out" ]; then echo "verify complained about framescope-oracle.service:"; echo "$out"; exit 1; fi
-score=$(systemd-analyze security --offline=true --no-pager "$work/framescope-oracle.service" 2>&1 |
-  sed -n 's/.*Overall exposure level for framescope-oracle.service: \([0-9.]*\).*/\1/p')
-echo "oracle exposure $score"
-awk -v s="${score:-99}" 'BEGIN { exit !(s <= 2.0) }' || { echo "oracle exposure ${score:-none} > 2.0"; exit 1; }
+check_unit "$work/framescope-oracle.service"
 # The catalog: compiles, and every MESSAGE_ID the daemon logs is in it.
 mkdir -p "$work/root/usr/lib/systemd/catalog"
 cp "$src/packaging/framescope.catalog" "$work/root/usr/lib/systemd/catalog/"
