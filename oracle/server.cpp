@@ -114,7 +114,6 @@ struct Refusal {
 struct Request {
   std::string method, path;
   RequestInfo info;
-  bool infer = false;
   std::string body;                    // infer only, at most max_body_bytes
   std::size_t reserved_bytes = 0;      // of max_buffered_bytes, released at completion
   std::optional<InferRequest> parsed;  // views into body
@@ -355,7 +354,7 @@ class Server::Impl {
     }
     // An infer request: its declared size is checked, and its share of the
     // body budget reserved, before the body is read.
-    r.infer = r.info.infer = true;
+    r.info.infer = true;
     if (declared > options.max_body_bytes)
       return Refuse(c, r, 413,
                     "request body of " + std::to_string(declared) + " bytes (at most " +
@@ -474,12 +473,12 @@ class Server::Impl {
         r->drained_bytes += n;
         return r->drained_bytes <= kExpectContinueBytes ? MHD_YES : MHD_NO;
       }
-      if (!r->infer) return MHD_YES;  // a body on a GET: ignored
+      if (!r->info.infer) return MHD_YES;  // a body on a GET: ignored
       return OnBody(*r, upload_data, n);
     }
     if (r->refusal)
       return Error(c, *r, r->refusal->status, r->refusal->message, r->refusal->headers);
-    if (!r->infer) return MHD_YES;
+    if (!r->info.infer) return MHD_YES;
     return OnComplete(c, *r);
   }
 
