@@ -315,8 +315,17 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
   const std::string key = "store.dir = \"" + config.dir + "\"";
   auto top = OpenDir(config.dir);
   if (!top.ok()) return top.status().WithContext(key);
-  if (::faccessat(top->get(), ".", W_OK, AT_EACCESS) != 0)
-    return ErrnoStatus(key + ": not writable", errno);
+  if (::faccessat(top->get(), ".", W_OK, AT_EACCESS) != 0) {
+    const int err = errno;
+    Status st = ErrnoStatus(key + ": not writable", err);
+    // The packaged units' ProtectSystem=strict is the usual cause: say so,
+    // since the directory itself looks writable from a root shell.
+    if (err == EROFS)
+      return Status(st.code(), st.message() +
+                                   "; under systemd only the unit's StateDirectory= and "
+                                   "ReadWritePaths= are writable (docs/operations.md)");
+    return st;
+  }
   auto lock = LockStore(top->get(), key);
   if (!lock.ok()) return lock.status();
   impl->lock_fd = std::move(lock).value();

@@ -1,15 +1,32 @@
-# framescope_test(NAME SOURCES... LIBS... [LABELS ...])
+# framescope_test(NAME SOURCES... LIBS... [LABELS ...] [TIMEOUT S] [SHARDS N])
 # Labels: "unit" runs under AddressSanitizer + UBSan, "concurrency" under
 # ThreadSanitizer (tools/dev test runs each label in its own build tree).
+# TIMEOUT (default 600 s) is a hang guard, not a speed check: every wait
+# inside a test has its own bound. SHARDS N > 1 registers the binary as N
+# ctest tests NAME/1of N ... (googletest's GTEST_SHARD_INDEX), so ctest -j
+# spreads a long binary over the cores and each shard gets its own guard.
 function(framescope_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT;SHARDS" "SOURCES;LIBS;LABELS" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 600)
+  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main framescope_warnings)
   target_compile_definitions(${name} PRIVATE
     FRAMESCOPE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     FRAMESCOPE_MODELS_DIR="${FRAMESCOPE_MODELS_DIR}")
-  add_test(NAME ${name} COMMAND ${name})
-  set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}" TIMEOUT 600)
+  if(T_SHARDS AND T_SHARDS GREATER 1)
+    math(EXPR last "${T_SHARDS} - 1")
+    foreach(i RANGE ${last})
+      math(EXPR n "${i} + 1")
+      add_test(NAME ${name}/${n}of${T_SHARDS} COMMAND ${name})
+      set_tests_properties(${name}/${n}of${T_SHARDS} PROPERTIES LABELS "${T_LABELS}"
+        TIMEOUT ${T_TIMEOUT} ENVIRONMENT "GTEST_TOTAL_SHARDS=${T_SHARDS};GTEST_SHARD_INDEX=${i}")
+    endforeach()
+  else()
+    add_test(NAME ${name} COMMAND ${name})
+    set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+  endif()
 endfunction()
 
 add_subdirectory(ipc)

@@ -1,4 +1,7 @@
-framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv_imgcodecs opencv_videoio LABELS unit)
+# Twelve runs of the whole daemon on real footage: about 1400 s on a busy
+# 2-core machine (tools/dev load-test), so three shards, each guarded alone.
+framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv_imgcodecs opencv_videoio
+  LABELS unit TIMEOUT 1800 SHARDS 3)
 target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(daemon_test framescoped framescope-eval)
@@ -45,9 +48,9 @@ endforeach()
 framescope_test(learner_test SOURCES learner_test.cpp
   LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 # The tests that run the whole daemon on real footage through the CNN: on a
-# busy 2-core machine (tools/dev load-test) daemon_test alone took over the
-# default 600 s. The bound is a hang guard; each wait inside has its own.
-set_tests_properties(daemon_test oracle_e2e_test service_test learning_e2e_test
+# busy 2-core machine (tools/dev load-test) they take over the default
+# 600 s. The bound is a hang guard; each wait inside has its own.
+set_tests_properties(oracle_e2e_test service_test learning_e2e_test
   learning_dashcam_e2e_test learner_test spool_lifecycle_e2e_test PROPERTIES TIMEOUT 1800)
 # It waits on framescope-train at nice 19, which yields to every other test
 # ctest runs beside it: alone, a busy machine still gives the trainer the
