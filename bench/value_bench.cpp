@@ -149,13 +149,14 @@ void BM_FrameValueDefault(benchmark::State& state) {
 // Valuation and selection per frame as the daemon runs them (today's
 // default valuation, block-topk at 10% in blocks of 300): /0 with
 // selection.diversity = "gap", /1 with "logdet" (its greedy pass at each
-// block's end, amortised over the block's frames). Side by side, so the
-// ratio is what the log-determinant choice costs.
+// block's end, amortised over the block's frames), /2 with "strata". Side
+// by side, so the ratios are what each choice costs.
 void BM_FrameValueAndSelect(benchmark::State& state) {
   const std::size_t d = 528;
   framescope::config::ValuationConfig c;
   framescope::config::SelectionConfig sc;
-  sc.diversity = state.range(0) == 0 ? "gap" : "logdet";
+  static const char* const kDiversity[] = {"gap", "logdet", "strata"};
+  sc.diversity = kDiversity[state.range(0)];
   state.SetLabel(sc.diversity);
   auto scorer = TemporalScorer::Create(c, d, MmdReference::Rolling(c.mmd, d), sc.block_frames);
   auto selector = framescope::valuation::MakeSelector(sc, d);
@@ -220,5 +221,5 @@ BENCHMARK(BM_FrameValueStream)
     ->ArgName("frames")
     ->UseManualTime()
     ->Iterations(3);
-BENCHMARK(BM_FrameValueAndSelect)->Arg(0)->Arg(1)->ArgName("diversity");
+BENCHMARK(BM_FrameValueAndSelect)->DenseRange(0, 2)->ArgName("diversity");
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {528}})->ArgNames({"kernel", "d"});

@@ -312,10 +312,11 @@ const Key kKeys[] = {
            "block-topk: no two picks of a block closer than this many frames (0: off)",
            [](const Config& c) { return IntRange(c.selection.min_gap_frames, 0, 1000); }),
     FS_KEY("selection.diversity", selection.diversity,
-           "block-topk: \"gap\" (picks best value first) or \"logdet\" (greedy log-determinant "
-           "of the picks' kernel features, with the value as quality)",
+           "block-topk: \"gap\" (picks best value first), \"logdet\" (greedy log-determinant "
+           "of the picks' kernel features, with the value as quality) or \"strata\" (the block "
+           "cut into one stratum of consecutive frames a pick, each stratum's best value)",
            [](const Config& c) {
-             return OneOf(c.selection.diversity, {"gap", "logdet"});
+             return OneOf(c.selection.diversity, {"gap", "logdet", "strata"});
            }),
     FS_KEY("selection.logdet_value_weight", selection.logdet_value_weight,
            "diversity = \"logdet\": weight of the value's robust z-score against the "

@@ -425,8 +425,8 @@ Result<Method> ParseMethod(const std::string& text) {
   m.family = head.substr(0, colon);
   if (colon != std::string::npos) m.variant = head.substr(colon + 1);
   static const std::set<std::string> kBaselines = {"random", "periodic", "event", "density"};
-  static const std::set<std::string> kVariants = {"paper", "value",  "tntk-only",    "mmd-only",
-                                                  "v1",    "logdet", "head-gradient"};
+  static const std::set<std::string> kVariants = {"paper", "value",  "tntk-only",     "mmd-only",
+                                                  "v1",    "logdet", "head-gradient", "strata"};
   if (kBaselines.count(m.family)) {
     const bool detector = m.family == "event" || m.family == "density";
     if (slash != std::string::npos ||
@@ -443,12 +443,12 @@ Result<Method> ParseMethod(const std::string& text) {
                            "density:oracle, "
                            "framescope:paper, framescope:value, framescope:tntk-only, "
                            "framescope:mmd-only, framescope:v1, framescope:logdet, "
-                           "framescope:head-gradient)");
+                           "framescope:head-gradient, framescope:strata)");
   if (!kVariants.count(m.variant))
     return InvalidArgument(
         "method '" + text +
-        "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet or "
-        "head-gradient");
+        "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, "
+        "head-gradient or strata");
   static const std::set<std::string> kKeys = {"kappa",  "mu",    "window", "stride",
                                               "lambda", "theta", "eps",    "beta"};
   std::size_t at = slash;
@@ -483,6 +483,11 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     // paper's value, the picks by the greedy log-determinant (selector.h).
     v.dynamics = "paper";
     config.selection.diversity = "logdet";
+  }
+  if (variant == "strata") {
+    // paper's value, one pick in each stratum of the block (selector.h).
+    v.dynamics = "paper";
+    config.selection.diversity = "strata";
   }
   if (variant == "head-gradient") {
     // paper's value on the on-vehicle head's gradient (learning/head_gradient.h).

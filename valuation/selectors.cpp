@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
 
 #include "framescope/valuation/selector.h"
@@ -34,6 +35,16 @@ namespace {
 // log of its residual after projecting out the picks' features, kept up to
 // date by one incremental Cholesky row per pick. Cost per block:
 // O(pool log pool + k pool (d + k)) for features of width d.
+//
+// diversity = "strata" (ranked by value only): the block is cut into as
+// many strata of consecutive frames as it has picks (k, or what a budget
+// can grant), and each stratum keeps only its best frame: coverage as
+// periodic sampling has it (no held-out frame is more than a stratum from a
+// pick), the value choosing inside each stratum. A frame's stratum is its
+// position in the block, so the picks follow the stream's order (the
+// daemon offers frames in sequence). min_gap_frames does not apply: the
+// strata already spread the picks. Memory: k candidates; cost per frame
+// O(1), per block O(k log k).
 class BlockTopK final : public Selector {
  public:
   // What a block's frames are ranked by.
@@ -47,13 +58,15 @@ class BlockTopK final : public Selector {
         k_(static_cast<std::size_t>(
             std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
         logdet_(rank == Rank::kValue && c.diversity == "logdet"),
+        strata_(rank == Rank::kValue && c.diversity == "strata"),
         dim_(logdet_ ? kernel_dim : 0),
         value_weight_(c.logdet_value_weight),
-        gap_(rank == Rank::kValue ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
+        gap_(rank == Rank::kValue && !strata_ ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
         pool_(PoolSize(block_, k_, gap_, logdet_)),
         budget_(c) {
     heap_.reserve(pool_);
     chosen_.reserve(pool_);
+    if (strata_) stratum_best_.assign(pool_, std::nullopt);
     if (logdet_) {
       features_.assign(pool_ * dim_, 0.0);
       factors_.assign(pool_ * k_, 0.0);
@@ -70,6 +83,8 @@ class BlockTopK final : public Selector {
     const Candidate ranked = Ranked(c);
     if (!c.eligible || k_ == 0) {
       out.push_back({c.seq, false});
+    } else if (strata_) {
+      OfferToStratum(ranked, out);
     } else if (heap_.size() < block_pool_) {
       heap_.push_back({ranked, static_cast<std::uint32_t>(heap_.size())});
       KeepFeature(heap_.back().row, c.feature);
@@ -143,8 +158,32 @@ class BlockTopK final : public Selector {
     block_pool_ = std::min(pool_, PoolSize(block_, grant, gap_, logdet_));
   }
 
+  // strata: the frame at position in_block_ - 1 of the block competes with
+  // its stratum's best so far; the loser is decided at once.
+  void OfferToStratum(const Candidate& ranked, std::vector<Decision>& out) {
+    const std::size_t stratum = (in_block_ - 1) * block_pool_ / block_;
+    std::optional<Candidate>& best = stratum_best_[stratum];
+    if (!best) {
+      best = ranked;
+    } else if (Better(ranked, *best)) {
+      out.push_back({best->seq, false});
+      best = ranked;
+    } else {
+      out.push_back({ranked.seq, false});
+    }
+  }
+
   void EndBlock(std::vector<Decision>& out) {
     if (in_block_ > 0) last_span_ = last_time_ - block_start_;
+    if (strata_) {
+      // Every stratum's best is a candidate; the usual pass below takes
+      // them best first (no gap), so a budget keeps the best of them.
+      for (std::optional<Candidate>& best : stratum_best_) {
+        if (best) heap_.push_back({*best, 0});
+        best.reset();
+      }
+      std::make_heap(heap_.begin(), heap_.end(), BetterHeld);
+    }
     // A short last block selects its own share, not a full block's.
     std::size_t take = std::min(
         heap_.size(),
@@ -274,6 +313,7 @@ class BlockTopK final : public Selector {
   double rate_;
   std::size_t block_, k_;
   bool logdet_;                 // diversity = "logdet" (ranked by value only)
+  bool strata_;                 // diversity = "strata" (ranked by value only)
   std::size_t dim_;             // kernel feature width; 0 without logdet
   double value_weight_;         // logdet_value_weight
   std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
@@ -288,6 +328,9 @@ class BlockTopK final : public Selector {
   // pool_ x k_ Cholesky factors, and per heap_ entry at the block's end.
   std::vector<double> features_, factors_, residual_, z_, scratch_;
   std::vector<char> blocked_;  // within gap_ of a pick
+  // strata only: each stratum's best so far, pool_ of them; this block
+  // uses the first block_pool_.
+  std::vector<std::optional<Candidate>> stratum_best_;
   Budget budget_;
 };
 
@@ -396,7 +439,7 @@ class Periodic final : public Selector {
 Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c,
                                                std::size_t kernel_dim) {
   if (!(c.rate > 0 && c.rate <= 1)) return InvalidArgument("selection.rate: must be in (0, 1]");
-  if (c.diversity != "gap" && c.diversity != "logdet")
+  if (c.diversity != "gap" && c.diversity != "logdet" && c.diversity != "strata")
     return InvalidArgument("selection.diversity = \"" + c.diversity + "\": unknown");
   if (c.policy == "block-topk" && c.diversity == "logdet" && kernel_dim == 0)
     return InvalidArgument(

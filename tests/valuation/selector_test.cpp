@@ -315,6 +315,77 @@ TEST(BlockTopK, LogDetNeedsKernelFeatures) {
             "selection.diversity = \"logdet\": the selector was given no kernel features");
 }
 
+// ---- diversity = "strata"
+
+config::SelectionConfig Strata(double rate, std::int64_t block) {
+  auto c = Policy("block-topk", rate);
+  c.block_frames = block;
+  c.diversity = "strata";
+  return c;
+}
+
+// Each of a block's k strata of N / k consecutive frames gives its best
+// value, whatever the values elsewhere: here the best frames of the whole
+// block all sit in its first stratum, and by value alone (gap 0) the block
+// would take only them.
+TEST(BlockTopK, StrataTakeTheBestFrameOfEachStratum) {
+  auto values = Random(600, 31);
+  for (std::size_t i = 0; i < 30; ++i) values[i] += 100.0;  // stratum 0 of block 0
+  auto s = MakeSelector(Strata(0.1, 300));
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_EQ((*s)->max_held(), 30u);  // one candidate a stratum
+  const auto picks = Picks(Decide(**s, values));
+  std::vector<std::uint64_t> expected;
+  for (std::size_t stratum = 0; stratum < 60; ++stratum) {
+    const auto first = values.begin() + static_cast<std::ptrdiff_t>(stratum * 10);
+    expected.push_back(
+        static_cast<std::uint64_t>(std::max_element(first, first + 10) - values.begin()));
+  }
+  EXPECT_EQ(picks, expected);
+
+  auto by_value = Strata(0.1, 300);
+  by_value.diversity = "gap";
+  by_value.min_gap_frames = 0;
+  auto t = MakeSelector(by_value);
+  const auto top = Picks(Decide(**t, values));
+  EXPECT_EQ(std::count_if(top.begin(), top.end(), [](std::uint64_t q) { return q < 30; }), 30);
+}
+
+// A short last block: its strata are the full block's, so it selects one
+// frame in each stratum it reached, its own share.
+TEST(BlockTopK, StrataInAShortLastBlockTakeItsShare) {
+  auto s = MakeSelector(Strata(0.1, 100));
+  const auto picks = Picks(Decide(**s, Random(250, 32)));
+  ASSERT_EQ(picks.size(), 25u);  // 10 + 10 + 5
+  for (std::size_t i = 0; i < picks.size(); ++i) EXPECT_EQ(picks[i] / 10, i) << "pick " << i;
+}
+
+// Under frames_per_hour a block gets as many strata as picks the budget can
+// grant: the picks spread over the block instead of crowding its best.
+TEST(Budget, StrataUnderABudgetSpreadTheGrantedPicksOverTheBlock) {
+  auto c = Strata(0.1, 300);
+  c.frames_per_hour = 360;
+  auto s = MakeSelector(c);
+  const std::size_t n = 300 * 40;
+  auto values = Random(n, 33);
+  const auto at = [](std::size_t i) { return std::chrono::nanoseconds(i * 1'000'000'000 / 30); };
+  std::vector<Decision> out;
+  std::map<std::uint64_t, bool> decided;
+  for (std::size_t i = 0; i < n; ++i) {
+    out.clear();
+    (*s)->Offer(Candidate{i, values[i], at(i), 110'000, true}, out);
+    for (const auto& d : out) EXPECT_TRUE(decided.emplace(d.seq, d.selected).second);
+  }
+  out.clear();
+  (*s)->Flush(out);
+  for (const auto& d : out) EXPECT_TRUE(decided.emplace(d.seq, d.selected).second);
+  ASSERT_EQ(decided.size(), n);
+  const auto picks = Picks(decided);
+  EXPECT_GE(picks.size(), 30u + 37u);  // the burst, then about one a block
+  // The first block has 30 tokens and 30 strata: one pick in each 10 frames.
+  for (std::size_t i = 0; i < 30; ++i) EXPECT_EQ(picks[i] / 10, i) << "pick " << i;
+}
+
 TEST(BlockTopK, AShortLastBlockSelectsItsOwnShare) {
   auto c = Policy("block-topk", 0.1);
   c.block_frames = 100;

@@ -21,9 +21,12 @@
 // block-topk (ranked by value) also keeps its picks more than
 // selection.min_gap_frames frames apart where the block has room, and with
 // selection.diversity = "logdet" takes them by a greedy log-determinant of
-// their kernel features with the value as quality
-// (docs/valuation-notes.md, "Selection"); its picks depend only on the
-// block's (value, seq, feature) triples, not on their order.
+// their kernel features with the value as quality, and with
+// selection.diversity = "strata" takes the best value in each of k strata of
+// consecutive frames (docs/valuation-notes.md, "Selection"). With gap and
+// logdet its picks depend only on the block's (value, seq, feature) triples,
+// not on their order; with strata a frame's stratum is its position in the
+// block.
 //
 // Under a budget, block-topk holds only as many candidates as the picks the
 // budget can grant in the block (from its tokens and the last block's stream
@@ -35,6 +38,7 @@
 // candidates.
 //
 // Memory: fixed at creation (block-topk: k = ceil(rate * block) candidates,
+// also with strata,
 // P = min(block, k (2 min_gap_frames + 1)) with suppression or logdet, and
 // for logdet P x kernel_dim features and P x k factors; threshold:
 // quantile_window values). Offer and Flush allocate nothing when
