@@ -300,12 +300,21 @@ TEST_F(HostileClients, ABodyDrippedPastItsDeadlineIsCutAndCounted) {
   httplib::SSLClient cli("127.0.0.1", server->port());
   cli.set_ca_cert_path(pki.path("ca.pem").c_str());
   cli.enable_server_certificate_verification(true);
-  auto m = cli.Get("/metrics", {{"Authorization", "Bearer " + TestPki::token()}});
-  ASSERT_TRUE(m);
-  EXPECT_NE(m->body.find("framescope_oracle_connections_cut_total{phase=\"body\"} 1\n"),
+  // The reservation is given back when libmicrohttpd reports the cut
+  // request complete, which can come after the client saw the close: wait,
+  // bounded.
+  std::string body;
+  for (const auto end = Clock::now() + 30s; Clock::now() < end;) {
+    auto m = cli.Get("/metrics", {{"Authorization", "Bearer " + TestPki::token()}});
+    ASSERT_TRUE(m);
+    body = m->body;
+    if (body.find("framescope_oracle_buffered_bytes 0\n") != std::string::npos) break;
+    std::this_thread::sleep_for(50ms);
+  }
+  EXPECT_NE(body.find("framescope_oracle_connections_cut_total{phase=\"body\"} 1\n"),
             std::string::npos)
-      << m->body;
-  EXPECT_NE(m->body.find("framescope_oracle_buffered_bytes 0\n"), std::string::npos)
+      << body;
+  EXPECT_NE(body.find("framescope_oracle_buffered_bytes 0\n"), std::string::npos)
       << "the cut request's reservation was not given back";
 }
 

@@ -6,11 +6,14 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <future>
 #include <mutex>
+#include <thread>
 
 #include "framescope/oracle/client.h"
 #include "oracle_support.h"
@@ -23,6 +26,22 @@ using framescope::testing::TestPki;
 using framescope::testing::TestServerOptions;
 using framescope::testing::VtestJpegs;
 using namespace framescope::oracle;
+
+// The request log (and the per-vehicle metrics, updated just before it) is
+// written when libmicrohttpd reports the request complete, which can come
+// after the client has read its answer: wait, bounded, for `lines` lines.
+std::string LogWithLines(std::mutex& mu, const std::string& log, std::size_t lines) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  for (;;) {
+    {
+      std::lock_guard lock(mu);
+      if (static_cast<std::size_t>(std::count(log.begin(), log.end(), '\n')) >= lines ||
+          std::chrono::steady_clock::now() > end)
+        return log;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
 
 std::unique_ptr<RunningServer> Start(const ServerOptions& o) {
   auto s = Server::Create(o);
@@ -346,10 +365,8 @@ class FleetServerTest : public ServerTest {
     ASSERT_TRUE(server_);
   }
   void WriteTokens(const std::string& text) { std::ofstream(tokens_) << text; }
-  std::string Log() {
-    std::lock_guard lock(log_mu_);
-    return log_;
-  }
+  // The log once it has `lines` lines (LogWithLines).
+  std::string Log(std::size_t lines) { return LogWithLines(log_mu_, log_, lines); }
   Reply InferAs(const std::string& token, const std::string& vehicle, const std::string& camera,
                 const std::vector<std::vector<std::uint8_t>>& jpegs) {
     ClientOptions c = ClientFor(pki, *server_);
@@ -386,7 +403,7 @@ TEST_F(FleetServerTest, EachVehicleIsNamedByItsTokenInTheLogAndTheMetrics) {
   // Naming no vehicle, the token's is used.
   r = InferAs("token-of-car-8", "", "", {jpegs[0]});
   ASSERT_TRUE(r.status.ok()) << r.status.message();
-  const std::string log = Log();
+  const std::string log = Log(3);
   EXPECT_NE(log.find("POST /v2/models/framescope-oracle/infer 200 images=2"), std::string::npos);
   EXPECT_NE(log.find("vehicle=car-7 camera=front"), std::string::npos) << log;
   EXPECT_NE(log.find("403 images=0 detections=0"), std::string::npos) << log;
@@ -476,8 +493,8 @@ TEST_F(ServerTest, WithTheSharedTokenTheRequestNamesTheVehicle) {
   c.from = {"bus-12", "rear"};
   Reply r = MakeClient(c)->Infer(Spans(VtestJpegs(1)));
   ASSERT_TRUE(r.status.ok()) << r.status.message();
-  std::lock_guard lock(log_mu);
-  EXPECT_NE(log.find("vehicle=bus-12 camera=rear"), std::string::npos) << log;
+  const std::string logged = LogWithLines(log_mu, log, 1);
+  EXPECT_NE(logged.find("vehicle=bus-12 camera=rear"), std::string::npos) << logged;
 }
 
 }  // namespace
