@@ -37,6 +37,12 @@ constexpr auto kWaitSlice = std::chrono::milliseconds(100);
 
 Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
                                                    const std::string& models_dir) {
+  // The store first: it is quick, and its errors (another daemon holds it,
+  // the sandbox keeps it read-only) are the likeliest misconfiguration,
+  // which must not wait behind the camera and the model loads (over a
+  // minute on the VM test's emulated CPU).
+  auto store = store::Store::Open(config.store);
+  if (!store.ok()) return store.status();
   hal::SourceOptions source_options;
   source_options.min_decode_size =
       cv::Size(static_cast<int>(config.valuation.backbone.input_width),
@@ -45,8 +51,6 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
   if (!source.ok()) return source.status();
   auto backbone = valuation::Backbone::Load(config.valuation.backbone, models_dir);
   if (!backbone.ok()) return backbone.status();
-  auto store = store::Store::Open(config.store);
-  if (!store.ok()) return store.status();
   // The kernel's feature: the pooled one, or the head's gradient, whose
   // width is the initial head's (every version after it is trained from it).
   const bool head_gradient = config.valuation.kernel == "head-gradient";
