@@ -445,8 +445,11 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
       << prom;
   EXPECT_NE(prom.find("# TYPE framescope_spool_bytes gauge\n"), std::string::npos) << prom;
   EXPECT_NE(prom.find("framescope_uploads_ok_total 0\n"), std::string::npos) << prom;
+  // frames_pending is the store's count when the file was written, after
+  // the exit decided the last block: compare with the store as it was left,
+  // not with the stats read before the stop.
   EXPECT_NE(prom.find("# TYPE framescope_frames_pending gauge\nframescope_frames_pending " +
-                      stats["frames_pending"].dump() + "\n"),
+                      QueryText(db, "SELECT count(*) FROM frames WHERE state = 'pending'") + "\n"),
             std::string::npos)
       << prom;
   EXPECT_NE(prom.find("# TYPE framescope_oldest_pending_age_seconds gauge\n"), std::string::npos)
