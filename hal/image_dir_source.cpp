@@ -82,7 +82,6 @@ Status ImageDirSource::Read(Frame& frame) {
     if (next_ == files_.size()) {
       if (config_.at_end == "loop") {
         next_ = 0;
-        index_in_loop_ = 0;
         ++segment_;
         ++counters_.loops;
         pacer_.Restart();
@@ -94,7 +93,7 @@ Status ImageDirSource::Read(Frame& frame) {
       }
     }
     std::size_t i = next_++;
-    std::uint64_t index = index_in_loop_++;
+    std::uint64_t index = timeline_index_++;
     Status s = Load(i, frame);
     if (!s.ok()) {
       ++counters_.corrupt;

@@ -38,7 +38,7 @@ class ImageDirSource final : public Source {
   cv::Size size_;
   double fps_ = 10;
   std::size_t next_ = 0;
-  std::uint64_t index_in_loop_ = 0;
+  std::uint64_t timeline_index_ = 0;  // continued by a loop (video_file_source.h)
   std::uint64_t seq_ = 0;
   std::uint64_t segment_ = 0;
   Pacer pacer_;

@@ -11,7 +11,8 @@ namespace framescope::hal {
 class Pacer {
  public:
   explicit Pacer(bool native) : native_(native) {}
-  // Restarts the timeline (a new loop or segment).
+  // Re-anchors real time at the next frame (after a loop or reopen), so
+  // the time a reopen took is not made up by a burst.
   void Restart() { started_ = false; }
   // Sleeps until `stream_time` after the start of the timeline, in real time.
   void WaitFor(std::chrono::nanoseconds stream_time);

@@ -42,7 +42,6 @@ Status VideoFileSource::Reopen() {
   } catch (const cv::Exception& e) {
     return Corrupt("camera.source: '" + path_ + "': " + e.what());
   }
-  index_in_loop_ = 0;
   pacer_.Restart();
   return Status::Ok();
 }
@@ -69,7 +68,7 @@ Status VideoFileSource::Read(Frame& frame) {
     bool more_expected = frame_count_ > 0 && pos + 1 < frame_count_;
     if (more_expected && ++failures < kMaxConsecutiveFailures) {
       ++counters_.corrupt;
-      ++index_in_loop_;
+      ++timeline_index_;
       continue;
     }
     if (config_.at_end == "loop" && counters_.delivered > 0) {
@@ -85,8 +84,8 @@ Status VideoFileSource::Read(Frame& frame) {
   frame.jpeg.clear();  // raw pixels: the store encodes once if selected
   frame.seq = seq_++;
   frame.segment = segment_;
-  pacer_.Deliver(frame, index_in_loop_, fps_);
-  ++index_in_loop_;
+  pacer_.Deliver(frame, timeline_index_, fps_);
+  ++timeline_index_;
   ++counters_.delivered;
   return Status::Ok();
 }

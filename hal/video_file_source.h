@@ -37,7 +37,11 @@ class VideoFileSource final : public Source {
   cv::Size size_;
   double fps_ = 0;
   double frame_count_ = 0;
-  std::uint64_t index_in_loop_ = 0;  // frames delivered since the last (re)open
+  // The frame's place in the source's timeline, in frames (skipped corrupt
+  // ones included). A loop continues it rather than starting again, so
+  // stream time never goes back and a budget per hour of stream time keeps
+  // refilling on a looped file (frame.h).
+  std::uint64_t timeline_index_ = 0;
   std::uint64_t seq_ = 0;
   std::uint64_t segment_ = 0;
   bool ended_ = false;

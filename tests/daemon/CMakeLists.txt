@@ -8,6 +8,8 @@ add_dependencies(daemon_test framescoped framescope-eval)
 # Its own binary: it counts every allocation of the process.
 framescope_test(daemon_allocation_test SOURCES allocation_test.cpp
   LIBS framescope_daemon framescope_alloc_counter LABELS unit)
+framescope_test(looped_budget_test SOURCES looped_budget_test.cpp LIBS framescope_daemon
+  LABELS unit)
 framescope_test(oracle_e2e_test SOURCES oracle_e2e_test.cpp
   LIBS framescope_oracle framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 target_compile_definitions(oracle_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"

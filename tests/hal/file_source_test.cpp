@@ -47,7 +47,7 @@ TEST(VideoFileSource, DeliversEveryFrameOfVtestInOrder) {
   EXPECT_EQ((*src)->Read(f).code(), Code::kEndOfStream);  // stays ended
 }
 
-TEST(VideoFileSource, LoopStartsANewSegment) {
+TEST(VideoFileSource, LoopStartsANewSegmentAndContinuesTheTimeline) {
   auto cam = Camera(std::string("file:") + kVtest);
   cam.at_end = "loop";
   auto src = OpenSource(cam);
@@ -57,7 +57,10 @@ TEST(VideoFileSource, LoopStartsANewSegment) {
   EXPECT_EQ(f.seq, 799u);
   EXPECT_EQ(f.segment, 1u);
   EXPECT_EQ((*src)->counters().loops, 1u);
-  EXPECT_EQ(f.stream_time, std::chrono::milliseconds(400));  // 5th frame of the loop at 10 fps
+  // The 800th frame at 10 fps, not the loop's 5th: a budget per hour of
+  // stream time must keep refilling on a looped file (it once froze after
+  // the first loop, and a looped soak selected only its first burst).
+  EXPECT_EQ(f.stream_time, std::chrono::milliseconds(79900));
 }
 
 TEST(VideoFileSource, NativePaceHoldsRealTime) {
@@ -140,6 +143,16 @@ TEST(ImageDirSource, ReadsSortedImagesSkipsCorruptOnesPassesJpegThrough) {
   EXPECT_EQ(f.stream_time, std::chrono::milliseconds(750));  // its place in the timeline is kept
   EXPECT_EQ((*src)->counters().corrupt, 1u);
   EXPECT_EQ((*src)->Read(f).code(), Code::kEndOfStream);
+  // Looped, the folder's second pass continues the timeline: a.jpg again,
+  // in a new segment, one frame period after d.jpg.
+  cam.at_end = "loop";
+  auto looped = OpenSource(cam);
+  ASSERT_TRUE(looped.ok()) << looped.status().message();
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE((*looped)->Read(f).ok()) << i;
+  EXPECT_EQ(f.seq, 3u);
+  EXPECT_EQ(f.segment, 1u);
+  EXPECT_EQ(f.jpeg, a_bytes);
+  EXPECT_EQ(f.stream_time, std::chrono::milliseconds(1000));
 }
 
 TEST(ImageDirSource, EmptyOrMissingFolderIsAClearError) {
