@@ -860,6 +860,7 @@ void Pipeline::SpoolLoop() {
     counters_.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms),
                                             std::memory_order_relaxed);
   }
+  retention_.RefreshCounts(*store_, counters_);  // the exit's textfile counts every frame
   // release: pairs with Finished()'s acquire load in the main thread.
   spool_done_.store(true, std::memory_order_release);
 }

@@ -97,11 +97,15 @@ class Retention {
   void Tick(store::Store& store, Counters& counters, bool quota_reached);
   // Spool thread: what held the space after the last pass ("" if nothing).
   const std::string& shortfall() const { return shortfall_; }
+  // Spool thread: the store's counts (pending, oldest pending, retained)
+  // into `counters` now. Tick does it at most once a second; the spool
+  // thread's last act is one more, so the textfile written at exit counts
+  // the frames stored in that last second too.
+  void RefreshCounts(store::Store& store, Counters& counters);
 
  private:
   using Clock = std::chrono::steady_clock;
   void Pass(store::Store& store, Counters& counters);
-  void RefreshCounts(store::Store& store, Counters& counters);
 
   // Any thread, under mu_.
   std::mutex mu_;

@@ -341,10 +341,21 @@ TEST_F(Service, AReloadChangesTheRateLiveAndABrokenOneChangesNothing) {
   EXPECT_EQ(Ctl("reload", &out), 0) << out;
   EXPECT_NE(Slurp(Log()).find("valuation.window = 5 -> 7: needs a restart"), std::string::npos);
   // Paused, nothing is selected; "select now" selects exactly the next frame.
+  // Frames selected just before the pause may still be on their way to
+  // disk (on a busy machine, for longer than any fixed sleep): wait until the
+  // count holds still for 1.5 s, then it must stay so. A pause that did not
+  // hold never holds still at rate 0.5.
   EXPECT_EQ(Ctl("pause"), 0);
-  std::this_thread::sleep_for(1500ms);
-  const auto paused = CtlJson("stats")["frames_selected"].get<int>();
-  std::this_thread::sleep_for(1500ms);
+  int paused = -1;
+  ASSERT_TRUE(Eventually(
+      [&] {
+        const int earlier = CtlJson("stats")["frames_selected"].get<int>();
+        std::this_thread::sleep_for(1500ms);
+        paused = CtlJson("stats")["frames_selected"].get<int>();
+        return paused == earlier;
+      },
+      60s));
+  std::this_thread::sleep_for(3s);
   EXPECT_EQ(CtlJson("stats")["frames_selected"].get<int>(), paused);
   EXPECT_EQ(Ctl("select now"), 0);
   EXPECT_TRUE(Eventually(
@@ -366,7 +377,9 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   ASSERT_TRUE(Eventually(
       [&] {
         std::string out;
-        std::this_thread::sleep_for(900ms);  // compare reads a second apart
+        // Reads 2 s apart: further apart than the store's counts are
+        // refreshed (each second), so two equal reads have fresh gauges.
+        std::this_thread::sleep_for(2s);
         if (Ctl("stats --json", &out) != 0) return false;
         previous = std::exchange(stats, nlohmann::json::parse(out, nullptr, false));
         // A gauge of time, not a counter: it grows while frames wait.
