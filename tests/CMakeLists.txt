@@ -5,6 +5,18 @@
 # inside a test has its own bound. SHARDS N > 1 registers the binary as N
 # ctest tests NAME/1of N ... (googletest's GTEST_SHARD_INDEX), so ctest -j
 # spreads a long binary over the cores and each shard gets its own guard.
+# TEST_TMPDIR (gtest's ::testing::TempDir()) for test `name`: a folder of
+# its own in this build tree. Tests name files under TempDir(); with /tmp
+# for all, two trees testing at once on one machine (a load test beside CI)
+# overwrote each other's evaluation caches and failed. Appended, so a later
+# ENVIRONMENT must be appended too (set_property ... APPEND).
+function(framescope_test_tmpdir name)
+  string(REPLACE "/" "_" folder "${name}")
+  set(dir "${CMAKE_BINARY_DIR}/test-tmp/${folder}")
+  file(MAKE_DIRECTORY "${dir}")
+  set_property(TEST ${name} APPEND PROPERTY ENVIRONMENT "TEST_TMPDIR=${dir}")
+endfunction()
+
 function(framescope_test name)
   cmake_parse_arguments(T "" "TIMEOUT;SHARDS" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT T_TIMEOUT)
@@ -22,10 +34,12 @@ function(framescope_test name)
       add_test(NAME ${name}/${n}of${T_SHARDS} COMMAND ${name})
       set_tests_properties(${name}/${n}of${T_SHARDS} PROPERTIES LABELS "${T_LABELS}"
         TIMEOUT ${T_TIMEOUT} ENVIRONMENT "GTEST_TOTAL_SHARDS=${T_SHARDS};GTEST_SHARD_INDEX=${i}")
+      framescope_test_tmpdir(${name}/${n}of${T_SHARDS})
     endforeach()
   else()
     add_test(NAME ${name} COMMAND ${name})
     set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT})
+    framescope_test_tmpdir(${name})
   endif()
 endfunction()
 

@@ -18,11 +18,12 @@ add_dependencies(eval_run_test framescope-eval framescope-oracle)
 # the short scenario (and the CLI's errors), and the BDD100K protocol. Each
 # labels a few hundred frames with the real detector: more than the default
 # ten minutes under the sanitizers on a busy 2-core machine.
-set_tests_properties(eval_run_test PROPERTIES TIMEOUT 1500
-  ENVIRONMENT "GTEST_FILTER=EvalRun.*:EvalRunErrors.*")
+set_tests_properties(eval_run_test PROPERTIES TIMEOUT 1500)
+set_property(TEST eval_run_test APPEND PROPERTY ENVIRONMENT "GTEST_FILTER=EvalRun.*:EvalRunErrors.*")
 add_test(NAME eval_run_bdd100k_test COMMAND eval_run_test)
 set_tests_properties(eval_run_bdd100k_test PROPERTIES LABELS unit TIMEOUT 1500
   ENVIRONMENT "GTEST_FILTER=EvalRunBdd100k.*")
+framescope_test_tmpdir(eval_run_bdd100k_test)
 # framescope-train runs at nice 19 (it lowers its own priority): on a busy
 # machine (tools/dev load-test) it waits for every other test, and its
 # 300-step run took more than the default 600 s. A hang guard, not a budget.
