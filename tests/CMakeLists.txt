@@ -1,10 +1,3 @@
-# framescope_test(NAME SOURCES... LIBS... [LABELS ...] [TIMEOUT S] [SHARDS N])
-# Labels: "unit" runs under AddressSanitizer + UBSan, "concurrency" under
-# ThreadSanitizer (tools/dev test runs each label in its own build tree).
-# TIMEOUT (default 600 s) is a hang guard, not a speed check: every wait
-# inside a test has its own bound. SHARDS N > 1 registers the binary as N
-# ctest tests NAME/1of N ... (googletest's GTEST_SHARD_INDEX), so ctest -j
-# spreads a long binary over the cores and each shard gets its own guard.
 # TEST_TMPDIR (gtest's ::testing::TempDir()) for test `name`: a folder of
 # its own in this build tree. Tests name files under TempDir(); with /tmp
 # for all, two trees testing at once on one machine (a load test beside CI)
@@ -17,6 +10,13 @@ function(framescope_test_tmpdir name)
   set_property(TEST ${name} APPEND PROPERTY ENVIRONMENT "TEST_TMPDIR=${dir}")
 endfunction()
 
+# framescope_test(NAME SOURCES... LIBS... [LABELS ...] [TIMEOUT S] [SHARDS N])
+# Labels: "unit" runs under AddressSanitizer + UBSan, "concurrency" under
+# ThreadSanitizer (tools/dev test runs each label in its own build tree).
+# TIMEOUT (default 600 s) is a hang guard, not a speed check: every wait
+# inside a test has its own bound. SHARDS N > 1 registers the binary as N
+# ctest tests NAME/1of N ... (googletest's GTEST_SHARD_INDEX), so ctest -j
+# spreads a long binary over the cores and each shard gets its own guard.
 function(framescope_test name)
   cmake_parse_arguments(T "" "TIMEOUT;SHARDS" "SOURCES;LIBS;LABELS" ${ARGN})
   if(NOT T_TIMEOUT)
