@@ -459,8 +459,9 @@ TEST_F(Service, StatsAndStatusMatchTheCountersAndOperatorCommandsWork) {
   EXPECT_NE(prom.find("# TYPE framescope_spool_bytes gauge\n"), std::string::npos) << prom;
   EXPECT_NE(prom.find("framescope_uploads_ok_total 0\n"), std::string::npos) << prom;
   // frames_pending is the store's count when the file was written, after
-  // the exit decided the last block: compare with the store as it was left,
-  // not with the stats read before the stop.
+  // the exit decided the last block and the spool thread read the counts a
+  // last time: the store as it was left, not the stats read before the
+  // stop (the 1 s refresh alone once left the last second's frames out).
   EXPECT_NE(prom.find("# TYPE framescope_frames_pending gauge\nframescope_frames_pending " +
                       QueryText(db, "SELECT count(*) FROM frames WHERE state = 'pending'") + "\n"),
             std::string::npos)
