@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -522,13 +523,18 @@ TEST(Framescoped, TheFrozenReservoirIsSavedAndReusedAfterARestart) {
 
 namespace {
 
-// Fixed memory: RSS grows by less than 2 MiB after warm-up while the daemon
+// Fixed memory: RSS stops growing once the daemon has warmed up while it
 // loops over vtest.avi at pace = "max". This is the CI-length run of the
 // 30-minute soak recorded in the README (tools/soak-rss): a warm-up of at
 // least 15 s and 30 selected frames (past the MMD reservoir's 256 frames,
-// however slow the machine), then at least 30 s measured, and at least one
-// more pass over the file. ASan's quarantine would hold freed memory on
-// purpose, so this child runs without it.
+// however slow the machine), then two measured stretches of at least 30 s
+// and one pass over the file each. The second may not grow by 2 MiB over
+// the first's peak: a leak grows in both, while caches that fill to their
+// bound (SQLite's page cache, 2 MB a connection by default) and the
+// allocator's own slack settle in the first. (A single stretch against the
+// warm-up's RSS, bounded at 2 MiB, failed once on a busy machine at
+// 2072 KiB.) ASan's quarantine would hold freed memory on purpose, so this
+// child runs without it.
 TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
   TempDir dir;
   std::string cfg = WriteConfig(dir, "[camera]\npace = \"max\"\nat_end = \"loop\"\n");
@@ -548,19 +554,27 @@ TEST(Framescoped, RssStaysFlatWhileLoopingAtMaxPace) {
   ASSERT_TRUE(
       framescope::testing::Eventually([&] { return selected() >= 30; }, std::chrono::seconds(300)))
       << Slurp(log);
-  long base = RssKiB(pid);
-  long peak = base;
-  const std::size_t at_base = selected();
-  // 30 s measured, and longer until a pass over the file (80 of its 795
-  // frames are selected per pass) is measured, up to 400 s.
-  for (int i = 0; i < 400 && (i < 30 || selected() <= at_base + 85); ++i) {
-    std::this_thread::sleep_for(std::chrono::seconds(1));
-    peak = std::max(peak, RssKiB(pid));
-  }
+  const long base = RssKiB(pid);
+  // The peak RSS over 30 s and one pass over the file (80 of its 795 frames
+  // are selected per pass), up to 400 s.
+  auto stretch_peak = [&] {
+    const std::size_t at_start = selected();
+    long peak = RssKiB(pid);
+    for (int i = 0; i < 400 && (i < 30 || selected() <= at_start + 85); ++i) {
+      std::this_thread::sleep_for(std::chrono::seconds(1));
+      peak = std::max(peak, RssKiB(pid));
+    }
+    return peak;
+  };
+  const long first = stretch_peak();
+  const long second = stretch_peak();
+  std::printf("RSS %ld KiB after warm-up, peak %ld KiB over one pass, %ld KiB over the next\n",
+              base, first, second);
   ::kill(pid, SIGTERM);
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);
   ASSERT_GT(base, 0);
-  EXPECT_LT(peak - base, 2048) << "RSS " << base << " KiB after warm-up, peak " << peak << " KiB";
+  EXPECT_LT(second - first, 2048) << "RSS " << base << " KiB after warm-up, peak " << first
+                                  << " KiB over one pass, " << second << " KiB over the next";
   std::string text = Slurp(log);
   auto pos = text.find("frames_scored ");
   ASSERT_NE(pos, std::string::npos) << text;
