@@ -16,10 +16,14 @@ void HeadGradient(const DetectionHead& head, const FeatureMapView& map,
   const auto cells = static_cast<Eigen::Index>(map.cells());
   const Targets targets =
       EncodeTargets(pseudo_labels, head, map.width, map.height, frame_width, frame_height);
-  scratch.grad_z.resize(k_count, cells);
-  for (Eigen::Index c = 0; c < cells; ++c)
-    for (int k = 0; k < k_count; ++k)
-      scratch.grad_z(k, c) = FocalHeat(scratch.logits(k, c), targets.heat(k, c)).grad;
+  // grad_z is cells x classes, so each class's column is contiguous and
+  // the product below is one dot product per (class, feature) over two
+  // contiguous columns: a general product packed all of F (cells x
+  // features, 7 MB for centernet-head) for two rows of output.
+  scratch.grad_z.resize(cells, k_count);
+  for (int k = 0; k < k_count; ++k)
+    for (Eigen::Index c = 0; c < cells; ++c)
+      scratch.grad_z(c, k) = FocalHeat(scratch.logits(k, c), targets.heat(k, c)).grad;
   // As the trainer (trainer.cpp): dL/dW = (dZ F - (dZ 1) m^T) diag(s), so the
   // standardised features are never formed. F is what Forward read.
   const Eigen::Map<const Eigen::MatrixXf> f =
@@ -27,14 +31,16 @@ void HeadGradient(const DetectionHead& head, const FeatureMapView& map,
           ? Eigen::Map<const Eigen::MatrixXf>(scratch.lifted.data(), cells, head.features())
           : Eigen::Map<const Eigen::MatrixXf>(map.data, cells, map.channels);
   scratch.gradient.resize(k_count, head.features());
-  scratch.gradient.noalias() = scratch.grad_z * f;
-  const Eigen::VectorXf row_sums = scratch.grad_z.rowwise().sum();
-  for (Eigen::Index j = 0; j < scratch.gradient.cols(); ++j)
-    for (int k = 0; k < k_count; ++k) {
-      const float g = (scratch.gradient(k, j) - row_sums(k) * head.mean()(j)) * head.inv_std()(j);
+  for (int k = 0; k < k_count; ++k)
+    scratch.gradient.row(k).noalias() = scratch.grad_z.col(k).transpose() * f;
+  for (int k = 0; k < k_count; ++k) {
+    const float row_sum = scratch.grad_z.col(k).sum();
+    for (Eigen::Index j = 0; j < scratch.gradient.cols(); ++j) {
+      const float g = (scratch.gradient(k, j) - row_sum * head.mean()(j)) * head.inv_std()(j);
       out[static_cast<std::size_t>(k) * static_cast<std::size_t>(head.features()) +
           static_cast<std::size_t>(j)] = static_cast<double>(g);
     }
+  }
 }
 
 }  // namespace framescope::learning

@@ -70,7 +70,7 @@ struct HeadScratch {
   Eigen::MatrixXf logits;    // outputs x cells
   Eigen::MatrixXf lifted;    // cells x features (lifted heads only)
   Eigen::MatrixXf gathered;  // cells.size() x features (ForwardAt)
-  Eigen::MatrixXf grad_z;    // classes x cells (head_gradient.h)
+  Eigen::MatrixXf grad_z;    // cells x classes (head_gradient.h)
   Eigen::MatrixXf gradient;  // classes x features (head_gradient.h)
 };
 
