@@ -3,10 +3,10 @@
 #include <toml++/toml.h>
 
 #include <cmath>
-#include <fstream>
 #include <map>
 #include <sstream>
 
+#include "framescope/base/read_file.h"
 #include "schema.h"
 
 namespace framescope::config {
@@ -217,13 +217,10 @@ Result<Config> LoadString(const std::string& text, const std::string& display_na
 }
 
 Result<Config> LoadFile(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return ErrnoStatus("cannot read config file '" + path + "'", errno);
-  std::stringstream buf;
-  buf << in.rdbuf();
-  if (in.bad()) return ErrnoStatus("cannot read config file '" + path + "'", errno);
+  auto text = ReadFile(path, "config file");
+  if (!text.ok()) return text.status();
   // Messages name the file as the user gave it.
-  return LoadString(buf.str(), path);
+  return LoadString(*text, path);
 }
 
 }  // namespace framescope::config

@@ -9,11 +9,10 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
 #include <set>
-#include <sstream>
 
 #include "framescope/base/durable_file.h"
+#include "framescope/base/read_file.h"
 #include "framescope/learning/manifest.h"
 #include "framescope/learning/validation.h"
 #include "log.h"
@@ -107,11 +106,9 @@ struct Learner::Job {
             {"validation_frames", validation_frames}};
   }
   static Result<Job> Read(const std::string& path) {
-    std::ifstream in(path);
-    if (!in) return NotFound("cannot open '" + path + "'");
-    std::stringstream text;
-    text << in.rdbuf();
-    const Json j = Json::parse(text.str(), nullptr, false);
+    auto text = ReadFile(path, "job file");
+    if (!text.ok()) return text.status();
+    const Json j = Json::parse(*text, nullptr, false);
     if (!j.is_object()) return Corrupt(path + ": not a JSON object");
     Job job;
     try {

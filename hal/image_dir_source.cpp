@@ -5,9 +5,10 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
+
+#include "framescope/base/read_file.h"
 
 namespace framescope::hal {
 namespace {
@@ -57,13 +58,8 @@ Result<std::unique_ptr<Source>> ImageDirSource::Open(const std::string& dir,
 
 Status ImageDirSource::Load(std::size_t i, Frame& frame) {
   const std::string& path = files_[i];
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) return ErrnoStatus("cannot read '" + path + "'", errno);
-  auto bytes = static_cast<std::size_t>(in.tellg());
-  in.seekg(0);
-  frame.jpeg.resize(bytes);  // reuses the slot's capacity once warmed up
-  if (!in.read(reinterpret_cast<char*>(frame.jpeg.data()), static_cast<std::streamsize>(bytes)))
-    return IoError("cannot read '" + path + "'");
+  // Reuses the slot's capacity once warmed up.
+  if (Status s = ReadFileInto(path, frame.jpeg); !s.ok()) return s;
   try {
     // Not the in-place overload: on a decode failure it leaves the previous
     // frame's pixels in place and returns them as if decoded.

@@ -7,10 +7,9 @@
 #include <cctype>
 #include <chrono>
 #include <cstdlib>
-#include <fstream>
 #include <mutex>
-#include <sstream>
 
+#include "framescope/base/read_file.h"
 #include "framescope/base/version.h"
 
 namespace framescope::oracle {
@@ -266,11 +265,9 @@ Result<std::string> LoadToken(const std::string& token_file) {
     path = std::string(creds) + "/oracle-token";
     if (::access(path.c_str(), F_OK) != 0) return std::string();
   }
-  std::ifstream in(path);
-  if (!in) return ErrnoStatus("oracle token file '" + path + "': cannot read", errno);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string token = Trimmed(ss.str());
+  auto text = ReadFile(path, "oracle token file");
+  if (!text.ok()) return text.status();
+  std::string token = Trimmed(*text);
   // The packaged unit's default credential (SetCredential=oracle-token:none).
   if (token_file.empty() && token == "none") return std::string();
   if (token.empty()) return InvalidArgument("oracle token file '" + path + "' is empty");

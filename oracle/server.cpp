@@ -22,15 +22,14 @@
 #include <cstdio>
 #include <cstring>
 #include <deque>
-#include <fstream>
 #include <map>
 #include <mutex>
-#include <sstream>
 #include <thread>
 #include <vector>
 
 #include "connection_deadlines.h"
 #include "framescope/base/prometheus.h"
+#include "framescope/base/read_file.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/base/version.h"
 
@@ -774,11 +773,10 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
                            {&o.key_file, &m->key_pem},
                            {&o.client_ca_file, &m->ca_pem}}) {
     if (file->empty()) continue;
-    std::ifstream in(*file, std::ios::binary);
-    std::ostringstream text;
-    if (!(text << in.rdbuf()) || text.str().empty())
-      return ErrnoStatus("TLS: cannot read '" + *file + "'", errno ? errno : EINVAL);
-    *pem = text.str();
+    auto text = ReadFile(*file);
+    if (!text.ok()) return text.status().WithContext("TLS");
+    if (text->empty()) return InvalidArgument("TLS: '" + *file + "' is empty");
+    *pem = std::move(*text);
   }
   m->client_ca = !o.client_ca_file.empty();
   DetectorOptions detector = o.detector;

@@ -3,9 +3,9 @@
 #include <cerrno>
 #include <cstdlib>
 #include <fstream>
-#include <sstream>
 
 #include "framescope/base/identity.h"
+#include "framescope/base/read_file.h"
 
 namespace framescope::oracle {
 namespace {
@@ -72,11 +72,9 @@ Result<TokenTable> TokenTable::Parse(std::string_view text, std::string_view sou
 }
 
 Result<TokenTable> TokenTable::Load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return ErrnoStatus("tokens file '" + path + "': cannot read", errno);
-  std::ostringstream text;
-  text << in.rdbuf();
-  return Parse(text.str(), path);
+  auto text = ReadFile(path, "tokens file");
+  if (!text.ok()) return text.status();
+  return Parse(*text, path);
 }
 
 TokenTable TokenTable::Shared(std::string token) {

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdio>
 
+#include "framescope/base/read_file.h"
 #include "framescope/base/unique_fd.h"
 
 namespace framescope::oracle {
@@ -26,22 +27,6 @@ std::int64_t WallMs() {
   return std::chrono::duration_cast<milliseconds>(
              std::chrono::system_clock::now().time_since_epoch())
       .count();
-}
-
-Status ReadFile(const std::string& path, std::vector<std::uint8_t>& out) {
-  UniqueFd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC));
-  if (!fd.valid()) return ErrnoStatus("cannot open '" + path + "'", errno);
-  struct stat st;
-  if (::fstat(fd.get(), &st) != 0) return ErrnoStatus("cannot stat '" + path + "'", errno);
-  out.resize(static_cast<std::size_t>(st.st_size));
-  std::size_t got = 0;
-  while (got < out.size()) {
-    ssize_t n = ::read(fd.get(), out.data() + got, out.size() - got);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return ErrnoStatus("cannot read '" + path + "'", n < 0 ? errno : EIO);
-    got += static_cast<std::size_t>(n);
-  }
-  return Status::Ok();
 }
 
 std::string Bytes(std::uint64_t n) {
@@ -331,7 +316,7 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
   std::vector<std::size_t> sent;  // index in `frames` of each image sent
   for (std::size_t i = 0; i < frames.size(); ++i) {
     outcomes[i].id = frames[i].id;
-    if (Status r = ReadFile(frames[i].jpeg_path, jpegs[i]); !r.ok()) {
+    if (Status r = ReadFileInto(frames[i].jpeg_path, jpegs[i], "spool file"); !r.ok()) {
       outcomes[i].outcome = store::Outcome::kRejected;  // nothing to send, ever
       outcomes[i].reason = r.message();
       continue;

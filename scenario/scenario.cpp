@@ -9,10 +9,10 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <set>
 #include <sstream>
 
+#include "framescope/base/read_file.h"
 #include "framescope/scenario/bdd100k.h"
 
 namespace framescope::scenario {
@@ -565,12 +565,10 @@ Result<Scenario> LoadScenarioString(const std::string& text, const std::string& 
 }
 
 Result<Scenario> LoadScenario(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return ErrnoStatus("cannot read scenario file '" + path + "'", errno);
-  std::stringstream buf;
-  buf << in.rdbuf();
+  auto text = ReadFile(path, "scenario file");
+  if (!text.ok()) return text.status();
   const std::string dir = std::filesystem::absolute(path).parent_path().string();
-  auto s = LoadScenarioString(buf.str(), path, dir);
+  auto s = LoadScenarioString(*text, path, dir);
   if (s.ok()) s->path = path;
   return s;
 }

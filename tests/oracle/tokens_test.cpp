@@ -51,9 +51,8 @@ TEST(TokenTable, ErrorsNameTheLineAndNeverTheToken) {
     EXPECT_EQ(e.find("s3cret"), std::string::npos) << e;
   auto missing = TokenTable::Load("/nonexistent/tokens.txt");
   ASSERT_FALSE(missing.ok());
-  EXPECT_EQ(missing.status().message().find("tokens file '/nonexistent/tokens.txt': cannot read"),
-            0u)
-      << missing.status().message();
+  EXPECT_EQ(missing.status().message(),
+            "cannot read tokens file '/nonexistent/tokens.txt': No such file or directory");
 }
 
 TEST(Identity, APlainShortAlphabet) {

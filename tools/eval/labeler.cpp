@@ -6,11 +6,11 @@
 #include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <thread>
 
 #include "frame_cache.h"
 #include "framescope/base/durable_file.h"
+#include "framescope/base/read_file.h"
 
 namespace framescope::tools {
 namespace {
@@ -66,10 +66,8 @@ Status WriteEntry(const std::string& path, const FrameLabels& l, const std::stri
 }
 
 Result<std::vector<std::uint8_t>> ReadBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return NotFound("cannot read '" + path + "'");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
+  std::vector<std::uint8_t> bytes;
+  if (Status s = ReadFileInto(path, bytes); !s.ok()) return s;
   return bytes;
 }
 
