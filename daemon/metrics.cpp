@@ -1,16 +1,12 @@
 #include "metrics.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <iterator>
 
+#include "framescope/base/durable_file.h"
 #include "framescope/base/prometheus.h"
-#include "framescope/base/unique_fd.h"
 
 namespace framescope::daemon {
 namespace {
@@ -174,25 +170,11 @@ std::string PrometheusText(const nlohmann::json& stats, const Counters& counters
 }
 
 Status WriteTextfile(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  UniqueFd fd(::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
-  if (!fd.valid())
-    return ErrnoStatus("metrics.textfile = \"" + path + "\": cannot write '" + tmp + "'", errno);
-  std::size_t done = 0;
-  while (done < text.size()) {
-    ssize_t n = ::write(fd.get(), text.data() + done, text.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) return ErrnoStatus("metrics.textfile = \"" + path + "\": write", errno);
-    done += static_cast<std::size_t>(n);
-  }
   // 0644 whatever the umask (the unit's UMask=0027): node_exporter runs as
-  // another user, and counters are not secret.
-  if (::fchmod(fd.get(), 0644) != 0)
-    return ErrnoStatus("metrics.textfile = \"" + path + "\": chmod", errno);
-  fd.Reset();
-  if (::rename(tmp.c_str(), path.c_str()) != 0)
-    return ErrnoStatus("metrics.textfile = \"" + path + "\": rename", errno);
-  return Status::Ok();
+  // another user, and counters are not secret. Not fsynced: it is
+  // rewritten every metrics.interval_ms. The temporary file is ".NAME.tmp",
+  // which node_exporter's textfile collector skips (it reads *.prom).
+  return WriteFileAtomically(path, text, 0644).WithContext("metrics.textfile = \"" + path + "\"");
 }
 
 }  // namespace framescope::daemon

@@ -12,9 +12,11 @@
 #include <cstring>
 
 #include "fleet_identity.h"
+#include "framescope/base/durable_file.h"
 #include "framescope/base/version.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/store.h"
+#include "framescope/valuation/feature_csv.h"
 #include "log.h"
 #include "message_ids.h"
 #include "metrics.h"
@@ -686,14 +688,9 @@ ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
                         std::chrono::system_clock::now().time_since_epoch())
                         .count();
     const std::string path = dir + "/profile-" + std::to_string(ms) + ".csv";
-    std::string text = "# framescope FL-MMD profile: one unit backbone feature per line\n";
-    char num[32];
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      std::snprintf(num, sizeof num, i % dim ? ",%.9g" : "%.9g", rows[i]);
-      text += num;
-      if (i % dim == dim - 1) text += '\n';
-    }
-    if (Status w = WriteTextfile(path, text); !w.ok()) return fail("failed", w.message());
+    const std::string text = valuation::FeatureCsvText(rows, dim, valuation::kProfileComment);
+    // 0644: framescope-eval and other users read profiles.
+    if (Status w = WriteFileDurably(path, text, 0644); !w.ok()) return fail("failed", w.message());
     Log(kNotice, "FL-MMD profile of %zu frames written to %s", rows.size() / dim, path.c_str());
     reply.result = {{"path", path}, {"frames", rows.size() / dim}, {"dim", dim}};
   } else {

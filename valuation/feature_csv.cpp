@@ -93,4 +93,16 @@ Status ReadFeatureRows(const std::string& path, std::vector<double>& rows, std::
   return Status::Ok();
 }
 
+std::string FeatureCsvText(std::span<const double> rows, std::size_t dim,
+                           std::string_view comment) {
+  std::string text = "# " + std::string(comment) + "\n";
+  char num[32];
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    std::snprintf(num, sizeof num, i % dim ? ",%.9g" : "%.9g", rows[i]);
+    text += num;
+    if (i % dim == dim - 1) text += '\n';
+  }
+  return text;
+}
+
 }  // namespace framescope::valuation

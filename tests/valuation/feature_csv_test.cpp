@@ -34,6 +34,22 @@ TEST(FeatureCsv, ReadsRowsSkippingBlankAndCommentLines) {
   EXPECT_EQ(rows[1], (std::vector<double>{4, 5, 6}));
 }
 
+// What the profile writers write, the reader reads back: every float
+// exactly (%.9g round-trips a float).
+TEST(FeatureCsv, WrittenTextReadsBackAsWritten) {
+  const std::vector<double> rows = {static_cast<double>(0.1f),        -1.0 / 3, 1e-30, 7,
+                                    static_cast<double>(3.14159274f), -0.0};
+  const std::string text = FeatureCsvText(rows, 3, kProfileComment);
+  EXPECT_EQ(text.rfind("# framescope FL-MMD profile", 0), 0u) << text;
+  std::vector<double> back;
+  std::size_t dim = 0;
+  ASSERT_TRUE(ReadFeatureRows(Write("written.csv", text), back, dim).ok());
+  ASSERT_EQ(dim, 3u);
+  ASSERT_EQ(back.size(), rows.size());
+  for (std::size_t i = 0; i < rows.size(); ++i)
+    EXPECT_EQ(static_cast<float>(back[i]), static_cast<float>(rows[i])) << i;
+}
+
 TEST(FeatureCsv, ErrorsNameFileLineAndColumn) {
   std::vector<std::vector<double>> rows;
   auto bad = Write("bad.csv", "1,2,3\n4,x5,6\n");

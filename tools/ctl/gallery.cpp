@@ -6,11 +6,11 @@
 #include <cerrno>
 #include <cstdio>
 #include <ctime>
-#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
+#include "framescope/base/durable_file.h"
 #include "framescope/store/store_view.h"
 
 namespace framescope::ctl {
@@ -195,14 +195,9 @@ Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
           "    if (!ok.includes(i)) console.error('thumbnail did not load: ' + i.src);\n"
           "  document.body.dataset.thumbnailsLoaded = String(ok.length);\n"
           "});\n</script>\n</body></html>\n";
-  const std::string index = o.out_dir + "/index.html", tmp = index + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    out << page;
-    if (!out.flush()) return IoError("gallery: cannot write '" + tmp + "'");
-  }
-  if (std::rename(tmp.c_str(), index.c_str()) != 0)
-    return ErrnoStatus("gallery: cannot write '" + index + "'", errno);
+  // 0644: a browser or web server of another user may read the page.
+  if (Status s = WriteFileDurably(o.out_dir + "/index.html", page, 0644); !s.ok())
+    return s.WithContext("gallery");
   return summary;
 }
 

@@ -15,9 +15,11 @@
 
 #include "commands.h"
 #include "footage.h"
+#include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
 #include "framescope/hal/source.h"
 #include "framescope/valuation/backbone.h"
+#include "framescope/valuation/feature_csv.h"
 #include "progress.h"
 
 namespace framescope::tools {
@@ -29,20 +31,12 @@ int Fail(const Status& s) {
 }
 
 Status WriteCsv(const std::string& path, const std::vector<std::vector<float>>& rows) {
-  const std::string tmp = path + ".tmp";
-  std::FILE* f = std::fopen(tmp.c_str(), "w");
-  if (!f) return ErrnoStatus("cannot write '" + tmp + "'", errno);
-  std::fputs("# framescope FL-MMD profile: one unit backbone feature per line\n", f);
-  for (const auto& row : rows) {
-    for (std::size_t k = 0; k < row.size(); ++k)
-      std::fprintf(f, k ? ",%.9g" : "%.9g", static_cast<double>(row[k]));
-    std::fputc('\n', f);
-  }
-  bool ok = std::fflush(f) == 0 && std::ferror(f) == 0;
-  ok = std::fclose(f) == 0 && ok;
-  if (!ok || std::rename(tmp.c_str(), path.c_str()) != 0)
-    return ErrnoStatus("cannot write '" + path + "'", errno);
-  return Status::Ok();
+  std::vector<double> flat;
+  flat.reserve(rows.size() * rows.front().size());
+  for (const auto& row : rows) flat.insert(flat.end(), row.begin(), row.end());
+  // 0644: the daemon's own user reads the profile (valuation.mmd.profile).
+  return WriteFileDurably(
+      path, valuation::FeatureCsvText(flat, rows.front().size(), valuation::kProfileComment), 0644);
 }
 
 struct ProfileArgs {

@@ -2,6 +2,8 @@
 // registry, the trainer's checkpoints).
 #pragma once
 
+#include <sys/types.h>
+
 #include <cstdint>
 #include <span>
 #include <string>
@@ -12,19 +14,33 @@
 
 namespace framescope {
 
+// Files are created with mode 0640 unless a mode is given; the mode is set
+// exactly, whatever the umask.
+inline constexpr mode_t kDefaultFileMode = 0640;
+
 // Writes `bytes` to dir/name so that after a crash at any moment the file is
 // either absent or complete: write to ".name.tmp", fsync, rename, fsync the
 // directory. ENOSPC / EDQUOT come back as kUnavailable (try again later).
 Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::string& name,
-                        std::span<const std::uint8_t> bytes);
+                        std::span<const std::uint8_t> bytes, mode_t mode = kDefaultFileMode);
 
 // Opens a directory for *at() calls, creating it (mode 0750) if missing.
 Result<UniqueFd> OpenDir(const std::string& path);
 
 // WriteFileDurably for a whole path: opens the parent directory, writes
 // the file there.
-Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes);
-Status WriteFileDurably(const std::string& path, std::string_view text);
+Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes,
+                        mode_t mode = kDefaultFileMode);
+Status WriteFileDurably(const std::string& path, std::string_view text,
+                        mode_t mode = kDefaultFileMode);
+
+// Replaces `path` atomically (".name.tmp", then rename) without fsync: a
+// reader sees the old file or the new one, never a part; after a power
+// failure the last version may be the one before. For files rewritten
+// every few seconds (the metrics textfile), where an fsync on each write
+// would stall the writer on a slow card for nothing.
+Status WriteFileAtomically(const std::string& path, std::string_view text,
+                           mode_t mode = kDefaultFileMode);
 
 inline constexpr const char* kTempPrefix = ".";
 inline constexpr const char* kTempSuffix = ".tmp";

@@ -8,7 +8,9 @@
 
 #include <cstdio>
 #include <memory>
+#include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "framescope/base/status.h"
@@ -41,5 +43,16 @@ class FeatureCsvReader {
 // Reads a whole (small) feature file, such as a reference profile, into
 // row-major values. dim is set to the width.
 Status ReadFeatureRows(const std::string& path, std::vector<double>& rows, std::size_t& dim);
+
+// The text of a feature file: "# " + `comment` on the first line, then
+// `rows` (row-major, `dim` values each) one per line, %.9g (a float
+// round-trips). What framescopectl profile build and framescope-eval
+// profile build write (an FL-MMD profile, docs/valuation-notes.md).
+// REQUIRES: dim > 0, rows.size() a multiple of dim.
+std::string FeatureCsvText(std::span<const double> rows, std::size_t dim, std::string_view comment);
+
+// The comment line of a profile file.
+inline constexpr std::string_view kProfileComment =
+    "framescope FL-MMD profile: one unit backbone feature per line";
 
 }  // namespace framescope::valuation
