@@ -57,10 +57,6 @@ std::string MiB(std::uint64_t bytes) {
   return b;
 }
 
-const char* UplinkState(int state) {
-  return state == 0 ? "ok" : state == 1 ? "backing off" : "circuit open";
-}
-
 bool LiveKey(const std::string& path) {
   return path.rfind("selection.", 0) == 0 || path.rfind("oracle.", 0) == 0 || path == "log.level" ||
          path == "store.quota_bytes" || path == "store.reserve_bytes" ||
@@ -125,7 +121,9 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
     };
     o.labels_in_flight = [raw]() -> std::uint64_t {
       std::lock_guard lock(raw->uplink_mu_);
-      if (!raw->uplink_ || raw->uplink_stats_.state.load(std::memory_order_relaxed) != 0) return 0;
+      if (!raw->uplink_ ||
+          raw->uplink_stats_.state.load(std::memory_order_relaxed) != oracle::CircuitState::kOk)
+        return 0;
       return Get(raw->uplink_stats_.frames_pending);
     };
     o.install = [p](std::shared_ptr<const DetectorModel> m) { p->SetDetector(std::move(m)); };
@@ -500,8 +498,8 @@ void Service::WriteMetrics(Clock::time_point now) {
   {
     std::lock_guard lock(uplink_mu_);
     if (uplink_) {
-      const int state = uplink_stats_.state.load(std::memory_order_relaxed);
-      context.uplink_state = state == 0 ? "ok" : state == 1 ? "backing_off" : "circuit_open";
+      context.uplink_state =
+          oracle::CircuitStateLabel(uplink_stats_.state.load(std::memory_order_relaxed));
     }
   }
   Status s = WriteTextfile(config_.metrics.textfile,
@@ -518,8 +516,8 @@ std::string Service::StatusLine() const {
   {
     std::lock_guard lock(uplink_mu_);
     if (uplink_)
-      uplink =
-          std::string("uplink ") + UplinkState(uplink_stats_.state.load(std::memory_order_relaxed));
+      uplink = "uplink " + std::string(oracle::CircuitStateWords(
+                               uplink_stats_.state.load(std::memory_order_relaxed)));
   }
   // The store's count: right whether or not the uplink runs.
   uplink += ", " + std::to_string(Get(c.frames_pending)) + " pending";
@@ -587,12 +585,12 @@ Json Service::StatusJson() const {
                 {"reserve_held", pc.reserve_held.load(std::memory_order_relaxed)}};
   {
     std::lock_guard lock(uplink_mu_);
-    j["uplink"] = {
-        {"enabled", uplink_ != nullptr},
-        {"url", c.oracle.url},
-        {"state",
-         uplink_ ? UplinkState(uplink_stats_.state.load(std::memory_order_relaxed)) : "off"},
-        {"batch_frames", c.oracle.batch_frames}};
+    j["uplink"] = {{"enabled", uplink_ != nullptr},
+                   {"url", c.oracle.url},
+                   {"state", uplink_ ? std::string(oracle::CircuitStateWords(
+                                           uplink_stats_.state.load(std::memory_order_relaxed)))
+                                     : std::string("off")},
+                   {"batch_frames", c.oracle.batch_frames}};
     // What an operator acts on when the uplink is not ok: why the last
     // attempt failed, how long ago, and when the next one is due.
     const auto now_ns = std::chrono::steady_clock::now().time_since_epoch().count();

@@ -47,8 +47,9 @@ Uplink::Uplink(const UplinkOptions& options, std::unique_ptr<Client> client,
     : options_(options),
       client_(std::move(client)),
       queue_(std::move(queue)),
-      batch_limit_(static_cast<std::size_t>(options.batch_frames)),
-      rng_(options.seed * 0x9E3779B97F4A7C15ull + 1) {
+      breaker_(options.breaker_failures, {options.backoff_initial_ms, options.backoff_max_ms},
+               options.seed * 0x9E3779B97F4A7C15ull + 1),
+      batch_limit_(static_cast<std::size_t>(options.batch_frames)) {
   if (options.stats) {
     stats_ = options.stats;
   } else {
@@ -172,24 +173,6 @@ UplinkStats::Failure UplinkStats::last_failure() const {
   return failure_;
 }
 
-milliseconds Uplink::NextBackoff(std::optional<std::int64_t> retry_after_s) {
-  const int shift = std::min(failures_in_row_, 20);
-  const std::int64_t cap =
-      std::min<std::int64_t>(options_.backoff_max_ms, options_.backoff_initial_ms << shift);
-  // xorshift64: jitter only, no need for more.
-  rng_ ^= rng_ << 13;
-  rng_ ^= rng_ >> 7;
-  rng_ ^= rng_ << 17;
-  // Full jitter over [cap/2, cap]: spreads a fleet's retries, keeps a floor.
-  std::int64_t wait =
-      cap / 2 + static_cast<std::int64_t>(rng_ % static_cast<std::uint64_t>(cap / 2 + 1));
-  // The server's Retry-After wins over the back-off, up to ten minutes (a
-  // longer one is more likely a misconfigured proxy than a plan).
-  constexpr std::int64_t kMaxRetryAfterMs = 600000;
-  if (retry_after_s) wait = std::max(wait, std::min(*retry_after_s * 1000, kMaxRetryAfterMs));
-  return milliseconds(wait);
-}
-
 void Uplink::Loop() {
   // When the oldest frame not yet sent was first seen (batch_max_delay_ms).
   Clock::time_point first_pending{};
@@ -241,13 +224,12 @@ void Uplink::Loop() {
       WaitFor(std::chrono::duration_cast<milliseconds>(next_attempt - now) + milliseconds(1));
       continue;
     }
-    if (stats_->state.load(std::memory_order_relaxed) == 2) {
+    if (breaker_.probe_first()) {
       // Circuit open: probe before posting anything.
       Reply probe = client_->Ready();
       if (!probe.status.ok()) {
-        ++failures_in_row_;
         stats_->RecordFailure("health probe: " + probe.status.message());
-        next_attempt = Clock::now() + NextBackoff(probe.retry_after_s);
+        next_attempt = Clock::now() + breaker_.Failure(probe.retry_after_s);
         stats_->next_attempt_steady_ns.store(next_attempt.time_since_epoch().count(),
                                              std::memory_order_relaxed);
         continue;
@@ -279,23 +261,20 @@ void Uplink::Loop() {
     }
     have_first_pending = false;
     if (transient) {
-      ++failures_in_row_;
-      const bool open = failures_in_row_ >= options_.breaker_failures;
-      if (open && stats_->state.load(std::memory_order_relaxed) != 2)
-        Log(kWarning, "uplink: circuit open after " + std::to_string(failures_in_row_) +
+      const bool was_open = breaker_.state() == CircuitState::kOpen;
+      next_attempt = Clock::now() + breaker_.Failure(pending_retry_after_);
+      if (!was_open && breaker_.state() == CircuitState::kOpen)
+        Log(kWarning, "uplink: circuit open after " + std::to_string(breaker_.failures_in_row()) +
                           " failed attempts; probing /v2/health/ready until the oracle answers");
-      stats_->state.store(open ? 2 : 1, std::memory_order_relaxed);
-      next_attempt = Clock::now() + NextBackoff(pending_retry_after_);
+      stats_->state.store(breaker_.state(), std::memory_order_relaxed);
       stats_->next_attempt_steady_ns.store(next_attempt.time_since_epoch().count(),
                                            std::memory_order_relaxed);
     } else {
-      if (failures_in_row_ > 0)
-        Log(kNotice,
-            "uplink: oracle back after " + std::to_string(failures_in_row_) + " failed attempt(s)",
-            {UplinkEvent::kBack, failures_in_row_, 0, 0, 0});
-      failures_in_row_ = 0;
+      if (const int failures = breaker_.Success(); failures > 0)
+        Log(kNotice, "uplink: oracle back after " + std::to_string(failures) + " failed attempt(s)",
+            {UplinkEvent::kBack, failures, 0, 0, 0});
       episode_error_.clear();
-      stats_->state.store(0, std::memory_order_relaxed);
+      stats_->state.store(CircuitState::kOk, std::memory_order_relaxed);
       stats_->next_attempt_steady_ns.store(0, std::memory_order_relaxed);
       next_attempt = Clock::now();
     }

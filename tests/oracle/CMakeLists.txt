@@ -1,6 +1,7 @@
 # The tests' raw HTTPS clients and scripted oracles (the product does not use it).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(OpenSSL REQUIRED)  # hostile_clients_test speaks TLS by hand
+framescope_test(breaker_test SOURCES breaker_test.cpp LIBS framescope_oracle LABELS unit)
 framescope_test(oip_test SOURCES oip_test.cpp LIBS framescope_oracle framescope_alloc_counter
   LABELS unit)
 framescope_test(detector_test SOURCES detector_test.cpp LIBS framescope_oracle opencv_videoio

@@ -331,7 +331,10 @@ TEST_F(UplinkTest, Http500IsRetriedWithBackoff) {
     // The oracle counts a post when it arrives, the uplink its failure (and
     // then its state) once the answer is recorded: wait for the third.
     EXPECT_TRUE(Eventually(
-        [&] { return up.stats().uploads_failed.load() >= 3u && up.stats().state.load() != 0; },
+        [&] {
+          return up.stats().uploads_failed.load() >= 3u &&
+                 up.stats().state.load() != CircuitState::kOk;
+        },
         30s));
   });
   // The failure was logged once for the episode, and its end once.
@@ -397,7 +400,7 @@ TEST_F(UplinkTest, ARedirectOrA404KeepsFramesPendingAndIsNotFollowed) {
 TEST_F(UplinkTest, TheCircuitOpensAndProbesHealthInsteadOfPosting) {
   AddFrames(4);
   RunFault(*this, *oracle_, Mode::k500, 3, [&](Uplink& up) {
-    ASSERT_TRUE(Eventually([&] { return up.stats().state.load() == 2; }, 10s));
+    ASSERT_TRUE(Eventually([&] { return up.stats().state.load() == CircuitState::kOpen; }, 10s));
     const int posts = oracle_->posts();
     ASSERT_TRUE(Eventually([&] { return oracle_->probes() >= 2; }, 10s));
     EXPECT_EQ(oracle_->posts(), posts) << "no batch is posted while the circuit is open";

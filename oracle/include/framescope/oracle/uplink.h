@@ -37,6 +37,7 @@
 #include <thread>
 
 #include "framescope/base/status.h"
+#include "framescope/oracle/breaker.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/upload_queue.h"
 
@@ -80,7 +81,7 @@ struct UplinkStats {
   // the selector's budget has not charged yet (Pipeline::AttachUplink).
   std::atomic<std::uint64_t> bytes_up_beyond_jpegs{0};
   std::atomic<std::uint64_t> frames_pending{0};
-  std::atomic<int> state{0};  // 0 ok, 1 backing off, 2 circuit open
+  std::atomic<CircuitState> state{CircuitState::kOk};
   // When the next attempt (a batch, or a probe with the circuit open) is
   // due, in steady-clock nanoseconds; 0: as soon as frames are pending.
   std::atomic<std::int64_t> next_attempt_steady_ns{0};
@@ -133,7 +134,6 @@ class Uplink {
   bool WaitForStore(const Status& why);
   void StoreRecords();  // ends a WaitForStore episode
   void WaitFor(std::chrono::milliseconds d);
-  std::chrono::milliseconds NextBackoff(std::optional<std::int64_t> retry_after_s);
   void Log(int priority, const std::string& message, const UplinkEvent& event = {}) const;
 
   UplinkOptions options_;
@@ -156,10 +156,9 @@ class Uplink {
   Status error_;
 
   // Uplink thread state.
-  int failures_in_row_ = 0;
+  CircuitBreaker breaker_;
   std::size_t batch_limit_ = 0;  // lowered by 413
   std::size_t one_by_one_ = 0;   // frames to send singly after a 4xx
-  std::uint64_t rng_ = 0;
   std::string episode_error_;
   bool store_full_ = false;  // an episode of WaitForStore, ended by the next record
   std::optional<std::int64_t> pending_retry_after_;  // the last failure's Retry-After
