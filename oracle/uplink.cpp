@@ -1,15 +1,9 @@
 #include "framescope/oracle/uplink.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cstdio>
 
 #include "framescope/base/read_file.h"
-#include "framescope/base/unique_fd.h"
 
 namespace framescope::oracle {
 namespace {
