@@ -435,78 +435,78 @@ Status Store::Reconcile() {
     }
     if (name.ends_with(".jpg")) files[name] = false;
   }));
-  FS_RETURN_IF_ERROR(Exec(db, "BEGIN IMMEDIATE", "reconcile"));
-  auto rollback = [&](Status s) {
-    (void)Exec(db, "ROLLBACK", "rollback");
-    return s;
-  };
-  auto rows = Stmt::Prepare(db, "SELECT id, jpeg_path, state, jpeg_bytes FROM frames");
-  auto mark = Stmt::Prepare(db, "UPDATE frames SET state = 'failed', note = ? WHERE id = ?");
-  if (!rows.ok() || !mark.ok()) return rollback(rows.ok() ? mark.status() : rows.status());
-  spool_bytes_ = 0;
-  while (true) {
-    auto more = rows->Step("reconcile: reading rows");
-    if (!more.ok()) return rollback(more.status());
-    if (!*more) break;
-    std::int64_t id = rows->Int(0);
-    std::string path = rows->Text(1);
-    std::string state = rows->Text(2);
-    std::string name = path.substr(path.rfind('/') + 1);
-    auto it = files.find(name);
-    if (it != files.end()) {
-      it->second = true;
-      spool_bytes_ += static_cast<std::uint64_t>(rows->Int(3));
-      continue;
+  // A failure anywhere rolls every row change back (the files already
+  // moved to quarantine stay there: they are not frames either way).
+  return InTransaction(db, "reconcile", [&]() -> Status {
+    auto rows = Stmt::Prepare(db, "SELECT id, jpeg_path, state, jpeg_bytes FROM frames");
+    auto mark = Stmt::Prepare(db, "UPDATE frames SET state = 'failed', note = ? WHERE id = ?");
+    if (!rows.ok() || !mark.ok()) return rows.ok() ? mark.status() : rows.status();
+    spool_bytes_ = 0;
+    while (true) {
+      auto more = rows->Step("reconcile: reading rows");
+      if (!more.ok()) return more.status();
+      if (!*more) break;
+      std::int64_t id = rows->Int(0);
+      std::string path = rows->Text(1);
+      std::string state = rows->Text(2);
+      std::string name = path.substr(path.rfind('/') + 1);
+      auto it = files.find(name);
+      if (it != files.end()) {
+        it->second = true;
+        spool_bytes_ += static_cast<std::uint64_t>(rows->Int(3));
+        continue;
+      }
+      if (state == "failed") continue;  // already reported at an earlier start
+      ++report_.rows_without_file;
+      report_.notes.push_back("row " + std::to_string(id) + " (" + path + ", " + state +
+                              "): its JPEG is missing; marked 'failed'");
+      mark->Bind(1, std::string("jpeg missing at start (was ") + state + ")").Bind(2, id);
+      if (Status s = mark->Run("reconcile: marking row failed"); !s.ok()) return s;
     }
-    if (state == "failed") continue;  // already reported at an earlier start
-    ++report_.rows_without_file;
-    report_.notes.push_back("row " + std::to_string(id) + " (" + path + ", " + state +
-                            "): its JPEG is missing; marked 'failed'");
-    mark->Bind(1, std::string("jpeg missing at start (was ") + state + ")").Bind(2, id);
-    if (Status s = mark->Run("reconcile: marking row failed"); !s.ok()) return rollback(s);
-  }
-  rows->Reset();
-  // A frame claimed by an upload that never finished (the daemon stopped or
-  // was killed between claim and commit): it goes again. Uploads are
-  // at-least-once; the labels of a frame are written once, at commit.
-  auto requeue = Stmt::Prepare(db, "UPDATE frames SET state = 'pending' WHERE state = 'uploading'");
-  if (!requeue.ok()) return rollback(requeue.status());
-  if (Status s = requeue->Run("reconcile: requeueing interrupted uploads"); !s.ok())
-    return rollback(s);
-  if (int n = sqlite3_changes(db); n > 0) {
-    report_.uploads_requeued = static_cast<std::uint64_t>(n);
-    report_.notes.push_back(std::to_string(n) +
-                            " frame(s) were being uploaded when the daemon stopped: pending again");
-  }
-  for (const auto& [name, matched] : files) {
-    if (matched) continue;
-    std::int64_t size = 0;
-    FrameRecord r;
-    if (!LooksLikeCompleteJpeg(m.spool_fd.get(), name, size) || !ParseName(name, r)) {
-      auto q = OpenDir(m.dir + "/" + kQuarantineDir);
-      if (!q.ok()) return rollback(q.status());
-      if (::renameat(m.spool_fd.get(), name.c_str(), q->get(), name.c_str()) != 0)
-        return rollback(ErrnoStatus("cannot move '" + name + "' to quarantine", errno));
-      ++report_.files_quarantined;
-      report_.notes.push_back("spool/" + name + ": not a complete JPEG; moved to quarantine/");
-      continue;
+    rows->Reset();
+    // A frame claimed by an upload that never finished (the daemon stopped or
+    // was killed between claim and commit): it goes again. Uploads are
+    // at-least-once; the labels of a frame are written once, at commit.
+    auto requeue =
+        Stmt::Prepare(db, "UPDATE frames SET state = 'pending' WHERE state = 'uploading'");
+    if (!requeue.ok()) return requeue.status();
+    if (Status s = requeue->Run("reconcile: requeueing interrupted uploads"); !s.ok()) return s;
+    if (int n = sqlite3_changes(db); n > 0) {
+      report_.uploads_requeued = static_cast<std::uint64_t>(n);
+      report_.notes.push_back(
+          std::to_string(n) +
+          " frame(s) were being uploaded when the daemon stopped: pending again");
     }
-    // A complete file whose row never committed (a crash between rename and
-    // insert): the frame was selected, so it is recorded, without scores.
-    Stmt& ins = *m.insert;
-    ins.Bind(1, static_cast<std::int64_t>(r.segment))
-        .Bind(2, static_cast<std::int64_t>(r.seq))
-        .Bind(3, r.captured_at_ms);
-    for (int col = 4; col <= 8; ++col) ins.BindNull(col);
-    ins.Bind(9, std::string(kSpoolDir) + "/" + name)
-        .Bind(10, size)
-        .Bind(11, std::string("adopted at start: file without row"));
-    if (Status s = ins.Run("reconcile: adopting " + name); !s.ok()) return rollback(s);
-    spool_bytes_ += static_cast<std::uint64_t>(size);
-    ++report_.files_adopted;
-    report_.notes.push_back("spool/" + name + ": JPEG without a row; recorded as 'pending'");
-  }
-  return Exec(db, "COMMIT", "reconcile");
+    for (const auto& [name, matched] : files) {
+      if (matched) continue;
+      std::int64_t size = 0;
+      FrameRecord r;
+      if (!LooksLikeCompleteJpeg(m.spool_fd.get(), name, size) || !ParseName(name, r)) {
+        auto q = OpenDir(m.dir + "/" + kQuarantineDir);
+        if (!q.ok()) return q.status();
+        if (::renameat(m.spool_fd.get(), name.c_str(), q->get(), name.c_str()) != 0)
+          return ErrnoStatus("cannot move '" + name + "' to quarantine", errno);
+        ++report_.files_quarantined;
+        report_.notes.push_back("spool/" + name + ": not a complete JPEG; moved to quarantine/");
+        continue;
+      }
+      // A complete file whose row never committed (a crash between rename and
+      // insert): the frame was selected, so it is recorded, without scores.
+      Stmt& ins = *m.insert;
+      ins.Bind(1, static_cast<std::int64_t>(r.segment))
+          .Bind(2, static_cast<std::int64_t>(r.seq))
+          .Bind(3, r.captured_at_ms);
+      for (int col = 4; col <= 8; ++col) ins.BindNull(col);
+      ins.Bind(9, std::string(kSpoolDir) + "/" + name)
+          .Bind(10, size)
+          .Bind(11, std::string("adopted at start: file without row"));
+      if (Status s = ins.Run("reconcile: adopting " + name); !s.ok()) return s;
+      spool_bytes_ += static_cast<std::uint64_t>(size);
+      ++report_.files_adopted;
+      report_.notes.push_back("spool/" + name + ": JPEG without a row; recorded as 'pending'");
+    }
+    return Status::Ok();
+  });
 }
 
 Result<std::int64_t> Store::AddSelected(const FrameRecord& r, std::span<const std::uint8_t> jpeg) {
