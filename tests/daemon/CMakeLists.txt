@@ -53,7 +53,11 @@ framescope_test(learner_test SOURCES learner_test.cpp
 # busy 2-core machine (tools/dev load-test) they take over the default
 # 600 s. The bound is a hang guard; each wait inside has its own.
 set_tests_properties(oracle_e2e_test service_test learning_e2e_test
-  learning_dashcam_e2e_test learner_test spool_lifecycle_e2e_test PROPERTIES TIMEOUT 1800)
+  learning_dashcam_e2e_test learner_test PROPERTIES TIMEOUT 1800)
+# Twenty quota-fills through the oracle's CNN under ASan: 439 s beside
+# stress-ng alone, 1315 s with a soak and builds beside it as well
+# (2026-12-22); its own wait is bounded at 2400 s.
+set_tests_properties(spool_lifecycle_e2e_test PROPERTIES TIMEOUT 2700)
 # It waits on framescope-train at nice 19, which yields to every other test
 # ctest runs beside it: alone, a busy machine still gives the trainer the
 # share of the CPU the tests do not use.

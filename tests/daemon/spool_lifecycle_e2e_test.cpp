@@ -63,7 +63,9 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
 
   std::uint64_t through = 0, max_spool = 0, longest_pause_polls = 0, pause_polls = 0;
   int retrains_asked = 0;
-  const auto deadline = std::chrono::steady_clock::now() + 1500s;
+  // Generous: 439 s beside stress-ng --cpu 2, 1315 s with more load still
+  // (docs/testing.md, "Tests under load").
+  const auto deadline = std::chrono::steady_clock::now() + 2400s;
   while (std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(1s);
     ASSERT_NE(::waitpid(daemon_, nullptr, WNOHANG), daemon_) << Slurp(daemon_log_);
