@@ -18,10 +18,12 @@ Status FileError(const std::string& what, int err) {
 enum class Sync { kDurable, kAtomicOnly };
 
 Status WriteViaRename(int dir_fd, const std::string& dir_name, const std::string& name,
-                      std::span<const std::uint8_t> bytes, mode_t mode, Sync sync) {
+                      std::span<const std::uint8_t> bytes, FileAccess access, Sync sync) {
   const std::string tmp = kTempPrefix + name + kTempSuffix;
   const std::string where = dir_name + "/" + name;
-  UniqueFd fd(::openat(dir_fd, tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, mode));
+  const bool world = access == FileAccess::kWorldReadable;
+  UniqueFd fd(
+      ::openat(dir_fd, tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, world ? 0644 : 0640));
   if (!fd.valid()) return FileError("cannot create '" + dir_name + "/" + tmp + "'", errno);
   const auto fail = [&](const std::string& what) {
     const int err = errno;
@@ -35,8 +37,9 @@ Status WriteViaRename(int dir_fd, const std::string& dir_name, const std::string
     if (n < 0) return fail("cannot write '" + where + "'");
     done += static_cast<std::size_t>(n);
   }
-  // The umask narrows open()'s mode; the caller's mode is what it meant.
-  if (::fchmod(fd.get(), mode) != 0) return fail("cannot chmod '" + where + "'");
+  // The umask narrows open()'s mode; a reader of another user needs 0644.
+  // (Only then: a store on a filesystem without modes keeps working.)
+  if (world && ::fchmod(fd.get(), 0644) != 0) return fail("cannot chmod '" + where + "'");
   if (sync == Sync::kDurable && ::fsync(fd.get()) != 0) return fail("cannot fsync '" + where + "'");
   fd.Reset();
   if (::renameat(dir_fd, tmp.c_str(), dir_fd, name.c_str()) != 0)
@@ -47,8 +50,8 @@ Status WriteViaRename(int dir_fd, const std::string& dir_name, const std::string
   return Status::Ok();
 }
 
-Status WriteViaRename(const std::string& path, std::span<const std::uint8_t> bytes, mode_t mode,
-                      Sync sync) {
+Status WriteViaRename(const std::string& path, std::span<const std::uint8_t> bytes,
+                      FileAccess access, Sync sync) {
   const auto slash = path.rfind('/');
   const std::string dir = slash == std::string::npos ? "."
                           : slash == 0               ? "/"
@@ -58,7 +61,7 @@ Status WriteViaRename(const std::string& path, std::span<const std::uint8_t> byt
   int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (fd < 0) return ErrnoStatus("cannot open directory '" + dir + "'", errno);
   UniqueFd dir_fd(fd);
-  return WriteViaRename(dir_fd.get(), dir, name, bytes, mode, sync);
+  return WriteViaRename(dir_fd.get(), dir, name, bytes, access, sync);
 }
 
 std::span<const std::uint8_t> Bytes(std::string_view text) {
@@ -76,20 +79,21 @@ Result<UniqueFd> OpenDir(const std::string& path) {
 }
 
 Status WriteFileDurably(int dir_fd, const std::string& dir_name, const std::string& name,
-                        std::span<const std::uint8_t> bytes, mode_t mode) {
-  return WriteViaRename(dir_fd, dir_name, name, bytes, mode, Sync::kDurable);
+                        std::span<const std::uint8_t> bytes, FileAccess access) {
+  return WriteViaRename(dir_fd, dir_name, name, bytes, access, Sync::kDurable);
 }
 
-Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes, mode_t mode) {
-  return WriteViaRename(path, bytes, mode, Sync::kDurable);
+Status WriteFileDurably(const std::string& path, std::span<const std::uint8_t> bytes,
+                        FileAccess access) {
+  return WriteViaRename(path, bytes, access, Sync::kDurable);
 }
 
-Status WriteFileDurably(const std::string& path, std::string_view text, mode_t mode) {
-  return WriteViaRename(path, Bytes(text), mode, Sync::kDurable);
+Status WriteFileDurably(const std::string& path, std::string_view text, FileAccess access) {
+  return WriteViaRename(path, Bytes(text), access, Sync::kDurable);
 }
 
-Status WriteFileAtomically(const std::string& path, std::string_view text, mode_t mode) {
-  return WriteViaRename(path, Bytes(text), mode, Sync::kAtomicOnly);
+Status WriteFileAtomically(const std::string& path, std::string_view text, FileAccess access) {
+  return WriteViaRename(path, Bytes(text), access, Sync::kAtomicOnly);
 }
 
 }  // namespace framescope

@@ -174,7 +174,8 @@ Status WriteTextfile(const std::string& path, const std::string& text) {
   // another user, and counters are not secret. Not fsynced: it is
   // rewritten every metrics.interval_ms. The temporary file is ".NAME.tmp",
   // which node_exporter's textfile collector skips (it reads *.prom).
-  return WriteFileAtomically(path, text, 0644).WithContext("metrics.textfile = \"" + path + "\"");
+  return WriteFileAtomically(path, text, FileAccess::kWorldReadable)
+      .WithContext("metrics.textfile = \"" + path + "\"");
 }
 
 }  // namespace framescope::daemon

@@ -688,7 +688,8 @@ ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
     const std::string path = dir + "/profile-" + std::to_string(ms) + ".csv";
     const std::string text = valuation::FeatureCsvText(rows, dim, valuation::kProfileComment);
     // 0644: framescope-eval and other users read profiles.
-    if (Status w = WriteFileDurably(path, text, 0644); !w.ok()) return fail("failed", w.message());
+    if (Status w = WriteFileDurably(path, text, FileAccess::kWorldReadable); !w.ok())
+      return fail("failed", w.message());
     Log(kNotice, "FL-MMD profile of %zu frames written to %s", rows.size() / dim, path.c_str());
     reply.result = {{"path", path}, {"frames", rows.size() / dim}, {"dim", dim}};
   } else {

@@ -196,7 +196,8 @@ Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
           "  document.body.dataset.thumbnailsLoaded = String(ok.length);\n"
           "});\n</script>\n</body></html>\n";
   // 0644: a browser or web server of another user may read the page.
-  if (Status s = WriteFileDurably(o.out_dir + "/index.html", page, 0644); !s.ok())
+  if (Status s = WriteFileDurably(o.out_dir + "/index.html", page, FileAccess::kWorldReadable);
+      !s.ok())
     return s.WithContext("gallery");
   return summary;
 }

@@ -36,7 +36,8 @@ Status WriteCsv(const std::string& path, const std::vector<std::vector<float>>& 
   for (const auto& row : rows) flat.insert(flat.end(), row.begin(), row.end());
   // 0644: the daemon's own user reads the profile (valuation.mmd.profile).
   return WriteFileDurably(
-      path, valuation::FeatureCsvText(flat, rows.front().size(), valuation::kProfileComment), 0644);
+      path, valuation::FeatureCsvText(flat, rows.front().size(), valuation::kProfileComment),
+      FileAccess::kWorldReadable);
 }
 
 struct ProfileArgs {
