@@ -18,8 +18,8 @@ std::string Named(const std::string& path, std::string_view what) {
   return s + "'" + path + "'";
 }
 
-// Appends the file to `out` (a std::string or a byte vector), growing it
-// as the file turns out longer than stat said.
+// Reads the file into `out` (a std::string or a byte vector; its capacity
+// is kept), growing it as the file turns out longer than stat said.
 template <class Buffer>
 Status ReadAll(const std::string& path, std::string_view what, std::size_t max_bytes, Buffer& out) {
   out.clear();
