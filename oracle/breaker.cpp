@@ -4,28 +4,27 @@
 
 namespace framescope::oracle {
 
+namespace {
+
+struct StateNames {
+  std::string_view label, words;
+};
+// Indexed by CircuitState.
+constexpr StateNames kStateNames[] = {
+    {"ok", "ok"}, {"backing_off", "backing off"}, {"circuit_open", "circuit open"}};
+
+const StateNames& NamesOf(CircuitState state) {
+  return kStateNames[static_cast<int>(state)];
+}
+
+}  // namespace
+
 std::string_view CircuitStateLabel(CircuitState state) {
-  switch (state) {
-    case CircuitState::kOk:
-      return "ok";
-    case CircuitState::kBackingOff:
-      return "backing_off";
-    case CircuitState::kOpen:
-      return "circuit_open";
-  }
-  return "ok";
+  return NamesOf(state).label;
 }
 
 std::string_view CircuitStateWords(CircuitState state) {
-  switch (state) {
-    case CircuitState::kOk:
-      return "ok";
-    case CircuitState::kBackingOff:
-      return "backing off";
-    case CircuitState::kOpen:
-      return "circuit open";
-  }
-  return "ok";
+  return NamesOf(state).words;
 }
 
 CircuitBreaker::CircuitBreaker(int open_after_failures, BackoffPolicy policy,
