@@ -19,8 +19,8 @@ namespace {
 void BM_Pipeline(benchmark::State& state) {
   framescope::config::Config c;
   c.camera.source = "file:/usr/share/doc/opencv-doc/examples/data/vtest.avi";
-  c.camera.pace = "max";
-  c.camera.at_end = "exit";
+  c.camera.pace = framescope::config::Pace::kMax;
+  c.camera.at_end = framescope::config::AtEnd::kExit;
   if (state.range(0) == 0) c.valuation.backbone.model = "builtin:thumbnail";
   std::uint64_t frames = 0;
   for (auto _ : state) {

@@ -82,7 +82,7 @@ void BM_FrameValue(benchmark::State& state) {
   const auto d = static_cast<std::size_t>(state.range(0));
   framescope::config::ValuationConfig c;
   c.window = state.range(1);
-  c.mmd.kernel = "linear";
+  c.mmd.kernel = framescope::config::MmdKernel::kLinear;
   auto scorer = TemporalScorer::Create(c, d, MakeReference(c.mmd, d, 64), 300);
   Stream stream(d);
   std::uint64_t seq = 0;
@@ -96,7 +96,7 @@ void BM_FrameValueStream(benchmark::State& state) {
   const std::size_t d = 528;
   const auto frames = static_cast<std::uint64_t>(state.range(0));
   framescope::config::ValuationConfig c;
-  c.mmd.kernel = "linear";
+  c.mmd.kernel = framescope::config::MmdKernel::kLinear;
   Stream stream(d);
   std::vector<FrameScore> out;
   for (auto _ : state) {
@@ -128,9 +128,9 @@ void BM_FrameValueDefault(benchmark::State& state) {
   framescope::config::ValuationConfig c;
   const bool release1 = state.range(0) == 0;
   if (release1) {
-    c.features = "raw";
-    c.kappa_update = "frame";
-    c.mmd.reference = "first";
+    c.features = framescope::config::FeatureScaling::kRaw;
+    c.kappa_update = framescope::config::KappaUpdate::kFrame;
+    c.mmd.reference = framescope::config::MmdReferenceSource::kFirst;
   }
   state.SetLabel(release1 ? "release 1" : "default");
   auto scorer = TemporalScorer::Create(
@@ -155,9 +155,8 @@ void BM_FrameValueAndSelect(benchmark::State& state) {
   const std::size_t d = 528;
   framescope::config::ValuationConfig c;
   framescope::config::SelectionConfig sc;
-  static const char* const kDiversity[] = {"gap", "logdet", "strata"};
-  sc.diversity = kDiversity[state.range(0)];
-  state.SetLabel(sc.diversity);
+  sc.diversity = static_cast<framescope::config::Diversity>(state.range(0));
+  state.SetLabel(std::string(framescope::config::Name(sc.diversity)));
   auto scorer = TemporalScorer::Create(c, d, MmdReference::Rolling(c.mmd, d), sc.block_frames);
   auto selector = framescope::valuation::MakeSelector(sc, d);
   if (!scorer.ok() || !selector.ok()) {
@@ -191,11 +190,10 @@ void BM_FrameValueAndSelect(benchmark::State& state) {
 }
 
 void BM_FrameMmd(benchmark::State& state) {
-  const char* kernels[] = {"rbf", "rff", "linear"};
   const auto d = static_cast<std::size_t>(state.range(1));
   framescope::config::MmdConfig c;
-  c.kernel = kernels[state.range(0)];
-  state.SetLabel(c.kernel);
+  c.kernel = static_cast<framescope::config::MmdKernel>(state.range(0));  // rbf, rff, linear
+  state.SetLabel(std::string(framescope::config::Name(c.kernel)));
   MmdReference ref = MakeReference(c, d, 256);
   Stream stream(d);
   std::vector<double> u(d);

@@ -1,2 +1,2 @@
-framescope_module(config SOURCES schema.cpp load.cpp format.cpp suggest.cpp diff.cpp time_window.cpp byte_size.cpp DEPS framescope_base)
+framescope_module(config SOURCES choices.cpp schema.cpp load.cpp format.cpp suggest.cpp diff.cpp time_window.cpp byte_size.cpp DEPS framescope_base)
 target_link_libraries(framescope_config PRIVATE PkgConfig::TOMLPP)

@@ -45,6 +45,9 @@ struct Formatter {
   std::string operator()(double* v) const { return Number(*v); }
   std::string operator()(bool* v) const { return *v ? "true" : "false"; }
   std::string operator()(std::string* v) const { return Quote(*v); }
+  std::string operator()(const ChoiceRef& v) const {
+    return Quote(std::string(v.names[v.get(v.field)]));
+  }
   std::string operator()(std::optional<double>* v) const {
     return v->has_value() ? Number(**v) : "\"auto\"";
   }

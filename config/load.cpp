@@ -93,6 +93,16 @@ struct Assign {
     }
     return "expected a string, got " + std::string(TypeName(n));
   }
+  std::string operator()(const internal::ChoiceRef& v) const {
+    auto s = n.value_exact<std::string>();
+    if (!s) return "expected a string, got " + std::string(TypeName(n));
+    for (std::size_t i = 0; i < v.names.size(); ++i)
+      if (*s == v.names[i]) {
+        v.set(v.field, i);
+        return "";
+      }
+    return "must be one of " + ChoiceList(v.names);
+  }
   std::string operator()(std::optional<double>* v) const {
     if (auto s = n.value_exact<std::string>(); s && *s == "auto") {
       v->reset();
@@ -217,10 +227,9 @@ Result<Config> LoadString(const std::string& text, const std::string& display_na
 }
 
 Result<Config> LoadFile(const std::string& path) {
-  auto text = ReadFile(path, "config file");
-  if (!text.ok()) return text.status();
+  FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, "config file"));
   // Messages name the file as the user gave it.
-  return LoadString(*text, path);
+  return LoadString(text, path);
 }
 
 }  // namespace framescope::config

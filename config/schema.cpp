@@ -11,18 +11,6 @@
 namespace framescope::config::internal {
 namespace {
 
-std::string OneOf(const std::string& v, std::initializer_list<const char*> options) {
-  std::string list;
-  for (const char* o : options) {
-    if (v == o) return "";
-    if (!list.empty()) list += " | ";
-    list += '"';
-    list += o;
-    list += '"';
-  }
-  return "must be one of " + list;
-}
-
 std::string IntRange(std::int64_t v, std::int64_t lo, std::int64_t hi) {
   if (v >= lo && v <= hi) return "";
   return "out of range [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
@@ -60,9 +48,9 @@ std::string TimeWindow(const std::string& v) {
              : "must be \"HH:MM-HH:MM\" (00:00 to 23:59, two different times)";
 }
 
-#define FS_KEY(path, field, doc, check)                         \
-  Key {                                                         \
-    path, doc, [](Config& c) -> Ref { return &c.field; }, check \
+#define FS_KEY(path, field, doc, check)                                  \
+  Key {                                                                  \
+    path, doc, [](Config& c) -> Ref { return MakeRef(&c.field); }, check \
   }
 
 const Key kKeys[] = {
@@ -91,14 +79,10 @@ const Key kKeys[] = {
         }),
     FS_KEY("camera.pace", camera.pace,
            "\"native\": real time at the source's rate; \"max\": as fast as valuation takes frames",
-           [](const Config& c) {
-             return OneOf(c.camera.pace, {"native", "max"});
-           }),
+           nullptr),
     FS_KEY("camera.at_end", camera.at_end,
            "what a file source does at its end: \"exit\", \"idle\" (wait for stop) or \"loop\"",
-           [](const Config& c) {
-             return OneOf(c.camera.at_end, {"exit", "idle", "loop"});
-           }),
+           nullptr),
     FS_KEY("camera.gap_timeout_ms", camera.gap_timeout_ms,
            "a gap between two frames longer than this ends the segment (windows never span it)",
            [](const Config& c) { return IntRange(c.camera.gap_timeout_ms, 1, 3600000); }),
@@ -108,9 +92,7 @@ const Key kKeys[] = {
     FS_KEY("camera.format", camera.format,
            "V4L2 pixel format: \"auto\" (MJPEG if offered, stored byte for byte), \"mjpeg\", "
            "\"yuyv\" or \"nv12\"",
-           [](const Config& c) {
-             return OneOf(c.camera.format, {"auto", "mjpeg", "yuyv", "nv12"});
-           }),
+           nullptr),
     FS_KEY("camera.width", camera.width,
            "V4L2 frame width to ask for; 0 keeps the driver's (it may grant another)",
            [](const Config& c) { return IntRange(c.camera.width, 0, 16384); }),
@@ -155,16 +137,11 @@ const Key kKeys[] = {
            "constant added to every Gram entry (bias term), in [0, 1e6]",
            [](const Config& c) { return Within(c.valuation.beta, 0, 1e6); }),
     FS_KEY("valuation.dynamics", valuation.dynamics,
-           "\"paper\": Eq. 9 verbatim (w_s cancels); \"value\": TNTK divided by w_s",
-           [](const Config& c) {
-             return OneOf(c.valuation.dynamics, {"paper", "value"});
-           }),
+           "\"paper\": Eq. 9 verbatim (w_s cancels); \"value\": TNTK divided by w_s", nullptr),
     FS_KEY("valuation.features", valuation.features,
            "\"standardised\": the kernel sees features centred and scaled by running "
            "per-dimension statistics; \"raw\": the pooled features as they are (release 1)",
-           [](const Config& c) {
-             return OneOf(c.valuation.features, {"standardised", "raw"});
-           }),
+           nullptr),
     FS_KEY("valuation.standardise_frames", valuation.standardise_frames,
            "frames the running mean and variance of features = \"standardised\" span",
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
@@ -174,14 +151,13 @@ const Key kKeys[] = {
            "learning.head and a rolling FL-MMD reference)",
            [](const Config& c) -> std::string {
              const auto& v = c.valuation;
-             std::string bad = OneOf(v.kernel, {"pooled", "head-gradient"});
-             if (!bad.empty() || v.kernel == "pooled") return bad;
+             if (v.kernel == KernelFeature::kPooled) return "";
              // The feature is the head's: without one from the start there
              // is nothing to value with, and a frozen reference (a profile or
              // the first frames) would hold another head's gradients.
              if (!c.learning.enabled || c.learning.head.empty())
                return "\"head-gradient\" needs learning.enabled = true and a learning.head";
-             if (!v.mmd.profile.empty() || v.mmd.reference != "rolling")
+             if (!v.mmd.profile.empty() || v.mmd.reference != MmdReferenceSource::kRolling)
                return "\"head-gradient\" needs valuation.mmd.reference = \"rolling\" and no "
                       "valuation.mmd.profile";
              return "";
@@ -198,9 +174,7 @@ const Key kKeys[] = {
     FS_KEY("valuation.kappa_update", valuation.kappa_update,
            "kappa = \"auto\": \"block\" (one kappa per selection block, from the block "
            "before) or \"frame\" (running means, per frame; release 1)",
-           [](const Config& c) {
-             return OneOf(c.valuation.kappa_update, {"block", "frame"});
-           }),
+           nullptr),
     FS_KEY("valuation.kappa_ewma_alpha", valuation.kappa_ewma_alpha,
            "smoothing of the running means behind kappa_update = \"frame\"",
            [](const Config& c) { return UnitInterval(c.valuation.kappa_ewma_alpha); }),
@@ -256,9 +230,7 @@ const Key kKeys[] = {
     // [valuation.mmd]
     FS_KEY("valuation.mmd.kernel", valuation.mmd.kernel,
            "\"rbf\" (exact, O(n d)), \"rff\" (random Fourier features, O(D d)), \"linear\" (O(d))",
-           [](const Config& c) {
-             return OneOf(c.valuation.mmd.kernel, {"rbf", "rff", "linear"});
-           }),
+           nullptr),
     FS_KEY("valuation.mmd.profile", valuation.mmd.profile,
            "reference set of the target domain, frozen; empty: taken from the stream "
            "(valuation.mmd.reference)",
@@ -269,9 +241,7 @@ const Key kKeys[] = {
     FS_KEY("valuation.mmd.reference", valuation.mmd.reference,
            "without a profile: \"rolling\" (the last `reservoir` frames, refreshed) or "
            "\"first\" (the first `reservoir` frames, frozen; release 1)",
-           [](const Config& c) {
-             return OneOf(c.valuation.mmd.reference, {"rolling", "first"});
-           }),
+           nullptr),
     FS_KEY("valuation.mmd.refresh_frames", valuation.mmd.refresh_frames,
            "reference = \"rolling\": frames between rebuilds of the reference's kernel",
            [](const Config& c) { return IntRange(c.valuation.mmd.refresh_frames, 1, 1000000); }),
@@ -287,10 +257,7 @@ const Key kKeys[] = {
            "\"block-random\" (exactly block-topk's count a block, at random), \"periodic\", or "
            "the detector baselines \"event\" and \"density\" (they need learning.enabled and a "
            "model)",
-           [](const Config& c) {
-             return OneOf(c.selection.policy, {"block-topk", "threshold", "random", "block-random",
-                                               "periodic", "event", "density"});
-           }),
+           nullptr),
     FS_KEY("selection.rate", selection.rate, "share of frames selected",
            [](const Config& c) { return UnitInterval(c.selection.rate); }),
     FS_KEY("selection.block_frames", selection.block_frames,
@@ -315,9 +282,7 @@ const Key kKeys[] = {
            "block-topk: \"gap\" (picks best value first), \"logdet\" (greedy log-determinant "
            "of the picks' kernel features, with the value as quality) or \"strata\" (the block "
            "cut into one stratum of consecutive frames a pick, each stratum's best value)",
-           [](const Config& c) {
-             return OneOf(c.selection.diversity, {"gap", "logdet", "strata"});
-           }),
+           nullptr),
     FS_KEY("selection.logdet_value_weight", selection.logdet_value_weight,
            "diversity = \"logdet\": weight of the value's robust z-score against the "
            "log-determinant (0: diversity alone)",
@@ -514,11 +479,7 @@ const Key kKeys[] = {
 
     // [log]
     FS_KEY("log.level", log.level, "err | warning | notice | info | debug (changes live on reload)",
-           [](const Config& c) -> std::string {
-             for (const char* l : {"err", "warning", "notice", "info", "debug"})
-               if (c.log.level == l) return "";
-             return "must be one of err, warning, notice, info, debug";
-           }),
+           nullptr),
 };
 
 #undef FS_KEY

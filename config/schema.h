@@ -4,6 +4,8 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
+#include <type_traits>
 #include <variant>
 #include <vector>
 
@@ -11,8 +13,28 @@
 
 namespace framescope::config::internal {
 
+// A choice key's field (choices.h), seen through its enumerator's index.
+struct ChoiceRef {
+  std::span<const std::string_view> names;
+  void* field;
+  std::size_t (*get)(const void* field);
+  void (*set)(void* field, std::size_t index);
+};
+
 using Ref = std::variant<std::int64_t*, double*, bool*, std::string*, std::vector<double>*,
-                         std::vector<std::int64_t>*, std::optional<double>*>;
+                         std::vector<std::int64_t>*, std::optional<double>*, ChoiceRef>;
+
+template <typename T>
+Ref MakeRef(T* field) {
+  if constexpr (std::is_enum_v<T>) {
+    return ChoiceRef{
+        ChoiceNames<T>(), field,
+        [](const void* f) { return static_cast<std::size_t>(*static_cast<const T*>(f)); },
+        [](void* f, std::size_t i) { *static_cast<T*>(f) = static_cast<T>(i); }};
+  } else {
+    return field;
+  }
+}
 
 struct Key {
   const char* path;  // "section.key" or "section.sub.key"

@@ -114,10 +114,9 @@ Result<std::unique_ptr<ControlServer>> ControlServer::Create(const std::string& 
     return std::unique_ptr<ControlServer>(
         new ControlServer("(socket activation)", std::move(fd), true, std::move(handler)));
   }
-  auto fd = Listen(path);
-  if (!fd.ok()) return fd.status();
+  FS_ASSIGN_OR_RETURN(auto fd, Listen(path));
   auto s = std::unique_ptr<ControlServer>(
-      new ControlServer(path, std::move(fd).value(), false, std::move(handler)));
+      new ControlServer(path, std::move(fd), false, std::move(handler)));
   if (!s->wake_.valid()) return ErrnoStatus("control socket: eventfd", errno);
   return s;
 }

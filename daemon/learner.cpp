@@ -12,8 +12,11 @@
 #include <set>
 
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/base/read_file.h"
+#include "framescope/hal/machine_probes.h"
 #include "framescope/learning/manifest.h"
+#include "framescope/learning/promotion.h"
 #include "framescope/learning/validation.h"
 #include "log.h"
 #include "message_ids.h"
@@ -34,10 +37,7 @@ std::int64_t UnixMs() {
 }
 
 std::string Fixed3(std::optional<double> v) {
-  if (!v) return "none";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.3f", *v);
-  return b;
+  return v ? FormatFixed(*v, 3) : "none";
 }
 
 // Why a head cannot run on the daemon's backbone; empty when it can. The
@@ -74,9 +74,8 @@ Status MakeDir(const std::string& path) {
 }
 
 Status FsyncDir(const std::string& path) {
-  auto fd = OpenDir(path);
-  if (!fd.ok()) return fd.status();
-  if (::fsync(fd->get()) != 0) return ErrnoStatus("fsync '" + path + "'", errno);
+  FS_ASSIGN_OR_RETURN(auto fd, OpenDir(path));
+  if (::fsync(fd.get()) != 0) return ErrnoStatus("fsync '" + path + "'", errno);
   return Status::Ok();
 }
 
@@ -106,9 +105,8 @@ struct Learner::Job {
             {"validation_frames", validation_frames}};
   }
   static Result<Job> Read(const std::string& path) {
-    auto text = ReadFile(path, "job file");
-    if (!text.ok()) return text.status();
-    const Json j = Json::parse(*text, nullptr, false);
+    FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, "job file"));
+    const Json j = Json::parse(text, nullptr, false);
     if (!j.is_object()) return Corrupt(path + ": not a JSON object");
     Job job;
     try {
@@ -143,9 +141,8 @@ Learner::~Learner() {
 
 Result<std::unique_ptr<Learner>> Learner::Create(Options options) {
   std::unique_ptr<Learner> l(new Learner(std::move(options)));
-  auto registry = store::ModelRegistry::Open(l->options_.store_dir);
-  if (!registry.ok()) return registry.status();
-  l->registry_ = std::move(registry).value();
+  FS_ASSIGN_OR_RETURN(auto registry, store::ModelRegistry::Open(l->options_.store_dir));
+  l->registry_ = std::move(registry);
   FS_RETURN_IF_ERROR(MakeDir(l->models_root_));
   const std::string job_path = l->training_dir_ + "/job.json";
   if (Exists(job_path)) {
@@ -161,9 +158,8 @@ Result<std::unique_ptr<Learner>> Learner::Create(Options options) {
       EmptyDir(l->training_dir_);
     }
   }
-  auto active = l->registry_->Active();
-  if (!active.ok()) return active.status();
-  if (!*active && !l->options_.learning.head.empty()) FS_RETURN_IF_ERROR(l->ImportInitialHead());
+  FS_ASSIGN_OR_RETURN(auto active, l->registry_->Active());
+  if (!active && !l->options_.learning.head.empty()) FS_RETURN_IF_ERROR(l->ImportInitialHead());
   l->InstallActive();
   return l;
 }
@@ -171,21 +167,19 @@ Result<std::unique_ptr<Learner>> Learner::Create(Options options) {
 Result<std::shared_ptr<const DetectorModel>> Learner::LoadModel(
     const store::ModelRecord& record) const {
   const std::string path = options_.store_dir + "/" + record.dir + "/head.json";
-  auto head = learning::DetectionHead::Load(path);
-  if (!head.ok()) return head.status();
-  const std::string why = Mismatch(head->backbone(), options_.backbone, options_.models_dir);
+  FS_ASSIGN_OR_RETURN(auto head, learning::DetectionHead::Load(path));
+  const std::string why = Mismatch(head.backbone(), options_.backbone, options_.models_dir);
   if (!why.empty()) return InvalidArgument(path + ": " + why);
   auto model = std::make_shared<DetectorModel>();
   model->version = record.version;
-  model->head = std::move(head).value();
+  model->head = std::move(head);
   return std::shared_ptr<const DetectorModel>(std::move(model));
 }
 
 Status Learner::CheckMapOutput(const std::string& output) {
   if (!backbone_) {
-    auto b = valuation::Backbone::Load(options_.backbone, options_.models_dir);
-    if (!b.ok()) return b.status();
-    backbone_.emplace(std::move(b).value());
+    FS_ASSIGN_OR_RETURN(auto b, valuation::Backbone::Load(options_.backbone, options_.models_dir));
+    backbone_.emplace(std::move(b));
   }
   return backbone_->SetMapOutput(output);
 }
@@ -207,13 +201,12 @@ Status Learner::ImportInitialHead() {
   r.phase = 0;
   r.dir = "models/" + name;
   r.note = "imported from " + dir;
-  auto version = registry_->Add(r);
-  if (!version.ok()) return version.status();
-  FS_RETURN_IF_ERROR(registry_->Promote(*version, r.note));
+  FS_ASSIGN_OR_RETURN(auto version, registry_->Add(r));
+  FS_RETURN_IF_ERROR(registry_->Promote(version, r.note));
   LogEvent(kNotice, kMsgModelPromoted,
-           {{"FRAMESCOPE_MODEL_VERSION", std::to_string(*version)}, {"FRAMESCOPE_PHASE", "0"}},
+           {{"FRAMESCOPE_MODEL_VERSION", std::to_string(version)}, {"FRAMESCOPE_PHASE", "0"}},
            "model v%lld promoted: the initial head from learning.head = %s",
-           static_cast<long long>(*version), dir.c_str());
+           static_cast<long long>(version), dir.c_str());
   return Status::Ok();
 }
 
@@ -254,9 +247,10 @@ void Learner::Beat() {
   beat_ns_.store(Clock::now().time_since_epoch().count(), std::memory_order_relaxed);
 }
 
-void Learner::SetState(std::string state) {
+void Learner::SetState(State state, std::string text) {
   std::lock_guard lock(mu_);
-  state_ = std::move(state);
+  state_ = state;
+  state_text_ = std::move(text);
 }
 
 void Learner::RequestRetrain() {
@@ -288,13 +282,13 @@ void Learner::Loop() {
     if (now - last_sample_ >= std::chrono::seconds(1)) {
       last_sample_ = now;
       sampled = true;
-      IdleSample s;
+      learning::IdleSample s;
       s.now = now;
       s.since_last_frame = now - last_frame_at_;
       s.source_ended = options_.source_ended && options_.source_ended();
-      s.load1 = ReadLoadAverage(options_.loadavg_path);
-      s.on_mains = ReadMainsPower(options_.power_supply_dir);
-      s.local_minute = LocalMinuteOfDay(std::chrono::system_clock::now());
+      s.load1 = hal::ReadLoadAverage(options_.loadavg_path);
+      s.on_mains = hal::ReadMainsPower(options_.power_supply_dir);
+      s.local_minute = hal::LocalMinuteOfDay(std::chrono::system_clock::now());
       s.labels_in_flight = options_.labels_in_flight ? options_.labels_in_flight() : 0;
       idle_now_ = idle_.Update(s);
       std::lock_guard lock(mu_);
@@ -309,7 +303,8 @@ void Learner::Loop() {
           std::lock_guard lock(mu_);
           step_ = step;
           steps_ = steps;
-          state_ = "training " + std::to_string(step) + "/" + std::to_string(steps);
+          state_ = State::kTraining;
+          state_text_ = "training " + std::to_string(step) + "/" + std::to_string(steps);
         } else if (std::sscanf(line.c_str(), "resumed step=%d", &step) == 1) {
           std::lock_guard lock(mu_);
           step_ = step;
@@ -342,13 +337,16 @@ void Learner::Loop() {
       if (asked || (idle_now_ && sampled && now >= next_attempt)) {
         if (Status s = MaybeStartRetrain(asked); !s.ok()) {
           Log(kErr, "learning: retrain not started: %s", s.message().c_str());
-          SetState("retrain failed to start, retrying in 60 s");
+          SetState(State::kStartFailed, "retrain failed to start, retrying in 60 s");
           next_attempt = Clock::now() + std::chrono::seconds(60);
         }
       } else if (!job_) {
         std::lock_guard lock(mu_);
-        if (state_.rfind("waiting", 0) != 0 && state_.rfind("retrain failed", 0) != 0)
-          state_ = "waiting for an idle window";
+        // A reason to wait that says more than "idle" stays until it changes.
+        if (state_ != State::kWaitingForLabels && state_ != State::kStartFailed) {
+          state_ = State::kWaitingForIdle;
+          state_text_ = "waiting for an idle window";
+        }
       }
     }
     std::unique_lock lock(mu_);
@@ -394,20 +392,15 @@ Status Learner::MaybeStartRetrain(bool asked) {
       return FinishRetrain(0);
     return SpawnTrainer();
   }
-  auto versions = registry_->List();
-  if (!versions.ok()) return versions.status();
-  std::set<std::int64_t> cut_set;
-  for (const auto& v : *versions)
-    if (v.last_upload_id > 0) cut_set.insert(v.last_upload_id);
-  const std::vector<std::int64_t> cuts(cut_set.begin(), cut_set.end());
+  FS_ASSIGN_OR_RETURN(auto versions, registry_->List());
+  const std::vector<std::int64_t> cuts = learning::PhaseCuts(versions);
   auto last = registry_->LastLabelingUpload();
   if (!last.ok()) return last.status();
   const std::int64_t after = cuts.empty() ? 0 : cuts.back();
   std::vector<store::LabeledFrame> fresh;
   if (*last > after) {
-    auto labeled = registry_->Labeled(after, *last);
-    if (!labeled.ok()) return labeled.status();
-    fresh = std::move(labeled).value();
+    FS_ASSIGN_OR_RETURN(auto labeled, registry_->Labeled(after, *last));
+    fresh = std::move(labeled);
   }
   const auto need = static_cast<std::size_t>(options_.learning.min_new_labels);
   // A quota too small for `need` new frames: retention has evicted some no
@@ -425,7 +418,7 @@ Status Learner::MaybeStartRetrain(bool asked) {
           "learning: retrain asked, not started: %zu frames labelled since the last "
           "retrain, learning.min_new_labels = %zu",
           fresh.size(), need);
-    SetState(state);
+    SetState(State::kWaitingForLabels, state);
     return Status::Ok();
   }
   if (fresh.size() < need)
@@ -435,23 +428,21 @@ Status Learner::MaybeStartRetrain(bool asked) {
         "retention evicted %llu such frames",
         fresh.size(), need, static_cast<unsigned long long>(evicted - open_evictions_at_retrain_));
   open_evictions_at_retrain_ = evicted;
-  auto marked = registry_->MarkedPhases();
-  if (!marked.ok()) return marked.status();
+  FS_ASSIGN_OR_RETURN(auto marked, registry_->MarkedPhases());
   std::set<std::int64_t> marked_numbers;
-  for (const auto& m : *marked) marked_numbers.insert(m.number);
-  std::vector<Phase> phases;
+  for (const auto& m : marked) marked_numbers.insert(m.number);
+  std::vector<learning::Phase> phases;
   std::int64_t previous = 0;
   for (std::size_t k = 0; k < cuts.size(); ++k) {
-    auto labeled = registry_->Labeled(previous, cuts[k]);
-    if (!labeled.ok()) return labeled.status();
+    FS_ASSIGN_OR_RETURN(auto labeled, registry_->Labeled(previous, cuts[k]));
     const int number = static_cast<int>(k + 1);
-    phases.push_back({number, std::move(labeled).value(), marked_numbers.count(number) > 0});
+    phases.push_back({number, std::move(labeled), marked_numbers.count(number) > 0});
     previous = cuts[k];
   }
   const int phase = static_cast<int>(cuts.size() + 1);
   phases.push_back({phase, std::move(fresh)});
-  SetState("building the training set of phase " + std::to_string(phase));
-  const TrainingSet set = BuildTrainingSet(phases, options_.learning, rng_);
+  SetState(State::kBuilding, "building the training set of phase " + std::to_string(phase));
+  const learning::TrainingSet set = learning::BuildTrainingSet(phases, options_.learning, rng_);
   if (set.new_frames == 0)
     return Unavailable("phase " + std::to_string(phase) +
                        ": no new frame left to train on (all held out or unreadable)");
@@ -465,7 +456,7 @@ Status Learner::MaybeStartRetrain(bool asked) {
   job.last_upload_id = *last;
   if (active_) {
     job.parent = active_->version;
-    for (const auto& v : *versions)
+    for (const auto& v : versions)
       if (v.version == active_->version) job.parent_dir = options_.store_dir + "/" + v.dir;
   }
   job.seed = rng_() >> 33;  // 31 bits: any trainer parses it as a non-negative int
@@ -537,12 +528,13 @@ std::vector<std::string> Learner::TrainerCommand() const {
 }
 
 Status Learner::SpawnTrainer() {
-  auto child = TrainerProcess::Spawn(TrainerCommand(), static_cast<int>(options_.learning.nice));
-  if (!child.ok()) return child.status();
-  trainer_ = std::move(child).value();
+  FS_ASSIGN_OR_RETURN(auto child, TrainerProcess::Spawn(TrainerCommand(),
+                                                        static_cast<int>(options_.learning.nice)));
+  trainer_ = std::move(child);
   {
     std::lock_guard lock(mu_);
-    state_ = "training phase " + std::to_string(job_->phase);
+    state_ = State::kTraining;
+    state_text_ = "training phase " + std::to_string(job_->phase);
   }
   Log(kInfo, "learning: trainer %s started (pid %d, nice %lld, idle I/O)", options_.trainer.c_str(),
       static_cast<int>(trainer_->pid()), static_cast<long long>(options_.learning.nice));
@@ -583,8 +575,9 @@ Status Learner::ValidateAndRecord(int exit_code) {
     {
       std::lock_guard lock(mu_);
       step = step_;
-      state_ = "retrain of phase " + phase + " paused at step " + std::to_string(step) +
-               ", resumes in the next idle window";
+      state_ = State::kPaused;
+      state_text_ = "retrain of phase " + phase + " paused at step " + std::to_string(step) +
+                    ", resumes in the next idle window";
     }
     LogEvent(kNotice, kMsgRetrainPaused,
              {{"FRAMESCOPE_PHASE", phase}, {"FRAMESCOPE_STEP", std::to_string(step)}},
@@ -614,11 +607,10 @@ Status Learner::ValidateAndRecord(int exit_code) {
     }
   }
   if (candidate) {
-    SetState("validating phase " + phase);
-    auto manifest = learning::ReadManifest(training_dir_ + "/manifest.jsonl");
-    if (!manifest.ok()) return manifest.status();
+    SetState(State::kValidating, "validating phase " + phase);
+    FS_ASSIGN_OR_RETURN(auto manifest, learning::ReadManifest(training_dir_ + "/manifest.jsonl"));
     auto r =
-        learning::Validate(*manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
+        learning::Validate(manifest, *candidate, active_ ? &active_->head : nullptr, *backbone_,
                            static_cast<float>(options_.learning.score_threshold), [this] {
                              Beat();
                              return !stop_.load(std::memory_order_relaxed);
@@ -653,20 +645,10 @@ Status Learner::ValidateAndRecord(int exit_code) {
   } else {
     rec.map50 = report.candidate.map50;
     if (report.active) rec.parent_map50 = report.active->map50;
-    if (!rec.map50) {
-      decision = "no ground truth of the learning classes in the " + std::to_string(report.frames) +
-                 " validation frames: cannot judge it";
-    } else if (!active_ || !rec.parent_map50) {
-      promote = true;
-      decision = active_ ? "the active model has no AP@50 to compare" : "no active model";
-    } else if (*rec.map50 >= *rec.parent_map50 - margin) {
-      promote = true;
-      decision = "mAP@50 " + Fixed3(rec.map50) + " >= " + Fixed3(rec.parent_map50) + " - " +
-                 Fixed3(margin);
-    } else {
-      decision = "mAP@50 " + Fixed3(rec.map50) + " < " + Fixed3(rec.parent_map50) + " - " +
-                 Fixed3(margin) + " (learning.max_regression)";
-    }
+    learning::Promotion p = learning::DecidePromotion(
+        rec.map50, active_ != nullptr, rec.parent_map50, static_cast<int>(report.frames), margin);
+    promote = p.promote;
+    decision = std::move(p.reason);
   }
   Json metrics = {{"validation_frames", report.frames},
                   {"decision", decision},
@@ -678,12 +660,11 @@ Status Learner::ValidateAndRecord(int exit_code) {
   rec.note = decision;
   FS_RETURN_IF_ERROR(
       WriteFileDurably(models_root_ + "/" + name + "/metrics.json", metrics.dump(2) + "\n"));
-  auto version = registry_->Add(rec);
-  if (!version.ok()) return version.status();
-  const std::string v = std::to_string(*version);
+  FS_ASSIGN_OR_RETURN(auto version, registry_->Add(rec));
+  const std::string v = std::to_string(version);
   if (!candidate) {
-    FS_RETURN_IF_ERROR(registry_->Reject(*version, decision));
-    SetState("retrain of phase " + phase + " failed");
+    FS_RETURN_IF_ERROR(registry_->Reject(version, decision));
+    SetState(State::kFailed, "retrain of phase " + phase + " failed");
     LogEvent(kErr, kMsgRetrainFailed,
              {{"FRAMESCOPE_PHASE", phase}, {"FRAMESCOPE_MODEL_VERSION", v}},
              "retrain of phase %s failed: %s; recorded as rejected v%s (its labels count as "
@@ -692,8 +673,8 @@ Status Learner::ValidateAndRecord(int exit_code) {
     return Status::Ok();
   }
   if (!promote) {
-    FS_RETURN_IF_ERROR(registry_->Reject(*version, decision));
-    SetState("v" + v + " rejected");
+    FS_RETURN_IF_ERROR(registry_->Reject(version, decision));
+    SetState(State::kRejected, "v" + v + " rejected");
     LogEvent(kWarning, kMsgModelRejected,
              {{"FRAMESCOPE_MODEL_VERSION", v},
               {"FRAMESCOPE_PHASE", phase},
@@ -705,14 +686,14 @@ Status Learner::ValidateAndRecord(int exit_code) {
     return Status::Ok();
   }
   auto model = std::make_shared<DetectorModel>();
-  model->version = *version;
+  model->version = version;
   model->head = std::move(*candidate);
-  FS_RETURN_IF_ERROR(registry_->Promote(*version, decision));
+  FS_RETURN_IF_ERROR(registry_->Promote(version, decision));
   const std::int64_t previous = active_ ? active_->version : 0;
   active_ = std::move(model);
   active_version_.store(active_->version, std::memory_order_relaxed);
   if (options_.install) options_.install(active_);
-  SetState("v" + v + " promoted");
+  SetState(State::kPromoted, "v" + v + " promoted");
   LogEvent(kNotice, kMsgModelPromoted,
            {{"FRAMESCOPE_MODEL_VERSION", v},
             {"FRAMESCOPE_PHASE", phase},
@@ -796,12 +777,10 @@ Result<Json> Learner::Rollback(std::int64_t version) {
 }
 
 Result<Json> Learner::ListModels() const {
-  auto registry = store::ModelRegistry::Open(options_.store_dir);
-  if (!registry.ok()) return registry.status();
-  auto list = (*registry)->List();
-  if (!list.ok()) return list.status();
+  FS_ASSIGN_OR_RETURN(auto registry, store::ModelRegistry::Open(options_.store_dir));
+  FS_ASSIGN_OR_RETURN(auto list, (registry)->List());
   Json versions = Json::array();
-  for (const auto& r : *list) {
+  for (const auto& r : list) {
     Json v = {{"version", r.version},
               {"state", store::ModelStateName(r.state)},
               {"created_at_ms", r.created_at_ms},
@@ -826,7 +805,7 @@ Json Learner::StatusJson() const {
   const std::int64_t active = active_version_.load(std::memory_order_relaxed);
   std::lock_guard lock(mu_);
   return {{"active_version", active ? Json(active) : Json(nullptr)},
-          {"state", state_},
+          {"state", state_text_},
           {"idle", idle_reason_},
           {"step", step_},
           {"steps", steps_}};
@@ -836,7 +815,7 @@ std::string Learner::StatusWord() const {
   const std::int64_t active = active_version_.load(std::memory_order_relaxed);
   std::string s = active ? "model v" + std::to_string(active) : "model none";
   std::lock_guard lock(mu_);
-  if (state_.rfind("training", 0) == 0 || state_.rfind("validating", 0) == 0) s += ", " + state_;
+  if (state_ == State::kTraining || state_ == State::kValidating) s += ", " + state_text_;
   return s;
 }
 

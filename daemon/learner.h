@@ -3,10 +3,10 @@
 // windows.
 //
 //   every 200 ms   beat; serve a rollback; read the trainer's progress
-//   every 1 s      sample the idle conditions (idle_monitor.h)
+//   every 1 s      sample the idle conditions (learning/idle_monitor.h)
 //   idle (or framescopectl retrain), and >= min_new_labels frames labelled
 //   since the last retrain:
-//     the training set (training_set.h) goes to store.dir/models/training/
+//     the training set (learning/training_set.h) goes to store.dir/models/training/
 //     as manifest.jsonl, with job.json (what the retrain covers), and the
 //     trainer runs as a child (trainer_process.h), warm-started from the
 //     active version's directory
@@ -47,11 +47,11 @@
 #include "detector_model.h"
 #include "framescope/base/status.h"
 #include "framescope/config/config.h"
+#include "framescope/learning/idle_monitor.h"
+#include "framescope/learning/training_set.h"
 #include "framescope/store/model_registry.h"
 #include "framescope/valuation/backbone.h"
-#include "idle_monitor.h"
 #include "trainer_process.h"
-#include "training_set.h"
 
 namespace framescope::daemon {
 
@@ -127,7 +127,21 @@ class Learner {
   Status CheckMapOutput(const std::string& output);
   void InstallActive();
   std::vector<std::string> TrainerCommand() const;
-  void SetState(std::string state);
+  // What the learning thread does now, and the sentence STATUS shows for it.
+  enum class State {
+    kStarting,
+    kWaitingForIdle,
+    kWaitingForLabels,
+    kStartFailed,  // a retrain could not start; retried in 60 s
+    kBuilding,     // the training set
+    kTraining,
+    kPaused,  // the idle window ended; the trainer checkpointed
+    kValidating,
+    kFailed,
+    kRejected,
+    kPromoted,
+  };
+  void SetState(State state, std::string text);
 
   Options options_;
   std::string models_root_;                         // store_dir/models
@@ -135,7 +149,7 @@ class Learner {
   std::unique_ptr<store::ModelRegistry> registry_;  // learning thread (and Create)
   std::optional<valuation::Backbone> backbone_;     // learning thread, loaded on first use
   std::shared_ptr<const DetectorModel> active_;     // learning thread
-  IdleMonitor idle_;
+  learning::IdleMonitor idle_;
   std::unique_ptr<TrainerProcess> trainer_;
   std::unique_ptr<Job> job_;  // the retrain on disk, if any
   bool job_asked_ = false;    // the operator asked for it: idle windows do not pause it
@@ -155,7 +169,8 @@ class Learner {
 
   mutable std::mutex mu_;  // guards the fields below
   std::condition_variable cv_;
-  std::string state_ = "starting";
+  State state_ = State::kStarting;
+  std::string state_text_ = "starting";
   std::string idle_reason_;
   int step_ = 0, steps_ = 0;
   std::optional<std::int64_t> rollback_to_;

@@ -23,21 +23,20 @@ void SetLogThreshold(Priority threshold) {
   g_threshold.store(threshold, std::memory_order_relaxed);
 }
 
-bool ParsePriority(const std::string& name, Priority& out) {
-  static constexpr struct {
-    const char* name;
-    Priority p;
-  } kNames[] = {{"err", kErr},
-                {"warning", kWarning},
-                {"notice", kNotice},
-                {"info", kInfo},
-                {"debug", kDebug}};
-  for (const auto& n : kNames)
-    if (name == n.name) {
-      out = n.p;
-      return true;
-    }
-  return false;
+Priority PriorityOf(config::LogLevel level) {
+  switch (level) {
+    case config::LogLevel::kErr:
+      return kErr;
+    case config::LogLevel::kWarning:
+      return kWarning;
+    case config::LogLevel::kNotice:
+      return kNotice;
+    case config::LogLevel::kInfo:
+      return kInfo;
+    case config::LogLevel::kDebug:
+      return kDebug;
+  }
+  return kInfo;
 }
 
 namespace {

@@ -8,6 +8,8 @@
 #include <initializer_list>
 #include <string>
 
+#include "framescope/config/choices.h"
+
 namespace framescope::daemon {
 
 enum Priority { kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6, kDebug = 7 };
@@ -30,7 +32,7 @@ struct LogField {
 // process-wide setting of the logger: every thread logs through it, and a
 // reload changes it live.
 void SetLogThreshold(Priority threshold);
-// "err" | "warning" | "notice" | "info" | "debug"; false for anything else.
-bool ParsePriority(const std::string& name, Priority& out);
+// The priority of log.level's choice.
+Priority PriorityOf(config::LogLevel level);
 
 }  // namespace framescope::daemon

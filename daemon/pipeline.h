@@ -14,6 +14,10 @@
 //                    mark; disk or quota full pauses selection until space
 //                    returns
 //
+// One file a thread: capture_thread.cpp, valuation_thread.cpp,
+// spool_thread.cpp; pipeline.cpp creates, starts and stops them. The members
+// below are grouped by the thread that owns them.
+//
 // Every queue and buffer is sized at Create from the config and never grows.
 // Thread-safety: Create, Start, RequestStop, Finished, Join and counters()
 // are for the owning (main) thread; the three threads share only the rings,
@@ -38,6 +42,7 @@
 #include "framescope/ipc/frame_pool.h"
 #include "framescope/ipc/notifier.h"
 #include "framescope/ipc/spsc_ring.h"
+#include "framescope/learning/detection_cadence.h"
 #include "framescope/store/store.h"
 #include "framescope/valuation/backbone.h"
 #include "framescope/valuation/selector.h"
@@ -162,30 +167,70 @@ class Pipeline {
   store::FrameRecord RecordOf(const valuation::FrameScore& s, const hal::Frame& frame) const;
   bool ResumeAllowed(std::uint64_t next_bytes);
 
-  config::Config config_;
-  std::unique_ptr<hal::Source> source_;
-  valuation::Backbone backbone_;
-  valuation::TemporalScorer scorer_;
-  std::unique_ptr<valuation::Selector> selector_;
-  std::unique_ptr<store::Store> store_;
+  // Members by who may touch them (leveldb's db_impl.h is the model). The
+  // order is also the construction order: pool_ and spool_returns_ are
+  // sized from Create's arguments, not from the members declared after them.
 
+  // Constant after construction (Create, and SetTestHang before Start);
+  // every thread reads them.
+  const config::Config config_;
+  std::string camera_description_;
+  bool head_gradient_ = false;     // valuation.kernel = "head-gradient"
+  std::size_t held_capacity_ = 0;  // held_.size()
+  int hang_thread_ = -1;
+  std::int64_t hang_after_ns_ = 0;
+
+  // Between the threads: the pool of frame slots and the JPEG buffers, each
+  // owned by one thread at a time, handed over through the rings (their
+  // memory orders are in ipc/spsc_ring.h and ipc/frame_pool.h).
   ipc::FramePool<hal::Frame> pool_;
+  std::vector<std::vector<std::uint8_t>> jpegs_;  // fixed count, reused
+  ipc::SpscRing<ipc::SlotIndex> to_valuation_;    // capture -> valuation
+  ipc::Notifier to_valuation_notify_;
+  ipc::SpscRing<SpoolItem> to_spool_;  // valuation -> spool
+  ipc::Notifier to_spool_notify_;
+  ipc::SpscRing<std::uint32_t> spool_returns_;  // spool -> valuation: buffers it is done with
   ipc::Notifier slot_freed_notify_;  // pace = "max": capture waits for a slot instead of skipping
-  std::string camera_description_;   // fixed at construction
-  hal::Frame scratch_;               // capture thread: frames nobody will score
-  // Capture thread: what the journal was last told about the camera.
+
+  // Atomics, each read and written by several threads; the order of each
+  // access is justified where it is made.
+  std::array<std::atomic<std::int64_t>, kThreads> beat_ns_{};  // steady clock
+  // next_selector_: owned by whoever holds it; the valuation thread takes
+  // it with an acquire exchange that pairs with SwapSelection's release
+  // exchange, so it sees the selector fully built.
+  std::atomic<valuation::Selector*> next_selector_{nullptr};
+  std::atomic<std::shared_ptr<const DetectorModel>> detector_;
+  std::atomic<bool> reference_ready_{false};
+  std::atomic<bool> operator_paused_{false};  // relaxed: a flag read per frame, orders nothing
+  std::atomic<bool> select_next_{false};      // relaxed: as above
+  std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> capture_done_{false};
+  std::atomic<bool> valuation_done_{false};
+  std::atomic<bool> spool_done_{false};
+  Counters counters_;  // atomics: each written by one thread, read by any
+  // Read by the valuation thread; written only by the uplink thread, which
+  // outlives the pipeline's threads (AttachUplink).
+  const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;
+
+  // Guarded by their mutexes.
+  mutable std::mutex selection_mu_;
+  config::SelectionConfig selection_;  // guarded by selection_mu_: what is in effect
+  mutable std::mutex error_mu_;
+  Status error_;  // guarded by error_mu_
+
+  // Capture thread only.
+  std::unique_ptr<hal::Source> source_;
+  hal::Frame scratch_;  // frames nobody will score
+  // What the journal was last told about the camera.
   std::uint64_t camera_lost_seen_ = 0;
   std::uint64_t camera_reopened_seen_ = 0;
   std::chrono::steady_clock::time_point camera_lost_at_{};
-  ipc::SpscRing<ipc::SlotIndex> to_valuation_;
-  ipc::Notifier to_valuation_notify_;
-  std::vector<std::vector<std::uint8_t>> jpegs_;  // fixed count, reused
-  std::vector<std::uint32_t> free_jpegs_;         // valuation thread only
-  ipc::SpscRing<SpoolItem> to_spool_;
-  ipc::Notifier to_spool_notify_;
-  ipc::SpscRing<std::uint32_t> spool_returns_;  // buffers the spool is done with
 
-  // Valuation thread state, all fixed capacity.
+  // Valuation thread only, all of fixed capacity.
+  valuation::Backbone backbone_;
+  valuation::TemporalScorer scorer_;
+  std::unique_ptr<valuation::Selector> selector_;
+  std::vector<std::uint32_t> free_jpegs_;
   std::vector<ipc::SlotIndex> pending_slots_;  // FIFO of frames awaiting a final score
   std::size_t pending_head_ = 0, pending_count_ = 0;
   std::vector<Held> held_;
@@ -193,58 +238,32 @@ class Pipeline {
   std::vector<valuation::Decision> decisions_;
   std::vector<float> feature_;     // the backbone's pooled feature
   std::vector<double> feature64_;  // the kernel's: feature_, or the head's gradient
-  bool head_gradient_ = false;     // valuation.kernel = "head-gradient"; fixed at Create
   std::uint64_t segment_bump_ = 0;
   std::chrono::steady_clock::time_point last_frame_mono_{};
   bool have_last_frame_ = false;
   std::uint64_t last_segment_ = 0;
   std::uint64_t jpeg_bytes_estimate_ = 0;
-  bool reference_saved_ = false;
-  std::vector<double> reference_rows_;  // handed to the spool thread once
+  std::uint64_t uplink_extra_seen_ = 0;
   // A rolling FL-MMD reference saves nothing of its own: the first
   // `reservoir` unit features are collected here (reserved up front) and
   // saved once, for `framescopectl profile build`.
   std::vector<double> first_rows_;
-  std::atomic<bool> reference_ready_{false};
-  Retention retention_;              // spool thread, but for SetStorePolicy (its own lock)
-  std::function<void()> on_stored_;  // spool thread
-  const std::atomic<std::uint64_t>* uplink_extra_ = nullptr;  // read by the valuation thread
-  std::uint64_t uplink_extra_seen_ = 0;
+  bool reference_saved_ = false;        // first_rows_ handed over, or nothing to save
+  std::vector<double> reference_rows_;  // handed to the spool thread once (reference_ready_)
+  // Which frames the head runs on, and per pool slot what it saw there
+  // (the event and density policies' input).
+  learning::DetectionCadence cadence_;
+  std::vector<learning::FrameObjects> slot_detections_;
+  std::int64_t unusable_detector_version_ = -1;  // warned of once
+  learning::HeadScratch detect_scratch_;         // the head's buffers, reused
 
-  std::array<std::atomic<std::int64_t>, kThreads> beat_ns_{};  // steady clock
-  // Live changes. next_selector_: owned by whoever holds it; the valuation
-  // thread takes it with an acquire exchange that pairs with SwapSelection's
-  // release exchange, so it sees the selector fully built.
-  std::atomic<valuation::Selector*> next_selector_{nullptr};
-  std::atomic<std::shared_ptr<const DetectorModel>> detector_;
-  std::uint64_t detect_countdown_ = 0;  // valuation thread
-  // Valuation thread: per pool slot, the objects the head found in that
-  // frame and how many changed since the frame it ran on before (the
-  // event and density policies' input); the previous frame's boxes.
-  struct SlotDetections {
-    int objects = 0;
-    int changes = 0;
-  };
-  std::vector<SlotDetections> slot_detections_;
-  std::vector<learning::Box> previous_boxes_;
-  std::uint64_t previous_boxes_segment_ = ~std::uint64_t{0};  // none yet
-  int last_objects_ = 0;
-  std::int64_t unusable_detector_version_ = -1;  // valuation thread: warned of once
-  learning::HeadScratch detect_scratch_;         // valuation thread: the head's buffers, reused
-  std::atomic<bool> operator_paused_{false};     // relaxed: a flag read per frame, orders nothing
-  std::atomic<bool> select_next_{false};         // relaxed: as above
-  std::size_t held_capacity_ = 0;                // held_.size(), fixed at Create
-  mutable std::mutex selection_mu_;
-  config::SelectionConfig selection_;  // guarded by selection_mu_: what is in effect
-  int hang_thread_ = -1;
-  std::int64_t hang_after_ns_ = 0;
-  std::atomic<bool> stop_requested_{false};
-  std::atomic<bool> capture_done_{false};
-  std::atomic<bool> valuation_done_{false};
-  std::atomic<bool> spool_done_{false};
-  mutable std::mutex error_mu_;
-  Status error_;  // guarded by error_mu_
-  Counters counters_;
+  // Spool thread only (store_'s reconcile report is read by the owner
+  // before Start).
+  std::unique_ptr<store::Store> store_;
+  Retention retention_;              // but for SetStorePolicy, which takes its own lock
+  std::function<void()> on_stored_;  // set before Start
+
+  // The owning (main) thread.
   std::thread capture_, valuation_, spool_;
 };
 

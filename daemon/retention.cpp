@@ -123,10 +123,9 @@ Status EvictInBatches(store::Store& store, const std::vector<std::int64_t>& ids,
                       RetentionOutcome& out) {
   for (std::size_t at = 0; at < ids.size(); at += kEvictBatch) {
     const std::size_t n = std::min(kEvictBatch, ids.size() - at);
-    auto r = store.Evict(std::span<const std::int64_t>(ids.data() + at, n));
-    if (!r.ok()) return r.status();
-    out.evicted_frames += r->frames;
-    out.evicted_bytes += r->bytes;
+    FS_ASSIGN_OR_RETURN(auto r, store.Evict(std::span<const std::int64_t>(ids.data() + at, n)));
+    out.evicted_frames += r.frames;
+    out.evicted_bytes += r.bytes;
   }
   return Status::Ok();
 }
@@ -152,18 +151,17 @@ Result<RetentionOutcome> RunRetention(store::Store& store, const RetentionPolicy
   std::vector<ClosedPhase> phases;
   std::int64_t open_after = 0;  // the open phase's frames: upload ids above this
   if (learning) {
-    auto cuts = store.PhaseCuts();
-    if (!cuts.ok()) return cuts.status();
+    FS_ASSIGN_OR_RETURN(auto cuts, store.PhaseCuts());
     auto marked = store.MarkedPhases();
     if (!marked.ok()) return marked.status();
     std::map<std::int64_t, std::optional<std::int64_t>> marked_numbers;  // number -> replay cap
     for (const auto& m : *marked) marked_numbers[m.number] = m.replay_cap;
     std::int64_t after = 0;
-    for (std::size_t k = 0; k < cuts->size(); ++k) {
+    for (std::size_t k = 0; k < cuts.size(); ++k) {
       ClosedPhase p;
       p.number = static_cast<std::int64_t>(k + 1);
       p.after = after;
-      p.last = (*cuts)[k];
+      p.last = (cuts)[k];
       after = p.last;
       auto frames = store.Labeled(p.after, p.last);
       if (!frames.ok()) return frames.status();
@@ -205,9 +203,8 @@ Result<RetentionOutcome> RunRetention(store::Store& store, const RetentionPolicy
   } else {
     // Without learning nothing is kept: every labelled frame is one group.
     ClosedPhase all;
-    auto frames = store.Labeled(0, kNoUpload);
-    if (!frames.ok()) return frames.status();
-    all.frames = std::move(frames).value();
+    FS_ASSIGN_OR_RETURN(auto frames, store.Labeled(0, kNoUpload));
+    all.frames = std::move(frames);
     std::vector<std::pair<std::int64_t, Keep>> clear;
     for (const auto& f : all.frames)
       if (f.keep != Keep::kNone) clear.emplace_back(f.id, Keep::kNone);
@@ -265,14 +262,13 @@ Result<RetentionOutcome> RunRetention(store::Store& store, const RetentionPolicy
   if (learning && store.spool_bytes() > high) {
     const std::int64_t from =
         retrain_in_progress ? std::max(open_after, retrain.reads_up_to_upload) : open_after;
-    auto open = store.Labeled(from, kNoUpload);
-    if (!open.ok()) return open.status();
-    std::stable_sort(open->begin(), open->end(),
+    FS_ASSIGN_OR_RETURN(auto open, store.Labeled(from, kNoUpload));
+    std::stable_sort(open.begin(), open.end(),
                      [](const SpoolFrame& a, const SpoolFrame& b) { return a.value < b.value; });
     std::vector<std::int64_t> order;
     const std::uint64_t above = store.spool_bytes() - std::min(store.spool_bytes(), low);
     std::uint64_t freed = 0;
-    for (const auto& f : *open) {
+    for (const auto& f : open) {
       if (freed >= above) break;
       order.push_back(f.id);
       freed += static_cast<std::uint64_t>(f.jpeg_bytes);
@@ -282,20 +278,19 @@ Result<RetentionOutcome> RunRetention(store::Store& store, const RetentionPolicy
     out.evicted_open_phase = out.evicted_frames - before;
   }
   if (store.spool_bytes() > low) {
-    auto counts = store.Counts();
-    if (!counts.ok()) return counts.status();
+    FS_ASSIGN_OR_RETURN(auto counts, store.Counts());
     std::string why;
-    if (counts->pending + counts->uploading > 0)
-      why = std::to_string(counts->pending + counts->uploading) +
+    if (counts.pending + counts.uploading > 0)
+      why = std::to_string(counts.pending + counts.uploading) +
             " frame(s) waiting for labels (the uplink is behind or down)";
-    if (learning && counts->labeled > counts->retained_frames) {
+    if (learning && counts.labeled > counts.retained_frames) {
       if (!why.empty()) why += "; ";
       why += "labelled frames of the open phase, kept until a retrain covers them";
     }
-    if (counts->retained_frames > 0) {
+    if (counts.retained_frames > 0) {
       if (!why.empty()) why += "; ";
-      why += std::to_string(counts->retained_frames) + " frame(s) retained for learning (" +
-             std::to_string(counts->retained_bytes) + " bytes, store.retain_learning_share)";
+      why += std::to_string(counts.retained_frames) + " frame(s) retained for learning (" +
+             std::to_string(counts.retained_bytes) + " bytes, store.retain_learning_share)";
     }
     out.short_of_low_water = why.empty() ? "the quota is smaller than what is stored" : why;
   }

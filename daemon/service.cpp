@@ -13,6 +13,7 @@
 
 #include "fleet_identity.h"
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/base/version.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/store.h"
@@ -20,6 +21,7 @@
 #include "log.h"
 #include "message_ids.h"
 #include "metrics.h"
+#include "reload_plan.h"
 
 namespace framescope::daemon {
 namespace {
@@ -51,16 +53,17 @@ std::uint64_t Get(const std::atomic<std::uint64_t>& a) {
   return a.load(std::memory_order_relaxed);
 }
 
-std::string MiB(std::uint64_t bytes) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f MiB", static_cast<double>(bytes) / (1 << 20));
-  return b;
+ControlServer::Reply ControlFailure(const char* code, std::string message) {
+  ControlServer::Reply reply;
+  reply.ok = false;
+  reply.error = {code, std::move(message)};
+  return reply;
 }
 
-bool LiveKey(const std::string& path) {
-  return path.rfind("selection.", 0) == 0 || path.rfind("oracle.", 0) == 0 || path == "log.level" ||
-         path == "store.quota_bytes" || path == "store.reserve_bytes" ||
-         path.rfind("store.retain_", 0) == 0;
+ControlServer::Reply ControlResult(nlohmann::json result) {
+  ControlServer::Reply reply;
+  reply.result = std::move(result);
+  return reply;
 }
 
 }  // namespace
@@ -84,12 +87,9 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
                                                  const config::Config& config,
                                                  const std::string& models_dir) {
   std::unique_ptr<Service> s(new Service(config_path, config));
-  Priority threshold = kInfo;
-  ParsePriority(config.log.level, threshold);
-  SetLogThreshold(threshold);
-  auto pipeline = Pipeline::Create(config, models_dir);
-  if (!pipeline.ok()) return pipeline.status();
-  s->pipeline_ = std::move(pipeline).value();
+  SetLogThreshold(PriorityOf(config.log.level));
+  FS_ASSIGN_OR_RETURN(auto pipeline, Pipeline::Create(config, models_dir));
+  s->pipeline_ = std::move(pipeline);
   for (const std::string& note : s->pipeline_->reconcile_report().notes)
     Log(kWarning, "store: %s", note.c_str());
   Service* raw = s.get();
@@ -127,24 +127,24 @@ Result<std::unique_ptr<Service>> Service::Create(const std::string& config_path,
       return Get(raw->uplink_stats_.frames_pending);
     };
     o.install = [p](std::shared_ptr<const DetectorModel> m) { p->SetDetector(std::move(m)); };
-    auto learner = Learner::Create(std::move(o));
-    if (!learner.ok()) return learner.status();
-    s->learner_ = std::move(learner).value();
+    FS_ASSIGN_OR_RETURN(auto learner, Learner::Create(std::move(o)));
+    s->learner_ = std::move(learner);
   }
   // Retention keeps frames for learning only when a learner runs.
   s->pipeline_->SetStorePolicy(config.store, s->learner_ != nullptr);
-  const std::string& policy = config.selection.policy;
-  if ((policy == "event" || policy == "density") &&
+  const config::Policy policy = config.selection.policy;
+  if ((policy == config::Policy::kEvent || policy == config::Policy::kDensity) &&
       (!s->learner_ || s->learner_->StatusJson()["active_version"].is_null()))
     Log(kWarning,
         "selection.policy = \"%s\" ranks frames by the on-vehicle detector, and there is no "
         "model yet (learning off, or no learning.head): every frame counts 0 objects until the "
         "first retrain, so each block selects its earliest frames",
-        policy.c_str());
-  auto control = ControlServer::Create(
-      config.control.socket, [raw](const ipc::ControlRequest& r) { return raw->Handle(r); });
-  if (!control.ok()) return control.status();
-  s->control_ = std::move(control).value();
+        std::string(config::Name(policy)).c_str());
+  FS_ASSIGN_OR_RETURN(auto control, ControlServer::Create(config.control.socket,
+                                                          [raw](const ipc::ControlRequest& r) {
+                                                            return raw->Handle(r);
+                                                          }));
+  s->control_ = std::move(control);
   return s;
 }
 
@@ -162,12 +162,11 @@ Status Service::StartUplink(const config::Config& config) {
       Log(kWarning,
           "oracle: no bearer token (oracle.token_file is empty and there is no "
           "credential oracle-token); the oracle will likely refuse");
-    auto who = ResolveFleetIdentity(config);
-    if (!who.ok()) return who.status();
+    FS_ASSIGN_OR_RETURN(auto who, ResolveFleetIdentity(config));
     oracle::UplinkOptions u;
     u.client.url = o.url;
-    u.client.from = {who->vehicle_id, who->camera};
-    u.client.user_agent = who->user_agent;
+    u.client.from = {who.vehicle_id, who.camera};
+    u.client.user_agent = who.user_agent;
     u.client.model = o.model;
     u.client.token = std::move(token).value();
     u.client.ca_file = o.ca_file;
@@ -212,9 +211,8 @@ Status Service::StartUplink(const config::Config& config) {
           break;
       }
     };
-    auto created = oracle::Uplink::Create(u);
-    if (!created.ok()) return created.status();
-    next = std::move(created).value();
+    FS_ASSIGN_OR_RETURN(auto created, oracle::Uplink::Create(u));
+    next = std::move(created);
   }
   std::unique_ptr<oracle::Uplink> previous;
   {
@@ -242,8 +240,9 @@ int Service::Run(int signal_fd) {
            "started: %s%s%s%s, store %s, policy %s at rate %g, %zu frame slots, oracle %s, "
            "control %s",
            c.camera.source.c_str(), camera.empty() ? "" : " (", camera.c_str(),
-           camera.empty() ? "" : ")", c.store.dir.c_str(), c.selection.policy.c_str(),
-           c.selection.rate, pipeline_->pool_slots(), oracle.c_str(), control_->path().c_str());
+           camera.empty() ? "" : ")", c.store.dir.c_str(),
+           std::string(config::Name(c.selection.policy)).c_str(), c.selection.rate,
+           pipeline_->pool_slots(), oracle.c_str(), control_->path().c_str());
   pipeline_->Start();
   {
     std::lock_guard lock(uplink_mu_);
@@ -355,57 +354,37 @@ void Service::Reload() {
              next.status().message().c_str());
   } else {
     const auto changes = config::Diff(config_, *next);
+    ReloadPlan plan = PlanReload(changes);
     config::Config applied = config_;
-    std::vector<std::string> live, restart;
-    bool selection = false, oracle = false, store_limits = false;
-    for (const auto& ch : changes) {
-      (LiveKey(ch.path) ? live : restart).push_back(ch.path);
-      store_limits |= ch.path.rfind("store.", 0) == 0 && LiveKey(ch.path);
-      selection |= ch.path.rfind("selection.", 0) == 0;
-      oracle |= ch.path.rfind("oracle.", 0) == 0;
-    }
-    if (selection) {
+    if (plan.selection) {
       Status s = pipeline_->SwapSelection(next->selection);
       if (s.ok()) {
         applied.selection = next->selection;
       } else {
         Log(kWarning, "config reload: selection.* not applied: %s", s.message().c_str());
-        for (auto it = live.begin(); it != live.end();)
-          if (it->rfind("selection.", 0) == 0) {
-            restart.push_back(*it);
-            it = live.erase(it);
-          } else {
-            ++it;
-          }
+        plan.Defer("selection.");
       }
     }
-    if (oracle && draining_) {
+    if (plan.oracle && draining_) {
       // The source ended and the uplink is draining to exit: a new one
       // would not drain. The change takes effect at the next start.
-      for (auto it = live.begin(); it != live.end();)
-        if (it->rfind("oracle.", 0) == 0) {
-          restart.push_back(*it);
-          it = live.erase(it);
-        } else {
-          ++it;
-        }
-    } else if (oracle) {
+      plan.Defer("oracle.");
+    } else if (plan.oracle) {
       config::Config with_oracle = applied;
       with_oracle.oracle = next->oracle;
       Status s = StartUplink(with_oracle);
       if (s.ok()) {
         applied.oracle = next->oracle;
-        std::lock_guard lock(uplink_mu_);
-        if (uplink_) uplink_->Start();
       } else {
         Log(kErr, "config reload: oracle.* not applied: %s (the uplink keeps its old settings)",
             s.message().c_str());
         (void)StartUplink(applied);
-        std::lock_guard lock(uplink_mu_);
-        if (uplink_) uplink_->Start();
+        plan.Defer("oracle.");
       }
+      std::lock_guard lock(uplink_mu_);
+      if (uplink_) uplink_->Start();
     }
-    if (store_limits) {
+    if (plan.store_limits) {
       applied.store.quota_bytes = next->store.quota_bytes;
       applied.store.retain_high_water = next->store.retain_high_water;
       applied.store.retain_low_water = next->store.retain_low_water;
@@ -414,12 +393,12 @@ void Service::Reload() {
       applied.store.reserve_bytes = next->store.reserve_bytes;
       pipeline_->SetStorePolicy(applied.store, learner_ != nullptr);
     }
-    if (next->log.level != applied.log.level) {
-      Priority p = kInfo;
-      ParsePriority(next->log.level, p);
-      SetLogThreshold(p);
+    if (plan.log_level) {
+      SetLogThreshold(PriorityOf(next->log.level));
       applied.log = next->log;
     }
+    const std::vector<std::string>& live = plan.live;
+    const std::vector<std::string>& restart = plan.restart;
     for (const auto& ch : changes) {
       const bool now = std::find(live.begin(), live.end(), ch.path) != live.end();
       Log(kNotice, "config reload: %s = %s -> %s: %s", ch.path.c_str(), ch.before.c_str(),
@@ -532,7 +511,7 @@ std::string Service::StatusLine() const {
                 fps_.load(std::memory_order_relaxed), static_cast<unsigned long long>(scored),
                 static_cast<unsigned long long>(selected),
                 scored ? 100.0 * static_cast<double>(selected) / static_cast<double>(scored) : 0.0,
-                MiB(Get(c.spool_bytes)).c_str(), uplink.c_str(),
+                FormatBytes(static_cast<double>(Get(c.spool_bytes))).c_str(), uplink.c_str(),
                 learner_ ? learner_->StatusWord().c_str() : "learning off");
   return line;
 }
@@ -562,7 +541,7 @@ Json Service::StatusJson() const {
   j["uptime_s"] = std::chrono::duration<double>(Clock::now() - started_).count();
   j["status"] = StatusLine();
   j["camera"] = {{"source", c.camera.source}, {"fps", fps_.load(std::memory_order_relaxed)}};
-  j["selection"] = {{"policy", sel.policy},
+  j["selection"] = {{"policy", config::Name(sel.policy)},
                     {"rate", sel.rate},
                     {"block_frames", sel.block_frames},
                     {"frames_per_hour", sel.frames_per_hour},
@@ -615,87 +594,123 @@ Json Service::StatusJson() const {
 }
 
 ControlServer::Reply Service::Handle(const ipc::ControlRequest& r) {
-  ControlServer::Reply reply;
-  auto fail = [&](const char* code, std::string message) {
-    reply.ok = false;
-    reply.error = {code, std::move(message)};
-    return reply;
+  // The control commands (docs/operations.md, "Control socket"): one handler
+  // each; a name not here is an error that echoes (a bounded part of) it.
+  using CommandFn = ControlServer::Reply (Service::*)(const ipc::ControlRequest&);
+  static constexpr struct {
+    const char* name;
+    CommandFn run;
+  } kCommands[] = {
+      {"status", &Service::HandleStatus},
+      {"stats", &Service::HandleStats},
+      {"pause", &Service::HandlePause},
+      {"resume", &Service::HandlePause},
+      {"select-now", &Service::HandleSelectNow},
+      {"flush", &Service::HandleFlush},
+      {"reload", &Service::HandleReload},
+      {"retrain", &Service::HandleRetrain},
+      {"model-list", &Service::HandleModelList},
+      {"model-rollback", &Service::HandleModelRollback},
+      {"profile-build", &Service::HandleProfileBuild},
   };
-  const std::string& cmd = r.command;
-  if (cmd == "status") {
-    reply.result = StatusJson();
-  } else if (cmd == "stats") {
-    reply.result = StatsJson();
-  } else if (cmd == "pause" || cmd == "resume") {
-    pipeline_->SetPaused(cmd == "pause");
-    Log(kNotice, "selection %s by the operator", cmd == "pause" ? "paused" : "resumed");
-    reply.result = {{"paused", pipeline_->paused()}};
-  } else if (cmd == "select-now") {
-    pipeline_->SelectNext();
-    reply.result = {{"selected_so_far", Get(pipeline_->counters().frames_selected)}};
-  } else if (cmd == "flush") {
-    std::lock_guard lock(uplink_mu_);
-    if (!uplink_) return fail("unavailable", "no oracle configured (oracle.url is empty)");
-    uplink_->Flush();
-    reply.result = {{"pending", Get(uplink_stats_.frames_pending)}};
-  } else if (cmd == "reload") {
-    std::unique_lock lock(reload_mu_);
-    const std::uint64_t generation = reload_generation_;
-    reload_requested_ = true;
-    // Bounded below the control thread's watchdog deadline; a reload still
-    // running then finishes on its own, and says so in the journal.
-    if (!reload_cv_.wait_for(lock, ControlServer::kHandlerBound,
-                             [&] { return reload_generation_ != generation; }))
-      return fail("failed", "the reload did not finish within " +
-                                std::to_string(ControlServer::kHandlerBound.count()) +
-                                " s; it goes on, and the journal says how it ended");
-    if (last_reload_.rfind("ok", 0) != 0) return fail("failed", last_reload_);
-    reply.result = {{"outcome", last_reload_}};
-  } else if (cmd == "retrain" || cmd == "model-list" || cmd == "model-rollback") {
-    if (!learner_)
-      return fail("unavailable",
-                  "learning is off (learning.enabled = false, or the thumbnail backbone)");
-    if (cmd == "retrain") {
-      learner_->RequestRetrain();
-      Log(kNotice, "retrain asked by the operator");
-      reply.result = learner_->StatusJson();
-      reply.result["requested"] = true;
-    } else if (cmd == "model-list") {
-      auto list = learner_->ListModels();
-      if (!list.ok()) return fail("failed", list.status().message());
-      reply.result = std::move(list).value();
-    } else {
-      const auto v = r.args.find("version");
-      if (v == r.args.end() || !v->is_number_integer() || v->get<std::int64_t>() <= 0)
-        return fail("bad_request", "model-rollback needs {\"version\": N}, N >= 1");
-      auto done = learner_->Rollback(v->get<std::int64_t>());
-      if (!done.ok()) return fail("failed", done.status().message());
-      reply.result = std::move(done).value();
-    }
-  } else if (cmd == "profile-build") {
-    // The frozen FL-MMD reservoir, as a profile file other vehicles can use
-    // (valuation.mmd.profile), written into the state directory.
-    std::size_t dim = 0;
-    std::vector<double> rows;
-    Status s = store::ReadSavedReference(config_store_dir_, dim, rows);
-    if (!s.ok()) return fail("failed", s.message());
-    const std::string dir = config_store_dir_ + "/profiles";
-    if (::mkdir(dir.c_str(), 0750) != 0 && errno != EEXIST)
-      return fail("failed", "cannot create '" + dir + "': " + std::strerror(errno));
-    const auto ms = std::chrono::duration_cast<milliseconds>(
-                        std::chrono::system_clock::now().time_since_epoch())
-                        .count();
-    const std::string path = dir + "/profile-" + std::to_string(ms) + ".csv";
-    const std::string text = valuation::FeatureCsvText(rows, dim, valuation::kProfileComment);
-    // 0644: framescope-eval and other users read profiles.
-    if (Status w = WriteFileDurably(path, text, FileAccess::kWorldReadable); !w.ok())
-      return fail("failed", w.message());
-    Log(kNotice, "FL-MMD profile of %zu frames written to %s", rows.size() / dim, path.c_str());
-    reply.result = {{"path", path}, {"frames", rows.size() / dim}, {"dim", dim}};
-  } else {
-    return fail("unknown_command", "unknown command '" + cmd.substr(0, 64) + "'");
-  }
+  for (const auto& c : kCommands)
+    if (r.command == c.name) return (this->*c.run)(r);
+  return ControlFailure("unknown_command", "unknown command '" + r.command.substr(0, 64) + "'");
+}
+
+ControlServer::Reply Service::HandleStatus(const ipc::ControlRequest&) {
+  return ControlResult(StatusJson());
+}
+
+ControlServer::Reply Service::HandleStats(const ipc::ControlRequest&) {
+  return ControlResult(StatsJson());
+}
+
+ControlServer::Reply Service::HandlePause(const ipc::ControlRequest& r) {
+  const bool pause = r.command == "pause";
+  pipeline_->SetPaused(pause);
+  Log(kNotice, "selection %s by the operator", pause ? "paused" : "resumed");
+  return ControlResult({{"paused", pipeline_->paused()}});
+}
+
+ControlServer::Reply Service::HandleSelectNow(const ipc::ControlRequest&) {
+  pipeline_->SelectNext();
+  return ControlResult({{"selected_so_far", Get(pipeline_->counters().frames_selected)}});
+}
+
+ControlServer::Reply Service::HandleFlush(const ipc::ControlRequest&) {
+  std::lock_guard lock(uplink_mu_);
+  if (!uplink_) return ControlFailure("unavailable", "no oracle configured (oracle.url is empty)");
+  uplink_->Flush();
+  return ControlResult({{"pending", Get(uplink_stats_.frames_pending)}});
+}
+
+ControlServer::Reply Service::HandleReload(const ipc::ControlRequest&) {
+  std::unique_lock lock(reload_mu_);
+  const std::uint64_t generation = reload_generation_;
+  reload_requested_ = true;
+  // Bounded below the control thread's watchdog deadline; a reload still
+  // running then finishes on its own, and says so in the journal.
+  if (!reload_cv_.wait_for(lock, ControlServer::kHandlerBound,
+                           [&] { return reload_generation_ != generation; }))
+    return ControlFailure("failed", "the reload did not finish within " +
+                                        std::to_string(ControlServer::kHandlerBound.count()) +
+                                        " s; it goes on, and the journal says how it ended");
+  if (last_reload_.rfind("ok", 0) != 0) return ControlFailure("failed", last_reload_);
+  return ControlResult({{"outcome", last_reload_}});
+}
+
+ControlServer::Reply Service::NoLearner() {
+  return ControlFailure("unavailable",
+                        "learning is off (learning.enabled = false, or the thumbnail backbone)");
+}
+
+ControlServer::Reply Service::HandleRetrain(const ipc::ControlRequest&) {
+  if (!learner_) return NoLearner();
+  learner_->RequestRetrain();
+  Log(kNotice, "retrain asked by the operator");
+  ControlServer::Reply reply = ControlResult(learner_->StatusJson());
+  reply.result["requested"] = true;
   return reply;
+}
+
+ControlServer::Reply Service::HandleModelList(const ipc::ControlRequest&) {
+  if (!learner_) return NoLearner();
+  auto list = learner_->ListModels();
+  if (!list.ok()) return ControlFailure("failed", list.status().message());
+  return ControlResult(std::move(list).value());
+}
+
+ControlServer::Reply Service::HandleModelRollback(const ipc::ControlRequest& r) {
+  if (!learner_) return NoLearner();
+  const auto v = r.args.find("version");
+  if (v == r.args.end() || !v->is_number_integer() || v->get<std::int64_t>() <= 0)
+    return ControlFailure("bad_request", "model-rollback needs {\"version\": N}, N >= 1");
+  auto done = learner_->Rollback(v->get<std::int64_t>());
+  if (!done.ok()) return ControlFailure("failed", done.status().message());
+  return ControlResult(std::move(done).value());
+}
+
+// The frozen FL-MMD reservoir, as a profile file other vehicles can use
+// (valuation.mmd.profile), written into the state directory.
+ControlServer::Reply Service::HandleProfileBuild(const ipc::ControlRequest&) {
+  std::size_t dim = 0;
+  std::vector<double> rows;
+  Status s = store::ReadSavedReference(config_store_dir_, dim, rows);
+  if (!s.ok()) return ControlFailure("failed", s.message());
+  const std::string dir = config_store_dir_ + "/profiles";
+  if (::mkdir(dir.c_str(), 0750) != 0 && errno != EEXIST)
+    return ControlFailure("failed", "cannot create '" + dir + "': " + std::strerror(errno));
+  const auto ms =
+      std::chrono::duration_cast<milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count();
+  const std::string path = dir + "/profile-" + std::to_string(ms) + ".csv";
+  const std::string text = valuation::FeatureCsvText(rows, dim, valuation::kProfileComment);
+  // 0644: framescope-eval and other users read profiles.
+  if (Status w = WriteFileDurably(path, text, FileAccess::kWorldReadable); !w.ok())
+    return ControlFailure("failed", w.message());
+  Log(kNotice, "FL-MMD profile of %zu frames written to %s", rows.size() / dim, path.c_str());
+  return ControlResult({{"path", path}, {"frames", rows.size() / dim}, {"dim", dim}});
 }
 
 }  // namespace framescope::daemon

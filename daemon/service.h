@@ -54,7 +54,19 @@ class Service {
   std::string StatusLine() const;
   nlohmann::json StatsJson() const;
   nlohmann::json StatusJson() const;
+  // The control thread's entry: finds the command's handler.
   ControlServer::Reply Handle(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleStatus(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleStats(const ipc::ControlRequest& request);
+  ControlServer::Reply HandlePause(const ipc::ControlRequest& request);  // and resume
+  ControlServer::Reply HandleSelectNow(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleFlush(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleReload(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleRetrain(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleModelList(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleModelRollback(const ipc::ControlRequest& request);
+  ControlServer::Reply HandleProfileBuild(const ipc::ControlRequest& request);
+  static ControlServer::Reply NoLearner();
 
   const std::string config_path_;
   config::Config config_;  // main thread; the control thread reads copies under config_mu_

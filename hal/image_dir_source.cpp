@@ -76,12 +76,12 @@ Status ImageDirSource::Load(std::size_t i, Frame& frame) {
 Status ImageDirSource::Read(Frame& frame) {
   while (true) {
     if (next_ == files_.size()) {
-      if (config_.at_end == "loop") {
+      if (config_.at_end == config::AtEnd::kLoop) {
         next_ = 0;
         ++segment_;
         ++counters_.loops;
         pacer_.Restart();
-      } else if (config_.at_end == "idle") {
+      } else if (config_.at_end == config::AtEnd::kIdle) {
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
         return Unavailable("camera.source: '" + dir_ + "' ended (at_end = \"idle\")");
       } else {

@@ -17,7 +17,7 @@ class ImageDirSource final : public Source {
   cv::Size frame_size() const override { return size_; }
   double fps() const override { return fps_; }
   std::uint64_t frames_expected() const override {
-    return config_.at_end == "exit" ? files_.size() : 0;
+    return config_.at_end == config::AtEnd::kExit ? files_.size() : 0;
   }
   const SourceCounters& counters() const override { return counters_; }
   const std::string& name() const override { return name_; }
@@ -27,7 +27,7 @@ class ImageDirSource final : public Source {
       : dir_(std::move(dir)),
         name_("images:" + dir_),
         config_(config),
-        pacer_(config.pace == "native") {}
+        pacer_(config.pace == config::Pace::kNative) {}
   // Reads file `i` into frame.jpeg (the file's bytes) and decodes it.
   Status Load(std::size_t i, Frame& frame);
 

@@ -80,23 +80,22 @@ Status V4l2Device::Negotiate(const config::CameraConfig& config) {
     if (Ioctl(VIDIOC_ENUM_FMT, &d) != 0) break;  // EINVAL ends the list
     offered.push_back(d.pixelformat);
   }
-  auto format = ChooseFormat(config.format, offered, granted_.card);
-  if (!format.ok()) return format.status();
+  FS_ASSIGN_OR_RETURN(auto format, ChooseFormat(config.format, offered, granted_.card));
 
   v4l2_format f{};
   f.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
   if (Ioctl(VIDIOC_G_FMT, &f) != 0) return ErrnoStatus("VIDIOC_G_FMT", errno);
-  f.fmt.pix.pixelformat = FourCc(*format);
+  f.fmt.pix.pixelformat = FourCc(format);
   if (config.width > 0) f.fmt.pix.width = static_cast<std::uint32_t>(config.width);
   if (config.height > 0) f.fmt.pix.height = static_cast<std::uint32_t>(config.height);
   f.fmt.pix.field = V4L2_FIELD_NONE;  // progressive; the driver may say otherwise
   f.fmt.pix.bytesperline = 0;         // the driver's choice
   if (Ioctl(VIDIOC_S_FMT, &f) != 0) return ErrnoStatus("VIDIOC_S_FMT", errno);
-  if (f.fmt.pix.pixelformat != FourCc(*format) &&
-      !(*format == PixelFormat::kMjpeg && f.fmt.pix.pixelformat == V4L2_PIX_FMT_JPEG))
-    return InvalidArgument(std::string("the driver refused ") + FormatName(*format) + " (it set " +
+  if (f.fmt.pix.pixelformat != FourCc(format) &&
+      !(format == PixelFormat::kMjpeg && f.fmt.pix.pixelformat == V4L2_PIX_FMT_JPEG))
+    return InvalidArgument(std::string("the driver refused ") + FormatName(format) + " (it set " +
                            FourCcName(f.fmt.pix.pixelformat) + ")");
-  granted_.format = *format;
+  granted_.format = format;
   granted_.size = cv::Size(static_cast<int>(f.fmt.pix.width), static_cast<int>(f.fmt.pix.height));
   granted_.bytes_per_line = f.fmt.pix.bytesperline;
   granted_.size_image = f.fmt.pix.sizeimage;

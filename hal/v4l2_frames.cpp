@@ -49,7 +49,7 @@ std::string FourCcName(std::uint32_t fourcc) {
   return s;
 }
 
-Result<PixelFormat> ChooseFormat(const std::string& wanted,
+Result<PixelFormat> ChooseFormat(config::CaptureFormat wanted,
                                  const std::vector<std::uint32_t>& offered,
                                  const std::string& device) {
   auto has = [&](PixelFormat f) {
@@ -62,23 +62,28 @@ Result<PixelFormat> ChooseFormat(const std::string& wanted,
     return false;
   };
   std::vector<PixelFormat> order;
-  if (wanted == "auto")
-    order = {PixelFormat::kMjpeg, PixelFormat::kYuyv, PixelFormat::kNv12};
-  else if (wanted == "mjpeg")
-    order = {PixelFormat::kMjpeg};
-  else if (wanted == "yuyv")
-    order = {PixelFormat::kYuyv};
-  else if (wanted == "nv12")
-    order = {PixelFormat::kNv12};
-  else
-    return InvalidArgument("camera.format = \"" + wanted + "\": must be auto, mjpeg, yuyv or nv12");
+  switch (wanted) {
+    case config::CaptureFormat::kAuto:
+      order = {PixelFormat::kMjpeg, PixelFormat::kYuyv, PixelFormat::kNv12};
+      break;
+    case config::CaptureFormat::kMjpeg:
+      order = {PixelFormat::kMjpeg};
+      break;
+    case config::CaptureFormat::kYuyv:
+      order = {PixelFormat::kYuyv};
+      break;
+    case config::CaptureFormat::kNv12:
+      order = {PixelFormat::kNv12};
+      break;
+  }
   for (PixelFormat f : order)
     if (has(f)) return f;
   std::string list;
   for (std::uint32_t o : offered) list += (list.empty() ? "" : ", ") + FourCcName(o);
-  return InvalidArgument("camera.format = \"" + wanted + "\": " + device + " offers " +
-                         (list.empty() ? "no capture formats" : list) +
-                         (wanted == "auto" ? " (none of MJPEG, YUYV, NV12)" : ""));
+  return InvalidArgument(
+      "camera.format = \"" + std::string(config::Name(wanted)) + "\": " + device + " offers " +
+      (list.empty() ? "no capture formats" : list) +
+      (wanted == config::CaptureFormat::kAuto ? " (none of MJPEG, YUYV, NV12)" : ""));
 }
 
 cv::Size ReducedSize(cv::Size size, int reduction) {

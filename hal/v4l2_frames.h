@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "framescope/base/status.h"
+#include "framescope/config/choices.h"
 
 namespace framescope::hal {
 
@@ -21,11 +22,11 @@ std::uint32_t FourCc(PixelFormat f);
 const char* FormatName(PixelFormat f);         // "MJPEG", "YUYV", "NV12"
 std::string FourCcName(std::uint32_t fourcc);  // "YUYV", or hex for unprintable codes
 
-// The format for camera.format (`wanted`: auto | mjpeg | yuyv | nv12) among
-// the fourccs the device offers. "auto" prefers MJPEG (selected frames are
-// stored as the camera encoded them), then YUYV, then NV12. An error names
-// the device and what it offers.
-Result<PixelFormat> ChooseFormat(const std::string& wanted,
+// The format for camera.format (`wanted`) among the fourccs the device
+// offers. kAuto prefers MJPEG (selected frames are stored as the camera
+// encoded them), then YUYV, then NV12. An error names the device and what it
+// offers.
+Result<PixelFormat> ChooseFormat(config::CaptureFormat wanted,
                                  const std::vector<std::uint32_t>& offered,
                                  const std::string& device);
 

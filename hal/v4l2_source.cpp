@@ -13,10 +13,9 @@ constexpr std::chrono::milliseconds kFirstBackoff{100};
 Result<std::unique_ptr<Source>> V4l2Source::Open(const std::string& path,
                                                  const config::CameraConfig& config,
                                                  const SourceOptions& options) {
-  auto device = V4l2Device::Open(path, config);
-  if (!device.ok()) return device.status();
+  FS_ASSIGN_OR_RETURN(auto device, V4l2Device::Open(path, config));
   std::unique_ptr<V4l2Source> src(new V4l2Source(path, config, options));
-  src->Adopt(std::move(device).value());
+  src->Adopt(std::move(device));
   return std::unique_ptr<Source>(std::move(src));
 }
 

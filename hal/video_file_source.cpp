@@ -48,7 +48,7 @@ Status VideoFileSource::Reopen() {
 
 Status VideoFileSource::Read(Frame& frame) {
   if (ended_) {
-    if (config_.at_end == "idle") {
+    if (config_.at_end == config::AtEnd::kIdle) {
       // Nothing will come; do not make the caller spin.
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
       return Unavailable("camera.source: '" + path_ + "' ended (at_end = \"idle\")");
@@ -71,7 +71,7 @@ Status VideoFileSource::Read(Frame& frame) {
       ++timeline_index_;
       continue;
     }
-    if (config_.at_end == "loop" && counters_.delivered > 0) {
+    if (config_.at_end == config::AtEnd::kLoop && counters_.delivered > 0) {
       FS_RETURN_IF_ERROR(Reopen());
       ++counters_.loops;
       ++segment_;

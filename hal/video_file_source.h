@@ -16,8 +16,9 @@ class VideoFileSource final : public Source {
   cv::Size frame_size() const override { return size_; }
   double fps() const override { return fps_; }
   std::uint64_t frames_expected() const override {
-    return config_.at_end == "exit" && frame_count_ > 0 ? static_cast<std::uint64_t>(frame_count_)
-                                                        : 0;
+    return config_.at_end == config::AtEnd::kExit && frame_count_ > 0
+               ? static_cast<std::uint64_t>(frame_count_)
+               : 0;
   }
   const SourceCounters& counters() const override { return counters_; }
   const std::string& name() const override { return name_; }
@@ -27,7 +28,7 @@ class VideoFileSource final : public Source {
       : path_(std::move(path)),
         name_("file:" + path_),
         config_(config),
-        pacer_(config.pace == "native") {}
+        pacer_(config.pace == config::Pace::kNative) {}
   Status Reopen();
 
   std::string path_;

@@ -95,9 +95,8 @@ DetectionHead DetectionHead::Fresh(std::vector<int> classes, const Eigen::Vector
 }
 
 Result<DetectionHead> DetectionHead::Load(const std::string& path) {
-  auto read = ReadJsonObject(path, "head file");
-  if (!read.ok()) return read.status();
-  const nlohmann::json& j = *read;
+  FS_ASSIGN_OR_RETURN(auto read, ReadJsonObject(path, "head file"));
+  const nlohmann::json& j = read;
   if (j.value("format", "") != kFormat)
     return Corrupt(path + ": 'format' is not \"" + std::string(kFormat) + "\"");
   if (!j.contains("version") || !j["version"].is_number_integer() ||

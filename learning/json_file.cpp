@@ -5,9 +5,8 @@
 namespace framescope::learning {
 
 Result<nlohmann::json> ReadJsonObject(const std::string& path, const std::string& what) {
-  auto text = ReadFile(path, what);
-  if (!text.ok()) return text.status();
-  auto j = nlohmann::json::parse(*text, nullptr, /*allow_exceptions=*/false);
+  FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, what));
+  auto j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object()) return Corrupt(path + ": not a JSON object");
   return j;
 }

@@ -218,9 +218,8 @@ Status HeadTrainer::SaveCheckpoint(const std::string& path) const {
 }
 
 Status HeadTrainer::LoadCheckpoint(const std::string& path) {
-  auto read = ReadJsonObject(path, "checkpoint");
-  if (!read.ok()) return read.status();
-  const nlohmann::json& j = *read;
+  FS_ASSIGN_OR_RETURN(auto read, ReadJsonObject(path, "checkpoint"));
+  const nlohmann::json& j = read;
   if (j.value("format", "") != "framescope-head-checkpoint")
     return Corrupt(path + ": not a framescope head checkpoint");
   if (!j.contains("step") || !j["step"].is_number_integer() || j["step"].get<int>() < 0)

@@ -82,18 +82,16 @@ Result<ValidationReport> Validate(const std::vector<ManifestEntry>& frames,
     if (bgr.empty())
       return NotFound("validation: cannot read '" + e.image + "' (frame " +
                       std::to_string(e.frame_id) + ")");
-    auto c = detect(candidate, bgr);
-    if (!c.ok()) return c.status();
-    by_candidate.push_back(std::move(c).value());
+    FS_ASSIGN_OR_RETURN(auto c, detect(candidate, bgr));
+    by_candidate.push_back(std::move(c));
     if (active && same_map) {
       // The map of the pass just made.
       const cv::Mat& m = backbone.feature_map();
       const FeatureMapView view{m.ptr<float>(), m.size[1], m.size[2], m.size[3]};
       by_active.push_back(active->Detect(view, bgr.cols, bgr.rows, decode, scratch));
     } else if (active) {
-      auto a = detect(*active, bgr);
-      if (!a.ok()) return a.status();
-      by_active.push_back(std::move(a).value());
+      FS_ASSIGN_OR_RETURN(auto a, detect(*active, bgr));
+      by_active.push_back(std::move(a));
     }
     truth.push_back(e.boxes);
     phases.push_back(e.phase);

@@ -265,9 +265,8 @@ Result<std::string> LoadToken(const std::string& token_file) {
     path = std::string(creds) + "/oracle-token";
     if (::access(path.c_str(), F_OK) != 0) return std::string();
   }
-  auto text = ReadFile(path, "oracle token file");
-  if (!text.ok()) return text.status();
-  std::string token = Trimmed(*text);
+  FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, "oracle token file"));
+  std::string token = Trimmed(text);
   // The packaged unit's default credential (SetCredential=oracle-token:none).
   if (token_file.empty() && token == "none") return std::string();
   if (token.empty()) return InvalidArgument("oracle token file '" + path + "' is empty");

@@ -129,12 +129,10 @@ bool WantsBinary(const Json& request) {
 Result<InferRequest> ParseInferRequest(std::string_view body,
                                        std::optional<std::string_view> header_length,
                                        const RequestLimits& limits) {
-  auto parts = Split(body, header_length);
-  if (!parts.ok()) return parts.status();
-  auto [header, binary] = *parts;
-  auto parsed = ParseJson(header, "request");
-  if (!parsed.ok()) return parsed.status();
-  const Json& j = *parsed;
+  FS_ASSIGN_OR_RETURN(auto parts, Split(body, header_length));
+  auto [header, binary] = parts;
+  FS_ASSIGN_OR_RETURN(auto parsed, ParseJson(header, "request"));
+  const Json& j = parsed;
   InferRequest req;
   if (const Json* id = Member(j, "id"); id && id->is_string()) req.id = id->get<std::string>();
   req.binary_output = WantsBinary(j);
@@ -163,26 +161,24 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
   const Json* shape = Member(in, "shape");
   if (!shape || !shape->is_array() || shape->size() != 1)
     return InvalidArgument("request: IMAGES.shape must be [N]");
-  auto n = Count(&(*shape)[0], "request: IMAGES.shape[0]");
-  if (!n.ok()) return n.status();
-  if (*n == 0) return InvalidArgument("request: IMAGES.shape[0] = 0: no images");
-  if (*n > limits.max_images)
-    return TooLarge("request: IMAGES.shape[0] = " + std::to_string(*n) + ": at most " +
+  FS_ASSIGN_OR_RETURN(auto n, Count(&(*shape)[0], "request: IMAGES.shape[0]"));
+  if (n == 0) return InvalidArgument("request: IMAGES.shape[0] = 0: no images");
+  if (n > limits.max_images)
+    return TooLarge("request: IMAGES.shape[0] = " + std::to_string(n) + ": at most " +
                     std::to_string(limits.max_images) + " images per request");
 
   if (const Json* size = Param(in, "binary_data_size")) {
-    auto s = Count(size, "request: IMAGES.parameters.binary_data_size");
-    if (!s.ok()) return s.status();
+    FS_ASSIGN_OR_RETURN(auto s, Count(size, "request: IMAGES.parameters.binary_data_size"));
     if (!header_length)
       return InvalidArgument("request: IMAGES has binary_data_size but no " +
                              std::string(kHeaderLengthField) + " header");
-    if (*s != binary.size())
-      return InvalidArgument("request: IMAGES.parameters.binary_data_size = " + std::to_string(*s) +
+    if (s != binary.size())
+      return InvalidArgument("request: IMAGES.parameters.binary_data_size = " + std::to_string(s) +
                              " but " + std::to_string(binary.size()) +
                              " bytes follow the JSON header");
-    auto images = ReadBytesElements(binary, *n, limits.max_image_bytes, "request: IMAGES");
-    if (!images.ok()) return images.status();
-    req.images = std::move(images).value();
+    FS_ASSIGN_OR_RETURN(auto images,
+                        ReadBytesElements(binary, n, limits.max_image_bytes, "request: IMAGES"));
+    req.images = std::move(images);
     return req;
   }
   if (!binary.empty())
@@ -194,11 +190,11 @@ Result<InferRequest> ParseInferRequest(std::string_view body,
         "request: IMAGES in JSON must be base64 with \"parameters\": {\"content_type\": "
         "\"base64\"} (or use the binary tensor extension)");
   const Json* data = Member(in, "data");
-  if (!data || !data->is_array() || data->size() != *n)
-    return InvalidArgument("request: IMAGES.data must be an array of " + std::to_string(*n) +
+  if (!data || !data->is_array() || data->size() != n)
+    return InvalidArgument("request: IMAGES.data must be an array of " + std::to_string(n) +
                            " base64 strings");
-  req.decoded.reserve(*n);
-  for (std::size_t i = 0; i < *n; ++i) {
+  req.decoded.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
     const Json& d = (*data)[i];
     if (!d.is_string())
       return InvalidArgument("request: IMAGES.data[" + std::to_string(i) + "]: not a string");
@@ -308,12 +304,10 @@ Encoded EncodeInferResponse(const InferResponse& r, bool binary) {
 Result<InferResponse> ParseInferResponse(std::string_view body,
                                          std::optional<std::string_view> header_length,
                                          std::size_t images) {
-  auto parts = Split(body, header_length);
-  if (!parts.ok()) return parts.status();
-  auto [header, binary] = *parts;
-  auto parsed = ParseJson(header, "response");
-  if (!parsed.ok()) return parsed.status();
-  const Json& j = *parsed;
+  FS_ASSIGN_OR_RETURN(auto parts, Split(body, header_length));
+  auto [header, binary] = parts;
+  FS_ASSIGN_OR_RETURN(auto parsed, ParseJson(header, "response"));
+  const Json& j = parsed;
   InferResponse r;
   if (const Json* v = Member(j, "model_name"); v && v->is_string())
     r.model_name = v->get<std::string>();
@@ -335,13 +329,12 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
     const std::string& n = name->get_ref<const std::string&>();
     std::optional<std::string_view> bin;
     if (const Json* size = Param(o, "binary_data_size")) {
-      auto s = Count(size, "response: " + n + ".parameters.binary_data_size");
-      if (!s.ok()) return s.status();
-      if (*s > binary.size() - offset)
-        return InvalidArgument("response: " + n + ": binary_data_size = " + std::to_string(*s) +
+      FS_ASSIGN_OR_RETURN(auto s, Count(size, "response: " + n + ".parameters.binary_data_size"));
+      if (s > binary.size() - offset)
+        return InvalidArgument("response: " + n + ": binary_data_size = " + std::to_string(s) +
                                " runs past the end of the body");
-      bin = binary.substr(offset, *s);
-      offset += *s;
+      bin = binary.substr(offset, s);
+      offset += s;
     }
     const Json* shape = Member(o, "shape");
     if (!shape || !shape->is_array()) return InvalidArgument("response: " + n + ": no shape");
@@ -352,17 +345,16 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
       if (shape->size() != 2 || !(*shape)[1].is_number_unsigned() ||
           (*shape)[1].get<std::uint64_t>() != kDetectionWidth)
         return InvalidArgument("response: DETECTIONS.shape must be [M, 7]");
-      auto m = Count(&(*shape)[0], "response: DETECTIONS.shape[0]");
-      if (!m.ok()) return m.status();
-      if (*m > (1u << 24)) return TooLarge("response: DETECTIONS: too many rows");
+      FS_ASSIGN_OR_RETURN(auto m, Count(&(*shape)[0], "response: DETECTIONS.shape[0]"));
+      if (m > (1u << 24)) return TooLarge("response: DETECTIONS: too many rows");
       if (have_detections) return InvalidArgument("response: DETECTIONS listed twice");
-      const std::size_t count = *m * kDetectionWidth;
+      const std::size_t count = m * kDetectionWidth;
       // The declared shape is checked against the bytes or numbers that are
       // really there before anything is allocated for it: a shape alone
       // must not make the daemon reserve memory (docs/oracle-protocol.md).
       if (bin && bin->size() != count * sizeof(float))
         return InvalidArgument("response: DETECTIONS: " + std::to_string(bin->size()) +
-                               " binary bytes for shape [" + std::to_string(*m) + ", 7]");
+                               " binary bytes for shape [" + std::to_string(m) + ", 7]");
       const Json* data = bin ? nullptr : Member(o, "data");
       if (!bin && (!data || !data->is_array() || data->size() != count))
         return InvalidArgument("response: DETECTIONS.data must hold " + std::to_string(count) +
@@ -380,7 +372,7 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
           values[i] = (*data)[i].get<float>();
         }
       }
-      for (std::size_t i = 0; i < *m; ++i) {
+      for (std::size_t i = 0; i < m; ++i) {
         const float* row = &values[i * kDetectionWidth];
         // Not finite or out of range: a float-to-int conversion would be UB.
         if (!(row[0] >= 0 && row[0] < static_cast<float>(images)) ||
@@ -405,9 +397,8 @@ Result<InferResponse> ParseInferResponse(std::string_view body,
           (*shape)[0].get<std::uint64_t>() != images)
         return InvalidArgument("response: ERRORS.shape must be [" + std::to_string(images) + "]");
       if (bin) {
-        auto el = ReadBytesElements(*bin, images, 1u << 16, "response: ERRORS");
-        if (!el.ok()) return el.status();
-        for (const auto& e : *el)
+        FS_ASSIGN_OR_RETURN(auto el, ReadBytesElements(*bin, images, 1u << 16, "response: ERRORS"));
+        for (const auto& e : el)
           r.errors.emplace_back(reinterpret_cast<const char*>(e.data()), e.size());
       } else {
         const Json* data = Member(o, "data");

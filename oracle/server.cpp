@@ -763,9 +763,8 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
   m->start_time_seconds =
       std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   if (!o.tokens_file.empty()) {
-    auto table = TokenTable::Load(o.tokens_file);
-    if (!table.ok()) return table.status();
-    m->tokens = std::make_shared<const TokenTable>(std::move(table).value());
+    FS_ASSIGN_OR_RETURN(auto table, TokenTable::Load(o.tokens_file));
+    m->tokens = std::make_shared<const TokenTable>(std::move(table));
   } else if (!o.token.empty()) {
     m->tokens = std::make_shared<const TokenTable>(TokenTable::Shared(o.token));
   }
@@ -787,11 +786,10 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
     m->detectors.push_back(std::move(d).value());
   }
   m->version = m->detectors[0]->version();
-  auto listener = Listen(o.host, o.port, m->port);
-  if (!listener.ok()) return listener.status();
+  FS_ASSIGN_OR_RETURN(auto listener, Listen(o.host, o.port, m->port));
 
   std::vector<MHD_OptionItem> opts = {
-      {MHD_OPTION_LISTEN_SOCKET, listener->get(), nullptr},
+      {MHD_OPTION_LISTEN_SOCKET, listener.get(), nullptr},
       {MHD_OPTION_EXTERNAL_LOGGER, reinterpret_cast<intptr_t>(&Impl::OnLibraryMessageCallback), m},
       {MHD_OPTION_NOTIFY_COMPLETED, reinterpret_cast<intptr_t>(&Impl::OnCompletedCallback), m},
       {MHD_OPTION_NOTIFY_CONNECTION, reinterpret_cast<intptr_t>(&Impl::OnConnectionCallback), m},
@@ -818,7 +816,7 @@ Result<std::unique_ptr<Server>> Server::Create(const ServerOptions& o) {
         (o.client_ca_file.empty() ? "" : " (or '" + o.client_ca_file + "' is not a CA bundle)") +
         (m->last_library_message.empty() ? "" : ": " + m->last_library_message));
   }
-  (void)listener->Release();  // the daemon closes it
+  (void)listener.Release();  // the daemon closes it
   {
     std::lock_guard lock(m->library_log_mu);
     m->serving = true;
@@ -837,9 +835,8 @@ const std::string& Server::model_version() const {
 Result<std::size_t> Server::ReloadTokens() {
   if (impl_->options.tokens_file.empty())
     return InvalidArgument("no tokens file to reload (the oracle was started without --tokens)");
-  auto table = TokenTable::Load(impl_->options.tokens_file);
-  if (!table.ok()) return table.status();
-  auto fresh = std::make_shared<const TokenTable>(std::move(table).value());
+  FS_ASSIGN_OR_RETURN(auto table, TokenTable::Load(impl_->options.tokens_file));
+  auto fresh = std::make_shared<const TokenTable>(std::move(table));
   const std::size_t n = fresh->size();
   std::lock_guard lock(impl_->tokens_mu);
   impl_->tokens = std::move(fresh);

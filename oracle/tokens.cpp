@@ -72,9 +72,8 @@ Result<TokenTable> TokenTable::Parse(std::string_view text, std::string_view sou
 }
 
 Result<TokenTable> TokenTable::Load(const std::string& path) {
-  auto text = ReadFile(path, "tokens file");
-  if (!text.ok()) return text.status();
-  return Parse(*text, path);
+  FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, "tokens file"));
+  return Parse(text, path);
 }
 
 TokenTable TokenTable::Shared(std::string token) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 
+#include "framescope/base/human_format.h"
 #include "framescope/base/read_file.h"
 
 namespace framescope::oracle {
@@ -21,17 +22,6 @@ std::int64_t WallMs() {
   return std::chrono::duration_cast<milliseconds>(
              std::chrono::system_clock::now().time_since_epoch())
       .count();
-}
-
-std::string Bytes(std::uint64_t n) {
-  char buf[32];
-  if (n >= (1u << 20))
-    std::snprintf(buf, sizeof buf, "%.1f MiB", static_cast<double>(n) / (1 << 20));
-  else if (n >= 1024)
-    std::snprintf(buf, sizeof buf, "%.1f KiB", static_cast<double>(n) / 1024);
-  else
-    std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(n));
-  return buf;
 }
 
 }  // namespace
@@ -61,12 +51,10 @@ Result<std::unique_ptr<Uplink>> Uplink::Create(const UplinkOptions& options) {
   std::unique_ptr<Uplink> u(new Uplink(options, nullptr, nullptr));
   ClientOptions c = options.client;
   c.cancel = &u->cancel_;  // the Uplink owns the flag; its address is stable
-  auto client = Client::Create(c);
-  if (!client.ok()) return client.status();
-  auto queue = store::UploadQueue::Open(options.store_dir);
-  if (!queue.ok()) return queue.status();
-  u->client_ = std::move(client).value();
-  u->queue_ = std::move(queue).value();
+  FS_ASSIGN_OR_RETURN(auto client, Client::Create(c));
+  FS_ASSIGN_OR_RETURN(auto queue, store::UploadQueue::Open(options.store_dir));
+  u->client_ = std::move(client);
+  u->queue_ = std::move(queue);
   return u;
 }
 
@@ -333,7 +321,7 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
     for (const Detection& d : reply.response.detections) {
       store::FrameOutcome& o = outcomes[sent[static_cast<std::size_t>(d.image)]];
       if (o.outcome != store::Outcome::kLabeled) continue;
-      o.labels.push_back({d.class_id, d.score, d.x1, d.y1, d.x2, d.y2});
+      o.labels.push_back(d);  // the detection's box
       ++labels;
     }
   }
@@ -378,8 +366,8 @@ Status Uplink::UploadBatch(std::size_t max_frames, bool& transient) {
         line, sizeof line,
         "uplink: batch of %zu labelled: %zu labels, %zu rejected, up %s, down %s, %lld ms, "
         "model %s",
-        n, labels, rejected, Bytes(static_cast<std::uint64_t>(rec.bytes_up)).c_str(),
-        Bytes(static_cast<std::uint64_t>(rec.bytes_down)).c_str(),
+        n, labels, rejected, FormatBytes(static_cast<double>(rec.bytes_up)).c_str(),
+        FormatBytes(static_cast<double>(rec.bytes_down)).c_str(),
         static_cast<long long>(rec.latency_ms), rec.model_version.c_str());
     Log(kInfo, line,
         {UplinkEvent::kBatchUploaded, static_cast<std::int64_t>(n), rec.bytes_up, rec.bytes_down,

@@ -92,8 +92,8 @@ Result<Video> ReadVideo(const fs::path& labels, const fs::path& images, const st
         bool ok = b.is_object();
         for (const char* k : {"x1", "y1", "x2", "y2"}) ok = ok && b.contains(k) && b[k].is_number();
         if (!ok) return InvalidArgument(where + ": a box2d without numbers x1, y1, x2, y2");
-        t.boxes.push_back({coco, b["x1"].get<float>(), b["y1"].get<float>(), b["x2"].get<float>(),
-                           b["y2"].get<float>()});
+        t.boxes.push_back({coco, 1.0f, b["x1"].get<float>(), b["y1"].get<float>(),
+                           b["x2"].get<float>(), b["y2"].get<float>()});
       }
     }
     v.truth.push_back(std::move(t));
@@ -133,10 +133,9 @@ Result<Bdd100kScenario> LoadBdd100k(const Bdd100kOptions& o) {
   std::vector<Video> videos;
   const std::string key = AttributeKey(o.domain);
   for (const auto& f : files) {
-    auto v = ReadVideo(f, images_dir / f.stem(), key);
-    if (!v.ok()) return v.status();
-    if (v->attribute.empty()) v->attribute = "undefined";
-    videos.push_back(std::move(*v));
+    FS_ASSIGN_OR_RETURN(auto v, ReadVideo(f, images_dir / f.stem(), key));
+    if (v.attribute.empty()) v.attribute = "undefined";
+    videos.push_back(std::move(v));
   }
   const std::size_t needed = static_cast<std::size_t>(o.phases + o.validation_videos);
   if (o.phases < 1 || o.validation_videos < 1 || videos.size() < needed)

@@ -473,36 +473,43 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
   config.selection.seed = seed;
   // random as block-random: exactly the count every block policy selects,
   // so that no method gets more labels by chance.
-  config.selection.policy = family == "framescope" ? "block-topk"
-                            : family == "random"   ? "block-random"
-                                                   : family;
+  using config::Policy;
+  const std::optional<Policy> baseline = config::ParseChoice<Policy>(family);
+  config.selection.policy = family == "framescope" ? Policy::kBlockTopk
+                            : family == "random"   ? Policy::kBlockRandom
+                            : baseline             ? *baseline
+                                                   : config.selection.policy;
+  if (family != "framescope" && !baseline)
+    return InvalidArgument("method '" + name + "': no selection policy is called '" + family + "'");
   auto& v = config.valuation;
-  if (variant == "value") v.dynamics = "value";
-  if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only") v.dynamics = "paper";
+  using config::Dynamics;
+  if (variant == "value") v.dynamics = Dynamics::kValue;
+  if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only")
+    v.dynamics = Dynamics::kPaper;
   if (variant == "logdet") {
     // paper's value, the picks by the greedy log-determinant (selector.h).
-    v.dynamics = "paper";
-    config.selection.diversity = "logdet";
+    v.dynamics = Dynamics::kPaper;
+    config.selection.diversity = config::Diversity::kLogdet;
   }
   if (variant == "strata") {
     // paper's value, one pick in each stratum of the block (selector.h).
-    v.dynamics = "paper";
-    config.selection.diversity = "strata";
+    v.dynamics = Dynamics::kPaper;
+    config.selection.diversity = config::Diversity::kStrata;
   }
   if (variant == "head-gradient") {
     // paper's value on the on-vehicle head's gradient (learning/head_gradient.h).
-    v.dynamics = "paper";
-    v.kernel = "head-gradient";
-    v.mmd.reference = "rolling";
+    v.dynamics = Dynamics::kPaper;
+    v.kernel = config::KernelFeature::kHeadGradient;
+    v.mmd.reference = config::MmdReferenceSource::kRolling;
   }
   if (variant == "v1") {
     // Release 1's valuation, to compare against (docs/valuation-notes.md):
     // raw features, kappa per frame, the first frames as the FL-MMD
     // reference, no temporal suppression.
-    v.dynamics = "paper";
-    v.features = "raw";
-    v.kappa_update = "frame";
-    v.mmd.reference = "first";
+    v.dynamics = Dynamics::kPaper;
+    v.features = config::FeatureScaling::kRaw;
+    v.kappa_update = config::KappaUpdate::kFrame;
+    v.mmd.reference = config::MmdReferenceSource::kFirst;
     config.selection.min_gap_frames = 0;
   }
   if (variant == "tntk-only") v.mu = 0;
@@ -565,10 +572,9 @@ Result<Scenario> LoadScenarioString(const std::string& text, const std::string& 
 }
 
 Result<Scenario> LoadScenario(const std::string& path) {
-  auto text = ReadFile(path, "scenario file");
-  if (!text.ok()) return text.status();
+  FS_ASSIGN_OR_RETURN(auto text, ReadFile(path, "scenario file"));
   const std::string dir = std::filesystem::absolute(path).parent_path().string();
-  auto s = LoadScenarioString(*text, path, dir);
+  auto s = LoadScenarioString(text, path, dir);
   if (s.ok()) s->path = path;
   return s;
 }

@@ -14,7 +14,8 @@ inline constexpr const char* kFrameRowColumns =
     "id, segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, state, jpeg_path, "
     "jpeg_bytes";
 
-inline StoredFrame ReadFrameRow(const Stmt& st) {
+// A state the schema's CHECK does not allow is a corrupt database.
+inline Result<StoredFrame> ReadFrameRow(const Stmt& st) {
   StoredFrame f;
   f.id = st.Int(0);
   f.record.segment = static_cast<std::uint64_t>(st.Int(1));
@@ -25,7 +26,10 @@ inline StoredFrame ReadFrameRow(const Stmt& st) {
   f.record.mmd = st.Real(6);
   f.record.dynamics = st.Real(7);
   f.record.w_s = st.Real(8);
-  f.state = st.Text(9);
+  const std::string state = st.Text(9);
+  const auto parsed = ParseFrameState(state);
+  if (!parsed) return Corrupt("frames: row " + std::to_string(f.id) + " has state '" + state + "'");
+  f.state = *parsed;
   f.jpeg_path = st.Text(10);
   f.jpeg_bytes = st.Int(11);
   return f;

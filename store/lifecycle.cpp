@@ -58,13 +58,13 @@ Status RemoveMarked(int spool_fd, const std::string& spool_name, sqlite3* db,
   return InTransaction(db, "evicting frames", [&]() -> Status {
     auto labels = Stmt::Prepare(db, "DELETE FROM labels WHERE frame_id = ?");
     if (!labels.ok()) return labels.status();
-    auto frames = Stmt::Prepare(db, "DELETE FROM frames WHERE id = ? AND evicting IS NOT NULL");
-    if (!frames.ok()) return frames.status();
+    FS_ASSIGN_OR_RETURN(
+        auto frames, Stmt::Prepare(db, "DELETE FROM frames WHERE id = ? AND evicting IS NOT NULL"));
     for (const auto& row : rows) {
       labels->Bind(1, row.first);
       FS_RETURN_IF_ERROR(labels->Run("evicting: deleting labels"));
-      frames->Bind(1, row.first);
-      FS_RETURN_IF_ERROR(frames->Run("evicting: deleting the row"));
+      frames.Bind(1, row.first);
+      FS_RETURN_IF_ERROR(frames.Run("evicting: deleting the row"));
     }
     return Status::Ok();
   });
@@ -74,56 +74,54 @@ Status RemoveMarked(int spool_fd, const std::string& spool_name, sqlite3* db,
 
 Result<std::vector<SpoolFrame>> Store::Labeled(std::int64_t after_upload_id,
                                                std::int64_t up_to_upload_id) {
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "SELECT id, upload_id, captured_at, jpeg_bytes, coalesce(value, 0), keep "
-                          "FROM frames WHERE state = 'labeled' AND evicting IS NULL AND "
-                          "upload_id > ? AND upload_id <= ? ORDER BY id");
-  if (!st.ok()) return st.status();
-  st->Bind(1, after_upload_id).Bind(2, up_to_upload_id);
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      Stmt::Prepare(impl_->db.get(),
+                    "SELECT id, upload_id, captured_at, jpeg_bytes, coalesce(value, 0), keep "
+                    "FROM frames WHERE state = 'labeled' AND evicting IS NULL AND "
+                    "upload_id > ? AND upload_id <= ? ORDER BY id"));
+  st.Bind(1, after_upload_id).Bind(2, up_to_upload_id);
   std::vector<SpoolFrame> out;
   for (;;) {
-    auto more = st->Step("retention: reading labelled frames");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("retention: reading labelled frames"));
+    if (!more) break;
     SpoolFrame f;
-    f.id = st->Int(0);
-    f.upload_id = st->Int(1);
-    f.captured_at_ms = st->Int(2);
-    f.jpeg_bytes = st->Int(3);
-    f.value = st->Real(4);
-    f.keep = KeepOf(*st, 5);
+    f.id = st.Int(0);
+    f.upload_id = st.Int(1);
+    f.captured_at_ms = st.Int(2);
+    f.jpeg_bytes = st.Int(3);
+    f.value = st.Real(4);
+    f.keep = KeepOf(st, 5);
     out.push_back(f);
   }
   return out;
 }
 
 Result<std::vector<std::int64_t>> Store::PhaseCuts() {
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "SELECT DISTINCT last_upload_id FROM models WHERE last_upload_id > 0 "
-                          "ORDER BY last_upload_id");
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(impl_->db.get(),
+                             "SELECT DISTINCT last_upload_id FROM models WHERE last_upload_id > 0 "
+                             "ORDER BY last_upload_id"));
   std::vector<std::int64_t> cuts;
   for (;;) {
-    auto more = st->Step("retention: reading the phase cuts");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    cuts.push_back(st->Int(0));
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("retention: reading the phase cuts"));
+    if (!more) break;
+    cuts.push_back(st.Int(0));
   }
   return cuts;
 }
 
 Result<std::vector<PhaseRecord>> ReadMarkedPhases(sqlite3* db) {
-  auto st = Stmt::Prepare(db,
-                          "SELECT number, after_upload_id, last_upload_id, replay_cap FROM "
-                          "phases ORDER BY number");
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(db,
+                             "SELECT number, after_upload_id, last_upload_id, replay_cap FROM "
+                             "phases ORDER BY number"));
   std::vector<PhaseRecord> out;
   for (;;) {
-    auto more = st->Step("retention: reading the marked phases");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    PhaseRecord p{st->Int(0), st->Int(1), st->Int(2), std::nullopt};
-    if (!st->IsNull(3)) p.replay_cap = st->Int(3);
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("retention: reading the marked phases"));
+    if (!more) break;
+    PhaseRecord p{st.Int(0), st.Int(1), st.Int(2), std::nullopt};
+    if (!st.IsNull(3)) p.replay_cap = st.Int(3);
     out.push_back(p);
   }
   return out;
@@ -136,14 +134,14 @@ Result<std::vector<PhaseRecord>> Store::MarkedPhases() {
 namespace {
 
 Status WriteMarks(sqlite3* db, std::span<const std::pair<std::int64_t, Keep>> marks) {
-  auto st = Stmt::Prepare(db,
-                          "UPDATE frames SET keep = ? WHERE id = ? AND state = 'labeled' AND "
-                          "evicting IS NULL");
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(db,
+                             "UPDATE frames SET keep = ? WHERE id = ? AND state = 'labeled' AND "
+                             "evicting IS NULL"));
   for (const auto& [id, keep] : marks) {
-    BindKeep(*st, 1, keep);
-    st->Bind(2, id);
-    FS_RETURN_IF_ERROR(st->Run("retention: marking frame " + std::to_string(id)));
+    BindKeep(st, 1, keep);
+    st.Bind(2, id);
+    FS_RETURN_IF_ERROR(st.Run("retention: marking frame " + std::to_string(id)));
   }
   return Status::Ok();
 }
@@ -154,25 +152,25 @@ Status Store::MarkPhase(const PhaseRecord& phase,
                         std::span<const std::pair<std::int64_t, Keep>> marks) {
   sqlite3* db = impl_->db.get();
   return InTransaction(db, "retention: marking phase " + std::to_string(phase.number), [&] {
-    auto st = Stmt::Prepare(db,
-                            "INSERT INTO phases (number, after_upload_id, last_upload_id, "
-                            "marked_at) VALUES (?, ?, ?, ?)");
-    if (!st.ok()) return st.status();
-    st->Bind(1, phase.number)
+    FS_ASSIGN_OR_RETURN(
+        auto st, Stmt::Prepare(db,
+                               "INSERT INTO phases (number, after_upload_id, last_upload_id, "
+                               "marked_at) VALUES (?, ?, ?, ?)"));
+    st.Bind(1, phase.number)
         .Bind(2, phase.after_upload_id)
         .Bind(3, phase.last_upload_id)
         .Bind(4, NowMs());
-    FS_RETURN_IF_ERROR(st->Run("retention: recording phase " + std::to_string(phase.number)));
+    FS_RETURN_IF_ERROR(st.Run("retention: recording phase " + std::to_string(phase.number)));
     return WriteMarks(db, marks);
   });
 }
 
 Status Store::CapReplay(std::int64_t number, std::int64_t cap) {
-  auto st = Stmt::Prepare(impl_->db.get(), "UPDATE phases SET replay_cap = ? WHERE number = ?");
-  if (!st.ok()) return st.status();
-  st->Bind(1, cap).Bind(2, number);
-  return st->Run("retention: capping phase " + std::to_string(number) + "'s replay frames at " +
-                 std::to_string(cap));
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(impl_->db.get(), "UPDATE phases SET replay_cap = ? WHERE number = ?"));
+  st.Bind(1, cap).Bind(2, number);
+  return st.Run("retention: capping phase " + std::to_string(number) + "'s replay frames at " +
+                std::to_string(cap));
 }
 
 Status Store::SetKeep(std::span<const std::pair<std::int64_t, Keep>> marks) {
@@ -188,23 +186,23 @@ Result<EvictionReport> Store::Evict(std::span<const std::int64_t> ids) {
   EvictionReport report;
   // 1. Mark, in one transaction, only what may go.
   Status s = InTransaction(db, "evicting frames", [&]() -> Status {
-    auto look = Stmt::Prepare(db,
-                              "SELECT jpeg_path, jpeg_bytes FROM frames WHERE id = ? AND state = "
-                              "'labeled' AND keep IS NULL AND evicting IS NULL");
-    if (!look.ok()) return look.status();
-    auto mark = Stmt::Prepare(db, "UPDATE frames SET evicting = ? WHERE id = ?");
-    if (!mark.ok()) return mark.status();
+    FS_ASSIGN_OR_RETURN(
+        auto look,
+        Stmt::Prepare(db,
+                      "SELECT jpeg_path, jpeg_bytes FROM frames WHERE id = ? AND state = "
+                      "'labeled' AND keep IS NULL AND evicting IS NULL"));
+    FS_ASSIGN_OR_RETURN(auto mark,
+                        Stmt::Prepare(db, "UPDATE frames SET evicting = ? WHERE id = ?"));
     const std::int64_t now = NowMs();
     for (std::int64_t id : ids) {
-      look->Bind(1, id);
-      auto row = look->Step("evicting: reading frame " + std::to_string(id));
-      if (!row.ok()) return row.status();
-      std::string path = *row ? look->Text(0) : std::string();
-      const std::int64_t bytes = *row ? look->Int(1) : 0;
-      look->Reset();
-      if (!*row) continue;  // not labelled, kept, or already going: never evicted here
-      mark->Bind(1, now).Bind(2, id);
-      FS_RETURN_IF_ERROR(mark->Run("evicting: marking frame " + std::to_string(id)));
+      look.Bind(1, id);
+      FS_ASSIGN_OR_RETURN(auto row, look.Step("evicting: reading frame " + std::to_string(id)));
+      std::string path = row ? look.Text(0) : std::string();
+      const std::int64_t bytes = row ? look.Int(1) : 0;
+      look.Reset();
+      if (!row) continue;  // not labelled, kept, or already going: never evicted here
+      mark.Bind(1, now).Bind(2, id);
+      FS_RETURN_IF_ERROR(mark.Run("evicting: marking frame " + std::to_string(id)));
       marked.emplace_back(id, std::move(path));
       ++report.frames;
       report.bytes += static_cast<std::uint64_t>(bytes);
@@ -222,17 +220,17 @@ Result<EvictionReport> Store::Evict(std::span<const std::int64_t> ids) {
 
 Status Store::FinishEvictions() {
   Impl& m = *impl_;
-  auto st = Stmt::Prepare(
-      m.db.get(), "SELECT id, jpeg_path FROM frames WHERE evicting IS NOT NULL ORDER BY id");
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      Stmt::Prepare(m.db.get(),
+                    "SELECT id, jpeg_path FROM frames WHERE evicting IS NOT NULL ORDER BY id"));
   std::vector<std::pair<std::int64_t, std::string>> rows;
   for (;;) {
-    auto more = st->Step("reconcile: reading interrupted evictions");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    rows.emplace_back(st->Int(0), st->Text(1));
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("reconcile: reading interrupted evictions"));
+    if (!more) break;
+    rows.emplace_back(st.Int(0), st.Text(1));
   }
-  st->Reset();
+  st.Reset();
   if (rows.empty()) return Status::Ok();
   FS_RETURN_IF_ERROR(
       RemoveMarked(m.spool_fd.get(), m.spool_name, m.db.get(), rows).WithContext("reconcile"));
@@ -257,8 +255,7 @@ Result<SpoolCounts> Store::Counts() {
   }
   Stmt& st = *m.counts;
   static const std::string kWhat = "counts";  // built once: no allocation per call
-  auto row = st.Step(kWhat);
-  if (!row.ok()) return row.status();
+  FS_RETURN_IF_ERROR(st.Step(kWhat).status());
   SpoolCounts c;
   c.pending = st.Int(0);
   c.uploading = st.Int(1);

@@ -3,6 +3,7 @@
 #include <optional>
 
 #include "framescope/store/store.h"
+#include "label_row.h"
 #include "sqlite.h"
 #include "store_impl.h"
 
@@ -44,50 +45,45 @@ class ModelRegistry::Impl {
 
   Result<std::vector<ModelRecord>> Select(const std::string& where) {
     const std::string sql = std::string("SELECT ") + kColumns + " FROM models " + where;
-    auto st = Stmt::Prepare(db.get(), sql.c_str());
-    if (!st.ok()) return st.status();
+    FS_ASSIGN_OR_RETURN(auto st, Stmt::Prepare(db.get(), sql.c_str()));
     std::vector<ModelRecord> out;
     for (;;) {
-      auto more = st->Step("models: listing versions");
-      if (!more.ok()) return more.status();
-      if (!*more) break;
+      FS_ASSIGN_OR_RETURN(auto more, st.Step("models: listing versions"));
+      if (!more) break;
       ModelRecord r;
-      r.version = st->Int(0);
-      r.created_at_ms = st->Int(1);
-      auto state = ParseState(st->Text(2));
+      r.version = st.Int(0);
+      r.created_at_ms = st.Int(1);
+      auto state = ParseState(st.Text(2));
       if (!state)
         return Corrupt("models: version " + std::to_string(r.version) + " has state '" +
-                       st->Text(2) + "'");
+                       st.Text(2) + "'");
       r.state = *state;
-      r.parent = st->Int(3);
-      r.phase = st->Int(4);
-      r.dir = st->Text(5);
-      r.last_upload_id = st->Int(6);
-      r.train_frames = st->Int(7);
-      r.replay_frames = st->Int(8);
-      r.validation_frames = st->Int(9);
-      r.map50 = st->IsNull(10) ? std::nullopt : std::optional<double>(st->Real(10));
-      r.parent_map50 = st->IsNull(11) ? std::nullopt : std::optional<double>(st->Real(11));
-      r.metrics = st->Text(12);
-      r.note = st->Text(13);
+      r.parent = st.Int(3);
+      r.phase = st.Int(4);
+      r.dir = st.Text(5);
+      r.last_upload_id = st.Int(6);
+      r.train_frames = st.Int(7);
+      r.replay_frames = st.Int(8);
+      r.validation_frames = st.Int(9);
+      r.map50 = st.IsNull(10) ? std::nullopt : std::optional<double>(st.Real(10));
+      r.parent_map50 = st.IsNull(11) ? std::nullopt : std::optional<double>(st.Real(11));
+      r.metrics = st.Text(12);
+      r.note = st.Text(13);
       out.push_back(std::move(r));
     }
     return out;
   }
 
   Result<ModelRecord> Get(std::int64_t version) {
-    auto rows = Select("WHERE version = " + std::to_string(version));
-    if (!rows.ok()) return rows.status();
-    if (rows->empty()) return NotFound("no model version " + std::to_string(version));
-    return rows->front();
+    FS_ASSIGN_OR_RETURN(auto rows, Select("WHERE version = " + std::to_string(version)));
+    if (rows.empty()) return NotFound("no model version " + std::to_string(version));
+    return rows.front();
   }
 
   Result<std::int64_t> Scalar(const char* sql, const std::string& what) {
-    auto st = Stmt::Prepare(db.get(), sql);
-    if (!st.ok()) return st.status();
-    auto more = st->Step(what);
-    if (!more.ok()) return more.status();
-    return *more ? st->Int(0) : 0;
+    FS_ASSIGN_OR_RETURN(auto st, Stmt::Prepare(db.get(), sql));
+    FS_ASSIGN_OR_RETURN(auto more, st.Step(what));
+    return more ? st.Int(0) : 0;
   }
 };
 
@@ -97,67 +93,66 @@ ModelRegistry::~ModelRegistry() = default;
 Result<std::unique_ptr<ModelRegistry>> ModelRegistry::Open(const std::string& dir) {
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
-  auto db = OpenMigrated(dir, Store::kSchemaVersion, "models");
-  if (!db.ok()) return db.status();
-  impl->db = std::move(db).value();
+  FS_ASSIGN_OR_RETURN(auto db, OpenMigrated(dir, Store::kSchemaVersion, "models"));
+  impl->db = std::move(db);
   return std::unique_ptr<ModelRegistry>(new ModelRegistry(std::move(impl)));
 }
 
 Result<std::int64_t> ModelRegistry::Add(const ModelRecord& r) {
   if (r.state == ModelState::kActive)
     return InvalidArgument("models: a version becomes active only through Promote");
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "INSERT INTO models (created_at, state, parent, phase, dir, "
-                          "last_upload_id, train_frames, replay_frames, validation_frames, map50, "
-                          "parent_map50, metrics, note) "
-                          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
-  if (!st.ok()) return st.status();
-  st->Bind(1, r.created_at_ms).Bind(2, std::string(ModelStateName(r.state)));
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      Stmt::Prepare(impl_->db.get(),
+                    "INSERT INTO models (created_at, state, parent, phase, dir, "
+                    "last_upload_id, train_frames, replay_frames, validation_frames, map50, "
+                    "parent_map50, metrics, note) "
+                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)"));
+  st.Bind(1, r.created_at_ms).Bind(2, std::string(ModelStateName(r.state)));
   if (r.parent > 0) {
-    st->Bind(3, r.parent);
+    st.Bind(3, r.parent);
   } else {
-    st->BindNull(3);
+    st.BindNull(3);
   }
-  st->Bind(4, r.phase).Bind(5, r.dir).Bind(6, r.last_upload_id).Bind(7, r.train_frames);
-  st->Bind(8, r.replay_frames).Bind(9, r.validation_frames);
+  st.Bind(4, r.phase).Bind(5, r.dir).Bind(6, r.last_upload_id).Bind(7, r.train_frames);
+  st.Bind(8, r.replay_frames).Bind(9, r.validation_frames);
   if (r.map50) {
-    st->Bind(10, *r.map50);
+    st.Bind(10, *r.map50);
   } else {
-    st->BindNull(10);
+    st.BindNull(10);
   }
   if (r.parent_map50) {
-    st->Bind(11, *r.parent_map50);
+    st.Bind(11, *r.parent_map50);
   } else {
-    st->BindNull(11);
+    st.BindNull(11);
   }
-  st->Bind(12, r.metrics).Bind(13, r.note);
-  FS_RETURN_IF_ERROR(st->Run("models: adding a version"));
+  st.Bind(12, r.metrics).Bind(13, r.note);
+  FS_RETURN_IF_ERROR(st.Run("models: adding a version"));
   return static_cast<std::int64_t>(sqlite3_last_insert_rowid(impl_->db.get()));
 }
 
 Status ModelRegistry::SetActive(std::int64_t version, const std::string& note, bool rollback) {
   sqlite3* db = impl_->db.get();
   return InTransaction(db, "models: changing the active version", [&]() -> Status {
-    auto target = impl_->Get(version);
-    if (!target.ok()) return target.status();
+    FS_ASSIGN_OR_RETURN(auto target, impl_->Get(version));
     const std::string v = std::to_string(version);
-    if (target->state == ModelState::kActive)
+    if (target.state == ModelState::kActive)
       return InvalidArgument("model version " + v + " is already active");
-    if (!rollback && target->state != ModelState::kCandidate)
-      return InvalidArgument("model version " + v + " is " + ModelStateName(target->state) +
+    if (!rollback && target.state != ModelState::kCandidate)
+      return InvalidArgument("model version " + v + " is " + ModelStateName(target.state) +
                              ", not a candidate");
-    if (rollback && target->state == ModelState::kCandidate)
+    if (rollback && target.state == ModelState::kCandidate)
       return InvalidArgument("model version " + v +
                              " is a candidate that was never judged; rollback takes a retired "
                              "or rejected version");
     FS_RETURN_IF_ERROR(
         Exec(db, "UPDATE models SET state = 'retired' WHERE state = 'active'", "models: retiring"));
-    auto st = Stmt::Prepare(db,
-                            "UPDATE models SET state = 'active', note = CASE WHEN ? = '' THEN "
-                            "note ELSE ? END WHERE version = ?");
-    if (!st.ok()) return st.status();
-    st->Bind(1, note).Bind(2, note).Bind(3, version);
-    return st->Run("models: activating version " + v);
+    FS_ASSIGN_OR_RETURN(
+        auto st, Stmt::Prepare(db,
+                               "UPDATE models SET state = 'active', note = CASE WHEN ? = '' THEN "
+                               "note ELSE ? END WHERE version = ?"));
+    st.Bind(1, note).Bind(2, note).Bind(3, version);
+    return st.Run("models: activating version " + v);
   });
 }
 
@@ -170,16 +165,15 @@ Status ModelRegistry::Rollback(std::int64_t version, const std::string& note) {
 }
 
 Status ModelRegistry::Reject(std::int64_t version, const std::string& note) {
-  auto target = impl_->Get(version);
-  if (!target.ok()) return target.status();
-  if (target->state != ModelState::kCandidate)
+  FS_ASSIGN_OR_RETURN(auto target, impl_->Get(version));
+  if (target.state != ModelState::kCandidate)
     return InvalidArgument("model version " + std::to_string(version) + " is " +
-                           ModelStateName(target->state) + ", not a candidate");
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "UPDATE models SET state = 'rejected', note = ? WHERE version = ?");
-  if (!st.ok()) return st.status();
-  st->Bind(1, note).Bind(2, version);
-  return st->Run("models: rejecting version " + std::to_string(version));
+                           ModelStateName(target.state) + ", not a candidate");
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(impl_->db.get(),
+                             "UPDATE models SET state = 'rejected', note = ? WHERE version = ?"));
+  st.Bind(1, note).Bind(2, version);
+  return st.Run("models: rejecting version " + std::to_string(version));
 }
 
 Result<std::vector<ModelRecord>> ModelRegistry::List() {
@@ -187,10 +181,9 @@ Result<std::vector<ModelRecord>> ModelRegistry::List() {
 }
 
 Result<std::optional<ModelRecord>> ModelRegistry::Active() {
-  auto rows = impl_->Select("WHERE state = 'active'");
-  if (!rows.ok()) return rows.status();
-  if (rows->empty()) return std::optional<ModelRecord>();
-  return std::optional<ModelRecord>(rows->front());
+  FS_ASSIGN_OR_RETURN(auto rows, impl_->Select("WHERE state = 'active'"));
+  if (rows.empty()) return std::optional<ModelRecord>();
+  return std::optional<ModelRecord>(rows.front());
 }
 
 Result<std::int64_t> ModelRegistry::LastCoveredUpload() {
@@ -209,38 +202,30 @@ Result<std::vector<PhaseRecord>> ModelRegistry::MarkedPhases() {
 
 Result<std::vector<LabeledFrame>> ModelRegistry::Labeled(std::int64_t after_upload_id,
                                                          std::int64_t up_to_upload_id) {
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "SELECT f.id, f.jpeg_path, coalesce(f.value, 0), f.upload_id, l.class, "
-                          "l.score, l.x1, l.y1, l.x2, l.y2, f.keep FROM frames f LEFT JOIN labels "
-                          "l ON l.frame_id = f.id WHERE f.state = 'labeled' AND f.evicting IS NULL "
-                          "AND f.upload_id > ? AND f.upload_id <= ? ORDER BY f.id, l.id");
-  if (!st.ok()) return st.status();
-  st->Bind(1, after_upload_id).Bind(2, up_to_upload_id);
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      Stmt::Prepare(impl_->db.get(),
+                    "SELECT f.id, f.jpeg_path, coalesce(f.value, 0), f.upload_id, l.class, "
+                    "l.score, l.x1, l.y1, l.x2, l.y2, f.keep FROM frames f LEFT JOIN labels "
+                    "l ON l.frame_id = f.id WHERE f.state = 'labeled' AND f.evicting IS NULL "
+                    "AND f.upload_id > ? AND f.upload_id <= ? ORDER BY f.id, l.id"));
+  st.Bind(1, after_upload_id).Bind(2, up_to_upload_id);
   std::vector<LabeledFrame> out;
   for (;;) {
-    auto more = st->Step("models: reading labelled frames");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    const std::int64_t id = st->Int(0);
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("models: reading labelled frames"));
+    if (!more) break;
+    const std::int64_t id = st.Int(0);
     if (out.empty() || out.back().id != id) {
       LabeledFrame f;
       f.id = id;
-      f.jpeg_path = impl_->dir + "/" + st->Text(1);
-      f.value = st->Real(2);
-      f.upload_id = st->Int(3);
-      if (!st->IsNull(10))
-        f.keep = st->Text(10) == "validation" ? Keep::kValidation : Keep::kReplay;
+      f.jpeg_path = impl_->dir + "/" + st.Text(1);
+      f.value = st.Real(2);
+      f.upload_id = st.Int(3);
+      if (!st.IsNull(10)) f.keep = st.Text(10) == "validation" ? Keep::kValidation : Keep::kReplay;
       out.push_back(std::move(f));
     }
-    if (!st->IsNull(4)) {  // a frame without objects has one row of NULLs
-      Label l;
-      l.class_id = st->Int(4);
-      l.score = st->Real(5);
-      l.x1 = st->Real(6);
-      l.y1 = st->Real(7);
-      l.x2 = st->Real(8);
-      l.y2 = st->Real(9);
-      out.back().labels.push_back(l);
+    if (!st.IsNull(4)) {  // a frame without objects has one row of NULLs
+      out.back().labels.push_back(LabelFromColumns(st, 4));
     }
   }
   return out;

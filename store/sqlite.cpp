@@ -47,8 +47,7 @@ Stmt& Stmt::BindNull(int i) {
 }
 
 Status Stmt::Run(const std::string& what) {
-  auto r = Step(what);
-  if (!r.ok()) return r.status();
+  FS_RETURN_IF_ERROR(Step(what).status());
   Reset();
   return Status::Ok();
 }

@@ -216,14 +216,14 @@ bool ParseName(const std::string& name, FrameRecord& r) {
 // The one reader of the `reference` row: its width and rows; kNotFound
 // when none is saved.
 Status ReadReferenceRow(sqlite3* db, std::size_t& dim, std::vector<double>& rows) {
-  auto st = Stmt::Prepare(db, "SELECT dim, rows, data FROM reference WHERE id = 1");
-  if (!st.ok()) return st.status();
-  auto has = st->Step("reading the FL-MMD reference");
+  FS_ASSIGN_OR_RETURN(auto st,
+                      Stmt::Prepare(db, "SELECT dim, rows, data FROM reference WHERE id = 1"));
+  auto has = st.Step("reading the FL-MMD reference");
   if (!has.ok()) return has.status();
   if (!*has) return NotFound("no FL-MMD reference saved yet (the reservoir is not full)");
-  dim = static_cast<std::size_t>(st->Int(0));
-  auto blob = st->Blob(2);
-  if (dim == 0 || blob.size() != static_cast<std::size_t>(st->Int(1)) * dim * sizeof(double))
+  dim = static_cast<std::size_t>(st.Int(0));
+  auto blob = st.Blob(2);
+  if (dim == 0 || blob.size() != static_cast<std::size_t>(st.Int(1)) * dim * sizeof(double))
     return Corrupt("the saved FL-MMD reference has the wrong size");
   rows.resize(blob.size() / sizeof(double));
   std::memcpy(rows.data(), blob.data(), blob.size());
@@ -280,12 +280,12 @@ Status Store::FinishReconcile() {
 }
 
 Status Store::CountSpoolRows() {
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "SELECT coalesce(sum(jpeg_bytes), 0) FROM frames WHERE evicting IS NULL");
-  if (!st.ok()) return st.status();
-  auto row = st->Step("counting the spool");
-  if (!row.ok()) return row.status();
-  spool_bytes_ = static_cast<std::uint64_t>(st->Int(0));
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      Stmt::Prepare(impl_->db.get(),
+                    "SELECT coalesce(sum(jpeg_bytes), 0) FROM frames WHERE evicting IS NULL"));
+  FS_RETURN_IF_ERROR(st.Step("counting the spool").status());
+  spool_bytes_ = static_cast<std::uint64_t>(st.Int(0));
   return Status::Ok();
 }
 
@@ -326,9 +326,8 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
                                    "ReadWritePaths= are writable (docs/operations.md)");
     return st;
   }
-  auto lock = LockStore(top->get(), key);
-  if (!lock.ok()) return lock.status();
-  impl->lock_fd = std::move(lock).value();
+  FS_ASSIGN_OR_RETURN(auto lock, LockStore(top->get(), key));
+  impl->lock_fd = std::move(lock);
   impl->spool_name = config.dir + "/" + kSpoolDir;
   auto spool = OpenDir(impl->spool_name);
   if (!spool.ok()) return spool.status().WithContext(key);
@@ -385,12 +384,10 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
   FS_RETURN_IF_ERROR(s);
 
   // Migrate.
-  auto version_stmt = Stmt::Prepare(db, "PRAGMA user_version");
-  if (!version_stmt.ok()) return version_stmt.status();
-  auto has = version_stmt->Step("schema version");
-  if (!has.ok()) return has.status();
-  std::int64_t version = version_stmt->Int(0);
-  version_stmt->Reset();
+  FS_ASSIGN_OR_RETURN(auto version_stmt, Stmt::Prepare(db, "PRAGMA user_version"));
+  FS_RETURN_IF_ERROR(version_stmt.Step("schema version").status());
+  std::int64_t version = version_stmt.Int(0);
+  version_stmt.Reset();
   if (version > kSchemaVersion)
     return InvalidArgument(key + ": database schema version " + std::to_string(version) +
                            " is newer than this framescoped (" + std::to_string(kSchemaVersion) +
@@ -404,13 +401,14 @@ Result<std::unique_ptr<Store>> Store::OpenOnce(const config::StoreConfig& config
       return m.WithContext(key);
     }
   }
-  auto insert = Stmt::Prepare(
-      db,
-      "INSERT INTO frames (segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, "
-      "selected, state, jpeg_path, jpeg_bytes, note) "
-      "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, 'pending', ?, ?, ?)");
-  if (!insert.ok()) return insert.status();
-  impl->insert.emplace(std::move(insert).value());
+  FS_ASSIGN_OR_RETURN(
+      auto insert,
+      Stmt::Prepare(
+          db,
+          "INSERT INTO frames (segment, seq, captured_at, value, tntk, mmd, dynamics, w_s, "
+          "selected, state, jpeg_path, jpeg_bytes, note) "
+          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, 'pending', ?, ?, ?)"));
+  impl->insert.emplace(std::move(insert));
 
   std::unique_ptr<Store> store(new Store(std::move(impl)));
   store->dir_ = config.dir;
@@ -443,9 +441,8 @@ Status Store::Reconcile() {
     if (!rows.ok() || !mark.ok()) return rows.ok() ? mark.status() : rows.status();
     spool_bytes_ = 0;
     while (true) {
-      auto more = rows->Step("reconcile: reading rows");
-      if (!more.ok()) return more.status();
-      if (!*more) break;
+      FS_ASSIGN_OR_RETURN(auto more, rows->Step("reconcile: reading rows"));
+      if (!more) break;
       std::int64_t id = rows->Int(0);
       std::string path = rows->Text(1);
       std::string state = rows->Text(2);
@@ -482,9 +479,8 @@ Status Store::Reconcile() {
       std::int64_t size = 0;
       FrameRecord r;
       if (!LooksLikeCompleteJpeg(m.spool_fd.get(), name, size) || !ParseName(name, r)) {
-        auto q = OpenDir(m.dir + "/" + kQuarantineDir);
-        if (!q.ok()) return q.status();
-        if (::renameat(m.spool_fd.get(), name.c_str(), q->get(), name.c_str()) != 0)
+        FS_ASSIGN_OR_RETURN(auto q, OpenDir(m.dir + "/" + kQuarantineDir));
+        if (::renameat(m.spool_fd.get(), name.c_str(), q.get(), name.c_str()) != 0)
           return ErrnoStatus("cannot move '" + name + "' to quarantine", errno);
         ++report_.files_quarantined;
         report_.notes.push_back("spool/" + name + ": not a complete JPEG; moved to quarantine/");
@@ -603,16 +599,36 @@ Status ReadSavedReference(const std::string& dir, std::size_t& dim, std::vector<
   return ReadReferenceRow(raw, dim, rows);
 }
 
+const char* FrameStateName(FrameState s) {
+  switch (s) {
+    case FrameState::kPending:
+      return "pending";
+    case FrameState::kUploading:
+      return "uploading";
+    case FrameState::kLabeled:
+      return "labeled";
+    case FrameState::kFailed:
+      return "failed";
+  }
+  return "failed";
+}
+
+std::optional<FrameState> ParseFrameState(std::string_view name) {
+  for (FrameState s :
+       {FrameState::kPending, FrameState::kUploading, FrameState::kLabeled, FrameState::kFailed})
+    if (name == FrameStateName(s)) return s;
+  return std::nullopt;
+}
+
 Result<std::vector<StoredFrame>> Store::List() {
   const std::string sql = std::string("SELECT ") + kFrameRowColumns + " FROM frames ORDER BY id";
-  auto st = Stmt::Prepare(impl_->db.get(), sql.c_str());
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(auto st, Stmt::Prepare(impl_->db.get(), sql.c_str()));
   std::vector<StoredFrame> out;
   while (true) {
-    auto more = st->Step("listing frames");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    out.push_back(ReadFrameRow(*st));
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("listing frames"));
+    if (!more) break;
+    FS_ASSIGN_OR_RETURN(auto frame, ReadFrameRow(st));
+    out.push_back(std::move(frame));
   }
   return out;
 }

@@ -1,6 +1,7 @@
 #include "framescope/store/store_view.h"
 
 #include "frame_row.h"
+#include "label_row.h"
 #include "sqlite.h"
 
 namespace framescope::store {
@@ -16,9 +17,9 @@ StoreView::~StoreView() = default;
 Result<std::unique_ptr<StoreView>> StoreView::Open(const std::string& dir) {
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
-  auto db = OpenMigrated(dir, Store::kSchemaVersion, "store view", Access::kReadOnly);
-  if (!db.ok()) return db.status();
-  impl->db = std::move(db).value();
+  FS_ASSIGN_OR_RETURN(auto db,
+                      OpenMigrated(dir, Store::kSchemaVersion, "store view", Access::kReadOnly));
+  impl->db = std::move(db);
   return std::unique_ptr<StoreView>(new StoreView(std::move(impl)));
 }
 
@@ -35,10 +36,10 @@ Result<std::vector<ViewedFrame>> StoreView::Newest(std::size_t limit) {
   frames->Bind(1, static_cast<std::int64_t>(limit));
   std::vector<ViewedFrame> out;
   while (true) {
-    auto more = frames->Step("store view: reading frames");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    const StoredFrame stored = ReadFrameRow(*frames);
+    FS_ASSIGN_OR_RETURN(auto more, frames->Step("store view: reading frames"));
+    if (!more) break;
+    FS_ASSIGN_OR_RETURN(auto read, ReadFrameRow(*frames));
+    const StoredFrame& stored = read;
     ViewedFrame f;
     f.id = stored.id;
     f.record = stored.record;
@@ -48,11 +49,9 @@ Result<std::vector<ViewedFrame>> StoreView::Newest(std::size_t limit) {
     labels->Reset();
     labels->Bind(1, f.id);
     while (true) {
-      auto row = labels->Step("store view: reading labels");
-      if (!row.ok()) return row.status();
-      if (!*row) break;
-      f.labels.push_back({labels->Int(0), labels->Real(1), labels->Real(2), labels->Real(3),
-                          labels->Real(4), labels->Real(5)});
+      FS_ASSIGN_OR_RETURN(auto row, labels->Step("store view: reading labels"));
+      if (!row) break;
+      f.labels.push_back(LabelFromColumns(*labels, 0));
     }
     out.push_back(std::move(f));
   }

@@ -4,6 +4,7 @@
 
 #include "disk_reserve.h"
 #include "framescope/store/store.h"
+#include "label_row.h"
 #include "sqlite.h"
 
 namespace framescope::store {
@@ -32,9 +33,8 @@ Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir,
   auto impl = std::make_unique<Impl>();
   impl->dir = dir;
   impl->history_rows = history_rows;
-  auto opened = OpenMigrated(dir, Store::kSchemaVersion, "uplink");
-  if (!opened.ok()) return opened.status();
-  impl->db = std::move(opened).value();
+  FS_ASSIGN_OR_RETURN(auto opened, OpenMigrated(dir, Store::kSchemaVersion, "uplink"));
+  impl->db = std::move(opened);
   sqlite3* db = impl->db.get();
   struct {
     std::optional<Stmt>* slot;
@@ -66,9 +66,8 @@ Result<std::unique_ptr<UploadQueue>> UploadQueue::Open(const std::string& dir,
       {&impl->fold_delete, "DELETE FROM uploads WHERE id <= ?1"},
   };
   for (auto& st : statements) {
-    auto p = Stmt::Prepare(db, st.sql);
-    if (!p.ok()) return p.status();
-    st.slot->emplace(std::move(p).value());
+    FS_ASSIGN_OR_RETURN(auto p, Stmt::Prepare(db, st.sql));
+    st.slot->emplace(std::move(p));
   }
   return std::unique_ptr<UploadQueue>(new UploadQueue(std::move(impl)));
 }
@@ -164,7 +163,7 @@ Result<std::int64_t> UploadQueue::Finish(const UploadRecord& u,
       FS_RETURN_IF_ERROR(m.delete_labels->Bind(1, f.id).Run(what));
       for (const Label& l : f.labels) {
         m.insert_label->Bind(1, f.id)
-            .Bind(2, l.class_id)
+            .Bind(2, std::int64_t{l.class_id})
             .Bind(3, l.score)
             .Bind(4, l.x1)
             .Bind(5, l.y1)
@@ -182,8 +181,7 @@ Result<std::int64_t> UploadQueue::Finish(const UploadRecord& u,
 
 Result<std::int64_t> UploadQueue::CountPending() {
   Stmt& st = *impl_->count_pending;
-  auto has = st.Step("uplink: counting pending frames");
-  if (!has.ok()) return has.status();
+  FS_RETURN_IF_ERROR(st.Step("uplink: counting pending frames").status());
   std::int64_t n = st.Int(0);
   st.Reset();
   return n;
@@ -191,24 +189,23 @@ Result<std::int64_t> UploadQueue::CountPending() {
 
 Result<UplinkTotals> UploadQueue::Totals() {
   UplinkTotals t;
-  auto up = Stmt::Prepare(impl_->db.get(),
-                          "SELECT (SELECT count(*) FROM uploads) + t.uploads, "
-                          "(SELECT coalesce(sum(bytes_up), 0) FROM uploads) + t.bytes_up, "
-                          "(SELECT coalesce(sum(bytes_down), 0) FROM uploads) + t.bytes_down "
-                          "FROM upload_totals AS t WHERE t.id = 1");
-  if (!up.ok()) return up.status();
-  FS_RETURN_IF_ERROR(up->Step("uplink: totals").status());
-  t.uploads = up->Int(0);
-  t.bytes_up = up->Int(1);
-  t.bytes_down = up->Int(2);
-  auto st = Stmt::Prepare(impl_->db.get(), "SELECT state, count(*) FROM frames GROUP BY state");
-  if (!st.ok()) return st.status();
+  FS_ASSIGN_OR_RETURN(
+      auto up, Stmt::Prepare(impl_->db.get(),
+                             "SELECT (SELECT count(*) FROM uploads) + t.uploads, "
+                             "(SELECT coalesce(sum(bytes_up), 0) FROM uploads) + t.bytes_up, "
+                             "(SELECT coalesce(sum(bytes_down), 0) FROM uploads) + t.bytes_down "
+                             "FROM upload_totals AS t WHERE t.id = 1"));
+  FS_RETURN_IF_ERROR(up.Step("uplink: totals").status());
+  t.uploads = up.Int(0);
+  t.bytes_up = up.Int(1);
+  t.bytes_down = up.Int(2);
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(impl_->db.get(), "SELECT state, count(*) FROM frames GROUP BY state"));
   while (true) {
-    auto more = st->Step("uplink: counting frames");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    std::string state = st->Text(0);
-    std::int64_t n = st->Int(1);
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("uplink: counting frames"));
+    if (!more) break;
+    std::string state = st.Text(0);
+    std::int64_t n = st.Int(1);
     if (state == "pending") t.pending = n;
     if (state == "uploading") t.uploading = n;
     if (state == "labeled") t.labeled = n;
@@ -218,17 +215,16 @@ Result<UplinkTotals> UploadQueue::Totals() {
 }
 
 Result<std::vector<Label>> UploadQueue::LabelsOf(std::int64_t frame_id) {
-  auto st = Stmt::Prepare(impl_->db.get(),
-                          "SELECT class, score, x1, y1, x2, y2 FROM labels WHERE frame_id = ? "
-                          "ORDER BY id");
-  if (!st.ok()) return st.status();
-  st->Bind(1, frame_id);
+  FS_ASSIGN_OR_RETURN(
+      auto st, Stmt::Prepare(impl_->db.get(),
+                             "SELECT class, score, x1, y1, x2, y2 FROM labels WHERE frame_id = ? "
+                             "ORDER BY id"));
+  st.Bind(1, frame_id);
   std::vector<Label> out;
   while (true) {
-    auto more = st->Step("reading labels");
-    if (!more.ok()) return more.status();
-    if (!*more) break;
-    out.push_back({st->Int(0), st->Real(1), st->Real(2), st->Real(3), st->Real(4), st->Real(5)});
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("reading labels"));
+    if (!more) break;
+    out.push_back(LabelFromColumns(st, 0));
   }
   return out;
 }

@@ -78,17 +78,16 @@ Status FeatureCsvReader::Next(std::vector<double>& row) {
 }
 
 Status ReadFeatureRows(const std::string& path, std::vector<double>& rows, std::size_t& dim) {
-  auto reader = FeatureCsvReader::Open(path, dim);
-  if (!reader.ok()) return reader.status();
+  FS_ASSIGN_OR_RETURN(auto reader, FeatureCsvReader::Open(path, dim));
   std::vector<double> row;
   rows.clear();
   while (true) {
-    Status s = reader->Next(row);
+    Status s = reader.Next(row);
     if (s.code() == Code::kEndOfStream) break;
     FS_RETURN_IF_ERROR(s);
     rows.insert(rows.end(), row.begin(), row.end());
   }
-  dim = reader->dim();
+  dim = reader.dim();
   if (rows.empty()) return InvalidArgument(path + ": no feature rows");
   return Status::Ok();
 }

@@ -180,12 +180,18 @@ Result<ReferenceSet> ReferenceSet::FromRows(const std::vector<double>& rows, std
 
 Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config,
                                      const ReferenceSet& reference) {
-  if (config.kernel == "rbf") return std::unique_ptr<Mmd>(new RbfMmd(reference));
-  if (config.kernel == "rff")
-    return std::unique_ptr<Mmd>(new RffMmd(reference, static_cast<std::size_t>(config.rff_features),
-                                           static_cast<std::uint64_t>(config.seed)));
-  if (config.kernel == "linear") return std::unique_ptr<Mmd>(new LinearMmd(reference));
-  return InvalidArgument("valuation.mmd.kernel = \"" + config.kernel + "\": unknown kernel");
+  switch (config.kernel) {
+    case config::MmdKernel::kRbf:
+      return std::unique_ptr<Mmd>(new RbfMmd(reference));
+    case config::MmdKernel::kRff:
+      return std::unique_ptr<Mmd>(new RffMmd(reference,
+                                             static_cast<std::size_t>(config.rff_features),
+                                             static_cast<std::uint64_t>(config.seed)));
+    case config::MmdKernel::kLinear:
+      return std::unique_ptr<Mmd>(new LinearMmd(reference));
+  }
+  return InvalidArgument("valuation.mmd.kernel: not one of " +
+                         config::ChoiceList<config::MmdKernel>());
 }
 
 Result<MmdReference> MmdReference::FromProfile(const config::MmdConfig& config,
@@ -195,9 +201,8 @@ Result<MmdReference> MmdReference::FromProfile(const config::MmdConfig& config,
   r.kind_ = Kind::kProfile;
   r.dim_ = ref.dim();
   r.builds_ = 1;
-  auto mmd = MakeMmd(config, ref);
-  if (!mmd.ok()) return mmd.status();
-  r.mmd_ = std::move(mmd).value();
+  FS_ASSIGN_OR_RETURN(auto mmd, MakeMmd(config, ref));
+  r.mmd_ = std::move(mmd);
   return r;
 }
 
@@ -228,11 +233,9 @@ Status MmdReference::Build() {
                          static_cast<Eigen::Index>(dim_)));
     return Status::Ok();
   }
-  auto set = ReferenceSet::FromRows(rows_, dim_);
-  if (!set.ok()) return set.status();
-  auto mmd = MakeMmd(config_, *set);
-  if (!mmd.ok()) return mmd.status();
-  mmd_ = std::move(mmd).value();
+  FS_ASSIGN_OR_RETURN(auto set, ReferenceSet::FromRows(rows_, dim_));
+  FS_ASSIGN_OR_RETURN(auto mmd, MakeMmd(config_, set));
+  mmd_ = std::move(mmd);
   return Status::Ok();
 }
 

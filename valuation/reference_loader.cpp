@@ -9,7 +9,8 @@ Result<MmdReference> LoadReference(const config::MmdConfig& config, const std::s
   const std::string path = !profile_path.empty() ? profile_path : config.profile;
   // A rolling reference refills from the stream; saved rows are a "first"
   // reservoir's and stay unused.
-  if (path.empty() && config.reference == "rolling") return MmdReference::Rolling(config, dim);
+  if (path.empty() && config.reference == config::MmdReferenceSource::kRolling)
+    return MmdReference::Rolling(config, dim);
   if (path.empty() && saved_rows.empty()) return MmdReference::Reservoir(config, dim);
   std::vector<double> rows = saved_rows;
   std::string what = "the saved reservoir";

@@ -57,8 +57,8 @@ class BlockTopK final : public Selector {
         block_(static_cast<std::size_t>(c.block_frames)),
         k_(static_cast<std::size_t>(
             std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
-        logdet_(rank == Rank::kValue && c.diversity == "logdet"),
-        strata_(rank == Rank::kValue && c.diversity == "strata"),
+        logdet_(rank == Rank::kValue && c.diversity == config::Diversity::kLogdet),
+        strata_(rank == Rank::kValue && c.diversity == config::Diversity::kStrata),
         dim_(logdet_ ? kernel_dim : 0),
         value_weight_(c.logdet_value_weight),
         gap_(rank == Rank::kValue && !strata_ ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
@@ -439,24 +439,29 @@ class Periodic final : public Selector {
 Result<std::unique_ptr<Selector>> MakeSelector(const config::SelectionConfig& c,
                                                std::size_t kernel_dim) {
   if (!(c.rate > 0 && c.rate <= 1)) return InvalidArgument("selection.rate: must be in (0, 1]");
-  if (c.diversity != "gap" && c.diversity != "logdet" && c.diversity != "strata")
-    return InvalidArgument("selection.diversity = \"" + c.diversity + "\": unknown");
-  if (c.policy == "block-topk" && c.diversity == "logdet" && kernel_dim == 0)
+  using config::Policy;
+  if (c.policy == Policy::kBlockTopk && c.diversity == config::Diversity::kLogdet &&
+      kernel_dim == 0)
     return InvalidArgument(
         "selection.diversity = \"logdet\": the selector was given no kernel features");
   using Rank = BlockTopK::Rank;
-  if (c.policy == "block-topk")
-    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kValue, kernel_dim));
-  if (c.policy == "density")
-    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjects, kernel_dim));
-  if (c.policy == "block-random")
-    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kRandom, kernel_dim));
-  if (c.policy == "event")
-    return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjectChanges, kernel_dim));
-  if (c.policy == "threshold") return std::unique_ptr<Selector>(new Threshold(c));
-  if (c.policy == "random") return std::unique_ptr<Selector>(new RandomPolicy(c));
-  if (c.policy == "periodic") return std::unique_ptr<Selector>(new Periodic(c));
-  return InvalidArgument("selection.policy = \"" + c.policy + "\": unknown policy");
+  switch (c.policy) {
+    case Policy::kBlockTopk:
+      return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kValue, kernel_dim));
+    case Policy::kDensity:
+      return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjects, kernel_dim));
+    case Policy::kBlockRandom:
+      return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kRandom, kernel_dim));
+    case Policy::kEvent:
+      return std::unique_ptr<Selector>(new BlockTopK(c, Rank::kObjectChanges, kernel_dim));
+    case Policy::kThreshold:
+      return std::unique_ptr<Selector>(new Threshold(c));
+    case Policy::kRandom:
+      return std::unique_ptr<Selector>(new RandomPolicy(c));
+    case Policy::kPeriodic:
+      return std::unique_ptr<Selector>(new Periodic(c));
+  }
+  return InvalidArgument("selection.policy: not one of " + config::ChoiceList<Policy>());
 }
 
 }  // namespace framescope::valuation

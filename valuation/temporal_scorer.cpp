@@ -44,8 +44,8 @@ Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& con
   s.mean_.assign(dim, 0.0);
   s.var_.assign(dim, 0.0);
   s.kappa_block_frames_ = kappa_block_frames;
-  s.standardise_ = config.features == "standardised";
-  s.kappa_per_block_ = config.kappa_update == "block";
+  s.standardise_ = config.features == config::FeatureScaling::kStandardised;
+  s.kappa_per_block_ = config.kappa_update == config::KappaUpdate::kBlock;
   s.block_kappa_ = config.eps;  // the first block: TNTK alone
   s.pending_.resize(PendingCapacity(s.w_));
   s.pending_kernel_.assign(s.pending_.size() * dim, 0.0);
@@ -161,7 +161,7 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
   f.dynamics = m;
   f.w_s = ws;
   f.windows = p.windows;
-  if (config_.dynamics == "paper") {
+  if (config_.dynamics == config::Dynamics::kPaper) {
     // Eq. 9 as printed: sum_j T_j w_p w_s / sum_j w_p w_s. w_s cancels.
     f.tntk = (p.num * ws) / (p.den * ws);
   } else {

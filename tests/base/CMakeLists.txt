@@ -3,3 +3,4 @@ framescope_test(base_jpeg_size_test SOURCES jpeg_size_test.cpp LIBS framescope_b
 framescope_test(base_hex_test SOURCES hex_test.cpp LIBS framescope_base LABELS unit)
 framescope_test(base_read_file_test SOURCES read_file_test.cpp LIBS framescope_base LABELS unit)
 framescope_test(base_durable_file_test SOURCES durable_file_test.cpp LIBS framescope_base LABELS unit)
+framescope_test(base_human_format_test SOURCES human_format_test.cpp LIBS framescope_base LABELS unit)

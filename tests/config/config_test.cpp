@@ -28,7 +28,7 @@ TEST(Config, EmptyFileGivesTheDocumentedDefaults) {
   EXPECT_DOUBLE_EQ(c->valuation.theta, 0.1);
   EXPECT_DOUBLE_EQ(c->valuation.eps, 1e-3);
   EXPECT_FALSE(c->valuation.kappa.has_value());  // "auto"
-  EXPECT_EQ(c->selection.policy, "block-topk");
+  EXPECT_EQ(c->selection.policy, config::Policy::kBlockTopk);
   EXPECT_EQ(c->valuation.mmd.reservoir, 256);
 }
 
@@ -168,8 +168,8 @@ TEST(Config, TheHeadGradientKernelNeedsAHeadAndARollingReference) {
             std::string::npos);
   auto c = Load(with_head + "[valuation]\nkernel = \"head-gradient\"\n");
   ASSERT_TRUE(c.ok()) << c.status().message();
-  EXPECT_EQ(c->valuation.kernel, "head-gradient");
-  EXPECT_EQ(Load("")->valuation.kernel, "pooled");
+  EXPECT_EQ(c->valuation.kernel, config::KernelFeature::kHeadGradient);
+  EXPECT_EQ(Load("")->valuation.kernel, config::KernelFeature::kPooled);
 }
 
 TEST(Config, AClientCertificateNeedsItsKey) {
@@ -201,7 +201,7 @@ TEST(Config, NestedSectionsAndArrays) {
       "[learning]\nclasses = [0, 1, 2]\n");
   ASSERT_TRUE(c.ok()) << c.status().message();
   EXPECT_EQ(c->valuation.backbone.mean, (std::vector<double>{1, 2.5, 3}));
-  EXPECT_EQ(c->valuation.mmd.kernel, "rff");
+  EXPECT_EQ(c->valuation.mmd.kernel, config::MmdKernel::kRff);
   EXPECT_EQ(c->learning.classes, (std::vector<std::int64_t>{0, 1, 2}));
   EXPECT_NE(ErrorOf("[valuation.backbone]\nmean = [1, 2]\n")
                 .find("must be an array of 3 finite numbers in [-1000, 1000]"),

@@ -7,8 +7,8 @@ target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:frames
 add_dependencies(daemon_test framescoped framescope-eval)
 # Its own binary: it counts every allocation of the process.
 framescope_test(daemon_allocation_test SOURCES allocation_test.cpp
-  LIBS framescope_daemon framescope_alloc_counter LABELS unit)
-framescope_test(looped_budget_test SOURCES looped_budget_test.cpp LIBS framescope_daemon
+  LIBS framescope_daemon_internals framescope_alloc_counter LABELS unit)
+framescope_test(looped_budget_test SOURCES looped_budget_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
 framescope_test(oracle_e2e_test SOURCES oracle_e2e_test.cpp
   LIBS framescope_oracle framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
@@ -19,22 +19,20 @@ framescope_test(service_test SOURCES service_test.cpp LIBS framescope_ipc frames
 target_compile_definitions(service_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPECTL="$<TARGET_FILE:framescopectl>")
 add_dependencies(service_test framescoped framescopectl)
-framescope_test(idle_monitor_test SOURCES idle_monitor_test.cpp LIBS framescope_daemon LABELS unit)
-framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS framescope_daemon
+framescope_test(reload_plan_test SOURCES reload_plan_test.cpp LIBS framescope_daemon_internals LABELS unit)
+framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
-framescope_test(training_set_test SOURCES training_set_test.cpp
-  LIBS framescope_daemon opencv_imgcodecs LABELS unit)
 framescope_test(retention_test SOURCES retention_test.cpp
-  LIBS framescope_daemon framescope_store opencv_imgcodecs LABELS unit)
-framescope_test(deployment_check_test SOURCES deployment_check_test.cpp LIBS framescope_daemon
+  LIBS framescope_daemon_internals framescope_store opencv_imgcodecs LABELS unit)
+framescope_test(deployment_check_test SOURCES deployment_check_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
 target_compile_definitions(deployment_check_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>")
 add_dependencies(deployment_check_test framescoped)
-framescope_test(fleet_identity_test SOURCES fleet_identity_test.cpp LIBS framescope_daemon
+framescope_test(fleet_identity_test SOURCES fleet_identity_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
 target_compile_definitions(fleet_identity_test PRIVATE FRAMESCOPE_VERSION="${PROJECT_VERSION}")
 framescope_test(model_pruning_test SOURCES model_pruning_test.cpp
-  LIBS framescope_daemon framescope_store LABELS unit)
+  LIBS framescope_daemon_internals framescope_store LABELS unit)
 # The learning loop end to end (learning_loop.h): on a fixed camera, and on
 # a moving one from the pretrained CenterNet head.
 foreach(test learning_e2e_test learning_dashcam_e2e_test spool_lifecycle_e2e_test)
@@ -48,7 +46,7 @@ foreach(test learning_e2e_test learning_dashcam_e2e_test spool_lifecycle_e2e_tes
   add_dependencies(${test} framescoped framescope-oracle framescope-train framescopectl)
 endforeach()
 framescope_test(learner_test SOURCES learner_test.cpp
-  LIBS framescope_daemon framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
+  LIBS framescope_daemon_internals framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 # The tests that run the whole daemon on real footage through the CNN: on a
 # busy 2-core machine (tools/dev load-test) they take over the default
 # 600 s. The bound is a hang guard; each wait inside has its own.

@@ -23,11 +23,11 @@ namespace {
 TEST(Pipeline, CaptureToSelectionAllocatesNothingAfterWarmUp) {
   framescope::testing::TempDir dir;
   framescope::config::Config c;
-  c.camera.pace = "max";
-  c.camera.at_end = "exit";
+  c.camera.pace = framescope::config::Pace::kMax;
+  c.camera.at_end = framescope::config::AtEnd::kExit;
   c.valuation.backbone.model = "builtin:thumbnail";
   c.valuation.mmd.reservoir = 64;  // frozen, and saved, long before the window
-  c.selection.policy = "periodic";
+  c.selection.policy = framescope::config::Policy::kPeriodic;
   c.selection.rate = 1e-6;
   c.store.dir = dir.path() + "/store";
   auto p = framescope::daemon::Pipeline::Create(c, "");

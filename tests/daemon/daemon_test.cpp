@@ -99,7 +99,7 @@ TEST(Framescoped, SelectsTenPercentOfVtestDurablyAndAgreesWithEval) {
   ASSERT_LE(rows->size(), 80u);
   std::map<std::uint64_t, double> stored;
   for (const auto& f : *rows) {
-    EXPECT_EQ(f.state, "pending");
+    EXPECT_EQ(f.state, framescope::store::FrameState::kPending);
     cv::Mat img = cv::imread(dir.path() + "/store/" + f.jpeg_path);
     EXPECT_EQ(img.size(), cv::Size(768, 576)) << f.jpeg_path << " does not decode";
     EXPECT_GT(f.record.tntk, 0);

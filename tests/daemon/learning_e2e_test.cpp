@@ -135,8 +135,8 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
   // framescopectl sees the same versions; a rollback swaps the model live,
   // between two frames, while the camera keeps going.
   LoopConfig live = Config("original", 0.3);
-  live.at_end = "loop";
-  live.pace = "native";
+  live.at_end = framescope::config::AtEnd::kLoop;
+  live.pace = framescope::config::Pace::kNative;
   StartDaemon(WriteConfig(live));
   ASSERT_TRUE(WaitForLog(daemon_log_, "started:", 60s)) << Slurp(daemon_log_);
   auto stats = [&] {

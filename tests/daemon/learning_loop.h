@@ -20,6 +20,7 @@
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
 #include "../support/tls.h"
+#include "framescope/config/choices.h"
 
 namespace framescope::testing {
 
@@ -51,8 +52,8 @@ struct PhaseResult {
 struct LoopConfig {
   std::string source;  // camera.source
   double replay_share = 0.3;
-  std::string at_end = "idle";
-  std::string pace = "max";
+  framescope::config::AtEnd at_end = framescope::config::AtEnd::kIdle;
+  framescope::config::Pace pace = framescope::config::Pace::kMax;
   std::string learning;  // more [learning] lines, e.g. head = "centernet-head"
   double rate = 0.5;
   int min_new_labels = 30;
@@ -85,8 +86,9 @@ class LearningLoop : public ::testing::Test {
 
   std::string WriteConfig(const LoopConfig& c) {
     const std::string path = Path("framescope.toml");
-    std::ofstream(path) << "[camera]\nsource = \"" << c.source << "\"\npace = \"" << c.pace
-                        << "\"\nfps = 10\nat_end = \"" << c.at_end
+    std::ofstream(path) << "[camera]\nsource = \"" << c.source << "\"\npace = \""
+                        << framescope::config::Name(c.pace) << "\"\nfps = 10\nat_end = \""
+                        << framescope::config::Name(c.at_end)
                         << "\"\n[selection]\nrate = " << c.rate
                         << "\nblock_frames = 20\n[store]\ndir = \"" << Path(store_) << "\"\n"
                         << c.store << "[oracle]\nurl = \"https://127.0.0.1:" << port_

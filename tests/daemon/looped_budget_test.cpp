@@ -17,10 +17,11 @@ namespace {
 TEST(Pipeline, AFramesPerHourBudgetKeepsGrantingAcrossLoopsOfAFile) {
   framescope::testing::TempDir dir;
   framescope::config::Config c;
-  c.camera.pace = "max";
-  c.camera.at_end = "loop";  // vtest.avi: 795 frames at 10 fps, 79.5 s a loop
+  c.camera.pace = framescope::config::Pace::kMax;
+  c.camera.at_end =
+      framescope::config::AtEnd::kLoop;  // vtest.avi: 795 frames at 10 fps, 79.5 s a loop
   c.valuation.backbone.model = "builtin:thumbnail";
-  c.selection.policy = "periodic";
+  c.selection.policy = framescope::config::Policy::kPeriodic;
   c.selection.rate = 0.5;  // wants 400 frames a loop: the budget decides
   // Five minutes' burst (30 frames), then one frame per 10 s of stream time:
   // about 8 a loop.

@@ -143,7 +143,7 @@ class OracleE2E : public ::testing::Test {
         EXPECT_NEAR(l.score, d.score, 1e-4) << id << "/" << k;
         EXPECT_NEAR(l.x1, d.x1, 0.05) << id << "/" << k;
         EXPECT_NEAR(l.y2, d.y2, 0.05) << id << "/" << k;
-        people += l.class_id == 0 && l.score >= 0.4;
+        people += l.class_id == 0 && l.score >= 0.4f;
       }
     }
     return frames > 0 ? static_cast<double>(people) / frames : 0;

@@ -14,7 +14,7 @@
 #include "../support/labelled_store.h"
 #include "../support/sqlite_query.h"
 #include "framescope/learning/replay.h"
-#include "training_set.h"
+#include "framescope/learning/training_set.h"
 
 namespace framescope::daemon {
 namespace {
@@ -22,6 +22,9 @@ namespace {
 using framescope::testing::Candidate;
 using framescope::testing::LabelledStore;
 using framescope::testing::QueryText;
+using learning::BuildTrainingSet;
+using learning::Phase;
+using learning::TrainingSet;
 using store::Keep;
 
 constexpr std::int64_t kNow = 1700000000000 + 3600 * 1000;  // an hour after the first frame

@@ -50,7 +50,7 @@ class SpoolLifecycle : public LearningLoop {
 TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
   LoopConfig c;
   c.source = "images:" + Images();
-  c.at_end = "loop";
+  c.at_end = framescope::config::AtEnd::kLoop;
   c.rate = 1.0;  // every frame: the test is about the spool, not the ranking
   // About 11 frames fill the quota. What is kept for learning may take a
   // quarter of it, so the open phase has room for the 5 new labels a

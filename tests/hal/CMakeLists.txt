@@ -1,4 +1,4 @@
-framescope_test(hal_file_source_test SOURCES file_source_test.cpp LIBS framescope_hal opencv_imgcodecs
+framescope_test(hal_file_source_test SOURCES file_source_test.cpp jpeg_encoder_test.cpp machine_probes_test.cpp LIBS framescope_hal opencv_imgcodecs
   LABELS unit)
 framescope_test(hal_v4l2_frames_test SOURCES v4l2_frames_test.cpp
   LIBS framescope_hal opencv_imgcodecs opencv_imgproc opencv_videoio LABELS unit)

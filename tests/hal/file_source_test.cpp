@@ -18,8 +18,8 @@ const char* kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 config::CameraConfig Camera(const std::string& source) {
   config::CameraConfig c;
   c.source = source;
-  c.pace = "max";
-  c.at_end = "exit";
+  c.pace = config::Pace::kMax;
+  c.at_end = config::AtEnd::kExit;
   return c;
 }
 
@@ -49,7 +49,7 @@ TEST(VideoFileSource, DeliversEveryFrameOfVtestInOrder) {
 
 TEST(VideoFileSource, LoopStartsANewSegmentAndContinuesTheTimeline) {
   auto cam = Camera(std::string("file:") + kVtest);
-  cam.at_end = "loop";
+  cam.at_end = config::AtEnd::kLoop;
   auto src = OpenSource(cam);
   ASSERT_TRUE(src.ok());
   Frame f;
@@ -65,7 +65,7 @@ TEST(VideoFileSource, LoopStartsANewSegmentAndContinuesTheTimeline) {
 
 TEST(VideoFileSource, NativePaceHoldsRealTime) {
   auto cam = Camera(std::string("file:") + kVtest);
-  cam.pace = "native";
+  cam.pace = config::Pace::kNative;
   cam.fps = 50;  // 5 frames = 80 ms after the first
   auto src = OpenSource(cam);
   ASSERT_TRUE(src.ok());
@@ -145,7 +145,7 @@ TEST(ImageDirSource, ReadsSortedImagesSkipsCorruptOnesPassesJpegThrough) {
   EXPECT_EQ((*src)->Read(f).code(), Code::kEndOfStream);
   // Looped, the folder's second pass continues the timeline: a.jpg again,
   // in a new segment, one frame period after d.jpg.
-  cam.at_end = "loop";
+  cam.at_end = config::AtEnd::kLoop;
   auto looped = OpenSource(cam);
   ASSERT_TRUE(looped.ok()) << looped.status().message();
   for (int i = 0; i < 4; ++i) ASSERT_TRUE((*looped)->Read(f).ok()) << i;

@@ -19,28 +19,30 @@ namespace framescope::hal {
 namespace {
 
 TEST(ChooseFormat, AutoPrefersMjpegThenYuyvThenNv12) {
-  auto f = ChooseFormat("auto", {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_MJPEG}, "cam");
+  auto f =
+      ChooseFormat(config::CaptureFormat::kAuto, {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_MJPEG}, "cam");
   ASSERT_TRUE(f.ok());
   EXPECT_EQ(*f, PixelFormat::kMjpeg);
-  f = ChooseFormat("auto", {V4L2_PIX_FMT_NV12, V4L2_PIX_FMT_YUYV}, "cam");
+  f = ChooseFormat(config::CaptureFormat::kAuto, {V4L2_PIX_FMT_NV12, V4L2_PIX_FMT_YUYV}, "cam");
   ASSERT_TRUE(f.ok());
   EXPECT_EQ(*f, PixelFormat::kYuyv);
-  f = ChooseFormat("auto", {V4L2_PIX_FMT_NV12}, "cam");
+  f = ChooseFormat(config::CaptureFormat::kAuto, {V4L2_PIX_FMT_NV12}, "cam");
   ASSERT_TRUE(f.ok());
   EXPECT_EQ(*f, PixelFormat::kNv12);
   // Older drivers call MJPEG "JPEG".
-  f = ChooseFormat("mjpeg", {V4L2_PIX_FMT_JPEG}, "cam");
+  f = ChooseFormat(config::CaptureFormat::kMjpeg, {V4L2_PIX_FMT_JPEG}, "cam");
   ASSERT_TRUE(f.ok());
   EXPECT_EQ(*f, PixelFormat::kMjpeg);
 }
 
 TEST(ChooseFormat, AMissingFormatNamesTheDeviceAndWhatItOffers) {
-  auto f = ChooseFormat("mjpeg", {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_RGB24}, "vivid");
+  auto f =
+      ChooseFormat(config::CaptureFormat::kMjpeg, {V4L2_PIX_FMT_YUYV, V4L2_PIX_FMT_RGB24}, "vivid");
   ASSERT_FALSE(f.ok());
   EXPECT_NE(f.status().message().find("camera.format = \"mjpeg\""), std::string::npos);
   EXPECT_NE(f.status().message().find("vivid offers YUYV, RGB3"), std::string::npos)
       << f.status().message();
-  f = ChooseFormat("auto", {V4L2_PIX_FMT_RGB24}, "vivid");
+  f = ChooseFormat(config::CaptureFormat::kAuto, {V4L2_PIX_FMT_RGB24}, "vivid");
   ASSERT_FALSE(f.ok());
   EXPECT_NE(f.status().message().find("none of MJPEG, YUYV, NV12"), std::string::npos);
 }

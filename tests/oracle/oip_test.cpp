@@ -197,7 +197,7 @@ InferResponse SampleResponse() {
   r.model_name = "framescope-oracle";
   r.model_version = "centernet-mbv3-abc";
   r.id = "7";
-  r.detections = {{0, 0, 0.9f, 1, 2, 30, 40}, {2, 2, 0.45f, 100.5f, 50, 200, 80.25f}};
+  r.detections = {{{0, 0.9f, 1, 2, 30, 40}, 0}, {{2, 0.45f, 100.5f, 50, 200, 80.25f}, 2}};
   r.errors = {"", "not a JPEG", ""};
   return r;
 }

@@ -172,7 +172,7 @@ class FaultyOracle {
         continue;
       }
       for (int k = 0; k < ExpectedLabels(im); ++k)
-        r.detections.push_back({static_cast<std::int32_t>(i), 0, 0.9f, 1.0f * k, 2, 30, 40});
+        r.detections.push_back({{0, 0.9f, 1.0f * k, 2, 30, 40}, static_cast<std::int32_t>(i)});
     }
     std::size_t prev = largest_ok_batch_.load();
     while (n > prev && !largest_ok_batch_.compare_exchange_weak(prev, n)) {

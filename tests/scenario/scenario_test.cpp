@@ -69,7 +69,7 @@ TEST(Scenario, AGoodFileGivesEveryField) {
 TEST(Scenario, MethodsSetTheDaemonsKeys) {
   framescope::config::Config c;
   ASSERT_TRUE(ParseMethod("framescope:mmd-only").value().ApplyTo(c, 0.05, 7).ok());
-  EXPECT_EQ(c.selection.policy, "block-topk");
+  EXPECT_EQ(c.selection.policy, framescope::config::Policy::kBlockTopk);
   EXPECT_EQ(c.selection.rate, 0.05);
   EXPECT_EQ(c.selection.seed, 7);
   ASSERT_TRUE(c.valuation.kappa.has_value());
@@ -80,11 +80,11 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_FALSE(t.valuation.kappa.has_value());
   framescope::config::Config v;
   ASSERT_TRUE(ParseMethod("framescope:value/kappa=auto/window=7").value().ApplyTo(v, 0.1, 1).ok());
-  EXPECT_EQ(v.valuation.dynamics, "value");
+  EXPECT_EQ(v.valuation.dynamics, framescope::config::Dynamics::kValue);
   EXPECT_EQ(v.valuation.window, 7);
   framescope::config::Config e;
   ASSERT_TRUE(ParseMethod("event").value().ApplyTo(e, 0.2, 1).ok());
-  EXPECT_EQ(e.selection.policy, "event");
+  EXPECT_EQ(e.selection.policy, framescope::config::Policy::kEvent);
   // The daemon's own check refuses an even window, in its words.
   framescope::config::Config w;
   auto bad = ParseMethod("framescope:paper/window=4").value().ApplyTo(w, 0.1, 1);

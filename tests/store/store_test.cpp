@@ -39,6 +39,17 @@ std::vector<std::uint8_t> ReadFile(const std::string& path) {
   return {std::istreambuf_iterator<char>(in), {}};
 }
 
+// The frames table's state column as the enum the code uses; the names
+// are the ones its CHECK constraint allows.
+TEST(FrameState, NamesRoundTripAsTheDatabaseSpellsThem) {
+  for (FrameState st :
+       {FrameState::kPending, FrameState::kUploading, FrameState::kLabeled, FrameState::kFailed})
+    EXPECT_EQ(ParseFrameState(FrameStateName(st)), st) << FrameStateName(st);
+  EXPECT_STREQ(FrameStateName(FrameState::kLabeled), "labeled");
+  EXPECT_FALSE(ParseFrameState("labelled").has_value());
+  EXPECT_FALSE(ParseFrameState("").has_value());
+}
+
 TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   TempDir dir;
   auto store = Store::Open(Config(dir.path()));
@@ -51,7 +62,7 @@ TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   ASSERT_TRUE(rows.ok());
   ASSERT_EQ(rows->size(), 1u);
   const StoredFrame& f = (*rows)[0];
-  EXPECT_EQ(f.state, "pending");
+  EXPECT_EQ(f.state, FrameState::kPending);
   EXPECT_EQ(f.jpeg_path, "spool/1700000000123-3-42.jpg");
   EXPECT_EQ(f.jpeg_bytes, 1000);
   EXPECT_EQ(f.record.seq, 42u);
@@ -108,9 +119,9 @@ TEST(Store, ReconcileRepairsAndReportsNeverSilentlyDrops) {
   EXPECT_EQ(rep.notes.size(), 3u);
   auto rows = (*store)->List();
   ASSERT_EQ(rows->size(), 3u);
-  EXPECT_EQ((*rows)[0].state, "failed");  // kept, with the reason
-  EXPECT_EQ((*rows)[1].state, "pending");
-  EXPECT_EQ((*rows)[2].state, "pending");
+  EXPECT_EQ((*rows)[0].state, FrameState::kFailed);  // kept, with the reason
+  EXPECT_EQ((*rows)[1].state, FrameState::kPending);
+  EXPECT_EQ((*rows)[2].state, FrameState::kPending);
   EXPECT_EQ((*rows)[2].jpeg_path, "spool/2000-1-7.jpg");
   EXPECT_EQ((*rows)[2].record.seq, 7u);
   EXPECT_TRUE(fs::exists(dir.path() + "/quarantine/3000-1-8.jpg"));

@@ -76,7 +76,9 @@ struct LabelledStore {
     int k = 0;
     for (const auto& f : *claimed) {
       store::FrameOutcome o{f.id, store::Outcome::kLabeled, {}, ""};
-      for (int b = 0; b < k; ++b) o.labels.push_back({0, 0.9, 10.0 * b, 0, 10.0 * b + 5, 20});
+      for (int b = 0; b < k; ++b)
+        o.labels.push_back(
+            {0, 0.9f, 10.0f * static_cast<float>(b), 0, 10.0f * static_cast<float>(b) + 5, 20});
       ++k;
       outcomes.push_back(o);
     }

@@ -171,7 +171,7 @@ TEST_P(EvalFormulas, AgreeToOneInAMillion) {
   auto rows = Rows(r.out);
   ASSERT_EQ(rows.size(), 41u);
   framescope::config::ValuationConfig c;
-  c.dynamics = GetParam();
+  c.dynamics = *framescope::config::ParseChoice<framescope::config::Dynamics>(GetParam());
   auto want = framescope::valuation::testing::RefSegment(x, c);
   for (int i = 0; i < 40; ++i) {
     const auto& row = rows[static_cast<std::size_t>(i) + 1];

@@ -20,7 +20,7 @@ TEST(Backbone, DefaultModelGives528FiniteFeaturesThatTrackTheScene) {
   EXPECT_EQ(b->dim(), 528u);
   config::CameraConfig cam;
   cam.source = kVtest;
-  cam.pace = "max";
+  cam.pace = config::Pace::kMax;
   auto src = hal::OpenSource(cam);
   ASSERT_TRUE(src.ok());
   hal::Frame f;

@@ -61,7 +61,7 @@ TEST(Mmd, RandomFourierFeaturesApproximateTheExactKernel) {
   auto ref = Cloud(80, 16, 1.0, 6);
   auto set = *ReferenceSet::FromRows(ref.flat, 16);
   config::MmdConfig exact_c, rff_c;
-  rff_c.kernel = "rff";
+  rff_c.kernel = config::MmdKernel::kRff;
   rff_c.rff_features = 4096;
   auto exact = MakeMmd(exact_c, set);
   auto rff = MakeMmd(rff_c, set);
@@ -79,7 +79,7 @@ TEST(Mmd, RandomFourierFeaturesApproximateTheExactKernel) {
 TEST(Mmd, LinearIsDistanceToTheMeanUnitFeature) {
   auto ref = Cloud(10, 4, 1.0, 8);
   config::MmdConfig c;
-  c.kernel = "linear";
+  c.kernel = config::MmdKernel::kLinear;
   auto mmd = MakeMmd(c, *ReferenceSet::FromRows(ref.flat, 4));
   Eigen::VectorXd mean = Eigen::VectorXd::Zero(4);
   for (const auto& r : ref.rows) mean += r / r.norm();
@@ -130,7 +130,8 @@ TEST(MmdReference, RollingIsTheLastFramesRebuiltEveryRefresh) {
     const auto u = Unit(v);
     flat.insert(flat.end(), u.begin(), u.end());
   }
-  for (const char* kernel : {"rbf", "rff", "linear"}) {
+  for (config::MmdKernel kernel :
+       {config::MmdKernel::kRbf, config::MmdKernel::kRff, config::MmdKernel::kLinear}) {
     config::MmdConfig k = c;
     k.kernel = kernel;
     auto refitted = MmdReference::Rolling(k, 3);
@@ -138,7 +139,8 @@ TEST(MmdReference, RollingIsTheLastFramesRebuiltEveryRefresh) {
     auto fresh = MmdReference::FromProfile(k, *ReferenceSet::FromRows(flat, 3));
     ASSERT_TRUE(fresh.ok());
     for (const auto& p : probe.rows)
-      EXPECT_NEAR(refitted.Distance(Unit(p)), fresh->Distance(Unit(p)), 1e-9) << kernel;
+      EXPECT_NEAR(refitted.Distance(Unit(p)), fresh->Distance(Unit(p)), 1e-9)
+          << config::Name(kernel);
   }
 }
 

@@ -56,7 +56,8 @@ inline std::vector<RefScore> RefSegment(const std::vector<Eigen::VectorXd>& x,
   std::vector<RefScore> out;
   for (int i = 0; i < n; ++i) {
     double ws = m[i] > c.theta ? 1 + m[i] / c.theta : 1;
-    double tntk = c.dynamics == "paper" ? (num[i] * ws) / (den[i] * ws) : (num[i] / den[i]) / ws;
+    double tntk = c.dynamics == config::Dynamics::kPaper ? (num[i] * ws) / (den[i] * ws)
+                                                         : (num[i] / den[i]) / ws;
     out.push_back({tntk, m[i], ws});
   }
   return out;

@@ -10,9 +10,11 @@
 namespace framescope::valuation {
 namespace {
 
-config::SelectionConfig Policy(const std::string& name, double rate) {
+config::SelectionConfig Policy(std::string_view name, double rate) {
   config::SelectionConfig c;
-  c.policy = name;
+  const auto policy = config::ParseChoice<config::Policy>(name);
+  EXPECT_TRUE(policy.has_value()) << "no policy '" << name << "'";
+  c.policy = policy.value_or(config::Policy::kBlockTopk);
   c.rate = rate;
   return c;
 }
@@ -216,7 +218,7 @@ config::SelectionConfig LogDet(double rate, std::int64_t block, std::int64_t gap
   auto c = Policy("block-topk", rate);
   c.block_frames = block;
   c.min_gap_frames = gap;
-  c.diversity = "logdet";
+  c.diversity = config::Diversity::kLogdet;
   return c;
 }
 
@@ -231,7 +233,7 @@ TEST(BlockTopK, LogDetTakesTheOddOneOutOverALookAlike) {
   group[30] = 1;
   const auto features = GroupFeatures(group, 0.0, 1);
   auto by_value = LogDet(0.05, 40, 0);
-  by_value.diversity = "gap";
+  by_value.diversity = config::Diversity::kGap;
   EXPECT_EQ(Picks(DecideWithFeatures(by_value, values, features)),
             (std::vector<std::uint64_t>{0, 1}));
   for (double weight : {0.0, 1.0, 10.0}) {
@@ -320,7 +322,7 @@ TEST(BlockTopK, LogDetNeedsKernelFeatures) {
 config::SelectionConfig Strata(double rate, std::int64_t block) {
   auto c = Policy("block-topk", rate);
   c.block_frames = block;
-  c.diversity = "strata";
+  c.diversity = config::Diversity::kStrata;
   return c;
 }
 
@@ -344,7 +346,7 @@ TEST(BlockTopK, StrataTakeTheBestFrameOfEachStratum) {
   EXPECT_EQ(picks, expected);
 
   auto by_value = Strata(0.1, 300);
-  by_value.diversity = "gap";
+  by_value.diversity = config::Diversity::kGap;
   by_value.min_gap_frames = 0;
   auto t = MakeSelector(by_value);
   const auto top = Picks(Decide(**t, values));
@@ -484,7 +486,7 @@ TEST(BlockRandom, SelectsBlockTopKsCountAtRandomAndReproducibly) {
   // Not by value: the picks are not the block's top values.
   auto top = MakeSelector([&] {
     auto t = c;
-    t.policy = "block-topk";
+    t.policy = config::Policy::kBlockTopk;
     return t;
   }());
   EXPECT_NE(Decide(**top, values), da);
@@ -595,10 +597,16 @@ TEST(Budget, BlockTopKHoldsOnlyWhatTheBudgetCanGrantAndPicksTheSame) {
   EXPECT_GE(Count(decided), 30u + 37u);  // the burst, then about one a block
 }
 
-TEST(MakeSelector, UnknownPolicyIsAnError) {
-  auto s = MakeSelector(Policy("best", 0.1));
+// config/ parses every policy a file can name; a value no enumerator has
+// (a cast gone wrong) is still an error, not a crash.
+TEST(MakeSelector, APolicyOutsideTheEnumIsAnError) {
+  auto c = Policy("random", 0.1);
+  c.policy = static_cast<config::Policy>(99);
+  auto s = MakeSelector(c);
   ASSERT_FALSE(s.ok());
-  EXPECT_EQ(s.status().message(), "selection.policy = \"best\": unknown policy");
+  EXPECT_EQ(s.status().message(),
+            "selection.policy: not one of \"block-topk\" | \"threshold\" | \"random\" | "
+            "\"block-random\" | \"periodic\" | \"event\" | \"density\"");
 }
 
 }  // namespace

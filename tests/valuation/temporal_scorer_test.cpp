@@ -27,14 +27,14 @@ std::vector<Eigen::VectorXd> Walk(std::size_t n, int d, std::uint64_t seed, doub
   return x;
 }
 
-config::ValuationConfig Params(int w, int s, const std::string& dynamics = "paper") {
+config::ValuationConfig Params(int w, int s, config::Dynamics dynamics = config::Dynamics::kPaper) {
   config::ValuationConfig c;
   c.window = w;
   c.stride = s;
   c.dynamics = dynamics;
   c.kappa = 1.0;
   c.mu = 1.0;
-  c.features = "raw";  // the reference formulas work on unit features
+  c.features = config::FeatureScaling::kRaw;  // the reference formulas work on unit features
   return c;
 }
 
@@ -107,7 +107,7 @@ TEST(TemporalScorer, AJumpRaisesDynamicsOnlyWhereItHappens) {
 }
 
 TEST(TemporalScorer, MatchesTheFormulasOnRandomStreams) {
-  for (const char* mode : {"paper", "value"}) {
+  for (config::Dynamics mode : {config::Dynamics::kPaper, config::Dynamics::kValue}) {
     for (auto [w, s] : std::vector<std::pair<int, int>>{{3, 1}, {5, 2}, {5, 5}, {7, 3}, {9, 4}}) {
       auto c = Params(w, s, mode);
       c.beta = 0.05;
@@ -117,7 +117,7 @@ TEST(TemporalScorer, MatchesTheFormulasOnRandomStreams) {
         auto ref = RefSegment(x, c);
         ASSERT_EQ(out.size(), n);
         for (std::size_t i = 0; i < n; ++i) {
-          std::string what = std::string(mode) + " w=" + std::to_string(w) +
+          std::string what = std::string(config::Name(mode)) + " w=" + std::to_string(w) +
                              " s=" + std::to_string(s) + " n=" + std::to_string(n) +
                              " i=" + std::to_string(i);
           ASSERT_EQ(out[i].seq, i);
@@ -132,7 +132,7 @@ TEST(TemporalScorer, MatchesTheFormulasOnRandomStreams) {
 
 TEST(TemporalScorer, ThetaHasNoEffectInPaperModeAndDoesInValueMode) {
   auto x = Walk(200, 8, 7, 0.3);
-  for (const char* mode : {"paper", "value"}) {
+  for (config::Dynamics mode : {config::Dynamics::kPaper, config::Dynamics::kValue}) {
     auto c1 = Params(5, 2, mode), c2 = Params(5, 2, mode);
     c1.theta = 0.05;
     c2.theta = 0.5;
@@ -142,7 +142,7 @@ TEST(TemporalScorer, ThetaHasNoEffectInPaperModeAndDoesInValueMode) {
     int differ = 0, weighted = 0;
     for (std::size_t i = 0; i < a.size(); ++i) {
       weighted += a[i].w_s != b[i].w_s;
-      if (std::string(mode) == "paper") {
+      if (mode == config::Dynamics::kPaper) {
         ExpectRel(a[i].tntk, b[i].tntk, 1e-14, "paper tntk");
         ExpectRel(a[i].value, b[i].value, 1e-14, "paper value");
       } else {
@@ -150,7 +150,7 @@ TEST(TemporalScorer, ThetaHasNoEffectInPaperModeAndDoesInValueMode) {
       }
     }
     EXPECT_GT(weighted, 10) << "the streams must have frames above either theta";
-    if (std::string(mode) == "value") {
+    if (mode == config::Dynamics::kValue) {
       EXPECT_GT(differ, 10);
     }
   }
@@ -181,8 +181,8 @@ TEST(TemporalScorer, ValueCombinesKappaTntkAndMmd) {
 TEST(TemporalScorer, KappaPerFrameScalesByRunningMeans) {
   auto c = Params(5, 2);
   c.kappa.reset();
-  c.kappa_update = "frame";  // release 1's per-frame running means
-  c.kappa_ewma_alpha = 1.0;  // the running means are the current frame's values
+  c.kappa_update = config::KappaUpdate::kFrame;  // release 1's per-frame running means
+  c.kappa_ewma_alpha = 1.0;                      // the running means are the current frame's values
   auto ref_rows = Walk(20, 4, 5, 1.0);
   std::vector<double> flat;
   for (const auto& r : ref_rows) flat.insert(flat.end(), r.data(), r.data() + r.size());
@@ -352,12 +352,12 @@ std::vector<Eigen::VectorXd> RefStandardised(const std::vector<Eigen::VectorXd>&
 
 TEST(TemporalScorer, StandardisedFeaturesAreCentredAndScaledByTheFramesBefore) {
   auto c = Params(5, 2);
-  c.features = "standardised";
+  c.features = config::FeatureScaling::kStandardised;
   c.standardise_frames = 1000;  // longer than the stream: exact running statistics
   auto x = SharedComponent(40, 6, 3);
   auto out = ScoreAll(c, x, NoReference(c, 6));
   auto ref_c = c;
-  ref_c.features = "raw";
+  ref_c.features = config::FeatureScaling::kRaw;
   auto ref = RefSegment(RefStandardised(x), ref_c);
   ASSERT_EQ(out.size(), x.size());
   for (std::size_t i = 0; i < x.size(); ++i) {
@@ -372,7 +372,7 @@ TEST(TemporalScorer, StandardisedFeaturesAreCentredAndScaledByTheFramesBefore) {
 TEST(TemporalScorer, StandardisedFeaturesTakeTheTraceOffItsCeiling) {
   auto x = SharedComponent(400, 16, 4);
   const double ceiling = 4 / 1e-3;
-  auto median_tntk = [&](const std::string& features) {
+  auto median_tntk = [&](config::FeatureScaling features) {
     auto c = Params(5, 2);
     c.features = features;
     auto out = ScoreAll(c, x, NoReference(c, 16));
@@ -381,8 +381,8 @@ TEST(TemporalScorer, StandardisedFeaturesTakeTheTraceOffItsCeiling) {
     std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
     return t[t.size() / 2];
   };
-  EXPECT_GT(median_tntk("raw"), 0.5 * ceiling);
-  EXPECT_LT(median_tntk("standardised"), 0.1 * ceiling);
+  EXPECT_GT(median_tntk(config::FeatureScaling::kRaw), 0.5 * ceiling);
+  EXPECT_LT(median_tntk(config::FeatureScaling::kStandardised), 0.1 * ceiling);
 }
 
 // kappa = "auto", kappa_update = "block": one kappa per block, from the
@@ -390,10 +390,10 @@ TEST(TemporalScorer, StandardisedFeaturesTakeTheTraceOffItsCeiling) {
 TEST(TemporalScorer, KappaIsOnePerBlockFromTheBlockBefore) {
   auto c = Params(5, 2);
   c.kappa.reset();
-  c.kappa_update = "block";
+  c.kappa_update = config::KappaUpdate::kBlock;
   c.mmd.reservoir = 16;
   c.mmd.refresh_frames = 8;
-  c.mmd.reference = "rolling";
+  c.mmd.reference = config::MmdReferenceSource::kRolling;
   const std::int64_t block = 50;
   auto x = Walk(200, 6, 11);
   auto scorer = TemporalScorer::Create(c, 6, MmdReference::Rolling(c.mmd, 6), block);
@@ -430,7 +430,7 @@ TEST(TemporalScorer, KappaIsOnePerBlockFromTheBlockBefore) {
 TEST(TemporalScorer, RestartBlockStartsTheNextBlockAtOnce) {
   auto c = Params(5, 2);
   c.kappa.reset();
-  c.kappa_update = "block";
+  c.kappa_update = config::KappaUpdate::kBlock;
   auto x = Walk(60, 6, 12);
   auto scorer = TemporalScorer::Create(c, 6, NoReference(c, 6), 1000);
   ASSERT_TRUE(scorer.ok());

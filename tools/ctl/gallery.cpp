@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/store/store_view.h"
 
 namespace framescope::ctl {
@@ -40,9 +41,7 @@ std::string Html(const std::string& s) {
 }
 
 std::string Fixed(double v, int digits) {
-  char b[48];
-  std::snprintf(b, sizeof b, "%.*f", digits, v);
-  return b;
+  return FormatFixed(v, digits);
 }
 
 std::string LocalTime(std::int64_t unix_ms) {
@@ -108,7 +107,7 @@ std::string ValuePlot(const std::vector<store::ViewedFrame>& frames) {
         kPad + (kW - kPad - 20) * static_cast<double>(f.record.captured_at_ms - t0) / dt;
     const double y = 10 + (kH - kPad - 20) * (v1 - f.record.value) / dv;
     svg += "<circle cx=\"" + Fixed(x, 1) + "\" cy=\"" + Fixed(y, 1) + "\" r=\"3\" class=\"" +
-           Html(f.state) + "\"><title>#" + std::to_string(f.id) + " value " +
+           Html(store::FrameStateName(f.state)) + "\"><title>#" + std::to_string(f.id) + " value " +
            Fixed(f.record.value, 4) + "</title></circle>\n";
   }
   return svg + "</svg>\n";
@@ -117,9 +116,8 @@ std::string ValuePlot(const std::vector<store::ViewedFrame>& frames) {
 }  // namespace
 
 Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
-  auto view = store::StoreView::Open(o.store_dir);
-  if (!view.ok()) return view.status();
-  auto frames = (*view)->Newest(o.frames);
+  FS_ASSIGN_OR_RETURN(auto view, store::StoreView::Open(o.store_dir));
+  auto frames = (view)->Newest(o.frames);
   if (!frames.ok()) return frames.status();
   FS_RETURN_IF_ERROR(MakeDir(o.out_dir));
   FS_RETURN_IF_ERROR(MakeDir(o.out_dir + "/thumbs"));
@@ -127,7 +125,7 @@ Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
   std::string cards;
   for (const auto& f : *frames) {
     ++summary.frames;
-    summary.labelled += f.state == "labeled";
+    summary.labelled += f.state == store::FrameState::kLabeled;
     const cv::Mat image = cv::imread(f.jpeg_path, cv::IMREAD_COLOR);
     std::string picture;
     if (image.empty()) {
@@ -155,10 +153,11 @@ Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
                    Html(ClassName(l.class_id)) + " " + Fixed(l.score, 2) + "</title></rect>";
       picture += "</svg></div>";
     }
-    cards += "<figure class=\"frame " + Html(f.state) + "\" data-id=\"" + std::to_string(f.id) +
-             "\">" + picture + "<figcaption><b>#" + std::to_string(f.id) + "</b> seq " +
-             std::to_string(f.record.seq) + " &middot; value " + Fixed(f.record.value, 4) +
-             " &middot; <span class=\"state\">" + Html(f.state) + "</span> &middot; " +
+    cards += "<figure class=\"frame " + Html(store::FrameStateName(f.state)) + "\" data-id=\"" +
+             std::to_string(f.id) + "\">" + picture + "<figcaption><b>#" + std::to_string(f.id) +
+             "</b> seq " + std::to_string(f.record.seq) + " &middot; value " +
+             Fixed(f.record.value, 4) + " &middot; <span class=\"state\">" +
+             Html(store::FrameStateName(f.state)) + "</span> &middot; " +
              std::to_string(f.labels.size()) + " boxes<br>" +
              Html(LocalTime(f.record.captured_at_ms)) + " &middot; " +
              std::to_string(f.jpeg_bytes / 1024) + " KiB</figcaption></figure>\n";

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "framescope/base/command_line.h"
+#include "framescope/base/human_format.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
 #include "framescope/ipc/control_protocol.h"
@@ -24,6 +25,8 @@
 
 namespace {
 
+using framescope::FormatBytes;
+using framescope::FormatDuration;
 using Json = nlohmann::json;
 constexpr int kOk = 0, kFailed = 1, kUsage = 2, kUnreachable = 3, kUnavailable = 4;
 
@@ -68,31 +71,9 @@ int Call(const std::string& path, const std::string& command, const Json& args,
   return kOk;
 }
 
-// "12.3 MiB": a byte count for people.
-std::string Bytes(double bytes) {
-  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
-  int u = 0;
-  while (bytes >= 1024 && u < 4) bytes /= 1024, ++u;
-  char b[32];
-  std::snprintf(b, sizeof b, u ? "%.1f %s" : "%.0f %s", bytes, units[u]);
-  return b;
-}
-
-// "35 s", "4 min", "2.5 h".
-std::string Age(double s) {
-  char b[32];
-  if (s < 120)
-    std::snprintf(b, sizeof b, "%.0f s", s);
-  else if (s < 7200)
-    std::snprintf(b, sizeof b, "%.0f min", s / 60);
-  else
-    std::snprintf(b, sizeof b, "%.1f h", s / 3600);
-  return b;
-}
-
 void PrintStatus(const Json& s) {
   std::printf("framescoped (pid %lld), up %s\n", s.value("pid", 0LL),
-              Age(s.value("uptime_s", 0.0)).c_str());
+              FormatDuration(s.value("uptime_s", 0.0)).c_str());
   std::printf("  %s\n", s.value("status", "").c_str());
   const Json& cam = s["camera"];
   const Json& counters = s["counters"];
@@ -112,31 +93,35 @@ void PrintStatus(const Json& s) {
   const long long bytes_per_hour = sel.value("uplink_bytes_per_hour", 0LL);
   const std::string frames_budget =
       frames_per_hour > 0 ? std::to_string(frames_per_hour) + " frames/h" : "no frame limit";
-  const std::string bytes_budget =
-      bytes_per_hour > 0 ? Bytes(static_cast<double>(bytes_per_hour)) + "/h" : "no byte limit";
+  const std::string bytes_budget = bytes_per_hour > 0
+                                       ? FormatBytes(static_cast<double>(bytes_per_hour)) + "/h"
+                                       : "no byte limit";
   std::printf("selection: %s at rate %g, block %lld frames, %s, %s%s%s\n",
               sel.value("policy", "").c_str(), sel.value("rate", 0.0),
               sel.value("block_frames", 0LL), frames_budget.c_str(), bytes_budget.c_str(),
               sel.value("paused_by_operator", false) ? ", PAUSED by the operator" : "", full);
   std::printf("spool:     %s, %s of %s%s\n", sp.value("dir", "").c_str(),
-              Bytes(sp.value("bytes", 0.0)).c_str(), Bytes(sp.value("quota_bytes", 0.0)).c_str(),
+              FormatBytes(sp.value("bytes", 0.0)).c_str(),
+              FormatBytes(sp.value("quota_bytes", 0.0)).c_str(),
               sp.value("reserve_bytes", 0LL) > 0 && !sp.value("reserve_held", true)
                   ? ", disk reserve not held"
                   : "");
   const Json& up = s["uplink"];
   const long long pending = sp.value("frames_pending", 0LL);
   std::string waiting = std::to_string(pending) + " frames pending";
-  if (pending > 0) waiting += ", the oldest " + Age(sp.value("oldest_pending_age_s", 0.0)) + " old";
+  if (pending > 0)
+    waiting += ", the oldest " + FormatDuration(sp.value("oldest_pending_age_s", 0.0)) + " old";
   std::printf("uplink:    %s%s%s; %s\n", up.value("state", "").c_str(),
               up.value("url", "").empty() ? "" : ", ", up.value("url", "").c_str(),
               waiting.c_str());
   if (const std::string error = up.value("last_error", ""); !error.empty()) {
     const Json& age = up["last_error_age_s"];
     const Json& next = up["next_attempt_in_s"];
-    std::printf("           last error%s: %s%s\n",
-                age.is_number() ? (" " + Age(age.get<double>()) + " ago").c_str() : "",
-                error.c_str(),
-                next.is_number() ? ("; next try in " + Age(next.get<double>())).c_str() : "");
+    std::printf(
+        "           last error%s: %s%s\n",
+        age.is_number() ? (" " + FormatDuration(age.get<double>()) + " ago").c_str() : "",
+        error.c_str(),
+        next.is_number() ? ("; next try in " + FormatDuration(next.get<double>())).c_str() : "");
   }
   const Json& m = s["model"];
   if (m.is_null()) {

@@ -6,7 +6,7 @@ add_library(framescope_eval_core STATIC score_command.cpp profile_command.cpp bo
   local_oracle.cpp text_file.cpp prepared_scenario.cpp arm.cpp results.cpp evaluation_files.cpp report.cpp)
 target_include_directories(framescope_eval_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(framescope_eval_core PUBLIC framescope_valuation framescope_hal framescope_config
-  framescope_learning framescope_oracle framescope_scenario framescope_daemon opencv_imgcodecs
+  framescope_learning framescope_oracle framescope_scenario opencv_imgcodecs
   OpenSSL::Crypto PRIVATE framescope_warnings)
 target_compile_definitions(framescope_eval_core PRIVATE
   FRAMESCOPE_DEFAULT_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/share/framescope/models")

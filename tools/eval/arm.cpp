@@ -11,11 +11,12 @@
 #include <random>
 #include <unordered_map>
 
+#include "framescope/learning/detection_cadence.h"
 #include "framescope/learning/head_gradient.h"
+#include "framescope/learning/training_set.h"
 #include "framescope/learning/validation.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
-#include "training_set.h"
 
 namespace framescope::tools {
 namespace {
@@ -144,18 +145,17 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
 
   // valuation.kernel = "head-gradient": the kernel's feature is the arm's
   // current head's gradient on the frame's map, as in Pipeline::Detect.
-  const bool head_gradient = config.valuation.kernel == "head-gradient";
+  const bool head_gradient = config.valuation.kernel == config::KernelFeature::kHeadGradient;
   const std::size_t kernel_dim =
       head_gradient ? learning::HeadGradientDim(prepared.initial_head) : prepared.dim;
   if (head_gradient && prepared.reference == "source_domain")
     return InvalidArgument("method '" + arm.method.name +
                            "': the head-gradient kernel has no source-domain profile (its "
                            "reference is the stream's own); use scenario.reference = \"stream\"");
-  auto reference = MakeReference(config.valuation.mmd, prepared, kernel_dim);
-  if (!reference.ok()) return reference.status();
-  auto scorer = valuation::TemporalScorer::Create(
-      config.valuation, kernel_dim, std::move(*reference), config.selection.block_frames);
-  if (!scorer.ok()) return scorer.status();
+  FS_ASSIGN_OR_RETURN(auto reference, MakeReference(config.valuation.mmd, prepared, kernel_dim));
+  FS_ASSIGN_OR_RETURN(auto scorer, valuation::TemporalScorer::Create(
+                                       config.valuation, kernel_dim, std::move(reference),
+                                       config.selection.block_frames));
 
   // event and density read a detector on every frame: the vehicle's head,
   // or (variant oracle) the oracle's labels, which needs every frame up.
@@ -169,10 +169,10 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   config::LearningConfig learning = config.learning;
   learning.validation_share = 0;  // held out by the scenario, not from the selected frames
 
-  std::vector<daemon::Phase> labelled;  // every phase so far, as the store would have them
+  std::vector<learning::Phase> labelled;  // every phase so far, as the store would have them
   std::unordered_map<std::int64_t, FrameRef> by_id;
   std::vector<valuation::FrameScore> scores;
-  scores.reserve(scorer->max_final_per_call());
+  scores.reserve(scorer.max_final_per_call());
   std::vector<valuation::Decision> decisions;
   std::vector<double> feature(kernel_dim);
   learning::HeadScratch scratch;
@@ -236,7 +236,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     auto selector = valuation::MakeSelector(selection, feature.size());
     if (!selector.ok()) return selector.status();
     decisions.reserve((*selector)->max_decisions_per_call());
-    scorer->RestartBlock();  // a new selector: kappa's blocks are its blocks
+    scorer.RestartBlock();  // a new selector: kappa's blocks are its blocks
 
     // 1. Stream: valuation, the head's view, selection.
     const std::uint64_t first_seq = seq + 1;
@@ -245,10 +245,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     std::vector<double> own_value(pp.stream.size(), 0);
     Diagnostics diagnostics;
     Digest stream_digest;
-    std::vector<learning::Box> previous;
-    std::uint64_t previous_segment = 0;
-    std::int64_t detect_countdown = 0;
-    int last_objects = 0;
+    learning::DetectionCadence cadence(config.learning.detect_every);
     auto decide = [&] {
       for (const auto& d : decisions)
         if (d.selected) selected[d.seq - first_seq] = true;
@@ -275,31 +272,24 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       const auto row = f.segment->Pooled(f.index);
       stream_digest.Add(row.data(), row.size() * sizeof(float));
       if (detects) {
-        // As Pipeline::Detect: every detect_every-th frame; a skipped frame
-        // keeps the last count and has no change; changes within a segment.
-        objects[i] = last_objects;
+        // The daemon's rule (learning/detection_cadence.h); the oracle
+        // variant sees the oracle's labels of every frame.
+        learning::FrameObjects seen = cadence.Skipped();
         if (on_oracle) {
           std::vector<learning::Box> boxes;
           for (const auto& b : pp.stream_labels[i].boxes)
             if (std::find(classes.begin(), classes.end(), b.class_id) != classes.end())
               boxes.push_back(b);
-          changes[i] =
-              f.segment_id == previous_segment ? learning::ObjectChanges(previous, boxes) : 0;
-          last_objects = objects[i] = static_cast<int>(boxes.size());
-          previous = std::move(boxes);
-          previous_segment = f.segment_id;
-        } else if (detect_countdown > 0) {
-          --detect_countdown;
+          seen = cadence.Detected(std::move(boxes), f.segment_id);
+        } else if (!cadence.due()) {
+          cadence.CountDown();
         } else {
-          detect_countdown = config.learning.detect_every - 1;
-          auto boxes = head.Detect(f.segment->Map(f.index), f.segment->width, f.segment->height,
-                                   decode, scratch);
-          changes[i] =
-              f.segment_id == previous_segment ? learning::ObjectChanges(previous, boxes) : 0;
-          last_objects = objects[i] = static_cast<int>(boxes.size());
-          previous = std::move(boxes);
-          previous_segment = f.segment_id;
+          seen = cadence.Detected(head.Detect(f.segment->Map(f.index), f.segment->width,
+                                              f.segment->height, decode, scratch),
+                                  f.segment_id);
         }
+        objects[i] = seen.objects;
+        changes[i] = seen.changes;
       }
       if (head_gradient) {
         const auto map = f.segment->Map(f.index);
@@ -312,10 +302,10 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       ++seq;
       const auto t = std::chrono::nanoseconds(static_cast<std::int64_t>(
           1e9 * static_cast<double>(seq) / std::max(1.0, f.segment->fps)));
-      FS_RETURN_IF_ERROR(scorer->Push(seq, f.segment_id, t, feature, scores));
+      FS_RETURN_IF_ERROR(scorer.Push(seq, f.segment_id, t, feature, scores));
       offer();
     }
-    scorer->EndSegment(scores);
+    scorer.EndSegment(scores);
     offer();
     (*selector)->Flush(decisions);
     decide();
@@ -326,7 +316,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     std::mt19937_64 replay_key(static_cast<std::uint64_t>(arm.seed) * 104729 + number);
     std::uniform_real_distribution<double> uniform(0.0, 1.0);
     const bool own_ranking = arm.method.family == "framescope";
-    daemon::Phase phase{number, {}};
+    learning::Phase phase{number, {}};
     Digest selected_digest;
     ResultRow r;
     for (std::size_t i = 0; i < pp.stream.size(); ++i) {
@@ -338,8 +328,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       lf.jpeg_path = pp.stream[i].segment->Jpeg(pp.stream[i].index);
       const double key = uniform(replay_key);  // drawn for every pick: same picks, same keys
       lf.value = own_ranking ? own_value[i] : key;
-      for (const auto& b : l.boxes)
-        lf.labels.push_back({b.class_id, b.score, b.x1, b.y1, b.x2, b.y2});
+      for (const auto& b : l.boxes) lf.labels.push_back(b);
       by_id[lf.id] = pp.stream[i];
       phase.frames.push_back(std::move(lf));
       selected_digest.Add(&i, sizeof i);
@@ -351,7 +340,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
 
     // 3. Retrain on the daemon's training set.
     std::mt19937_64 rng(static_cast<std::uint64_t>(arm.seed) * 7919 + number);
-    const daemon::TrainingSet set = daemon::BuildTrainingSet(labelled, learning, rng);
+    const learning::TrainingSet set = learning::BuildTrainingSet(labelled, learning, rng);
     std::vector<TrainExample> examples;
     for (const auto& e : set.entries) {
       if (e.split != learning::Split::kTrain) continue;

@@ -31,6 +31,7 @@
 #include "framescope/base/command_line.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
+#include "framescope/hal/jpeg_encoder.h"
 #include "framescope/hal/source.h"
 #include "framescope/learning/manifest.h"
 #include "framescope/learning/replay.h"
@@ -110,8 +111,8 @@ int Bootstrap(BootstrapArgs& a) {
     if (s.code() == Code::kCorrupt) continue;
     if (!s.ok()) return Fail(s);
     if (index++ % static_cast<std::uint64_t>(every) != 0) continue;
-    if (!cv::imencode(".jpg", frame.bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90}))
-      return Fail(Internal("bootstrap: JPEG encode failed"));
+    if (Status e = hal::EncodeJpeg(frame.bgr, 90, jpeg); !e.ok())
+      return Fail(e.WithContext("bootstrap"));
     auto found = (*detector)->DetectEncoded(jpeg);
     if (!found.ok()) return Fail(found.status());
     learning::ManifestEntry e;
@@ -123,9 +124,7 @@ int Bootstrap(BootstrapArgs& a) {
     e.height = frame.bgr.rows;
     for (const auto& det : *found)
       for (std::int64_t c : cfg.learning.classes)
-        if (det.class_id == c)
-          e.boxes.push_back(
-              {static_cast<std::int32_t>(det.class_id), det.score, det.x1, det.y1, det.x2, det.y2});
+        if (det.class_id == c) e.boxes.push_back(det);
     labels += e.boxes.size();
     entries.push_back(std::move(e));
     progress.Update(entries.size(),

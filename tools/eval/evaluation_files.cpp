@@ -87,10 +87,9 @@ Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
 }
 
 Result<ValidationSet> ReadValidation(const std::string& path) {
-  auto j = ReadJson(path);
-  if (!j.ok()) return j.status();
+  FS_ASSIGN_OR_RETURN(auto j, ReadJson(path));
   ValidationSet v;
-  const nlohmann::json& root = *j;
+  const nlohmann::json& root = j;
   if (!root.is_object() || !root.contains("frames") || !root["frames"].is_array())
     return InvalidArgument(path + ": not a framescope-eval validation.json");
   v.scenario = StringField(root, "scenario");
@@ -139,11 +138,10 @@ Status WriteDetections(const std::string& path,
 }
 
 Result<std::vector<std::vector<learning::Box>>> ReadDetections(const std::string& path) {
-  auto j = ReadJson(path);
-  if (!j.ok()) return j.status();
-  if (!j->is_array()) return InvalidArgument(path + ": expected an array of frames");
+  FS_ASSIGN_OR_RETURN(auto j, ReadJson(path));
+  if (!j.is_array()) return InvalidArgument(path + ": expected an array of frames");
   std::vector<std::vector<learning::Box>> out;
-  const nlohmann::json& frames = *j;
+  const nlohmann::json& frames = j;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     std::vector<learning::Box> boxes;
     if (!ParseBoxes(frames[i], boxes))

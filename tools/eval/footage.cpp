@@ -13,16 +13,14 @@ Result<Footage> OpenFootage(const std::string& video, const std::string& images,
   }
   f.models_dir = std::move(models_dir);
   if (!config_path.empty()) {
-    auto loaded = config::LoadFile(config_path);
-    if (!loaded.ok()) return loaded.status();
-    f.config = *loaded;
+    FS_ASSIGN_OR_RETURN(auto loaded, config::LoadFile(config_path));
+    f.config = loaded;
   }
   f.config.camera.source = video.empty() ? "images:" + images : "file:" + video;
-  f.config.camera.pace = "max";
-  f.config.camera.at_end = "exit";
-  auto source = hal::OpenSource(f.config.camera);
-  if (!source.ok()) return source.status();
-  f.source = std::move(source).value();
+  f.config.camera.pace = config::Pace::kMax;
+  f.config.camera.at_end = config::AtEnd::kExit;
+  FS_ASSIGN_OR_RETURN(auto source, hal::OpenSource(f.config.camera));
+  f.source = std::move(source);
   return f;
 }
 

@@ -17,6 +17,7 @@
 #include "framescope/base/durable_file.h"
 #include "framescope/base/hex.h"
 #include "framescope/base/unique_fd.h"
+#include "framescope/hal/jpeg_encoder.h"
 #include "framescope/hal/source.h"
 
 namespace framescope::tools {
@@ -110,12 +111,10 @@ Result<std::unique_ptr<PreparedSegment>> Load(const std::string& dir) {
   p->grid_width = meta.value("grid_width", 0);
   const nlohmann::json& sizes = meta["jpeg_bytes"];
   for (const auto& b : sizes) p->jpeg_bytes.push_back(b.get<std::uint64_t>());
-  auto pooled = MappedFloats::Open(dir + "/pooled.f32");
-  if (!pooled.ok()) return pooled.status();
-  auto maps = MappedFloats::Open(dir + "/maps.f32");
-  if (!maps.ok()) return maps.status();
-  p->pooled = std::move(*pooled);
-  p->maps = std::move(*maps);
+  FS_ASSIGN_OR_RETURN(auto pooled, MappedFloats::Open(dir + "/pooled.f32"));
+  FS_ASSIGN_OR_RETURN(auto maps, MappedFloats::Open(dir + "/maps.f32"));
+  p->pooled = std::move(pooled);
+  p->maps = std::move(maps);
   const std::size_t map_floats =
       static_cast<std::size_t>(p->channels) * p->grid_height * p->grid_width;
   if (p->jpeg_bytes.size() != p->frames || p->pooled.size() != p->frames * p->dim ||
@@ -192,8 +191,8 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
   }
   config::CameraConfig camera = config.camera;
   camera.source = segment.source;
-  camera.pace = "max";
-  camera.at_end = "exit";
+  camera.pace = config::Pace::kMax;
+  camera.at_end = config::AtEnd::kExit;
   auto source = hal::OpenSource(camera);
   if (!source.ok()) return source.status();
   const scenario::Transform geometric = segment.transform.Geometric();
@@ -204,8 +203,7 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
   FloatWriter pooled_out, maps_out;
   FS_RETURN_IF_ERROR(pooled_out.Open(dir + "/pooled.f32"));
   FS_RETURN_IF_ERROR(maps_out.Open(dir + "/maps.f32"));
-  const std::vector<int> quality = {cv::IMWRITE_JPEG_QUALITY,
-                                    static_cast<int>(config.store.jpeg_quality)};
+  const int quality = static_cast<int>(config.store.jpeg_quality);
   std::vector<float> pooled(backbone.dim());
   std::vector<std::uint8_t> jpeg, truth;
   nlohmann::json sizes = nlohmann::json::array();
@@ -225,13 +223,13 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
     if (++index < segment.frames.first) continue;
     cv::Mat original = frame.bgr.clone();
     FS_RETURN_IF_ERROR(segment.transform.Apply(frame.bgr, rng));
-    if (!cv::imencode(".jpg", frame.bgr, jpeg, quality))
-      return Internal(segment.label + ": JPEG encode failed");
+    if (Status e = hal::EncodeJpeg(frame.bgr, quality, jpeg); !e.ok())
+      return e.WithContext(segment.label);
     FS_RETURN_IF_ERROR(WriteCacheFile(dir + "/jpeg/" + Name(frames), jpeg));
     if (!same_truth) {
       FS_RETURN_IF_ERROR(geometric.Apply(original, unused_rng));
-      if (!cv::imencode(".jpg", original, truth, quality))
-        return Internal(segment.label + ": JPEG encode failed");
+      if (Status e = hal::EncodeJpeg(original, quality, truth); !e.ok())
+        return e.WithContext(segment.label);
       FS_RETURN_IF_ERROR(WriteCacheFile(dir + "/truth/" + Name(frames), truth));
     }
     // The backbone reads what a trainer reads: the stored JPEG.

@@ -82,9 +82,8 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
   std::vector<std::string> shas(jpeg_paths.size());
   std::vector<std::size_t> missing;
   for (std::size_t i = 0; i < jpeg_paths.size(); ++i) {
-    auto bytes = ReadBytes(jpeg_paths[i]);
-    if (!bytes.ok()) return bytes.status();
-    shas[i] = Sha256Hex(*bytes);
+    FS_ASSIGN_OR_RETURN(auto bytes, ReadBytes(jpeg_paths[i]));
+    shas[i] = Sha256Hex(bytes);
     std::string version;
     if (!ReadEntry(EntryPath(cache_dir_, shas[i]), out[i], version))
       missing.push_back(i);
@@ -94,9 +93,8 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
   if (missing.empty()) return out;
   if (!client_) {
     if (!options_.connect) return Internal("labels missing from the cache and no oracle to ask");
-    auto c = options_.connect();
-    if (!c.ok()) return c.status();
-    client_ = std::move(*c);
+    FS_ASSIGN_OR_RETURN(auto c, options_.connect());
+    client_ = std::move(c);
   }
   const oracle::ClientOptions& client_options = *client_;
 
@@ -166,8 +164,7 @@ Result<std::vector<FrameLabels>> Labeler::Label(const std::vector<std::string>& 
         }
         for (const auto& d : reply.response.detections) {
           if (d.image < 0 || static_cast<std::size_t>(d.image) >= n) continue;
-          out[missing[from + static_cast<std::size_t>(d.image)]].boxes.push_back(
-              {d.class_id, d.score, d.x1, d.y1, d.x2, d.y2});
+          out[missing[from + static_cast<std::size_t>(d.image)]].boxes.push_back(d);
         }
         for (std::size_t k = 0; k < n && failed.ok(); ++k)
           failed = WriteEntry(EntryPath(cache_dir_, shas[missing[from + k]]),

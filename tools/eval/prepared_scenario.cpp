@@ -45,9 +45,9 @@ std::vector<bool> HeldOut(std::size_t n, double share, std::size_t chunk) {
 Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
                                               const PreparedScenario& prepared, std::size_t dim) {
   if (prepared.reference == "source_domain") {
-    auto rows = valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim);
-    if (!rows.ok()) return rows.status();
-    return valuation::MmdReference::FromProfile(mmd, *rows);
+    FS_ASSIGN_OR_RETURN(auto rows,
+                        valuation::ReferenceSet::FromRows(prepared.reference_rows, prepared.dim));
+    return valuation::MmdReference::FromProfile(mmd, rows);
   }
   return valuation::LoadReference(mmd, "", dim);
 }
@@ -128,10 +128,9 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   // The source domain: the first head and the FL-MMD reference.
   std::vector<FrameRef> source_frames;
   for (const auto& seg : sc.source_domain.segments) {
-    auto p = prepare(seg);
-    if (!p.ok()) return p.status();
-    for (std::size_t i = 0; i < (*p)->frames; i += static_cast<std::size_t>(sc.source_domain.every))
-      source_frames.push_back({*p, i, 0});
+    FS_ASSIGN_OR_RETURN(auto p, prepare(seg));
+    for (std::size_t i = 0; i < (p)->frames; i += static_cast<std::size_t>(sc.source_domain.every))
+      source_frames.push_back({p, i, 0});
   }
   if (source_frames.size() < 5)
     return InvalidArgument(sc.path + ": source_domain gives " +
@@ -141,8 +140,7 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   for (const auto& f : source_frames) paths.push_back(f.segment->Jpeg(f.index));
   Say("labelling " + std::to_string(paths.size()) + " source-domain frames");
   Progress label_progress;
-  auto source_labels = labeler.Label(paths, label_progress);
-  if (!source_labels.ok()) return source_labels.status();
+  FS_ASSIGN_OR_RETURN(auto source_labels, labeler.Label(paths, label_progress));
   {
     const auto t0 = std::chrono::steady_clock::now();
     std::vector<learning::FeatureMapView> views;
@@ -151,7 +149,7 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
       const auto& f = source_frames[i];
       views.push_back(f.segment->Map(f.index));
       examples.push_back({f.segment->Map(f.index), f.segment->width, f.segment->height,
-                          OfClasses((*source_labels)[i].boxes, classes)});
+                          OfClasses((source_labels)[i].boxes, classes)});
     }
     const auto& b = config.valuation.backbone;
     learning::BackboneInfo info{b.model, b.output, static_cast<int>(b.input_width),
@@ -184,10 +182,9 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     pp.name = phase.name;
     std::vector<FrameRef> all;
     for (const auto& seg : phase.segments) {
-      auto p = prepare(seg);
-      if (!p.ok()) return p.status();
-      spec_of[*p] = &seg;
-      for (std::size_t i = 0; i < (*p)->frames; ++i) all.push_back({*p, i, 0});
+      FS_ASSIGN_OR_RETURN(auto p, prepare(seg));
+      spec_of[p] = &seg;
+      for (std::size_t i = 0; i < (p)->frames; ++i) all.push_back({p, i, 0});
     }
     const auto held = separate ? std::vector<bool>(all.size(), false)
                                : HeldOut(all.size(), sc.validation.share,
@@ -212,17 +209,15 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     for (const auto& f : pp.stream) paths.push_back(f.segment->Jpeg(f.index));
     Say("labelling " + std::to_string(paths.size()) + " frames of phase '" + phase.name + "'");
     Progress stream_progress;
-    auto labels = labeler.Label(paths, stream_progress);
-    if (!labels.ok()) return labels.status();
-    pp.stream_labels = std::move(*labels);
+    FS_ASSIGN_OR_RETURN(auto labels, labeler.Label(paths, stream_progress));
+    pp.stream_labels = std::move(labels);
     out->phases.push_back(std::move(pp));
   }
   for (const auto& vs : sc.validation.segments) {
-    auto p = prepare(vs.segment);
-    if (!p.ok()) return p.status();
-    spec_of[*p] = &vs.segment;
+    FS_ASSIGN_OR_RETURN(auto p, prepare(vs.segment));
+    spec_of[p] = &vs.segment;
     auto& phase = out->phases.at(static_cast<std::size_t>(vs.phase - 1));
-    for (std::size_t i = 0; i < (*p)->frames; ++i) phase.validation.push_back({*p, i, 0});
+    for (std::size_t i = 0; i < (p)->frames; ++i) phase.validation.push_back({p, i, 0});
   }
 
   // Ground truth of every held-out frame.
@@ -235,9 +230,8 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
       Say("labelling " + std::to_string(paths.size()) + " held-out frames of phase '" + pp.name +
           "' (ground truth)");
       Progress truth_progress;
-      auto truth = labeler.Label(paths, truth_progress);
-      if (!truth.ok()) return truth.status();
-      for (const auto& t : *truth) pp.truth.push_back(OfClasses(t.boxes, classes));
+      FS_ASSIGN_OR_RETURN(auto truth, labeler.Label(paths, truth_progress));
+      for (const auto& t : truth) pp.truth.push_back(OfClasses(t.boxes, classes));
       continue;
     }
     for (const auto& f : pp.validation) {
@@ -247,7 +241,7 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
       std::vector<learning::Box> boxes;
       for (const auto& t : spec.truth)
         if (t.frame == index)
-          for (const auto& b : t.boxes) boxes.push_back({b.class_id, 1.0f, b.x1, b.y1, b.x2, b.y2});
+          for (const Box& b : t.boxes) boxes.push_back(b);  // score 1, as the loader sets it
       pp.truth.push_back(OfClasses(boxes, classes));
     }
   }

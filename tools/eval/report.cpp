@@ -17,6 +17,7 @@
 #include "arm.h"
 #include "evaluation_files.h"
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/learning/average_precision.h"
 
 namespace framescope::tools {
@@ -63,16 +64,6 @@ std::string MeanSd(const Stats& s) {
   char b[64];
   std::snprintf(b, sizeof b, "%.3f ± %.4f", s.mean, s.sd);
   return b;
-}
-std::string Bytes(double b) {
-  char out[32];
-  if (b >= 1 << 20)
-    std::snprintf(out, sizeof out, "%.1f MiB", b / (1 << 20));
-  else if (b >= 1024)
-    std::snprintf(out, sizeof out, "%.1f KiB", b / 1024);
-  else
-    std::snprintf(out, sizeof out, "%.0f B", b);
-  return out;
 }
 std::string Rate(double r) {
   char b[16];
@@ -357,8 +348,7 @@ Status WriteReport(const std::string& dir) {
   std::vector<std::string> classes;
   auto rows = ReadResults(dir + "/results.csv", classes);
   if (!rows.ok()) return rows.status();
-  auto validation = ReadValidation(dir + "/validation.json");
-  if (!validation.ok()) return validation.status();
+  FS_ASSIGN_OR_RETURN(auto validation, ReadValidation(dir + "/validation.json"));
   const Index ix = Build(*rows);
   if (ix.phases == 0) return InvalidArgument(dir + "/results.csv: no rows");
   const int last = ix.phases;
@@ -368,23 +358,23 @@ Status WriteReport(const std::string& dir) {
   md << "Methods " << ix.methods.size() << ", rates";
   for (double r : ix.rates) md << " " << Rate(r);
   md << ", seeds " << ix.seeds.size() << ", phases " << ix.phases << ", held-out frames "
-     << validation->truth.size() << ". Ground truth: "
-     << (validation->truth_source == "dataset"
+     << validation.truth.size() << ". Ground truth: "
+     << (validation.truth_source == "dataset"
              ? "the dataset's own boxes"
              : "the oracle's labels on each held-out frame before the phase's condition "
                "(only its crop and flip applied)")
-     << (validation->oracle_version.empty() ? "" : "; oracle " + validation->oracle_version)
+     << (validation.oracle_version.empty() ? "" : "; oracle " + validation.oracle_version)
      << ". AP@50 is the mean over the classes with ground truth (";
   for (std::size_t i = 0; i < classes.size(); ++i) md << (i ? ", " : "") << classes[i];
   md << "), on every phase's held-out frames. FL-MMD reference: "
-     << (validation->reference == "source_domain"
+     << (validation.reference == "source_domain"
              ? "the source domain's frames"
              : "what the daemon uses (valuation.mmd.profile, else valuation.mmd.reference: "
                "the last frames for \"rolling\", the first for \"first\" and framescope:v1)")
      << ".\n\n";
 
   md << "## Invariants\n\n";
-  for (const auto& line : CheckInvariants(*rows, validation->block_frames))
+  for (const auto& line : CheckInvariants(*rows, validation.block_frames))
     md << "- " << line << "\n";
 
   // Table 2: after the last phase.
@@ -418,10 +408,10 @@ Status WriteReport(const std::string& dir) {
   // Paired bootstrap against the best other method, per rate below 100%.
   md << "## Paired bootstrap: FrameScope variant minus the best other method\n\n"
      << "95% interval of the difference in AP@50 after the last phase, B = " << kResamples
-     << " resamples of the " << validation->truth.size()
+     << " resamples of the " << validation.truth.size()
      << " held-out frames, paired over the same frames and seeds: drawn frame by frame (the "
         "paper's test), and drawn by whole held-out runs ("
-     << std::set<int>(validation->units.begin(), validation->units.end()).size()
+     << std::set<int>(validation.units.begin(), validation.units.end()).size()
      << " of them). Neighbouring frames are nearly the same picture, so the second is the "
         "honest one; an interval that crosses 0 means the difference is within the noise.\n\n"
      << "| rate | variant | best other | Δ AP@50 | 95% interval, frames | 95% interval, runs |\n"
@@ -436,7 +426,7 @@ Status WriteReport(const std::string& dir) {
       spec.rate = rate;
       spec.seed = s;
       auto d = ReadDetections(dir + "/arms/" + spec.Slug() + "/detections.json");
-      if (d.ok() && d->size() == validation->truth.size()) out.push_back(std::move(*d));
+      if (d.ok() && d->size() == validation.truth.size()) out.push_back(std::move(*d));
     }
     return out;
   };
@@ -460,9 +450,9 @@ Status WriteReport(const std::string& dir) {
       const auto ours = detections(m, rate);
       if (ours.empty() || base.empty()) continue;
       const auto frames =
-          PairedBootstrap(ours, base, validation->truth, validation->classes, kResamples, 20251213);
-      const auto runs = PairedBootstrap(ours, base, validation->truth, validation->classes,
-                                        kResamples, 20251213, validation->units);
+          PairedBootstrap(ours, base, validation.truth, validation.classes, kResamples, 20251213);
+      const auto runs = PairedBootstrap(ours, base, validation.truth, validation.classes,
+                                        kResamples, 20251213, validation.units);
       auto interval = [](const BootstrapInterval& bi) {
         return "[" + F3(bi.low) + ", " + F3(bi.high) + "]" +
                (bi.low > 0    ? " above 0"
@@ -530,9 +520,10 @@ Status WriteReport(const std::string& dir) {
       }
       if (up.empty()) continue;
       const double u = Of(up).mean, f = Of(fu).mean;
-      md << "| " << Rate(rate) << " | " << m << " | " << Bytes(u) << " | " << Bytes(Of(down).mean)
-         << " | " << Bytes(f) << " | " << Bytes(Of(fd).mean) << " | " << Bytes(Of(tu).mean) << " | "
-         << Bytes(Of(td).mean) << " | "
+      md << "| " << Rate(rate) << " | " << m << " | " << FormatBytes(u) << " | "
+         << FormatBytes(Of(down).mean) << " | " << FormatBytes(f) << " | "
+         << FormatBytes(Of(fd).mean) << " | " << FormatBytes(Of(tu).mean) << " | "
+         << FormatBytes(Of(td).mean) << " | "
          << (f > 0 ? std::to_string(static_cast<int>(std::lround(100 * (1 - u / f)))) + "%" : "-")
          << " |\n";
     }

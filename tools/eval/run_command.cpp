@@ -24,6 +24,7 @@
 #include "commands.h"
 #include "evaluation_files.h"
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/oracle/client.h"
 #include "framescope/scenario/scenario.h"
 #include "local_oracle.h"
@@ -36,17 +37,6 @@ namespace {
 int Fail(const Status& s) {
   std::fprintf(stderr, "framescope-eval: %s\n", s.message().c_str());
   return s.code() == Code::kInvalidArgument ? 2 : 1;
-}
-
-std::string Duration(double s) {
-  char buf[32];
-  if (s < 90)
-    std::snprintf(buf, sizeof buf, "%.0f s", s);
-  else if (s < 5400)
-    std::snprintf(buf, sizeof buf, "%.0f min", s / 60);
-  else
-    std::snprintf(buf, sizeof buf, "%.1f h", s / 3600);
-  return buf;
 }
 
 // METHOD:RATE:SEED, the method itself may hold colons (framescope:paper).
@@ -132,9 +122,8 @@ int Run(RunArgs& args) {
     client.connect_timeout_ms = sc->config.oracle.connect_timeout_ms;
     std::string token_file = sc->oracle.token_file;
     if (sc->oracle.url.empty()) {
-      auto o = LocalOracle::Start(out + "/oracle", models_dir, 2, 120000);
-      if (!o.ok()) return o.status();
-      local = std::move(*o);
+      FS_ASSIGN_OR_RETURN(auto o, LocalOracle::Start(out + "/oracle", models_dir, 2, 120000));
+      local = std::move(o);
       client.url = local->url();
       client.ca_file = local->ca_file();
       token_file = local->token_file();
@@ -148,9 +137,8 @@ int Run(RunArgs& args) {
         std::fprintf(stderr, "framescope-eval: oracle.insecure: TLS is NOT verified for %s\n",
                      client.url.c_str());
     }
-    auto token = oracle::LoadToken(token_file);
-    if (!token.ok()) return token.status();
-    client.token = *token;
+    FS_ASSIGN_OR_RETURN(auto token, oracle::LoadToken(token_file));
+    client.token = token;
     return client;
   };
   const auto t_prepare = std::chrono::steady_clock::now();
@@ -159,7 +147,8 @@ int Run(RunArgs& args) {
   local.reset();  // every label is in the cache now
   std::fprintf(
       stderr, "framescope-eval: prepared %zu phases in %s\n", (*prepared)->phases.size(),
-      Duration(std::chrono::duration<double>(std::chrono::steady_clock::now() - t_prepare).count())
+      FormatDuration(
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t_prepare).count())
           .c_str());
   if (Status s = WriteValidation(out + "/validation.json", *sc, **prepared); !s.ok())
     return Fail(s);
@@ -194,7 +183,7 @@ int Run(RunArgs& args) {
                    finished, arms.size(), arms[k].method.name.c_str(), arms[k].rate,
                    static_cast<long long>(arms[k].seed),
                    results[k].ok() ? "done" : results[k].status().message().c_str(),
-                   Duration(took).c_str(), Duration(left).c_str());
+                   FormatDuration(took).c_str(), FormatDuration(left).c_str());
     }
   };
   std::vector<std::thread> pool;

@@ -116,14 +116,12 @@ class Run {
 };
 
 Result<Run> MakeRun(const config::Config& cfg, const std::string& ref, std::size_t dim) {
-  auto reference = valuation::LoadReference(cfg.valuation.mmd, ref, dim);
-  if (!reference.ok()) return reference.status();
-  auto scorer = valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference).value(),
-                                                  cfg.selection.block_frames);
-  if (!scorer.ok()) return scorer.status();
-  auto selector = valuation::MakeSelector(cfg.selection, dim);
-  if (!selector.ok()) return selector.status();
-  return Run(std::move(scorer).value(), std::move(selector).value());
+  FS_ASSIGN_OR_RETURN(auto reference, valuation::LoadReference(cfg.valuation.mmd, ref, dim));
+  FS_ASSIGN_OR_RETURN(auto scorer,
+                      valuation::TemporalScorer::Create(cfg.valuation, dim, std::move(reference),
+                                                        cfg.selection.block_frames));
+  FS_ASSIGN_OR_RETURN(auto selector, valuation::MakeSelector(cfg.selection, dim));
+  return Run(std::move(scorer), std::move(selector));
 }
 
 int ScoreFeatures(const ScoreArgs& args, const config::Config& cfg) {
@@ -159,8 +157,8 @@ int ScoreFeatures(const ScoreArgs& args, const config::Config& cfg) {
 
 int ScoreVideo(const ScoreArgs& args, config::Config cfg) {
   cfg.camera.source = "file:" + args.video;
-  cfg.camera.pace = "max";
-  cfg.camera.at_end = "exit";
+  cfg.camera.pace = config::Pace::kMax;
+  cfg.camera.at_end = config::AtEnd::kExit;
   auto source = hal::OpenSource(cfg.camera);
   if (!source.ok()) return Fail(source.status());
   auto backbone = valuation::Backbone::Load(cfg.valuation.backbone, args.models_dir);

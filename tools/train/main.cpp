@@ -24,6 +24,7 @@
 
 #include "framescope/base/command_line.h"
 #include "framescope/base/durable_file.h"
+#include "framescope/base/human_format.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/learning/head.h"
 #include "framescope/learning/manifest.h"
@@ -139,9 +140,7 @@ int Fail(int code, const std::string& message) {
 }
 
 std::string Fixed(double x, int digits = 4) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", digits, x);
-  return buf;
+  return framescope::FormatFixed(x, digits);
 }
 
 }  // namespace

@@ -1,14 +1,22 @@
-// Box geometry shared by the oracle's detector and the on-vehicle head: any
-// type with float x1, y1, x2, y2 (pixels, x1 <= x2, y1 <= y2) and, for NMS,
-// class_id. Header-only templates so that neither module depends on the
-// other's box type.
+// The one box type: what the oracle's detector returns, the store keeps
+// as labels, a dataset ships as truth and the on-vehicle head detects; and
+// the geometry on it (header-only templates, for any type with these
+// fields).
 #pragma once
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 namespace framescope {
+
+// A box in the pixels of the frame it belongs to (x1 <= x2, y1 <= y2).
+struct Box {
+  std::int32_t class_id = 0;  // COCO id (0 person, 2 car)
+  float score = 1;            // detector confidence; 1 for ground truth
+  float x1 = 0, y1 = 0, x2 = 0, y2 = 0;
+};
 
 // Intersection over union; 0 when the boxes do not overlap or either is empty.
 template <class Box>

@@ -114,3 +114,16 @@ class [[nodiscard]] Result {
     ::framescope::Status fs_status_ = (expr); \
     if (!fs_status_.ok()) return fs_status_;  \
   } while (0)
+
+// Evaluates `expr`, a Result<T>; returns early with its error, else moves
+// its value into `lhs` (a declaration such as `auto x` or an lvalue):
+//   FS_ASSIGN_OR_RETURN(auto rows, ReadRows(path));  // rows is the value
+// One statement's worth of lines; not inside an unbraced if or loop.
+#define FS_ASSIGN_OR_RETURN(lhs, expr) \
+  FS_ASSIGN_OR_RETURN_IMPL_(FS_CONCAT_(fs_result_, __LINE__), lhs, expr)
+#define FS_ASSIGN_OR_RETURN_IMPL_(result, lhs, expr) \
+  auto result = (expr);                              \
+  if (!result.ok()) return result.status();          \
+  lhs = std::move(result).value()
+#define FS_CONCAT_(a, b) FS_CONCAT_INNER_(a, b)
+#define FS_CONCAT_INNER_(a, b) a##b

@@ -7,6 +7,8 @@
 // in schema.cpp; packaging/framescope.toml is the commented default file and
 // a test checks that the two agree.
 //
+// Every key with a fixed list of values is an enum (choices.h).
+//
 // Thread-safety: Config is a plain value; Load is reentrant.
 #pragma once
 
@@ -16,6 +18,7 @@
 #include <vector>
 
 #include "framescope/base/status.h"
+#include "framescope/config/choices.h"
 
 namespace framescope::config {
 
@@ -24,14 +27,14 @@ struct CameraConfig {
   // How the oracle knows this camera (base/identity.h); empty: from the
   // source ("video0" for v4l2:/dev/video0, "vtest" for file:.../vtest.avi).
   std::string name;
-  double fps = 0;                      // 0: the source's own rate (images: 10)
-  std::string pace = "native";         // native | max
-  std::string at_end = "exit";         // exit | idle | loop
+  double fps = 0;  // 0: the source's own rate (images: 10)
+  Pace pace = Pace::kNative;
+  AtEnd at_end = AtEnd::kExit;
   std::int64_t gap_timeout_ms = 1000;  // a longer gap between frames ends the segment
   std::int64_t ring_frames = 8;        // frame pool slots between capture and valuation
   // V4L2 only.
-  std::string format = "auto";  // auto | mjpeg | yuyv | nv12
-  std::int64_t width = 0;       // 0: the driver's current size
+  CaptureFormat format = CaptureFormat::kAuto;
+  std::int64_t width = 0;  // 0: the driver's current size
   std::int64_t height = 0;
   std::int64_t buffers = 4;                   // mmap buffers queued to the driver
   std::int64_t timeout_ms = 2000;             // no frame for this long: the device is lost
@@ -49,15 +52,15 @@ struct BackboneConfig {
 };
 
 struct MmdConfig {
-  std::string kernel = "rbf";  // rbf | rff | linear
-  std::string profile;         // reference set file; empty: reservoir of the first frames
+  MmdKernel kernel = MmdKernel::kRbf;
+  std::string profile;  // reference set file; empty: from mmd.reference
   std::int64_t reservoir = 256;
   std::int64_t rff_features = 512;
   std::int64_t seed = 1;
   // "rolling": the last `reservoir` kernel features, rebuilt every
   // `refresh_frames` frames (where the vehicle drives now); "first": the
   // first `reservoir` frames, frozen (release 1). A profile overrides both.
-  std::string reference = "rolling";
+  MmdReferenceSource reference = MmdReferenceSource::kRolling;
   std::int64_t refresh_frames = 64;
 };
 
@@ -68,20 +71,20 @@ struct ValuationConfig {
   double theta = 0.1;
   double eps = 1e-3;
   double beta = 0.0;
-  std::string dynamics = "paper";  // paper | value
+  Dynamics dynamics = Dynamics::kPaper;
   // "standardised": features centred and scaled by running per-dimension
   // statistics over about `standardise_frames` frames before the kernel;
   // "raw": the pooled features as they are (release 1).
-  std::string features = "standardised";
+  FeatureScaling features = FeatureScaling::kStandardised;
   std::int64_t standardise_frames = 256;
   // What a frame's kernel feature is: "pooled", the backbone's pooled
   // feature; "head-gradient", the on-vehicle head's loss gradient at its own
   // detections (learning/head_gradient.h), which needs learning.head.
-  std::string kernel = "pooled";
+  KernelFeature kernel = KernelFeature::kPooled;
   std::optional<double> kappa;  // empty: "auto"
   // kappa = "auto": "block" re-estimates kappa once per selection block,
   // from the block before; "frame": a running mean per frame (release 1).
-  std::string kappa_update = "block";
+  KappaUpdate kappa_update = KappaUpdate::kBlock;
   double kappa_ewma_alpha = 0.01;
   double mu = 1.0;
   std::int64_t score_every = 1;
@@ -90,8 +93,7 @@ struct ValuationConfig {
 };
 
 struct SelectionConfig {
-  // block-topk | threshold | random | block-random | periodic | event | density
-  std::string policy = "block-topk";
+  Policy policy = Policy::kBlockTopk;
   double rate = 0.10;
   std::int64_t block_frames = 300;
   std::int64_t frames_per_hour = 0;        // 0: no limit
@@ -106,7 +108,7 @@ struct SelectionConfig {
   // "logdet" greedily by the value's robust z-score times
   // logdet_value_weight plus the log-determinant gain of the picks' kernel
   // features (a k-DPP's greedy MAP). min_gap_frames holds in both.
-  std::string diversity = "gap";
+  Diversity diversity = Diversity::kGap;
   double logdet_value_weight = 1.0;
 };
 
@@ -201,7 +203,7 @@ struct MetricsConfig {
 };
 
 struct LogConfig {
-  std::string level = "info";  // err | warning | notice | info | debug
+  LogLevel level = LogLevel::kInfo;
 };
 
 struct Config {

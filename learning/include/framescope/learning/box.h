@@ -1,16 +1,14 @@
-// A labelled or detected box, in the pixels of the frame it belongs to.
+// Boxes as the on-vehicle head sees them: the project's one box type
+// (base/boxes.h) and what changes between two frames' detections.
 #pragma once
 
-#include <cstdint>
 #include <span>
+
+#include "framescope/base/boxes.h"
 
 namespace framescope::learning {
 
-struct Box {
-  std::int32_t class_id = 0;  // COCO id (0 person, 2 car)
-  float score = 1;            // detector confidence; 1 for ground truth
-  float x1 = 0, y1 = 0, x2 = 0, y2 = 0;
-};
+using Box = ::framescope::Box;
 
 // Intersection over union; 0 when either box is empty.
 float Iou(const Box& a, const Box& b);

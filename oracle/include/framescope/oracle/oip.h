@@ -28,6 +28,7 @@
 #include <string_view>
 #include <vector>
 
+#include "framescope/base/boxes.h"
 #include "framescope/base/status.h"
 
 namespace framescope::oracle {
@@ -44,11 +45,9 @@ inline constexpr std::string_view kDetectionsOutput = "DETECTIONS";
 inline constexpr std::string_view kErrorsOutput = "ERRORS";
 inline constexpr int kDetectionWidth = 7;
 
-struct Detection {
+// A box (base/boxes.h) in the pixels of one of the request's images.
+struct Detection : Box {
   std::int32_t image = 0;  // index in the request's IMAGES
-  std::int32_t class_id = 0;
-  float score = 0;
-  float x1 = 0, y1 = 0, x2 = 0, y2 = 0;
 };
 
 struct RequestLimits {

@@ -28,6 +28,7 @@
 #include <utility>
 #include <vector>
 
+#include "framescope/base/boxes.h"
 #include "framescope/base/status.h"
 #include "framescope/config/config.h"
 #include "framescope/scenario/transform.h"
@@ -65,15 +66,11 @@ struct FrameRange {
   std::int64_t end = -1;
 };
 
-// A ground-truth box a dataset ships, in the frame's pixels, with the
-// detector's (COCO) class id.
-struct TruthBox {
-  int class_id = 0;
-  float x1 = 0, y1 = 0, x2 = 0, y2 = 0;
-};
+// The ground-truth boxes a dataset ships for a frame, in its pixels, with
+// the detector's (COCO) class ids and score 1.
 struct FrameTruth {
   std::int64_t frame = 0;  // index in the source, as FrameRange counts
-  std::vector<TruthBox> boxes;
+  std::vector<Box> boxes;
 };
 
 // A run of frames from one source, in one condition.

@@ -20,6 +20,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -35,10 +36,17 @@ struct FrameRecord {
   double value = 0, tntk = 0, mmd = 0, dynamics = 0, w_s = 1;
 };
 
+// A selected frame's place in the labelling round trip (the frames table's
+// state column, docs/store-schema.md).
+enum class FrameState { kPending, kUploading, kLabeled, kFailed };
+// "pending", "uploading", "labeled", "failed": as the database spells them.
+const char* FrameStateName(FrameState s);
+std::optional<FrameState> ParseFrameState(std::string_view name);
+
 struct StoredFrame {
   std::int64_t id = 0;
   FrameRecord record;
-  std::string state;
+  FrameState state = FrameState::kPending;
   std::string jpeg_path;  // relative to store.dir
   std::int64_t jpeg_bytes = 0;
 };

@@ -23,7 +23,7 @@ namespace framescope::store {
 struct ViewedFrame {
   std::int64_t id = 0;
   FrameRecord record;
-  std::string state;      // pending | uploading | labeled | failed
+  FrameState state = FrameState::kPending;
   std::string jpeg_path;  // absolute
   std::int64_t jpeg_bytes = 0;
   std::vector<Label> labels;  // the oracle's, once labelled

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "framescope/base/boxes.h"
 #include "framescope/base/status.h"
 
 namespace framescope::store {
@@ -34,11 +35,8 @@ struct PendingFrame {
   std::int64_t attempts = 0;  // including this one
 };
 
-struct Label {
-  std::int64_t class_id = 0;
-  double score = 0;
-  double x1 = 0, y1 = 0, x2 = 0, y2 = 0;  // original image pixels
-};
+// An oracle's label: a box in the original image's pixels (base/boxes.h).
+using Label = Box;
 
 // One POST (or one attempt that never got an answer).
 struct UploadRecord {

@@ -1,6 +1,6 @@
-// One retrain's data (daemon/training_set.h) from phases of labelled frames
+// One retrain's data (learning/training_set.h) from phases of labelled frames
 // whose JPEGs are real files.
-#include "training_set.h"
+#include "framescope/learning/training_set.h"
 
 #include <gtest/gtest.h>
 
@@ -13,8 +13,8 @@
 
 namespace {
 
-using framescope::daemon::BuildTrainingSet;
-using framescope::daemon::Phase;
+using framescope::learning::BuildTrainingSet;
+using framescope::learning::Phase;
 using framescope::learning::Split;
 
 class TrainingSetTest : public ::testing::Test {

@@ -12,8 +12,8 @@
 //   labels     no selected frame waits for its labels while the oracle is
 //              reachable: they belong to the phase about to be trained (an
 //              oracle that is down does not hold retraining back)
-// The readings are taken by the caller (ReadLoadAverage, ReadMainsPower) and
-// passed in, so the rule is tested on its own.
+// The readings are taken by the caller (hal/machine_probes.h) and passed
+// in, so the rule is tested on its own.
 // Thread-safety: one thread (the learning thread).
 #pragma once
 
@@ -23,7 +23,7 @@
 
 #include "framescope/config/config.h"
 
-namespace framescope::daemon {
+namespace framescope::learning {
 
 struct IdleSample {
   std::chrono::steady_clock::time_point now;
@@ -52,14 +52,4 @@ class IdleMonitor {
   std::optional<std::chrono::steady_clock::time_point> since_;  // conditions hold since
   std::string reason_ = "not sampled yet";
 };
-
-// The 1-minute load average: from sysinfo(2) when `path` is empty (the
-// unit's ProcSubset=pid hides /proc/loadavg), else the first field of the
-// file at `path` (a file laid out as /proc/loadavg); nullopt when unreadable.
-std::optional<double> ReadLoadAverage(const std::string& path = "");
-// See the header comment; `dir` is /sys/class/power_supply.
-std::optional<bool> ReadMainsPower(const std::string& dir = "/sys/class/power_supply");
-// Minutes since local midnight (localtime_r, so TZ applies).
-int LocalMinuteOfDay(std::chrono::system_clock::time_point now);
-
-}  // namespace framescope::daemon
+}  // namespace framescope::learning

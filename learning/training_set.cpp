@@ -1,4 +1,4 @@
-#include "training_set.h"
+#include "framescope/learning/training_set.h"
 
 #include <algorithm>
 #include <unordered_set>
@@ -6,7 +6,7 @@
 #include "framescope/base/jpeg_size.h"
 #include "framescope/learning/replay.h"
 
-namespace framescope::daemon {
+namespace framescope::learning {
 namespace {
 
 // The entry for a frame, or false when its JPEG cannot be read.
@@ -25,9 +25,7 @@ bool Entry(const store::LabeledFrame& f, int phase, learning::Split split, bool 
   e.height = size->height;
   for (const store::Label& l : f.labels) {
     if (std::find(classes.begin(), classes.end(), l.class_id) == classes.end()) continue;
-    e.boxes.push_back({static_cast<std::int32_t>(l.class_id), static_cast<float>(l.score),
-                       static_cast<float>(l.x1), static_cast<float>(l.y1), static_cast<float>(l.x2),
-                       static_cast<float>(l.y2)});
+    e.boxes.push_back(l);
   }
   return true;
 }
@@ -116,4 +114,4 @@ TrainingSet BuildTrainingSet(const std::vector<Phase>& phases, const config::Lea
   return set;
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::learning

@@ -1,19 +1,13 @@
-// The idle-window rule and its readings (daemon/idle_monitor.h), on sample
-// values and on files laid out as /proc/loadavg and /sys/class/power_supply.
-#include "idle_monitor.h"
+// The idle-window rule (learning/idle_monitor.h) on sample readings.
+#include "framescope/learning/idle_monitor.h"
 
 #include <gtest/gtest.h>
-
-#include <filesystem>
-#include <fstream>
-
-#include "../support/temp_dir.h"
 
 namespace {
 
 using namespace std::chrono_literals;
-using framescope::daemon::IdleMonitor;
-using framescope::daemon::IdleSample;
+using framescope::learning::IdleMonitor;
+using framescope::learning::IdleSample;
 using Clock = std::chrono::steady_clock;
 
 framescope::config::IdleConfig Config() {
@@ -135,38 +129,4 @@ TEST(TimeWindow, ParsesAndRejects) {
   EXPECT_TRUE(framescope::config::InTimeWindow(8 * 60 + 30, 8 * 60 + 30, 17 * 60));
   EXPECT_FALSE(framescope::config::InTimeWindow(17 * 60, 8 * 60 + 30, 17 * 60));
 }
-
-void Write(const std::string& path, const std::string& text) {
-  std::filesystem::create_directories(std::filesystem::path(path).parent_path());
-  std::ofstream(path) << text;
-}
-
-TEST(IdleReadings, LoadAverageFile) {
-  framescope::testing::TempDir dir;
-  Write(dir.path() + "/loadavg", "0.42 0.30 0.20 1/123 4567\n");
-  EXPECT_DOUBLE_EQ(*framescope::daemon::ReadLoadAverage(dir.path() + "/loadavg"), 0.42);
-  EXPECT_FALSE(framescope::daemon::ReadLoadAverage(dir.path() + "/missing"));
-  // This machine's, from sysinfo(2): the same figure as /proc/loadavg.
-  const double mine = *framescope::daemon::ReadLoadAverage();
-  const double proc = *framescope::daemon::ReadLoadAverage("/proc/loadavg");
-  EXPECT_GE(mine, 0.0);
-  EXPECT_NEAR(mine, proc, 0.5);
-}
-
-TEST(IdleReadings, PowerSupplyDirectory) {
-  using framescope::daemon::ReadMainsPower;
-  framescope::testing::TempDir dir;
-  const std::string ps = dir.path() + "/power_supply";
-  EXPECT_FALSE(ReadMainsPower(ps).has_value());  // no such directory
-  std::filesystem::create_directories(ps);
-  EXPECT_FALSE(ReadMainsPower(ps).has_value());  // nothing reported
-  Write(ps + "/BAT0/type", "Battery\n");
-  EXPECT_EQ(ReadMainsPower(ps), false);  // only a battery
-  Write(ps + "/AC/type", "Mains\n");
-  Write(ps + "/AC/online", "0\n");
-  EXPECT_EQ(ReadMainsPower(ps), false);  // unplugged
-  Write(ps + "/AC/online", "1\n");
-  EXPECT_EQ(ReadMainsPower(ps), true);
-}
-
 }  // namespace

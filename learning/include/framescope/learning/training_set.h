@@ -21,18 +21,18 @@
 #include "framescope/learning/manifest.h"
 #include "framescope/store/model_registry.h"
 
-namespace framescope::daemon {
+namespace framescope::learning {
 
 struct Phase {
   int number = 0;                           // 1-based
   std::vector<store::LabeledFrame> frames;  // oldest first
-  // Retention marked the phase (retention.h): its held-out frames are the
+  // Retention marked the phase (daemon/retention.h): its held-out frames are the
   // ones marked kValidation, whatever has been evicted since.
   bool marked = false;
 };
 
 struct TrainingSet {
-  std::vector<learning::ManifestEntry> entries;  // train lines first, then validation
+  std::vector<ManifestEntry> entries;  // train lines first, then validation
   int new_frames = 0;
   int replay_frames = 0;
   int validation_frames = 0;
@@ -43,4 +43,4 @@ struct TrainingSet {
 TrainingSet BuildTrainingSet(const std::vector<Phase>& phases, const config::LearningConfig& config,
                              std::mt19937_64& rng);
 
-}  // namespace framescope::daemon
+}  // namespace framescope::learning
