@@ -23,7 +23,7 @@
 namespace framescope::tools {
 namespace {
 
-constexpr int kFormat = 1;  // bump when the files change
+constexpr int kFormat = 2;  // bump when the files change (2: noise and rain seeded by PixelSeed)
 
 std::string Name(std::size_t i) {
   char buf[32];
@@ -123,6 +123,26 @@ Result<std::unique_ptr<PreparedSegment>> Load(const std::string& dir) {
   return p;
 }
 
+// The seed of a segment's noise and rain: what decides its pixels (the
+// source's file name, the frame range, the transform), and nothing that
+// depends on where the checkout is or when the model was built. Before
+// 2026-12-23 it was the cache key, which holds the model's absolute path
+// and mtime: every new checkout or model build drew other noise and rain,
+// so a scenario's noisy phases (and their digests) were not reproducible.
+std::uint64_t PixelSeed(const scenario::Segment& seg) {
+  const std::string& src = seg.source;
+  const std::string name = src.substr(src.find_last_of("/:") + 1);
+  std::ostringstream k;
+  k << "framescope-eval pixels v1\n"
+    << name << "\n"
+    << seg.frames.first << " " << seg.frames.end << "\n"
+    << seg.transform.text() << "\n";
+  const std::string text = k.str();
+  const std::string hex =
+      Sha256Hex({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
+  return std::stoull(hex.substr(0, 16), nullptr, 16);
+}
+
 }  // namespace
 
 std::string Sha256Hex(std::span<const std::uint8_t> bytes) {
@@ -197,8 +217,9 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
   if (!source.ok()) return source.status();
   const scenario::Transform geometric = segment.transform.Geometric();
   const bool same_truth = geometric.text() == segment.transform.text();
-  // Noise and rain are seeded from the key: the same segment, the same frames.
-  std::mt19937_64 rng(std::stoull(key.substr(0, 16), nullptr, 16));
+  // Noise and rain are seeded by what decides the pixels: the same segment,
+  // the same frames, in any checkout and with any build of the model.
+  std::mt19937_64 rng(PixelSeed(segment));
   std::mt19937_64 unused_rng(0);
   FloatWriter pooled_out, maps_out;
   FS_RETURN_IF_ERROR(pooled_out.Open(dir + "/pooled.f32"));
