@@ -3,13 +3,6 @@
 #include "framescope/base/human_format.h"
 
 namespace framescope::learning {
-namespace {
-
-std::string Fixed2(double v) {
-  return FormatFixed(v, 2);
-}
-
-}  // namespace
 
 IdleMonitor::IdleMonitor(const config::IdleConfig& config) : config_(config) {
   have_window_ =
@@ -25,7 +18,7 @@ bool IdleMonitor::Update(const IdleSample& s) {
   } else if (!s.load1) {
     why = "load average unreadable";
   } else if (*s.load1 >= config_.max_load) {
-    why = "load " + Fixed2(*s.load1) + " >= " + Fixed2(config_.max_load);
+    why = "load " + FormatFixed(*s.load1, 2) + " >= " + FormatFixed(config_.max_load, 2);
   } else if (config_.require_mains && s.on_mains && !*s.on_mains) {
     why = "on battery";
   } else if (have_window_ && !config::InTimeWindow(s.local_minute, window_from_, window_to_)) {

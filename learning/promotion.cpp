@@ -5,13 +5,6 @@
 #include "framescope/base/human_format.h"
 
 namespace framescope::learning {
-namespace {
-
-std::string Fixed3(double v) {
-  return FormatFixed(v, 3);
-}
-
-}  // namespace
 
 std::vector<std::int64_t> PhaseCuts(const std::vector<store::ModelRecord>& versions) {
   std::set<std::int64_t> cuts;
@@ -28,12 +21,11 @@ Promotion DecidePromotion(std::optional<double> candidate_map50, bool has_active
                        std::to_string(validation_frames) + " validation frames: cannot judge it"};
   if (!has_active) return {true, "no active model"};
   if (!active_map50) return {true, "the active model has no AP@50 to compare"};
-  const std::string compared =
-      "mAP@50 " + Fixed3(*candidate_map50) +
-      (*candidate_map50 >= *active_map50 - max_regression ? " >= " : " < ") +
-      Fixed3(*active_map50) + " - " + Fixed3(max_regression);
-  if (*candidate_map50 >= *active_map50 - max_regression) return {true, compared};
-  return {false, compared + " (learning.max_regression)"};
+  const bool promote = *candidate_map50 >= *active_map50 - max_regression;
+  const std::string compared = "mAP@50 " + FormatFixed(*candidate_map50, 3) +
+                               (promote ? " >= " : " < ") + FormatFixed(*active_map50, 3) + " - " +
+                               FormatFixed(max_regression, 3);
+  return {promote, promote ? compared : compared + " (learning.max_regression)"};
 }
 
 }  // namespace framescope::learning

@@ -40,10 +40,6 @@ std::string Html(const std::string& s) {
   return out;
 }
 
-std::string Fixed(double v, int digits) {
-  return FormatFixed(v, digits);
-}
-
 std::string LocalTime(std::int64_t unix_ms) {
   const std::time_t t = static_cast<std::time_t>(unix_ms / 1000);
   std::tm tm{};
@@ -91,24 +87,26 @@ std::string ValuePlot(const std::vector<store::ViewedFrame>& frames) {
     t1 = std::max(t1, f.record.captured_at_ms);
   }
   const double dt = t1 > t0 ? static_cast<double>(t1 - t0) : 1, dv = v1 > v0 ? v1 - v0 : 1;
-  std::string svg = "<svg class=\"plot\" viewBox=\"0 0 " + Fixed(kW, 0) + " " + Fixed(kH, 0) +
-                    "\" role=\"img\" aria-label=\"value over time\">\n";
-  svg += "<line x1=\"" + Fixed(kPad, 0) + "\" y1=\"" + Fixed(kH - kPad, 0) + "\" x2=\"" +
-         Fixed(kW - 10, 0) + "\" y2=\"" + Fixed(kH - kPad, 0) + "\" class=\"axis\"/>\n";
-  svg += "<line x1=\"" + Fixed(kPad, 0) + "\" y1=\"10\" x2=\"" + Fixed(kPad, 0) + "\" y2=\"" +
-         Fixed(kH - kPad, 0) + "\" class=\"axis\"/>\n";
-  svg += "<text x=\"4\" y=\"16\">" + Fixed(v1, 3) + "</text><text x=\"4\" y=\"" +
-         Fixed(kH - kPad, 0) + "\">" + Fixed(v0, 3) + "</text>\n";
-  svg += "<text x=\"" + Fixed(kPad, 0) + "\" y=\"" + Fixed(kH - 12, 0) + "\">" +
-         Html(LocalTime(t0)) + "</text><text x=\"" + Fixed(kW - 170, 0) + "\" y=\"" +
-         Fixed(kH - 12, 0) + "\">" + Html(LocalTime(t1)) + "</text>\n";
+  std::string svg = "<svg class=\"plot\" viewBox=\"0 0 " + FormatFixed(kW, 0) + " " +
+                    FormatFixed(kH, 0) + "\" role=\"img\" aria-label=\"value over time\">\n";
+  svg += "<line x1=\"" + FormatFixed(kPad, 0) + "\" y1=\"" + FormatFixed(kH - kPad, 0) +
+         "\" x2=\"" + FormatFixed(kW - 10, 0) + "\" y2=\"" + FormatFixed(kH - kPad, 0) +
+         "\" class=\"axis\"/>\n";
+  svg += "<line x1=\"" + FormatFixed(kPad, 0) + "\" y1=\"10\" x2=\"" + FormatFixed(kPad, 0) +
+         "\" y2=\"" + FormatFixed(kH - kPad, 0) + "\" class=\"axis\"/>\n";
+  svg += "<text x=\"4\" y=\"16\">" + FormatFixed(v1, 3) + "</text><text x=\"4\" y=\"" +
+         FormatFixed(kH - kPad, 0) + "\">" + FormatFixed(v0, 3) + "</text>\n";
+  svg += "<text x=\"" + FormatFixed(kPad, 0) + "\" y=\"" + FormatFixed(kH - 12, 0) + "\">" +
+         Html(LocalTime(t0)) + "</text><text x=\"" + FormatFixed(kW - 170, 0) + "\" y=\"" +
+         FormatFixed(kH - 12, 0) + "\">" + Html(LocalTime(t1)) + "</text>\n";
   for (const auto& f : frames) {
     const double x =
         kPad + (kW - kPad - 20) * static_cast<double>(f.record.captured_at_ms - t0) / dt;
     const double y = 10 + (kH - kPad - 20) * (v1 - f.record.value) / dv;
-    svg += "<circle cx=\"" + Fixed(x, 1) + "\" cy=\"" + Fixed(y, 1) + "\" r=\"3\" class=\"" +
-           Html(store::FrameStateName(f.state)) + "\"><title>#" + std::to_string(f.id) + " value " +
-           Fixed(f.record.value, 4) + "</title></circle>\n";
+    svg += "<circle cx=\"" + FormatFixed(x, 1) + "\" cy=\"" + FormatFixed(y, 1) +
+           "\" r=\"3\" class=\"" + Html(store::FrameStateName(f.state)) + "\"><title>#" +
+           std::to_string(f.id) + " value " + FormatFixed(f.record.value, 4) +
+           "</title></circle>\n";
   }
   return svg + "</svg>\n";
 }
@@ -147,16 +145,17 @@ Result<GallerySummary> WriteGallery(const GalleryOptions& o) {
                 std::to_string(image.cols) + " " + std::to_string(image.rows) +
                 "\" preserveAspectRatio=\"none\">";
       for (const auto& l : f.labels)
-        picture += "<rect class=\"c" + std::to_string(l.class_id) + "\" x=\"" + Fixed(l.x1, 1) +
-                   "\" y=\"" + Fixed(l.y1, 1) + "\" width=\"" + Fixed(l.x2 - l.x1, 1) +
-                   "\" height=\"" + Fixed(l.y2 - l.y1, 1) + "\"><title>" +
-                   Html(ClassName(l.class_id)) + " " + Fixed(l.score, 2) + "</title></rect>";
+        picture += "<rect class=\"c" + std::to_string(l.class_id) + "\" x=\"" +
+                   FormatFixed(l.x1, 1) + "\" y=\"" + FormatFixed(l.y1, 1) + "\" width=\"" +
+                   FormatFixed(l.x2 - l.x1, 1) + "\" height=\"" + FormatFixed(l.y2 - l.y1, 1) +
+                   "\"><title>" + Html(ClassName(l.class_id)) + " " + FormatFixed(l.score, 2) +
+                   "</title></rect>";
       picture += "</svg></div>";
     }
     cards += "<figure class=\"frame " + Html(store::FrameStateName(f.state)) + "\" data-id=\"" +
              std::to_string(f.id) + "\">" + picture + "<figcaption><b>#" + std::to_string(f.id) +
              "</b> seq " + std::to_string(f.record.seq) + " &middot; value " +
-             Fixed(f.record.value, 4) + " &middot; <span class=\"state\">" +
+             FormatFixed(f.record.value, 4) + " &middot; <span class=\"state\">" +
              Html(store::FrameStateName(f.state)) + "</span> &middot; " +
              std::to_string(f.labels.size()) + " boxes<br>" +
              Html(LocalTime(f.record.captured_at_ms)) + " &middot; " +

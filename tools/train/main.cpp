@@ -139,10 +139,6 @@ int Fail(int code, const std::string& message) {
   return code;
 }
 
-std::string Fixed(double x, int digits = 4) {
-  return framescope::FormatFixed(x, digits);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -263,7 +259,7 @@ int main(int argc, char** argv) {
   }
   const double first_loss = trainer.Loss(examples);
   Say("start frames=" + std::to_string(examples.size()) + " steps=" + std::to_string(args.steps) +
-      " loss=" + Fixed(first_loss));
+      " loss=" + framescope::FormatFixed(first_loss, 4));
   while (trainer.step() < args.steps) {
     const double loss = trainer.Step(examples);
     const int step = trainer.step();
@@ -271,7 +267,7 @@ int main(int argc, char** argv) {
       auto s = trainer.SaveCheckpoint(checkpoint);
       if (!s.ok()) return Fail(kCantCreate, s.message());
       Say("progress step=" + std::to_string(step) + " steps=" + std::to_string(args.steps) +
-          " loss=" + Fixed(loss));
+          " loss=" + framescope::FormatFixed(loss, 4));
     }
     if (stop_requested()) {
       auto s = trainer.SaveCheckpoint(checkpoint);
@@ -295,7 +291,7 @@ int main(int argc, char** argv) {
   s = WriteFileDurably(args.out + "/train.json", summary);
   if (!s.ok()) return Fail(kCantCreate, s.message());
   ::unlink(checkpoint.c_str());
-  Say("done steps=" + std::to_string(trainer.step()) + " loss=" + Fixed(last_loss) +
-      " head=" + args.out + "/head.json");
+  Say("done steps=" + std::to_string(trainer.step()) +
+      " loss=" + framescope::FormatFixed(last_loss, 4) + " head=" + args.out + "/head.json");
   return kDone;
 }
