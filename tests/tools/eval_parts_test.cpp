@@ -5,8 +5,9 @@
 #include <cmath>
 #include <fstream>
 
+#include "invariants.h"
+#include "paired_bootstrap.h"
 #include "prepared_scenario.h"
-#include "report.h"
 #include "results.h"
 
 namespace {
