@@ -1,5 +1,6 @@
-// Private: the state behind a Store, shared by store.cpp (open, reconcile,
-// add) and lifecycle.cpp (retention's reads, marks and evictions).
+// Private: the state behind a Store, shared by store.cpp (open, add),
+// reconcile.cpp (crash reconciliation), reference_row.cpp (the FL-MMD
+// reference) and lifecycle.cpp (retention's reads, marks and evictions).
 #pragma once
 
 #include <optional>
