@@ -432,12 +432,10 @@ Status Learner::MaybeStartRetrain(bool asked) {
   std::set<std::int64_t> marked_numbers;
   for (const auto& m : marked) marked_numbers.insert(m.number);
   std::vector<learning::Phase> phases;
-  std::int64_t previous = 0;
   for (std::size_t k = 0; k < cuts.size(); ++k) {
-    FS_ASSIGN_OR_RETURN(auto labeled, registry_->Labeled(previous, cuts[k]));
     const int number = static_cast<int>(k + 1);
+    FS_ASSIGN_OR_RETURN(auto labeled, registry_->PhaseFrames(number));
     phases.push_back({number, std::move(labeled), marked_numbers.count(number) > 0});
-    previous = cuts[k];
   }
   const int phase = static_cast<int>(cuts.size() + 1);
   phases.push_back({phase, std::move(fresh)});

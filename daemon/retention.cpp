@@ -163,7 +163,7 @@ Result<RetentionOutcome> RunRetention(store::Store& store, const RetentionPolicy
       p.after = after;
       p.last = (cuts)[k];
       after = p.last;
-      auto frames = store.Labeled(p.after, p.last);
+      auto frames = store.PhaseFrames(p.number);
       if (!frames.ok()) return frames.status();
       p.frames = std::move(frames).value();
       if (auto it = marked_numbers.find(p.number); it != marked_numbers.end()) {

@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <chrono>
 #include <limits>
+#include <string>
 
 #include "framescope/store/store.h"
 #include "sqlite.h"
@@ -22,6 +23,29 @@ const char* KeepName(Keep k) {
 Keep KeepOf(const Stmt& st, int col) {
   if (st.IsNull(col)) return Keep::kNone;
   return st.Text(col) == "validation" ? Keep::kValidation : Keep::kReplay;
+}
+
+// The labelled frames (not being evicted) that `selection` takes, oldest
+// first.
+Result<std::vector<SpoolFrame>> ReadSpoolFrames(sqlite3* db, const LabelledSelection& selection) {
+  FS_ASSIGN_OR_RETURN(
+      auto st, PrepareLabelled(db,
+                               "id, upload_id, captured_at, jpeg_bytes, coalesce(value, 0), keep, "
+                               "coalesce(phase, 0)",
+                               "frames", selection, "id"));
+  std::vector<SpoolFrame> out;
+  for (;;) {
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("retention: reading labelled frames"));
+    if (!more) break;
+    out.push_back({.id = st.Int(0),
+                   .upload_id = st.Int(1),
+                   .phase = st.Int(6),
+                   .captured_at_ms = st.Int(2),
+                   .jpeg_bytes = st.Int(3),
+                   .value = st.Real(4),
+                   .keep = KeepOf(st, 5)});
+  }
+  return out;
 }
 
 std::int64_t NowMs() {
@@ -74,27 +98,12 @@ Status RemoveMarked(int spool_fd, const std::string& spool_name, sqlite3* db,
 
 Result<std::vector<SpoolFrame>> Store::Labeled(std::int64_t after_upload_id,
                                                std::int64_t up_to_upload_id) {
-  FS_ASSIGN_OR_RETURN(
-      auto st,
-      Stmt::Prepare(impl_->db.get(),
-                    "SELECT id, upload_id, captured_at, jpeg_bytes, coalesce(value, 0), keep "
-                    "FROM frames WHERE state = 'labeled' AND evicting IS NULL AND "
-                    "upload_id > ? AND upload_id <= ? ORDER BY id"));
-  st.Bind(1, after_upload_id).Bind(2, up_to_upload_id);
-  std::vector<SpoolFrame> out;
-  for (;;) {
-    FS_ASSIGN_OR_RETURN(auto more, st.Step("retention: reading labelled frames"));
-    if (!more) break;
-    SpoolFrame f;
-    f.id = st.Int(0);
-    f.upload_id = st.Int(1);
-    f.captured_at_ms = st.Int(2);
-    f.jpeg_bytes = st.Int(3);
-    f.value = st.Real(4);
-    f.keep = KeepOf(st, 5);
-    out.push_back(f);
-  }
-  return out;
+  return ReadSpoolFrames(impl_->db.get(),
+                         LabelledSelection::Uploads(after_upload_id, up_to_upload_id));
+}
+
+Result<std::vector<SpoolFrame>> Store::PhaseFrames(std::int64_t phase) {
+  return ReadSpoolFrames(impl_->db.get(), LabelledSelection::Phase(phase));
 }
 
 Result<std::vector<std::int64_t>> Store::PhaseCuts() {
@@ -109,6 +118,17 @@ Result<std::vector<std::int64_t>> Store::PhaseCuts() {
     cuts.push_back(st.Int(0));
   }
   return cuts;
+}
+
+Result<Stmt> PrepareLabelled(sqlite3* db, const std::string& columns, const std::string& from,
+                             const LabelledSelection& selection, const std::string& order_by) {
+  const std::string sql = "SELECT " + columns + " FROM " + from +
+                          " WHERE frames.state = 'labeled' AND frames.evicting IS NULL AND " +
+                          selection.where + " ORDER BY " + order_by;
+  FS_ASSIGN_OR_RETURN(auto st, Stmt::Prepare(db, sql.c_str()));
+  int parameter = 1;
+  for (std::int64_t a : selection.args) st.Bind(parameter++, a);
+  return st;
 }
 
 Result<std::vector<PhaseRecord>> ReadMarkedPhases(sqlite3* db) {

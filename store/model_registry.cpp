@@ -4,6 +4,7 @@
 
 #include "framescope/store/store.h"
 #include "label_row.h"
+#include "schema.h"
 #include "sqlite.h"
 #include "store_impl.h"
 
@@ -20,6 +21,40 @@ std::optional<ModelState> ParseState(const std::string& s) {
   if (s == "rejected") return ModelState::kRejected;
   if (s == "retired") return ModelState::kRetired;
   return std::nullopt;
+}
+
+// The labelled frames (not being evicted) that `selection` takes, oldest
+// first, with their labels.
+Result<std::vector<LabeledFrame>> ReadLabeled(sqlite3* db, const std::string& dir,
+                                              const LabelledSelection& selection) {
+  FS_ASSIGN_OR_RETURN(
+      auto st,
+      PrepareLabelled(db,
+                      "frames.id, frames.jpeg_path, coalesce(frames.value, 0), frames.upload_id, "
+                      "l.class, l.score, l.x1, l.y1, l.x2, l.y2, frames.keep, "
+                      "coalesce(frames.phase, 0)",
+                      "frames LEFT JOIN labels l ON l.frame_id = frames.id", selection,
+                      "frames.id, l.id"));
+  std::vector<LabeledFrame> out;
+  for (;;) {
+    FS_ASSIGN_OR_RETURN(auto more, st.Step("models: reading labelled frames"));
+    if (!more) break;
+    const std::int64_t id = st.Int(0);
+    if (out.empty() || out.back().id != id) {
+      LabeledFrame f;
+      f.id = id;
+      f.jpeg_path = dir + "/" + st.Text(1);
+      f.value = st.Real(2);
+      f.upload_id = st.Int(3);
+      f.phase = st.Int(11);
+      if (!st.IsNull(10)) f.keep = st.Text(10) == "validation" ? Keep::kValidation : Keep::kReplay;
+      out.push_back(std::move(f));
+    }
+    if (!st.IsNull(4)) {  // a frame without objects has one row of NULLs
+      out.back().labels.push_back(LabelFromColumns(st, 4));
+    }
+  }
+  return out;
 }
 
 }  // namespace
@@ -127,8 +162,16 @@ Result<std::int64_t> ModelRegistry::Add(const ModelRecord& r) {
     st.BindNull(11);
   }
   st.Bind(12, r.metrics).Bind(13, r.note);
-  FS_RETURN_IF_ERROR(st.Run("models: adding a version"));
-  return static_cast<std::int64_t>(sqlite3_last_insert_rowid(impl_->db.get()));
+  sqlite3* db = impl_->db.get();
+  std::int64_t version = 0;
+  const Status added = InTransaction(db, "models: adding a version", [&]() -> Status {
+    FS_RETURN_IF_ERROR(st.Run("models: adding a version"));
+    version = static_cast<std::int64_t>(sqlite3_last_insert_rowid(db));
+    return Exec(db, kAssignPhasesSql,
+                "models: closing the phase of version " + std::to_string(version));
+  });
+  if (!added.ok()) return added;
+  return version;
 }
 
 Status ModelRegistry::SetActive(std::int64_t version, const std::string& note, bool rollback) {
@@ -202,33 +245,12 @@ Result<std::vector<PhaseRecord>> ModelRegistry::MarkedPhases() {
 
 Result<std::vector<LabeledFrame>> ModelRegistry::Labeled(std::int64_t after_upload_id,
                                                          std::int64_t up_to_upload_id) {
-  FS_ASSIGN_OR_RETURN(
-      auto st,
-      Stmt::Prepare(impl_->db.get(),
-                    "SELECT f.id, f.jpeg_path, coalesce(f.value, 0), f.upload_id, l.class, "
-                    "l.score, l.x1, l.y1, l.x2, l.y2, f.keep FROM frames f LEFT JOIN labels "
-                    "l ON l.frame_id = f.id WHERE f.state = 'labeled' AND f.evicting IS NULL "
-                    "AND f.upload_id > ? AND f.upload_id <= ? ORDER BY f.id, l.id"));
-  st.Bind(1, after_upload_id).Bind(2, up_to_upload_id);
-  std::vector<LabeledFrame> out;
-  for (;;) {
-    FS_ASSIGN_OR_RETURN(auto more, st.Step("models: reading labelled frames"));
-    if (!more) break;
-    const std::int64_t id = st.Int(0);
-    if (out.empty() || out.back().id != id) {
-      LabeledFrame f;
-      f.id = id;
-      f.jpeg_path = impl_->dir + "/" + st.Text(1);
-      f.value = st.Real(2);
-      f.upload_id = st.Int(3);
-      if (!st.IsNull(10)) f.keep = st.Text(10) == "validation" ? Keep::kValidation : Keep::kReplay;
-      out.push_back(std::move(f));
-    }
-    if (!st.IsNull(4)) {  // a frame without objects has one row of NULLs
-      out.back().labels.push_back(LabelFromColumns(st, 4));
-    }
-  }
-  return out;
+  return ReadLabeled(impl_->db.get(), impl_->dir,
+                     LabelledSelection::Uploads(after_upload_id, up_to_upload_id));
+}
+
+Result<std::vector<LabeledFrame>> ModelRegistry::PhaseFrames(std::int64_t phase) {
+  return ReadLabeled(impl_->db.get(), impl_->dir, LabelledSelection::Phase(phase));
 }
 
 }  // namespace framescope::store

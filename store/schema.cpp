@@ -109,6 +109,17 @@ CREATE TABLE upload_totals (
 );
 INSERT INTO upload_totals VALUES (1, 0, 0, 0, 0);
 )sql",
+    // 5: the learning phase as a column (issue 20): the phase whose retrain
+    // covered a labelled frame, NULL while none has (the open phase). The
+    // backfill is kAssignPhasesSql as it was when this step was released.
+    R"sql(
+ALTER TABLE frames ADD COLUMN phase INTEGER;
+UPDATE frames SET phase = 1 + (SELECT count(DISTINCT m.last_upload_id) FROM models m
+    WHERE m.last_upload_id > 0 AND m.last_upload_id < frames.upload_id)
+  WHERE state = 'labeled' AND phase IS NULL AND
+    upload_id <= (SELECT coalesce(max(last_upload_id), 0) FROM models);
+CREATE INDEX frames_by_phase ON frames (phase, id) WHERE state = 'labeled';
+)sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
 

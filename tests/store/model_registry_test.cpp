@@ -3,6 +3,7 @@
 #include "framescope/store/model_registry.h"
 
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
 #include "../support/labelled_store.h"
 #include "../support/sqlite_query.h"
@@ -105,6 +106,84 @@ TEST(ModelRegistry, LabeledFramesComeByPhaseWithTheirBoxes) {
   ASSERT_EQ(phase2->size(), 2u);
   EXPECT_EQ((*phase2)[0].upload_id, u2);
   EXPECT_TRUE(f.models->Labeled(u2, u2 + 10)->empty());
+}
+
+// The phase column: a version's cut closes the phase of every labelled
+// frame up to it, rejected versions' too; frames labelled after the last
+// cut stay in the open phase.
+TEST(ModelRegistry, AddingAVersionClosesThePhaseItCuts) {
+  Fixture f;
+  const auto u1 = f.LabelBatch(3, 10);
+  const auto u2 = f.LabelBatch(2, 20);
+  EXPECT_EQ(f.models->PhaseFrames(1)->size(), 0u) << "no cut yet: every frame is open";
+  const auto before = f.models->Labeled(0, u2);
+  ASSERT_TRUE(before.ok());
+  for (const auto& frame : *before) EXPECT_EQ(frame.phase, 0);
+
+  auto v1 = f.models->Add(Candidate(1, u1));
+  ASSERT_TRUE(v1.ok()) << v1.status().message();
+  auto phase1 = f.models->PhaseFrames(1);
+  ASSERT_TRUE(phase1.ok()) << phase1.status().message();
+  ASSERT_EQ(phase1->size(), 3u);
+  EXPECT_EQ((*phase1)[2].labels.size(), 2u) << "with their boxes";
+  for (const auto& frame : *phase1) EXPECT_EQ(frame.phase, 1);
+  const auto open = f.models->Labeled(u1, u2);
+  ASSERT_TRUE(open.ok());
+  for (const auto& frame : *open) EXPECT_EQ(frame.phase, 0) << "still open";
+  EXPECT_EQ(QueryText(f.dir.path() + "/framescope.db",
+                      "SELECT count(*) FROM frames WHERE phase IS NULL AND state = 'labeled'"),
+            "2");
+
+  ASSERT_TRUE(f.models->Reject(*v1, "worse").ok());
+  const auto u3 = f.LabelBatch(4, 30);
+  ASSERT_TRUE(f.models->Add(Candidate(2, u2)).ok());
+  EXPECT_EQ(f.models->PhaseFrames(1)->size(), 3u) << "a closed phase never changes";
+  auto phase2 = f.models->PhaseFrames(2);
+  ASSERT_EQ(phase2->size(), 2u);
+  EXPECT_EQ((*phase2)[0].upload_id, u2);
+  EXPECT_EQ(f.store->PhaseFrames(2)->size(), 2u) << "retention reads the same column";
+  EXPECT_EQ(f.store->PhaseFrames(3)->size(), 0u);
+  const auto open3 = f.store->Labeled(u2, u3);
+  ASSERT_TRUE(open3.ok());
+  ASSERT_EQ(open3->size(), 4u);
+  EXPECT_EQ((*open3)[0].phase, 0);
+}
+
+// Migration 5 on a store of release 4: the phases the cuts imply are
+// written into the new column, the open phase left NULL.
+TEST(ModelRegistry, ASchema4StoreGetsItsPhasesFromItsCuts) {
+  Fixture f;
+  const auto u1 = f.LabelBatch(3, 10);
+  const auto u2 = f.LabelBatch(2, 20);
+  ASSERT_TRUE(f.models->Add(Candidate(1, u1)).ok());
+  ASSERT_TRUE(f.models->Add(Candidate(2, u2)).ok());
+  f.LabelBatch(1, 30);
+  const std::string db = f.dir.path() + "/framescope.db";
+  f.models.reset();
+  f.queue.reset();
+  f.store.reset();
+  {
+    sqlite3* raw = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(raw,
+                           "DROP INDEX frames_by_phase; ALTER TABLE frames DROP COLUMN phase; "
+                           "PRAGMA user_version = 4;",
+                           nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(raw);
+  }
+  config::StoreConfig c;
+  c.dir = f.dir.path();
+  c.quota_bytes = std::int64_t{1} << 30;
+  auto store = Store::Open(c);
+  ASSERT_TRUE(store.ok()) << store.status().message();
+  EXPECT_EQ(QueryText(db, "PRAGMA user_version"), std::to_string(Store::kSchemaVersion));
+  EXPECT_EQ(QueryText(db, "SELECT group_concat(coalesce(phase, 0)) FROM frames ORDER BY id"),
+            "1,1,1,2,2,0");
+  auto models = ModelRegistry::Open(f.dir.path());
+  ASSERT_TRUE(models.ok());
+  EXPECT_EQ((*models)->PhaseFrames(1)->size(), 3u);
+  EXPECT_EQ((*models)->PhaseFrames(2)->size(), 2u);
 }
 
 }  // namespace

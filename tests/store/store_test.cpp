@@ -71,7 +71,7 @@ TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   EXPECT_EQ(ReadFile(dir.path() + "/" + f.jpeg_path), jpeg);
   EXPECT_EQ((*store)->spool_bytes(), 1000u);
   EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "4");
+  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "5");
 }
 
 TEST(Store, ReopenKeepsRowsAndSpoolBytesAndNeverOverwritesAFile) {

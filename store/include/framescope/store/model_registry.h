@@ -10,8 +10,11 @@
 // every change of the active version is one transaction.
 //
 // Phases: a retrain covers the labels of every upload up to its
-// `last_upload_id`; the frames of phase p are those labelled by uploads
-// after phase p-1's cut-off and up to phase p's. Phase 1 starts at upload 0.
+// `last_upload_id` (a cut); the frames of phase p are those labelled by
+// uploads after phase p-1's cut and up to phase p's. Phase 1 starts at
+// upload 0. Add records the phase in each covered frame's `phase` column
+// (docs/store-schema.md, "Schema version 5"); the frames labelled after
+// the last cut are the open phase, whose column is NULL.
 //
 // Ownership: opens its own SQLite connection to a store that Store::Open
 // has already created and migrated, as UploadQueue does.
@@ -52,6 +55,7 @@ struct LabeledFrame {
   std::string jpeg_path;  // absolute
   double value = 0;
   std::int64_t upload_id = 0;
+  std::int64_t phase = 0;   // the learning phase that covered it; 0: the open phase
   Keep keep = Keep::kNone;  // retention's mark (store.h)
   std::vector<Label> labels;
 };
@@ -66,7 +70,10 @@ class ModelRegistry {
   ModelRegistry& operator=(const ModelRegistry&) = delete;
 
   // Records a version (its state as given, normally kCandidate; kActive is
-  // refused: use Promote). Returns the new version number.
+  // refused: use Promote) and, in the same transaction, closes the phase
+  // its last_upload_id cuts: the labelled frames up to it get their phase.
+  // A version's last_upload_id is at least every earlier version's (the
+  // learner takes the newest labels). Returns the new version number.
   Result<std::int64_t> Add(const ModelRecord& record);
   // `version` becomes active; the active one, if any, becomes retired.
   // REQUIRES: version is a candidate. kNotFound / kInvalidArgument otherwise.
@@ -86,6 +93,8 @@ class ModelRegistry {
   // oldest first, with their labels (not those being evicted).
   Result<std::vector<LabeledFrame>> Labeled(std::int64_t after_upload_id,
                                             std::int64_t up_to_upload_id);
+  // The labelled frames of closed phase `phase` (1-based), with their labels.
+  Result<std::vector<LabeledFrame>> PhaseFrames(std::int64_t phase);
   // The highest upload id that labelled a frame; 0 when none.
   Result<std::int64_t> LastLabelingUpload();
   // The closed phases retention has marked (store.h, PhaseRecord): their

@@ -73,6 +73,7 @@ enum class Keep { kNone, kValidation, kReplay };
 struct SpoolFrame {
   std::int64_t id = 0;
   std::int64_t upload_id = 0;
+  std::int64_t phase = 0;  // the learning phase that covered it; 0: the open phase
   std::int64_t captured_at_ms = 0;
   std::int64_t jpeg_bytes = 0;
   double value = 0;  // 0 for an adopted file (no scores)
@@ -160,6 +161,9 @@ class Store {
   // oldest first.
   Result<std::vector<SpoolFrame>> Labeled(std::int64_t after_upload_id,
                                           std::int64_t up_to_upload_id);
+  // The labelled frames of closed phase `phase` (1-based; the `phase`
+  // column, model_registry.h "Phases"), oldest first.
+  Result<std::vector<SpoolFrame>> PhaseFrames(std::int64_t phase);
   // The learning phases' cut-offs: every model version's last_upload_id
   // above 0, ascending (model_registry.h, "Phases").
   Result<std::vector<std::int64_t>> PhaseCuts();
@@ -188,7 +192,7 @@ class Store {
 
   // All rows, oldest first (tests and tools; not for the hot path).
   Result<std::vector<StoredFrame>> List();
-  static constexpr int kSchemaVersion = 4;
+  static constexpr int kSchemaVersion = 5;
 
  private:
   class Impl;
