@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "framescope/base/read_file.h"
+#include "framescope/config/toml_node.h"
 #include "schema.h"
 
 namespace framescope::config {
@@ -14,44 +15,6 @@ namespace {
 
 using internal::Key;
 using internal::Ref;
-
-const char* TypeName(const toml::node& n) {
-  switch (n.type()) {
-    case toml::node_type::table:
-      return "a table";
-    case toml::node_type::array:
-      return "an array";
-    case toml::node_type::string:
-      return "a string";
-    case toml::node_type::integer:
-      return "an integer";
-    case toml::node_type::floating_point:
-      return "a float";
-    case toml::node_type::boolean:
-      return "a boolean";
-    default:
-      return "a date or time";
-  }
-}
-
-std::string Render(const toml::node& n) {
-  std::string out;
-  if (auto str = n.value_exact<std::string>()) {
-    out = "\"" + *str + "\"";
-  } else {
-    std::ostringstream s;
-    n.visit([&](const auto& v) { s << v; });
-    out = s.str();
-  }
-  if (out.size() > 60) out = out.substr(0, 57) + "...";
-  return out;
-}
-
-std::optional<double> AsNumber(const toml::node& n) {
-  if (auto i = n.value_exact<std::int64_t>()) return static_cast<double>(*i);
-  if (auto f = n.value_exact<double>()) return *f;
-  return std::nullopt;
-}
 
 // Keys of byte sizes also take a string with a unit (ParseByteSize).
 bool IsByteKey(const std::string& path) {
@@ -67,35 +30,35 @@ struct Assign {
       *v = *i;
       return "";
     }
-    if (!byte_size) return "expected an integer, got " + std::string(TypeName(n));
+    if (!byte_size) return "expected an integer, got " + std::string(TomlTypeName(n));
     if (auto s = n.value_exact<std::string>(); s && ParseByteSize(*s, *v)) return "";
     return "expected a byte size: an integer number of bytes or a string such as \"1 GiB\" or "
            "\"500 MB\" (kB, MB, GB, TB: powers of 1000; KiB, MiB, GiB, TiB: of 1024)";
   }
   std::string operator()(double* v) const {
-    if (auto d = AsNumber(n)) {
+    if (auto d = TomlNumber(n)) {
       *v = *d;
       return "";
     }
-    return "expected a number, got " + std::string(TypeName(n));
+    return "expected a number, got " + std::string(TomlTypeName(n));
   }
   std::string operator()(bool* v) const {
     if (auto b = n.value_exact<bool>()) {
       *v = *b;
       return "";
     }
-    return "expected true or false, got " + std::string(TypeName(n));
+    return "expected true or false, got " + std::string(TomlTypeName(n));
   }
   std::string operator()(std::string* v) const {
     if (auto s = n.value_exact<std::string>()) {
       *v = *s;
       return "";
     }
-    return "expected a string, got " + std::string(TypeName(n));
+    return "expected a string, got " + std::string(TomlTypeName(n));
   }
   std::string operator()(const internal::ChoiceRef& v) const {
     auto s = n.value_exact<std::string>();
-    if (!s) return "expected a string, got " + std::string(TypeName(n));
+    if (!s) return "expected a string, got " + std::string(TomlTypeName(n));
     for (std::size_t i = 0; i < v.names.size(); ++i)
       if (*s == v.names[i]) {
         v.set(v.field, i);
@@ -108,7 +71,7 @@ struct Assign {
       v->reset();
       return "";
     }
-    if (auto d = AsNumber(n)) {
+    if (auto d = TomlNumber(n)) {
       *v = *d;
       return "";
     }
@@ -116,11 +79,11 @@ struct Assign {
   }
   std::string operator()(std::vector<double>* v) const {
     const toml::array* a = n.as_array();
-    if (!a) return "expected an array of numbers, got " + std::string(TypeName(n));
+    if (!a) return "expected an array of numbers, got " + std::string(TomlTypeName(n));
     std::vector<double> out;
     for (const toml::node& e : *a) {
-      auto d = AsNumber(e);
-      if (!d) return "expected an array of numbers, found " + std::string(TypeName(e));
+      auto d = TomlNumber(e);
+      if (!d) return "expected an array of numbers, found " + std::string(TomlTypeName(e));
       out.push_back(*d);
     }
     *v = std::move(out);
@@ -128,11 +91,11 @@ struct Assign {
   }
   std::string operator()(std::vector<std::int64_t>* v) const {
     const toml::array* a = n.as_array();
-    if (!a) return "expected an array of integers, got " + std::string(TypeName(n));
+    if (!a) return "expected an array of integers, got " + std::string(TomlTypeName(n));
     std::vector<std::int64_t> out;
     for (const toml::node& e : *a) {
       auto i = e.value_exact<std::int64_t>();
-      if (!i) return "expected an array of integers, found " + std::string(TypeName(e));
+      if (!i) return "expected an array of integers, found " + std::string(TomlTypeName(e));
       out.push_back(*i);
     }
     *v = std::move(out);
@@ -152,14 +115,14 @@ class Loader {
       if (spec) {
         std::string err = std::visit(Assign{node, IsByteKey(path)}, spec->ref(config_));
         if (!err.empty())
-          Error(node, path + " = " + Render(node) + ": " + err);
+          Error(node, path + " = " + RenderToml(node) + ": " + err);
         else
           lines_[path] = node.source().begin.line;
       } else if (internal::IsSection(path)) {
         if (const toml::table* sub = node.as_table())
           Walk(*sub, path);
         else
-          Error(node, path + ": expected a table [" + path + "], got " + TypeName(node));
+          Error(node, path + ": expected a table [" + path + "], got " + TomlTypeName(node));
       } else if (node.is_table()) {
         Error(node, "unknown section [" + path + "]");
       } else {

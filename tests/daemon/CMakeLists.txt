@@ -37,7 +37,7 @@ framescope_test(model_pruning_test SOURCES model_pruning_test.cpp
 # a moving one from the pretrained CenterNet head.
 foreach(test learning_e2e_test learning_dashcam_e2e_test spool_lifecycle_e2e_test)
   framescope_test(${test} SOURCES ${test}.cpp
-    LIBS framescope_scenario framescope_store opencv_videoio opencv_imgcodecs
+    LIBS framescope_evaluation framescope_store opencv_videoio opencv_imgcodecs
       nlohmann_json::nlohmann_json
     LABELS unit)
   target_compile_definitions(${test} PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"

@@ -13,7 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "framescope/scenario/transform.h"
+#include "framescope/evaluation/transform.h"
 #include "learning_loop.h"
 
 namespace {
@@ -80,7 +80,7 @@ TEST_F(LearningDashcamE2E, TheFirstModelIsADetectorAndARetrainAdaptsItToTheNight
     std::fprintf(stderr, "phase %d: %.0f s from start to decision\n", phase + 1,
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     // The model that ran while the phase streamed found cars in it.
-    const std::string log = Slurp(daemon_log_);
+    const std::string log = Slurp(daemon_.log());
     EXPECT_EQ(log.find("frames_detected 0\n"), std::string::npos) << log;
     const int ran = phase == 1 && results[0].state == "active" ? results[0].version : 1;
     EXPECT_NE(log.find("detector_model_version " + std::to_string(ran)), std::string::npos) << log;

@@ -14,7 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
-#include "framescope/scenario/transform.h"
+#include "framescope/evaluation/transform.h"
 #include "learning_loop.h"
 
 namespace {
@@ -94,7 +94,7 @@ class LearningE2E : public framescope::testing::LearningLoop {
         continue;
       }
       // The head of the phase before ran on this phase's frames as they streamed.
-      const std::string log = Slurp(daemon_log_);
+      const std::string log = Slurp(daemon_.log());
       EXPECT_NE(log.find("detector_model_version " + std::to_string(results[phase - 1].version)),
                 std::string::npos)
           << log;
@@ -138,14 +138,14 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
   live.at_end = framescope::config::AtEnd::kLoop;
   live.pace = framescope::config::Pace::kNative;
   StartDaemon(WriteConfig(live));
-  ASSERT_TRUE(WaitForLog(daemon_log_, "started:", 60s)) << Slurp(daemon_log_);
+  ASSERT_TRUE(WaitForLog(daemon_.log(), "started:", 60s)) << Slurp(daemon_.log());
   auto stats = [&] {
     const Json j = Json::parse(Ctl("--json stats"), nullptr, false);
     return j.is_object() ? j : Json::object();
   };
   const int last = results[2].version;
   ASSERT_TRUE(Eventually([&] { return stats().value("detector_model_version", 0) == last; }, 120s))
-      << Slurp(daemon_log_);
+      << Slurp(daemon_.log());
   const Json list = Json::parse(Ctl("--json model list"));
   ASSERT_EQ(list["versions"].size(), 3u) << list.dump();
   EXPECT_EQ(list["active"], last);
@@ -156,7 +156,7 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
   EXPECT_EQ(rc, 0);
   const auto captured = stats().value("frames_captured", 0);
   ASSERT_TRUE(Eventually([&] { return stats().value("detector_model_version", 0) == 1; }, 60s))
-      << Slurp(daemon_log_);
+      << Slurp(daemon_.log());
   EXPECT_TRUE(Eventually([&] { return stats().value("frames_captured", 0) > captured + 10; }, 30s))
       << "capture went on";
   EXPECT_NE(Ctl("status").find("model v1"), std::string::npos);
@@ -168,7 +168,7 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
   EXPECT_EQ(Q("SELECT version FROM models WHERE state = 'active'"), "1");
   EXPECT_EQ(Q("SELECT state FROM models WHERE version = " + std::to_string(last)), "retired");
   EXPECT_EQ(StopDaemon(), 0);
-  const std::string log = Slurp(daemon_log_);
+  const std::string log = Slurp(daemon_.log());
   EXPECT_NE(log.find("model rolled back to v1 by the operator"), std::string::npos) << log;
 }
 

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "../support/net.h"
+#include "../support/oracle_daemon.h"
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
@@ -25,8 +26,6 @@
 namespace framescope::testing {
 
 using namespace std::chrono_literals;
-
-inline const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
 
 // One phase's model row: what the registry decided and the AP@50 of the
 // candidate and of the model it was compared with, per phase.
@@ -65,21 +64,12 @@ class LearningLoop : public ::testing::Test {
  protected:
   void SetUp() override {
     ASSERT_TRUE(pki_.ok());
-    port_ = FreePort();
     oracle_log_ = Path("oracle.log");
-    oracle_ = Spawn(
-        FRAMESCOPE_ORACLE,
-        {"--listen", "127.0.0.1:" + std::to_string(port_), "--cert", pki_.path("server.pem"),
-         "--key", pki_.path("server.key"), "--token-file", pki_.path("token"), "--workers", "1"},
-        oracle_log_, {kModelsEnv});
-    ASSERT_TRUE(WaitForLog(oracle_log_, "serving model", 60s)) << Slurp(oracle_log_);
+    ASSERT_TRUE(oracle_.Start(pki_, FreePort(), oracle_log_)) << Slurp(oracle_log_);
   }
   void TearDown() override {
-    for (pid_t p : {daemon_, oracle_})
-      if (p > 0) {
-        ::kill(p, SIGKILL);
-        Wait(p);
-      }
+    daemon_.Kill();
+    oracle_.Kill();
   }
 
   std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
@@ -91,10 +81,9 @@ class LearningLoop : public ::testing::Test {
                         << framescope::config::Name(c.at_end)
                         << "\"\n[selection]\nrate = " << c.rate
                         << "\nblock_frames = 20\n[store]\ndir = \"" << Path(store_) << "\"\n"
-                        << c.store << "[oracle]\nurl = \"https://127.0.0.1:" << port_
-                        << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
-                        << pki_.path("ca.pem")
-                        << "\"\nbatch_frames = 8\nbatch_max_delay_ms = 300\n"
+                        << c.store << "[oracle]\n"
+                        << oracle_.ConfigLines(pki_)
+                        << "batch_frames = 8\nbatch_max_delay_ms = 300\n"
                            "[learning]\nmin_new_labels = "
                         << c.min_new_labels << "\nsteps = " << c.steps
                         << "\nbatch = 16\n"
@@ -114,16 +103,8 @@ class LearningLoop : public ::testing::Test {
     return path;
   }
 
-  void StartDaemon(const std::string& config) {
-    daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
-    daemon_ = Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
-  }
-  int StopDaemon() {
-    ::kill(daemon_, SIGTERM);
-    const int rc = Wait(daemon_);
-    daemon_ = -1;
-    return rc;
-  }
+  void StartDaemon(const std::string& config) { daemon_.Start(config, dir_.path()); }
+  int StopDaemon() { return daemon_.Stop(); }
   // framescopectl's stdout and stderr, and its exit code.
   std::string Ctl(const std::string& args, int* rc = nullptr) {
     const Ran r = RunShell(
@@ -144,10 +125,13 @@ class LearningLoop : public ::testing::Test {
     const std::string phase_rows =
         "SELECT count(*) FROM models WHERE phase = " + std::to_string(phase + 1);
     const bool decided = Eventually(
-        [&] { return Q(phase_rows) == "1" || ::waitpid(daemon_, nullptr, WNOHANG) == daemon_; },
+        [&] {
+          return Q(phase_rows) == "1" ||
+                 ::waitpid(daemon_.pid(), nullptr, WNOHANG) == daemon_.pid();
+        },
         900s);
-    EXPECT_TRUE(decided) << Slurp(daemon_log_);
-    const std::string log = Slurp(daemon_log_);
+    EXPECT_TRUE(decided) << Slurp(daemon_.log());
+    const std::string log = Slurp(daemon_.log());
     EXPECT_NE(log.find("retrain of phase " + std::to_string(phase + 1) + " (idle)"),
               std::string::npos)
         << log;
@@ -174,11 +158,10 @@ class LearningLoop : public ::testing::Test {
 
   TestPki pki_;
   TempDir dir_{"framescope-learning"};
-  int port_ = 0;
-  pid_t oracle_ = -1, daemon_ = -1;
-  int daemon_starts_ = 0;
+  OracleProcess oracle_;
+  DaemonProcess daemon_;
   std::string store_ = "store";
-  std::string oracle_log_, daemon_log_;
+  std::string oracle_log_;
 };
 
 }  // namespace framescope::testing

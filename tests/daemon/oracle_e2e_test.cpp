@@ -14,6 +14,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "../support/net.h"
+#include "../support/oracle_daemon.h"
 #include "../support/process.h"
 #include "../support/sqlite_query.h"
 #include "../support/temp_dir.h"
@@ -26,28 +27,25 @@
 namespace {
 
 using namespace std::chrono_literals;
+using framescope::testing::DaemonProcess;
 using framescope::testing::Eventually;
 using framescope::testing::FreePort;
+using framescope::testing::OracleProcess;
 using framescope::testing::QueryText;
 using framescope::testing::Slurp;
 using framescope::testing::TempDir;
 using framescope::testing::TestPki;
-using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
 namespace fs = std::filesystem;
 
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
-const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
 
 class OracleE2E : public ::testing::Test {
  protected:
   void SetUp() override { ASSERT_TRUE(pki_.ok()); }
   void TearDown() override {
-    for (pid_t p : {oracle_, daemon_})
-      if (p > 0) {
-        ::kill(p, SIGKILL);
-        Wait(p);
-      }
+    daemon_.Kill();
+    oracle_.Kill();
   }
 
   std::string Path(const std::string& f) const { return dir_.path() + "/" + f; }
@@ -57,19 +55,10 @@ class OracleE2E : public ::testing::Test {
   void StartOracle(int port) {
     const std::string log = Path("oracle-" + std::to_string(++oracle_starts_) + ".log");
     std::ofstream(Path("tokens.txt")) << "car-7 " << TestPki::token() << "\ncar-8 another-token\n";
-    oracle_ = framescope::testing::Spawn(
-        FRAMESCOPE_ORACLE,
-        {"--listen", "127.0.0.1:" + std::to_string(port), "--cert", pki_.path("server.pem"),
-         "--key", pki_.path("server.key"), "--token-file", Path("tokens.txt"), "--workers", "1"},
-        log, {kModelsEnv});
-    ASSERT_TRUE(WaitForLog(log, "serving model", 60s)) << Slurp(log);
     oracle_log_ = log;
+    ASSERT_TRUE(oracle_.Start(pki_, port, log, Path("tokens.txt"))) << Slurp(log);
   }
-  void KillOracle() {
-    ::kill(oracle_, SIGKILL);
-    Wait(oracle_);
-    oracle_ = -1;
-  }
+  void KillOracle() { oracle_.Kill(); }
 
   // The first `n` frames of vtest.avi as JPEG files, for a shorter stream.
   std::string ImagesDir(int n) {
@@ -82,31 +71,18 @@ class OracleE2E : public ::testing::Test {
                         << "\"\npace = \"max\"\nat_end = \"exit\"\n"
                            "[selection]\nrate = 0.1\nblock_frames = 50\n"
                            "[store]\ndir = \""
-                        << Path("store") << "\"\n[oracle]\nurl = \"https://127.0.0.1:" << port
-                        << "\"\ntoken_file = \"" << pki_.path("token") << "\"\nca_file = \""
-                        << pki_.path("ca.pem")
-                        << "\"\nbatch_frames = 4\nbatch_max_delay_ms = 300\nbackoff_max_ms = 1000\n"
+                        << Path("store") << "\"\n[oracle]\n"
+                        << framescope::testing::OracleConfigLines(pki_, port)
+                        << "batch_frames = 4\nbatch_max_delay_ms = 300\nbackoff_max_ms = 1000\n"
                            "drain_timeout_ms = 180000\n[fleet]\nvehicle_id = \"car-7\"\n"
                            "[control]\nsocket = \""
                         << Path("control.sock") << "\"\n";
     return path;
   }
 
-  void StartDaemon(const std::string& config) {
-    daemon_log_ = Path("daemon-" + std::to_string(++daemon_starts_) + ".log");
-    daemon_ =
-        framescope::testing::Spawn(FRAMESCOPED, {"--config", config}, daemon_log_, {kModelsEnv});
-  }
-  int WaitDaemon() {
-    int rc = Wait(daemon_);
-    daemon_ = -1;
-    return rc;
-  }
-  void KillDaemon() {
-    ::kill(daemon_, SIGKILL);
-    Wait(daemon_);
-    daemon_ = -1;
-  }
+  void StartDaemon(const std::string& config) { daemon_.Start(config, dir_.path()); }
+  int WaitDaemon() { return daemon_.Wait(); }
+  void KillDaemon() { daemon_.Kill(); }
 
   std::string Db() const { return dir_.path() + "/store/framescope.db"; }
   std::string Q(const std::string& sql) const { return QueryText(Db(), sql.c_str()); }
@@ -151,16 +127,17 @@ class OracleE2E : public ::testing::Test {
 
   TestPki pki_;
   TempDir dir_{"framescope-e2e"};
-  pid_t oracle_ = -1, daemon_ = -1;
-  int oracle_starts_ = 0, daemon_starts_ = 0;
-  std::string oracle_log_, daemon_log_;
+  OracleProcess oracle_;
+  DaemonProcess daemon_;
+  int oracle_starts_ = 0;
+  std::string oracle_log_;
 };
 
 TEST_F(OracleE2E, EverySelectedFrameOfVtestEndsLabelledWithItsPeople) {
   const int port = FreePort();
   StartOracle(port);
   StartDaemon(WriteConfig("file:" + kVtest, port));
-  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_.log());
   const int frames = Count("1");
   EXPECT_GE(frames, 70);  // 10% of 795
   EXPECT_LE(frames, 85);
@@ -171,7 +148,7 @@ TEST_F(OracleE2E, EverySelectedFrameOfVtestEndsLabelledWithItsPeople) {
   // Bandwidth is measured: the uploads table accounts for every byte.
   EXPECT_GT(std::stoll(Q("SELECT sum(bytes_up) FROM uploads")),
             std::stoll(Q("SELECT sum(jpeg_bytes) FROM frames")));
-  const std::string log = Slurp(daemon_log_);
+  const std::string log = Slurp(daemon_.log());
   EXPECT_NE(log.find("uplink: batch of"), std::string::npos);
   EXPECT_NE(log.find("frames_labeled " + std::to_string(frames)), std::string::npos) << log;
   EXPECT_EQ(log.find(TestPki::token()), std::string::npos) << "the token must never be logged";
@@ -188,7 +165,7 @@ TEST_F(OracleE2E, EverySelectedFrameOfVtestEndsLabelledWithItsPeople) {
       << log;
   // SIGHUP rereads the tokens file.
   std::ofstream(Path("tokens.txt")) << "car-8 another-token\n";
-  ::kill(oracle_, SIGHUP);
+  ::kill(oracle_.pid(), SIGHUP);
   EXPECT_TRUE(WaitForLog(oracle_log_, "tokens reloaded: 1 clients", 60s)) << Slurp(oracle_log_);
 }
 
@@ -196,7 +173,7 @@ TEST_F(OracleE2E, FramesWaitForAnOracleThatStartsLateAndSurviveItDyingMidBatch) 
   const int port = FreePort();
   StartDaemon(WriteConfig(ImagesDir(200), port));
   // No oracle yet: frames are selected and wait.
-  ASSERT_TRUE(WaitForLog(daemon_log_, "frames stay pending", 60s)) << Slurp(daemon_log_);
+  ASSERT_TRUE(WaitForLog(daemon_.log(), "frames stay pending", 60s)) << Slurp(daemon_.log());
   ASSERT_TRUE(Eventually([&] { return Count("1") >= 8; }, 60s));
   EXPECT_EQ(Count("state = 'labeled'"), 0);
   EXPECT_EQ(Count("state = 'failed'"), 0);
@@ -208,9 +185,10 @@ TEST_F(OracleE2E, FramesWaitForAnOracleThatStartsLateAndSurviveItDyingMidBatch) 
   std::this_thread::sleep_for(1500ms);
   EXPECT_EQ(Count("state = 'failed'"), 0);
   StartOracle(port);
-  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_.log());
   CheckLabelsMatchTheDetector();
-  EXPECT_NE(Slurp(daemon_log_).find("oracle back after"), std::string::npos) << Slurp(daemon_log_);
+  EXPECT_NE(Slurp(daemon_.log()).find("oracle back after"), std::string::npos)
+      << Slurp(daemon_.log());
 }
 
 TEST_F(OracleE2E, ADaemonKilledMidUploadLosesAndDuplicatesNothing) {
@@ -223,16 +201,16 @@ TEST_F(OracleE2E, ADaemonKilledMidUploadLosesAndDuplicatesNothing) {
   for (int round = 0; round < 3; ++round) {
     StartDaemon(config);
     if (round > 0) {
-      ASSERT_TRUE(WaitForLog(daemon_log_, "were being uploaded when the daemon stopped", 60s))
-          << Slurp(daemon_log_);
+      ASSERT_TRUE(WaitForLog(daemon_.log(), "were being uploaded when the daemon stopped", 60s))
+          << Slurp(daemon_.log());
     }
-    ASSERT_TRUE(WaitForLog(daemon_log_, "uplink: batch of", 120s)) << Slurp(daemon_log_);
+    ASSERT_TRUE(WaitForLog(daemon_.log(), "uplink: batch of", 120s)) << Slurp(daemon_.log());
     ASSERT_TRUE(Eventually([&] { return Count("state = 'uploading'") > 0; }, 60s));
     KillDaemon();
     EXPECT_GT(Count("state = 'uploading'") + Count("state = 'labeled'"), 0);
   }
   StartDaemon(config);
-  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_log_);
+  ASSERT_EQ(WaitDaemon(), 0) << Slurp(daemon_.log());
   CheckLabelsMatchTheDetector();
   EXPECT_EQ(Q("PRAGMA integrity_check"), "ok");
 }

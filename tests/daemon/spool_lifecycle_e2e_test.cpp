@@ -68,7 +68,7 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
   const auto deadline = std::chrono::steady_clock::now() + 2400s;
   while (std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(1s);
-    ASSERT_NE(::waitpid(daemon_, nullptr, WNOHANG), daemon_) << Slurp(daemon_log_);
+    ASSERT_NE(::waitpid(daemon_.pid(), nullptr, WNOHANG), daemon_.pid()) << Slurp(daemon_.log());
     const Json s = Stats();
     if (!s.is_object()) continue;  // not serving yet
     const std::uint64_t spool = s.value("spool_bytes", 0ull);
@@ -96,7 +96,7 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
       ++retrains_asked;
     }
   }
-  const std::string log = Slurp(daemon_log_);
+  const std::string log = Slurp(daemon_.log());
   ASSERT_GE(through, 20 * static_cast<std::uint64_t>(kQuota)) << log;
   EXPECT_LE(max_spool, static_cast<std::uint64_t>(kQuota)) << "the spool passed its quota";
   EXPECT_LT(longest_pause_polls, 120u) << "selection stayed paused for two minutes\n" << log;

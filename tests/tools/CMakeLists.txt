@@ -8,9 +8,8 @@ framescope_test(train_cli_test SOURCES train_cli_test.cpp
   LABELS unit)
 target_compile_definitions(train_cli_test PRIVATE FRAMESCOPE_TRAIN="$<TARGET_FILE:framescope-train>")
 add_dependencies(train_cli_test framescope-train)
-framescope_test(eval_parts_test SOURCES eval_parts_test.cpp LIBS framescope_eval_core LABELS unit)
 framescope_test(eval_run_test SOURCES eval_run_test.cpp
-  LIBS framescope_eval_core framescope_oracle opencv_videoio opencv_imgcodecs opencv_imgproc
+  LIBS framescope_evaluation framescope_oracle opencv_videoio opencv_imgcodecs opencv_imgproc
   nlohmann_json::nlohmann_json LABELS unit)
 target_compile_definitions(eval_run_test PRIVATE FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(eval_run_test framescope-eval framescope-oracle)

@@ -22,16 +22,16 @@
 #include <sstream>
 #include <string>
 
-#include "../scenario/bdd100k_fixture.h"
+#include "../evaluation/bdd100k_fixture.h"
 #include "../support/process.h"
-#include "evaluation_files.h"
+#include "framescope/evaluation/evaluation_files.h"
+#include "framescope/evaluation/results.h"
 #include "framescope/oracle/detector.h"
-#include "results.h"
 
 namespace {
 
-using framescope::tools::ReadResults;
-using framescope::tools::ResultRow;
+using framescope::evaluation::ReadResults;
+using framescope::evaluation::ResultRow;
 
 const std::string kVtest = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
 
@@ -225,8 +225,8 @@ TEST_F(EvalRun, ASecondRunReadsEverythingFromTheCache) {
   EXPECT_EQ(again.err.find("oracle: framescope-oracle on"), std::string::npos)
       << "no oracle needed: " << again.err;
   // The oracle that labelled is still named, from the cache.
-  const auto first = framescope::tools::ReadValidation(Dir("full") + "/validation.json");
-  const auto second = framescope::tools::ReadValidation(Dir("again") + "/validation.json");
+  const auto first = framescope::evaluation::ReadValidation(Dir("full") + "/validation.json");
+  const auto second = framescope::evaluation::ReadValidation(Dir("again") + "/validation.json");
   ASSERT_TRUE(first.ok() && second.ok());
   EXPECT_NE(first->oracle_version, "");
   EXPECT_EQ(second->oracle_version, first->oracle_version);
@@ -237,7 +237,8 @@ TEST_F(EvalRun, ASecondRunReadsEverythingFromTheCache) {
     if (r.method == "framescope:value" && r.rate == 0.25 && r.seed == 2) {
       auto a = r, b = rows.at(static_cast<std::size_t>(r.phase));
       a.train_s = b.train_s = 0;
-      EXPECT_EQ(framescope::tools::CsvLine(a, classes), framescope::tools::CsvLine(b, classes))
+      EXPECT_EQ(framescope::evaluation::CsvLine(a, classes),
+                framescope::evaluation::CsvLine(b, classes))
           << "the same arm gives the same row";
     }
 }
@@ -262,11 +263,11 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
   };
   for (auto r : Rows(Dir("full"))) {
     r.train_s = 0;
-    full[key(r)] = framescope::tools::CsvLine(r, classes);
+    full[key(r)] = framescope::evaluation::CsvLine(r, classes);
   }
   for (auto r : rows) {
     r.train_s = 0;
-    EXPECT_EQ(framescope::tools::CsvLine(r, classes), full[key(r)]);
+    EXPECT_EQ(framescope::evaluation::CsvLine(r, classes), full[key(r)]);
   }
   EXPECT_NE(Slurp(Dir("merged") + "/report.md").find("| 25% | framescope:paper | "),
             std::string::npos)

@@ -27,10 +27,12 @@
 #include <vector>
 
 #include "commands.h"
-#include "footage.h"
 #include "framescope/base/command_line.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
+#include "framescope/evaluation/footage.h"
+#include "framescope/evaluation/local_oracle.h"
+#include "framescope/evaluation/progress.h"
 #include "framescope/hal/jpeg_encoder.h"
 #include "framescope/hal/source.h"
 #include "framescope/learning/manifest.h"
@@ -38,10 +40,8 @@
 #include "framescope/learning/validation.h"
 #include "framescope/oracle/detector.h"
 #include "framescope/valuation/backbone.h"
-#include "local_oracle.h"
-#include "progress.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 namespace {
 
 int Fail(const Status& s) {
@@ -233,4 +233,4 @@ void AddBootstrapCommand(CLI::App& app, CommandRun& run) {
   });
 }
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

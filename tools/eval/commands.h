@@ -7,7 +7,7 @@
 
 #include "framescope/base/command_line.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 
 using CommandRun = std::function<int()>;
 
@@ -24,4 +24,4 @@ void AddMergeCommand(CLI::App& app, CommandRun& run);
 // framescope-eval report DIR
 void AddReportCommand(CLI::App& app, CommandRun& run);
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

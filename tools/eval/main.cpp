@@ -10,13 +10,13 @@ int main(int argc, char** argv) {
       "(docs/evaluation.md)",
       "framescope-eval"};
   app.require_subcommand(1);
-  framescope::tools::CommandRun run;
-  framescope::tools::AddScoreCommand(app, run);
-  framescope::tools::AddProfileCommand(app, run);
-  framescope::tools::AddBootstrapCommand(app, run);
-  framescope::tools::AddRunCommand(app, run);
-  framescope::tools::AddMergeCommand(app, run);
-  framescope::tools::AddReportCommand(app, run);
+  framescope::evaluation::CommandRun run;
+  framescope::evaluation::AddScoreCommand(app, run);
+  framescope::evaluation::AddProfileCommand(app, run);
+  framescope::evaluation::AddBootstrapCommand(app, run);
+  framescope::evaluation::AddRunCommand(app, run);
+  framescope::evaluation::AddMergeCommand(app, run);
+  framescope::evaluation::AddReportCommand(app, run);
   if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
   return run();
 }

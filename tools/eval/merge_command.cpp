@@ -9,12 +9,12 @@
 #include <memory>
 
 #include "commands.h"
-#include "evaluation_files.h"
-#include "report.h"
-#include "results.h"
-#include "text_file.h"
+#include "framescope/evaluation/evaluation_files.h"
+#include "framescope/evaluation/report.h"
+#include "framescope/evaluation/results.h"
+#include "framescope/evaluation/text_file.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 namespace {
 
 int Fail(const Status& s) {
@@ -123,4 +123,4 @@ void AddReportCommand(CLI::App& app, CommandRun& run) {
   });
 }
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

@@ -14,15 +14,15 @@
 #include <vector>
 
 #include "commands.h"
-#include "footage.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/config/config.h"
+#include "framescope/evaluation/footage.h"
+#include "framescope/evaluation/progress.h"
 #include "framescope/hal/source.h"
 #include "framescope/valuation/backbone.h"
 #include "framescope/valuation/feature_csv.h"
-#include "progress.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 namespace {
 
 int Fail(const Status& s) {
@@ -119,4 +119,4 @@ void AddProfileCommand(CLI::App& app, CommandRun& run) {
   });
 }
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

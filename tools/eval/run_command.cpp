@@ -20,18 +20,18 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "arm.h"
 #include "commands.h"
-#include "evaluation_files.h"
 #include "framescope/base/durable_file.h"
 #include "framescope/base/human_format.h"
+#include "framescope/evaluation/arm.h"
+#include "framescope/evaluation/evaluation_files.h"
+#include "framescope/evaluation/local_oracle.h"
+#include "framescope/evaluation/prepared_scenario.h"
+#include "framescope/evaluation/report.h"
+#include "framescope/evaluation/scenario.h"
 #include "framescope/oracle/client.h"
-#include "framescope/scenario/scenario.h"
-#include "local_oracle.h"
-#include "prepared_scenario.h"
-#include "report.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 namespace {
 
 int Fail(const Status& s) {
@@ -223,4 +223,4 @@ void AddRunCommand(CLI::App& app, CommandRun& run) {
   cmd->callback([a, &run] { run = [a] { return Run(*a); }; });
 }
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

@@ -12,6 +12,7 @@
 
 #include "commands.h"
 #include "framescope/config/config.h"
+#include "framescope/evaluation/progress.h"
 #include "framescope/hal/source.h"
 #include "framescope/valuation/backbone.h"
 #include "framescope/valuation/feature_csv.h"
@@ -19,9 +20,8 @@
 #include "framescope/valuation/reference_loader.h"
 #include "framescope/valuation/selector.h"
 #include "framescope/valuation/temporal_scorer.h"
-#include "progress.h"
 
-namespace framescope::tools {
+namespace framescope::evaluation {
 namespace {
 
 struct ScoreArgs {
@@ -233,4 +233,4 @@ void AddScoreCommand(CLI::App& app, CommandRun& run) {
   });
 }
 
-}  // namespace framescope::tools
+}  // namespace framescope::evaluation

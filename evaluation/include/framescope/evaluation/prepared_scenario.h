@@ -1,0 +1,88 @@
+// Everything about a scenario that does not depend on the arm (method,
+// rate, seed), computed once and shared by every arm:
+//   - each segment's frames, features and maps (frame_cache.h);
+//   - each phase split into the frames the vehicle streams and the frames
+//     held out for validation (validation.share, in runs of chunk_frames);
+//   - the oracle's labels of every streamed frame (what a selected frame is
+//     labelled with), and the ground truth of every held-out frame;
+//   - the first head, trained on the source domain with the oracle's labels;
+//   - the source domain's pooled features, the FL-MMD reference when the
+//     scenario asks for it (scenario.reference = "source_domain");
+//   - every streamed frame's value under the scenario's own valuation
+//     config: what replay ranks by, so that variants differ only in what
+//     they select.
+// Thread-safety: read-only once built.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "framescope/evaluation/frame_cache.h"
+#include "framescope/evaluation/labeler.h"
+#include "framescope/evaluation/scenario.h"
+#include "framescope/learning/head.h"
+#include "framescope/valuation/mmd.h"
+
+namespace framescope::evaluation {
+
+struct FrameRef {
+  const PreparedSegment* segment = nullptr;
+  std::size_t index = 0;         // frame in the segment
+  std::uint64_t segment_id = 0;  // its camera segment: a run of streamed frames (1-based)
+};
+
+struct PreparedPhase {
+  std::string name;
+  std::vector<FrameRef> stream;            // in order
+  std::vector<FrameLabels> stream_labels;  // per stream frame: the oracle's, on the frame as seen
+  std::vector<FrameRef> validation;
+  std::vector<std::vector<learning::Box>> truth;  // per validation frame, classes of interest
+};
+
+struct PreparedScenario {
+  std::vector<std::unique_ptr<PreparedSegment>> segments;  // owns what FrameRefs point at
+  std::vector<PreparedPhase> phases;
+  learning::DetectionHead initial_head;
+  std::string reference;               // scenario.reference
+  std::vector<double> reference_rows;  // the source domain's unit rows, width dim
+  std::size_t dim = 0;
+  std::string truth_source;    // "oracle" or "dataset", as the report says
+  std::string oracle_version;  // the oracle model that labelled
+  double initial_head_seconds = 0;
+};
+
+struct PrepareOptions {
+  std::string cache_dir;
+  std::string models_dir;
+  LabelerOptions labeler;
+};
+
+// The FL-MMD reference an arm's scorer starts with: the source domain's
+// rows (scenario.reference = "source_domain"), else what the daemon would
+// load: valuation.mmd.profile, or an empty reservoir the stream fills with
+// kernel features `dim` wide (prepared.dim, or the head's gradient's).
+Result<valuation::MmdReference> MakeReference(const config::MmdConfig& mmd,
+                                              const PreparedScenario& prepared, std::size_t dim);
+
+Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& scenario,
+                                                  const PrepareOptions& options);
+
+// Which of n frames are held out: runs of `chunk` frames, `share` of the
+// runs, evenly spread (learning::EvenlySpaced over the runs).
+std::vector<bool> HeldOut(std::size_t n, double share, std::size_t chunk);
+
+// Trains `head` for `steps` steps on frames with these boxes, exactly as
+// framescope-train does (targets, Adam, batch, seed), from cached maps.
+struct TrainExample {
+  learning::FeatureMapView map;
+  int width = 0, height = 0;
+  std::vector<learning::Box> boxes;
+};
+learning::DetectionHead TrainHead(learning::DetectionHead head,
+                                  const std::vector<TrainExample>& examples,
+                                  const config::LearningConfig& learning, std::int64_t steps,
+                                  std::uint64_t seed);
+
+}  // namespace framescope::evaluation

@@ -1,0 +1,173 @@
+// Scenario files (scenario/scenario.h): what a good file gives, and that
+// every mistake is reported with its line and key, all at once.
+#include "framescope/evaluation/scenario.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+namespace {
+
+using framescope::scenario::LoadScenarioString;
+using framescope::scenario::ParseMethod;
+
+constexpr const char* kGood = R"(
+[scenario]
+name = "dusk"
+seeds = [1, 2]
+rates = [0.1, 1.0]
+methods = ["random", "density", "framescope:paper", "framescope:value/kappa=0.5/mu=2"]
+
+[source_domain]
+source = "file:footage/day.avi"
+frames = [600, 795]
+every = 2
+steps = 50
+
+[validation]
+share = 0.25
+chunk_frames = 10
+
+[[phase]]
+name = "day"
+source = "file:/data/day.avi"
+frames = [0, 600]
+
+[[phase]]
+source = "images:night"
+transform = "gain:0.4,noise:8,crop:0/0/0.5/1"
+)";
+
+TEST(Scenario, AGoodFileGivesEveryField) {
+  auto s = LoadScenarioString(kGood, "dusk.toml", "/base");
+  ASSERT_TRUE(s.ok()) << s.status().message();
+  EXPECT_EQ(s->name, "dusk");
+  EXPECT_EQ(s->seeds, (std::vector<std::int64_t>{1, 2}));
+  EXPECT_EQ(s->rates, (std::vector<double>{0.1, 1.0}));
+  ASSERT_EQ(s->methods.size(), 4u);
+  EXPECT_EQ(s->methods[3].family, "framescope");
+  EXPECT_EQ(s->methods[3].variant, "value");
+  ASSERT_EQ(s->methods[3].overrides.size(), 2u);
+  EXPECT_EQ(s->methods[3].overrides[1].first, "mu");
+  ASSERT_EQ(s->source_domain.segments.size(), 1u);
+  EXPECT_EQ(s->source_domain.segments[0].source, "file:/base/footage/day.avi");
+  EXPECT_EQ(s->source_domain.segments[0].frames.first, 600);
+  EXPECT_EQ(s->source_domain.every, 2);
+  EXPECT_EQ(s->validation.share, 0.25);
+  EXPECT_EQ(s->validation.chunk_frames, 10);
+  EXPECT_EQ(s->validation.ground_truth, "oracle");
+  EXPECT_TRUE(s->oracle.url.empty());
+  ASSERT_EQ(s->phases.size(), 2u);
+  EXPECT_EQ(s->phases[0].name, "day");
+  EXPECT_EQ(s->phases[1].name, "phase 2");
+  EXPECT_EQ(s->phases[1].segments[0].source, "images:/base/night");
+  EXPECT_EQ(s->phases[1].segments[0].frames.end, -1);
+  EXPECT_EQ(s->phases[1].segments[0].label, "night 0-end gain:0.4,noise:8,crop:0/0/0.5/1");
+  EXPECT_FALSE(s->phases[1].segments[0].transform.identity());
+}
+
+TEST(Scenario, MethodsSetTheDaemonsKeys) {
+  framescope::config::Config c;
+  ASSERT_TRUE(ParseMethod("framescope:mmd-only").value().ApplyTo(c, 0.05, 7).ok());
+  EXPECT_EQ(c.selection.policy, framescope::config::Policy::kBlockTopk);
+  EXPECT_EQ(c.selection.rate, 0.05);
+  EXPECT_EQ(c.selection.seed, 7);
+  ASSERT_TRUE(c.valuation.kappa.has_value());
+  EXPECT_EQ(*c.valuation.kappa, 0.0);
+  framescope::config::Config t;
+  ASSERT_TRUE(ParseMethod("framescope:tntk-only").value().ApplyTo(t, 0.1, 1).ok());
+  EXPECT_EQ(t.valuation.mu, 0.0);
+  EXPECT_FALSE(t.valuation.kappa.has_value());
+  framescope::config::Config v;
+  ASSERT_TRUE(ParseMethod("framescope:value/kappa=auto/window=7").value().ApplyTo(v, 0.1, 1).ok());
+  EXPECT_EQ(v.valuation.dynamics, framescope::config::Dynamics::kValue);
+  EXPECT_EQ(v.valuation.window, 7);
+  framescope::config::Config e;
+  ASSERT_TRUE(ParseMethod("event").value().ApplyTo(e, 0.2, 1).ok());
+  EXPECT_EQ(e.selection.policy, framescope::config::Policy::kEvent);
+  // The daemon's own check refuses an even window, in its words.
+  framescope::config::Config w;
+  auto bad = ParseMethod("framescope:paper/window=4").value().ApplyTo(w, 0.1, 1);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("valuation.window = 4"), std::string::npos) << bad.message();
+}
+
+TEST(Scenario, EveryMistakeIsReportedWithItsLineAndKey) {
+  const char* bad = R"([scenario]
+name = "two words"
+seeds = [1, 1]
+rates = [0.1, 1.5]
+methods = ["random", "framescope", "framescope:paper/kapa=1", "magic", "framescope:paper/window=4"]
+colour = "red"
+
+[source_domain]
+frames = [10, 5]
+
+[validation]
+share = 1.0
+ground_truth = "humans"
+
+[[phase]]
+source = "v4l2:/dev/video0"
+transform = "gama:2"
+)";
+  auto s = LoadScenarioString(bad, "bad.toml", "/base");
+  ASSERT_FALSE(s.ok());
+  const std::string m = s.status().message();
+  for (const char* part : {
+           "bad.toml:2: scenario.name = \"two words\": must be a non-empty word",
+           "bad.toml:3: scenario.seeds = [1, 1]: must be a non-empty array of distinct",
+           "bad.toml:4: scenario.rates",
+           "in (0, 1]",
+           "bad.toml:5: scenario.methods[1] = \"framescope\": method 'framescope': framescope "
+           "needs a variant",
+           "scenario.methods[2] = \"framescope:paper/kapa=1\": method",
+           "option 'kapa=1' must be key=value",
+           "scenario.methods[3] = \"magic\": method 'magic': unknown",
+           "scenario.methods[4]",
+           "valuation.window = 4",
+           "bad.toml:6: scenario.colour: unknown key",
+           "source_domain.source: missing",
+           "bad.toml:9: source_domain.frames = [10, 5]: must be [first, end]",
+           "bad.toml:12: validation.share = 1.0: must be a number in (0, 1)",
+           "bad.toml:13: validation.ground_truth = \"humans\"",
+           "bad.toml:16: phase[1].source = \"v4l2:/dev/video0\": must be \"file:PATH\"",
+           "bad.toml:17: phase[1].transform = \"gama:2\": transform 'gama:2'",
+       })
+    EXPECT_NE(m.find(part), std::string::npos) << "missing: " << part << "\nin:\n" << m;
+  auto syntax = LoadScenarioString("[scenario\nname = 1", "s.toml", "/");
+  ASSERT_FALSE(syntax.ok());
+  EXPECT_EQ(syntax.status().message().rfind("s.toml:1: ", 0), 0u) << syntax.status().message();
+  auto empty = LoadScenarioString("", "e.toml", "/");
+  ASSERT_FALSE(empty.ok());
+  EXPECT_NE(empty.status().message().find("[scenario]: missing"), std::string::npos);
+  EXPECT_NE(empty.status().message().find("[[phase]]: at least one phase"), std::string::npos);
+}
+
+// Every shipped scenario (scenario/shipped/, what `tools/dev eval` runs and
+// the package installs) loads, with its daemon config, and its footage is
+// there; the moving-camera one reads its own config and footage.
+TEST(Scenario, EveryShippedScenarioLoads) {
+  const std::filesystem::path dir = std::string(FRAMESCOPE_SOURCE_DIR) + "/scenario/shipped";
+  int count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".toml") continue;
+    ++count;
+    auto sc = framescope::scenario::LoadScenario(entry.path().string());
+    ASSERT_TRUE(sc.ok()) << sc.status().message();
+    EXPECT_FALSE(sc->phases.empty()) << entry.path();
+    for (const auto& phase : sc->phases)
+      for (const auto& segment : phase.segments) {
+        const std::string& source = segment.source;
+        ASSERT_EQ(source.rfind("file:", 0), 0u) << source;
+        EXPECT_TRUE(std::filesystem::exists(source.substr(5))) << entry.path() << ": " << source;
+      }
+    if (sc->name == "highway" || sc->name == "highway-weather") {
+      EXPECT_EQ(sc->config.learning.head, "centernet-head");
+      EXPECT_EQ(sc->config.learning.classes, std::vector<std::int64_t>{2});
+    }
+  }
+  EXPECT_EQ(count, 5);
+}
+
+}  // namespace

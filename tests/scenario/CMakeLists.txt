@@ -1,5 +1,0 @@
-framescope_test(transform_test SOURCES transform_test.cpp LIBS framescope_scenario LABELS unit)
-framescope_test(scenario_test SOURCES scenario_test.cpp LIBS framescope_scenario LABELS unit)
-framescope_test(bdd100k_test SOURCES bdd100k_test.cpp
-  LIBS framescope_scenario opencv_imgcodecs opencv_imgproc opencv_videoio nlohmann_json::nlohmann_json
-  LABELS unit)
