@@ -1,4 +1,4 @@
-// Scenario files (scenario/scenario.h): what a good file gives, and that
+// Scenario files (evaluation/scenario.h): what a good file gives, and that
 // every mistake is reported with its line and key, all at once.
 #include "framescope/evaluation/scenario.h"
 

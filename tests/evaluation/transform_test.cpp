@@ -1,4 +1,4 @@
-// The conditions' steps (scenario/transform.h), each against its formula.
+// The conditions' steps (evaluation/transform.h), each against its formula.
 #include "framescope/evaluation/transform.h"
 
 #include <gtest/gtest.h>
