@@ -94,14 +94,18 @@ class DaemonProcess {
     pid_ = Spawn(FRAMESCOPED, {"--config", config}, log_, {kModelsEnv});
   }
 
-  // Its exit code (128 + signal when killed by one).
+  // Its exit code (128 + signal when killed by one); -1 if it is not
+  // running (never kill(-1) or waitpid(-1): those reach every process).
   int Wait() {
+    if (pid_ <= 0) return -1;
     const int rc = framescope::testing::Wait(pid_);
     pid_ = -1;
     return rc;
   }
-  // SIGTERM (a clean stop, as systemctl stop sends) and its exit code.
+  // SIGTERM (a clean stop, as systemctl stop sends) and its exit code; -1
+  // if it is not running.
   int Stop() {
+    if (pid_ <= 0) return -1;
     ::kill(pid_, SIGTERM);
     return Wait();
   }

@@ -1,5 +1,5 @@
 // What the project's two TOML readers share (framescope.toml in config/,
-// scenario files in scenario/): naming a value's type and showing a value
+// scenario files in evaluation/): naming a value's type and showing a value
 // in an error message, the same way in both.
 // Thread-safety: pure functions.
 #pragma once
