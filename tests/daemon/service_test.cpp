@@ -37,7 +37,7 @@ using framescope::testing::Wait;
 using framescope::testing::WaitForLog;
 using Clock = std::chrono::steady_clock;
 
-const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
+using framescope::testing::kModelsEnv;
 
 // The service manager's end of $NOTIFY_SOCKET: every datagram, timestamped.
 class NotifySocket {

@@ -19,9 +19,6 @@
 
 namespace framescope::testing {
 
-// What both binaries need to find the pretrained models of the build tree.
-inline const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
-
 // The daemon's [oracle] keys that reach an oracle on 127.0.0.1:`port` with
 // `pki`'s certificates: url, token_file and ca_file, one per line. The
 // section header is the caller's.

@@ -16,6 +16,10 @@
 
 namespace framescope::testing {
 
+// The environment entry that points the project's binaries at the build
+// tree's pretrained models (every test target defines FRAMESCOPE_MODELS_DIR).
+inline const std::string kModelsEnv = std::string("FRAMESCOPE_MODELS_DIR=") + FRAMESCOPE_MODELS_DIR;
+
 // Starts `binary args...` with stderr to `log` and stdout to /dev/null;
 // `env` entries are "NAME=value".
 inline pid_t Spawn(const std::string& binary, const std::vector<std::string>& args,
