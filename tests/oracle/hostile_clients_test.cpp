@@ -323,20 +323,31 @@ TEST_F(HostileClients, OneAddressGetsAtMostItsShareOfConnections) {
   o.max_connections_per_address = 4;
   auto server = Start(o);
   ASSERT_TRUE(server);
-  std::vector<int> held;
-  for (int i = 0; i < 4; ++i) held.push_back(Connect(server->port()));
-  const int fifth = Connect(server->port());
-  ASSERT_GE(fifth, 0);
-  EXPECT_TRUE(ClosedByPeerWithin(fifth, 5s)) << "the fifth connection from one address was kept";
-  for (int fd : held)
-    EXPECT_FALSE(ClosedByPeerWithin(fd, 100ms)) << "a connection within the limit";
+  // Five connections from one address. The server's event-loop threads
+  // accept from one listening socket, so which of the five is counted fifth
+  // is theirs to decide (on a busy CI machine it was not the last one
+  // connected): the contract is that exactly one is closed, four stay.
+  std::vector<int> fds;
+  for (int i = 0; i < 5; ++i) {
+    fds.push_back(Connect(server->port()));
+    ASSERT_GE(fds.back(), 0);
+  }
+  int closed = -1;
+  for (const auto end = Clock::now() + 10s; closed < 0 && Clock::now() < end;)
+    for (int i = 0; i < 5 && closed < 0; ++i)
+      if (ClosedByPeerWithin(fds[i], 20ms)) closed = i;
+  EXPECT_GE(closed, 0) << "all five connections from one address were kept";
+  for (int i = 0; i < 5; ++i) {
+    if (i == closed) continue;
+    EXPECT_FALSE(ClosedByPeerWithin(fds[i], 100ms))
+        << "connection " << i << " of five was closed too (" << closed << " was)";
+  }
   // Another address is not affected.
   Prober prober(pki, server->port());
   while (prober.probes() < 3) std::this_thread::sleep_for(50ms);
   prober.Stop();
   EXPECT_EQ(prober.failed(), 0);
-  for (int fd : held) ::close(fd);
-  ::close(fifth);
+  for (int fd : fds) ::close(fd);
 }
 
 // Defect 2: 32 unauthenticated 64 MB bodies raised RSS from 205 MB to 2 GB:
