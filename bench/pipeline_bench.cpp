@@ -12,7 +12,7 @@
 #include <thread>
 
 #include "alloc_counter.h"
-#include "pipeline.h"
+#include "framescope/pipeline/pipeline.h"
 
 namespace {
 
@@ -26,7 +26,7 @@ void BM_Pipeline(benchmark::State& state) {
   for (auto _ : state) {
     char tmpl[] = "/tmp/framescope-bench-XXXXXX";
     c.store.dir = ::mkdtemp(tmpl);
-    auto p = framescope::daemon::Pipeline::Create(c, FRAMESCOPE_MODELS_DIR);
+    auto p = framescope::pipeline::Pipeline::Create(c, FRAMESCOPE_MODELS_DIR);
     if (!p.ok()) {
       state.SkipWithError(p.status().message().c_str());
       break;

@@ -15,14 +15,16 @@
 #include "framescope/base/human_format.h"
 #include "framescope/base/read_file.h"
 #include "framescope/hal/machine_probes.h"
+#include "framescope/journal/log.h"
+#include "framescope/journal/message_ids.h"
 #include "framescope/learning/manifest.h"
 #include "framescope/learning/promotion.h"
 #include "framescope/learning/validation.h"
-#include "log.h"
-#include "message_ids.h"
 #include "model_pruning.h"
 
 namespace framescope::daemon {
+
+using namespace framescope::journal;  // Log, LogEvent, priorities, message IDs
 namespace {
 
 using Clock = std::chrono::steady_clock;

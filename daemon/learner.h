@@ -44,16 +44,19 @@
 #include <string>
 #include <thread>
 
-#include "detector_model.h"
 #include "framescope/base/status.h"
 #include "framescope/config/config.h"
 #include "framescope/learning/idle_monitor.h"
 #include "framescope/learning/training_set.h"
+#include "framescope/pipeline/detector_model.h"
 #include "framescope/store/model_registry.h"
 #include "framescope/valuation/backbone.h"
 #include "trainer_process.h"
 
 namespace framescope::daemon {
+
+using pipeline::DetectorModel;
+using pipeline::ReadInitialHead;
 
 class Learner {
  public:

@@ -18,11 +18,11 @@
 #include "framescope/base/command_line.h"
 #include "framescope/base/unique_fd.h"
 #include "framescope/config/config.h"
-#include "log.h"
+#include "framescope/journal/log.h"
 #include "service.h"
 
-using framescope::daemon::kErr;
-using framescope::daemon::Log;
+using framescope::journal::kErr;
+using framescope::journal::Log;
 
 int main(int argc, char** argv) {
   std::string config_path, models_dir;

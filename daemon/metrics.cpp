@@ -127,7 +127,7 @@ void Append(std::string& out, const std::string& key, const nlohmann::json& v) {
 }
 
 void AppendHistogram(std::string& out, const char* name, const char* help,
-                     const LatencyHistogram& h) {
+                     const prometheus::LatencyHistogram& h) {
   prometheus::AppendHeader(out, name, "histogram", help);
   prometheus::AppendHistogram(out, name, "", h);
 }

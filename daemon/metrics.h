@@ -11,10 +11,12 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "counters.h"
 #include "framescope/base/status.h"
+#include "framescope/pipeline/counters.h"
 
 namespace framescope::daemon {
+
+using pipeline::Counters;
 
 // What the exposition needs besides the counters.
 struct MetricsContext {

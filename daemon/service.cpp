@@ -15,15 +15,17 @@
 #include "framescope/base/durable_file.h"
 #include "framescope/base/human_format.h"
 #include "framescope/base/version.h"
+#include "framescope/journal/log.h"
+#include "framescope/journal/message_ids.h"
 #include "framescope/oracle/client.h"
 #include "framescope/store/store.h"
 #include "framescope/valuation/feature_csv.h"
-#include "log.h"
-#include "message_ids.h"
 #include "metrics.h"
 #include "reload_plan.h"
 
 namespace framescope::daemon {
+
+using namespace framescope::journal;  // Log, LogEvent, priorities, message IDs
 namespace {
 
 using Clock = std::chrono::steady_clock;

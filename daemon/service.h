@@ -29,11 +29,13 @@
 #include "control_server.h"
 #include "framescope/config/config.h"
 #include "framescope/oracle/uplink.h"
+#include "framescope/pipeline/pipeline.h"
 #include "learner.h"
-#include "pipeline.h"
 #include "systemd_notify.h"
 
 namespace framescope::daemon {
+
+using pipeline::Pipeline;
 
 class Service {
  public:

@@ -5,9 +5,11 @@
 
 #include <cstdint>
 
-#include "log.h"
+#include "framescope/journal/log.h"
 
 namespace framescope::daemon {
+
+using namespace framescope::journal;  // Log, LogEvent, priorities, message IDs
 
 SystemdNotify::SystemdNotify() {
   std::uint64_t usec = 0;

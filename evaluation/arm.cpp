@@ -144,7 +144,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   if (ec) return IoError("cannot create '" + arm_dir + "': " + ec.message());
 
   // valuation.kernel = "head-gradient": the kernel's feature is the arm's
-  // current head's gradient on the frame's map, as in Pipeline::Detect.
+  // current head's gradient on the frame's map, as in the pipeline's ValuationStage::Detect.
   const bool head_gradient = config.valuation.kernel == config::KernelFeature::kHeadGradient;
   const std::size_t kernel_dim =
       head_gradient ? learning::HeadGradientDim(prepared.initial_head) : prepared.dim;

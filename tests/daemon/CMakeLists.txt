@@ -5,11 +5,6 @@ framescope_test(daemon_test SOURCES daemon_test.cpp LIBS framescope_store opencv
 target_compile_definitions(daemon_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
   FRAMESCOPE_EVAL="$<TARGET_FILE:framescope-eval>")
 add_dependencies(daemon_test framescoped framescope-eval)
-# Its own binary: it counts every allocation of the process.
-framescope_test(daemon_allocation_test SOURCES allocation_test.cpp
-  LIBS framescope_daemon_internals framescope_alloc_counter LABELS unit)
-framescope_test(looped_budget_test SOURCES looped_budget_test.cpp LIBS framescope_daemon_internals
-  LABELS unit)
 framescope_test(oracle_e2e_test SOURCES oracle_e2e_test.cpp
   LIBS framescope_oracle framescope_store opencv_videoio opencv_imgcodecs LABELS unit)
 target_compile_definitions(oracle_e2e_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>"
@@ -22,8 +17,6 @@ add_dependencies(service_test framescoped framescopectl)
 framescope_test(reload_plan_test SOURCES reload_plan_test.cpp LIBS framescope_daemon_internals LABELS unit)
 framescope_test(trainer_process_test SOURCES trainer_process_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
-framescope_test(retention_test SOURCES retention_test.cpp
-  LIBS framescope_daemon_internals framescope_store opencv_imgcodecs LABELS unit)
 framescope_test(deployment_check_test SOURCES deployment_check_test.cpp LIBS framescope_daemon_internals
   LABELS unit)
 target_compile_definitions(deployment_check_test PRIVATE FRAMESCOPED="$<TARGET_FILE:framescoped>")

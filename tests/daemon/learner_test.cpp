@@ -34,8 +34,8 @@ using framescope::testing::Slurp;
 using framescope::testing::TempDir;
 namespace fs = std::filesystem;
 namespace store = framescope::store;
-using framescope::daemon::DetectorModel;
 using framescope::daemon::Learner;
+using framescope::pipeline::DetectorModel;
 
 constexpr const char* kTrainer = R"(#!/bin/sh
 # A trainer of one's own (docs/learning.md): 60 steps of 0.1 s, long enough

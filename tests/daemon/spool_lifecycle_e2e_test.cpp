@@ -141,6 +141,11 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
                static_cast<double>(through) / kQuota, final_stats["frames_evicted"].dump().c_str(),
                static_cast<unsigned long long>(max_spool), phases, retrains_asked,
                static_cast<unsigned long long>(longest_pause_polls));
+  // Each version's phase, replayed frames and age in seconds since the first.
+  std::fprintf(stderr, "spool lifecycle: versions (phase/replay/s): %s\n",
+               Q("SELECT group_concat(phase || '/' || replay_frames || '/' || "
+                 "(created_at - (SELECT min(created_at) FROM models)) / 1000, ' ') FROM models")
+                   .c_str());
 }
 
 }  // namespace

@@ -50,7 +50,7 @@ mkdir -p "$work/root/usr/lib/systemd/catalog"
 cp "$src/packaging/framescope.catalog" "$work/root/usr/lib/systemd/catalog/"
 journalctl --root="$work/root" --update-catalog
 [ -s "$work/root/var/lib/systemd/catalog/database" ] || { echo "no catalog database"; exit 1; }
-for id in $(sed -n 's/.*kMsg[A-Za-z]* = "\([0-9a-f]\{32\}\)".*/\1/p' "$src/daemon/message_ids.h"); do
+for id in $(sed -n 's/.*kMsg[A-Za-z]* = "\([0-9a-f]\{32\}\)".*/\1/p' "$src/journal/include/framescope/journal/message_ids.h"); do
   grep -q "^-- $id" "$src/packaging/framescope.catalog" || { echo "MESSAGE_ID $id not in the catalog"; exit 1; }
   journalctl --root="$work/root" --list-catalog | grep -q "$id" || { echo "$id not compiled"; exit 1; }
 done

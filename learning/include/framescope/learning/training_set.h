@@ -26,8 +26,8 @@ namespace framescope::learning {
 struct Phase {
   int number = 0;                           // 1-based
   std::vector<store::LabeledFrame> frames;  // oldest first
-  // Retention marked the phase (daemon/retention.h): its held-out frames are the
-  // ones marked kValidation, whatever has been evicted since.
+  // Retention marked the phase (pipeline/include/framescope/pipeline/retention.h): its held-out
+  // frames are the ones marked kValidation, whatever has been evicted since.
   bool marked = false;
 };
 

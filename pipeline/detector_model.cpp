@@ -1,8 +1,8 @@
-#include "detector_model.h"
+#include "framescope/pipeline/detector_model.h"
 
 #include "framescope/valuation/backbone.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 
 Result<learning::DetectionHead> ReadInitialHead(const config::LearningConfig& learning,
                                                 const std::string& models_dir) {
@@ -15,4 +15,4 @@ Result<learning::DetectionHead> ReadInitialHead(const config::LearningConfig& le
   return head;
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

@@ -1,7 +1,7 @@
 // Retention on a real store: what is kept for learning, what is evicted and
 // in what order, and that a retrain after eviction sees the same held-out
-// frames as before it (daemon/retention.h).
-#include "retention.h"
+// frames as before it (pipeline/include/framescope/pipeline/retention.h).
+#include "framescope/pipeline/retention.h"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +16,7 @@
 #include "framescope/learning/replay.h"
 #include "framescope/learning/training_set.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 namespace {
 
 using framescope::testing::Candidate;
@@ -321,4 +321,4 @@ TEST(Retention, TheAgeLimitEvictsOldUnkeptFramesWhateverTheFill) {
 }
 
 }  // namespace
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

@@ -16,7 +16,7 @@
 
 #include "../support/temp_dir.h"
 #include "alloc_counter.h"
-#include "pipeline.h"
+#include "framescope/pipeline/pipeline.h"
 
 namespace {
 
@@ -30,7 +30,7 @@ TEST(Pipeline, CaptureToSelectionAllocatesNothingAfterWarmUp) {
   c.selection.policy = framescope::config::Policy::kPeriodic;
   c.selection.rate = 1e-6;
   c.store.dir = dir.path() + "/store";
-  auto p = framescope::daemon::Pipeline::Create(c, "");
+  auto p = framescope::pipeline::Pipeline::Create(c, "");
   ASSERT_TRUE(p.ok()) << p.status().message();
   (*p)->Start();
   const auto& counters = (*p)->counters();

@@ -1,4 +1,4 @@
-#include "log.h"
+#include "framescope/journal/log.h"
 
 #include <sys/stat.h>
 #include <sys/uio.h>
@@ -11,7 +11,7 @@
 #include <cstdlib>
 #include <iterator>
 
-namespace framescope::daemon {
+namespace framescope::journal {
 namespace {
 
 // relaxed: a filter level; a line logged just before a change may pass the old one.
@@ -99,4 +99,4 @@ void LogEvent(Priority priority, const char* message_id, std::initializer_list<L
   sd_journal_sendv(iov, static_cast<int>(n));
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::journal

@@ -1,72 +1,129 @@
-// The pipeline's valuation thread (pipeline.h): each frame through the
-// backbone, the on-vehicle head when due, the temporal scorer and the
-// selector; a selected frame's JPEG to the spool thread, a held one's kept
-// until its block decides.
+#include "valuation_stage.h"
+
 #include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include "framescope/hal/jpeg_encoder.h"
+#include "framescope/journal/log.h"
 #include "framescope/learning/head_gradient.h"
-#include "log.h"
-#include "pipeline.h"
-#include "pipeline_internal.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline::internal {
 
-using pipeline_internal::Clock;
-using pipeline_internal::kWaitSlice;
-using pipeline_internal::NowNs;
-using pipeline_internal::SteadyNs;
-using pipeline_internal::StoreMax;
+using namespace framescope::journal;  // Log, priorities
 
-void Pipeline::ValuationLoop() {
+ValuationStage::ValuationStage(StageLinks& links, valuation::Backbone backbone,
+                               valuation::TemporalScorer scorer,
+                               std::unique_ptr<valuation::Selector> selector, bool save_reference)
+    : links_(links),
+      head_gradient_(links.config.valuation.kernel == config::KernelFeature::kHeadGradient),
+      kernel_dim_(scorer.dim()),
+      held_capacity_(selector->max_held() + 1),
+      selection_(links.config.selection),
+      backbone_(std::move(backbone)),
+      scorer_(std::move(scorer)),
+      selector_(std::move(selector)),
+      reference_saved_(!save_reference),
+      cadence_(links.config.learning.detect_every) {
+  for (std::uint32_t i = 0; i < links_.jpegs.size(); ++i) free_jpegs_.push_back(i);
+  pending_slots_.resize(links_.pool.size());
+  slot_detections_.resize(links_.pool.size());
+  held_.resize(held_capacity_);
+  scores_.reserve(scorer_.max_final_per_call());
+  decisions_.reserve(selector_->max_decisions_per_call() * (scorer_.max_final_per_call() + 1));
+  feature_.resize(backbone_.dim());
+  feature64_.resize(scorer_.dim());
+  if (save_reference && scorer_.reference().rolling())
+    first_rows_.reserve(static_cast<std::size_t>(links.config.valuation.mmd.reservoir) *
+                        backbone_.dim());
+}
+
+ValuationStage::~ValuationStage() {
+  delete next_selector_.exchange(nullptr, std::memory_order_acquire);
+}
+
+Status ValuationStage::SwapSelection(const config::SelectionConfig& selection) {
+  FS_ASSIGN_OR_RETURN(auto next, valuation::MakeSelector(selection, kernel_dim_));
+  if ((next)->max_held() + 1 > held_capacity_)
+    return InvalidArgument("the new policy may hold " + std::to_string((next)->max_held()) +
+                           " frames, more than the " + std::to_string(held_capacity_ - 1) +
+                           " the buffers were sized for at start: needs a restart");
+  // release: pairs with the valuation thread's acquire exchange.
+  valuation::Selector* previous =
+      next_selector_.exchange(next.release(), std::memory_order_acq_rel);
+  delete previous;  // a swap the valuation thread never took
+  std::lock_guard lock(selection_mu_);
+  selection_ = selection;
+  return Status::Ok();
+}
+
+config::SelectionConfig ValuationStage::selection() const {
+  std::lock_guard lock(selection_mu_);
+  return selection_;
+}
+
+bool ValuationStage::SelectionPaused() const {
+  return links_.counters.selection_paused.load(std::memory_order_relaxed) ||
+         operator_paused_.load(std::memory_order_relaxed);
+}
+
+Status ValuationStage::FlushSelector() {
+  decisions_.clear();
+  selector_->Flush(decisions_);
+  for (const auto& d : decisions_) FS_RETURN_IF_ERROR(DecideHeld(d));
+  return Status::Ok();
+}
+
+void ValuationStage::Run() {
   Status s;
   while (s.ok()) {
-    Beat(kValuation);
-    while (auto back = spool_returns_.TryPop()) free_jpegs_.push_back(*back);
+    links_.Beat(Stage::kValuation);
+    while (auto back = links_.spool_returns.TryPop()) free_jpegs_.push_back(*back);
     // A stop (not the end of a file): the frames still queued are let go
     // instead of each going through the backbone, so stopping takes at most
     // the frame in hand, however slow the backbone (an emulated CPU took
     // 17 s a frame). Nothing accepted is lost: a frame counts once stored,
     // and the frames already valued are still finalised below.
     // acquire: pairs with RequestStop's release store.
-    if (stop_requested_.load(std::memory_order_acquire)) {
+    if (links_.stop_requested_now()) {
       // Until the capture thread has finished: a frame it pushes between
       // this thread's drain and its own look at the stop flag is let go
       // and counted too, so every captured frame is accounted for (scored,
       // skipped or unvalued at stop).
       for (;;) {
         // acquire: pairs with the capture thread's release store of
-        // capture_done_; every push happens before it, so a drain after
+        // capture_done; every push happens before it, so a drain after
         // seeing it true finds the last of them.
-        const bool capture_done = capture_done_.load(std::memory_order_acquire);
-        while (auto slot = to_valuation_.TryPop()) {
-          pool_.Release(*slot);
-          counters_.frames_unvalued_at_stop.fetch_add(1, std::memory_order_relaxed);
+        const bool capture_done = links_.capture_done.load(std::memory_order_acquire);
+        while (auto slot = links_.to_valuation.TryPop()) {
+          links_.pool.Release(*slot);
+          links_.counters.frames_unvalued_at_stop.fetch_add(1, std::memory_order_relaxed);
         }
-        slot_freed_notify_.Notify();
+        links_.slot_freed_notify.Notify();
         if (capture_done) break;
-        Beat(kValuation);
-        to_valuation_notify_.Wait(kWaitSlice, [this] {
-          return !to_valuation_.EmptyApprox() || capture_done_.load(std::memory_order_acquire);
+        links_.Beat(Stage::kValuation);
+        links_.to_valuation_notify.Wait(kWaitSlice, [this] {
+          return !links_.to_valuation.EmptyApprox() ||
+                 links_.capture_done.load(std::memory_order_acquire);
         });
       }
       break;
     }
-    if (auto slot = to_valuation_.TryPop()) {
+    if (auto slot = links_.to_valuation.TryPop()) {
       s = ValueFrame(*slot);
       continue;
     }
-    // acquire: pairs with the capture thread's release store of capture_done_.
-    if (capture_done_.load(std::memory_order_acquire)) {
-      if (auto slot = to_valuation_.TryPop()) {  // pushed just before it finished
+    // acquire: pairs with the capture thread's release store of capture_done.
+    if (links_.capture_done.load(std::memory_order_acquire)) {
+      if (auto slot = links_.to_valuation.TryPop()) {  // pushed just before it finished
         s = ValueFrame(*slot);
         continue;
       }
       break;
     }
-    to_valuation_notify_.Wait(kWaitSlice, [this] {
-      return !to_valuation_.EmptyApprox() || capture_done_.load(std::memory_order_acquire);
+    links_.to_valuation_notify.Wait(kWaitSlice, [this] {
+      return !links_.to_valuation.EmptyApprox() ||
+             links_.capture_done.load(std::memory_order_acquire);
     });
   }
   if (s.ok()) {
@@ -78,29 +135,22 @@ void Pipeline::ValuationLoop() {
       s = Deliver(score);
       if (!s.ok()) break;
     }
-    if (s.ok()) {
-      decisions_.clear();
-      selector_->Flush(decisions_);
-      for (const auto& d : decisions_) {
-        s = Decide(d, nullptr, 0);
-        if (!s.ok()) break;
-      }
-    }
+    if (s.ok()) s = FlushSelector();
   }
-  if (!s.ok()) Fail(s);
-  // release: pairs with the spool thread's acquire load of valuation_done_.
-  valuation_done_.store(true, std::memory_order_release);
-  to_spool_notify_.Notify();
+  if (!s.ok()) links_.Fail(s);
+  // release: pairs with the spool thread's acquire load of valuation_done.
+  links_.valuation_done.store(true, std::memory_order_release);
+  links_.to_spool_notify.Notify();
 }
 
-Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
-  hal::Frame& frame = pool_[slot];
+Status ValuationStage::ValueFrame(ipc::SlotIndex slot) {
+  hal::Frame& frame = links_.pool[slot];
   // A gap longer than camera.gap_timeout_ms ends the segment: windows never span it.
   if (have_last_frame_ && frame.segment == last_segment_ &&
       frame.captured_mono - last_frame_mono_ >
-          std::chrono::milliseconds(config_.camera.gap_timeout_ms) &&
+          std::chrono::milliseconds(links_.config.camera.gap_timeout_ms) &&
       // at "max" the clock between frames measures this machine, not the scene
-      config_.camera.pace != config::Pace::kMax)
+      links_.config.camera.pace != config::Pace::kMax)
     ++segment_bump_;
   have_last_frame_ = true;
   last_frame_mono_ = frame.captured_mono;
@@ -143,16 +193,16 @@ Status Pipeline::ValueFrame(ipc::SlotIndex slot) {
           : scorer_.reference().ready() && !scorer_.reference().reservoir_rows().empty();
   if (!reference_saved_ && rows_ready) {
     // Once: the spool thread owns the store and saves it.
-    reference_rows_ =
+    links_.reference_rows =
         scorer_.reference().rolling() ? first_rows_ : scorer_.reference().reservoir_rows();
     reference_saved_ = true;
-    // release: publishes reference_rows_ to the spool thread's acquire exchange.
-    reference_ready_.store(true, std::memory_order_release);
+    // release: publishes reference_rows to the spool thread's acquire exchange.
+    links_.reference_ready.store(true, std::memory_order_release);
   }
   return Status::Ok();
 }
 
-void Pipeline::CollectFirstRows() {
+void ValuationStage::CollectFirstRows() {
   if (first_rows_.size() + feature64_.size() > first_rows_.capacity()) return;
   double sq = 0;
   for (double v : feature64_) sq += v * v;
@@ -163,8 +213,8 @@ void Pipeline::CollectFirstRows() {
 
 // The head reads the map the backbone just made: one forward pass serves
 // the valuation and the detector.
-void Pipeline::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
-  const hal::Frame& frame = pool_[slot];
+void ValuationStage::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
+  const hal::Frame& frame = links_.pool[slot];
   slot_detections_[slot] = cadence_.Skipped();
   const bool counts = cadence_.due();  // the event and density policies' turn
   if (!counts) cadence_.CountDown();
@@ -176,7 +226,7 @@ void Pipeline::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
   const cv::Mat& map = backbone_.feature_map();
   if (!model || map.dims != 4) return;
   learning::DecodeOptions options;
-  options.score_threshold = static_cast<float>(config_.learning.score_threshold);
+  options.score_threshold = static_cast<float>(links_.config.learning.score_threshold);
   const learning::FeatureMapView view{map.ptr<float>(), map.size[1], map.size[2], map.size[3]};
   auto boxes = model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
   if (head_gradient_ && map.size[1] == model->head.channels()) {
@@ -197,15 +247,15 @@ void Pipeline::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
   const learning::FrameObjects seen =
       cadence_.Detected(std::move(boxes), frame.segment + segment_bump_);
   slot_detections_[slot] = seen;
-  counters_.frames_detected.fetch_add(1, std::memory_order_relaxed);
-  counters_.objects_detected.fetch_add(static_cast<std::uint64_t>(seen.objects),
-                                       std::memory_order_relaxed);
-  counters_.detector_model_version.store(static_cast<std::uint64_t>(model->version),
-                                         std::memory_order_relaxed);
+  links_.counters.frames_detected.fetch_add(1, std::memory_order_relaxed);
+  links_.counters.objects_detected.fetch_add(static_cast<std::uint64_t>(seen.objects),
+                                             std::memory_order_relaxed);
+  links_.counters.detector_model_version.store(static_cast<std::uint64_t>(model->version),
+                                               std::memory_order_relaxed);
 }
 
-store::FrameRecord Pipeline::RecordOf(const valuation::FrameScore& s,
-                                      const hal::Frame& frame) const {
+store::FrameRecord ValuationStage::RecordOf(const valuation::FrameScore& s,
+                                            const hal::Frame& frame) const {
   store::FrameRecord r;
   r.segment = s.segment;
   r.seq = s.seq;
@@ -221,18 +271,18 @@ store::FrameRecord Pipeline::RecordOf(const valuation::FrameScore& s,
 }
 
 // A score became final: its frame is the oldest pending slot.
-Status Pipeline::Deliver(const valuation::FrameScore& score) {
+Status ValuationStage::Deliver(const valuation::FrameScore& score) {
   if (pending_count_ == 0) return Internal("valuation: a score without a pending frame");
   const ipc::SlotIndex slot = pending_slots_[pending_head_];
   pending_head_ = (pending_head_ + 1) % pending_slots_.size();
   --pending_count_;
-  const hal::Frame& frame = pool_[slot];
+  const hal::Frame& frame = links_.pool[slot];
   const auto latency = static_cast<std::uint64_t>((Clock::now() - frame.captured_mono).count());
-  counters_.frames_scored.fetch_add(1, std::memory_order_relaxed);
-  counters_.capture_to_score_ns_sum.fetch_add(latency, std::memory_order_relaxed);
-  StoreMax(counters_.capture_to_score_ns_max, latency);
-  counters_.capture_to_score.Observe(latency);
-  if (score.degenerate) counters_.frames_degenerate.fetch_add(1, std::memory_order_relaxed);
+  links_.counters.frames_scored.fetch_add(1, std::memory_order_relaxed);
+  links_.counters.capture_to_score_ns_sum.fetch_add(latency, std::memory_order_relaxed);
+  StoreMax(links_.counters.capture_to_score_ns_max, latency);
+  links_.counters.capture_to_score.Observe(latency);
+  if (score.degenerate) links_.counters.frames_degenerate.fetch_add(1, std::memory_order_relaxed);
 
   if (uplink_extra_) {
     // Relaxed: a monotonic statistic; nothing else is read through it.
@@ -247,11 +297,9 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
   // SwapSelection's release exchange (the new selector is built).
   if (next_selector_.load(std::memory_order_relaxed) != nullptr) {
     valuation::Selector* next = next_selector_.exchange(nullptr, std::memory_order_acquire);
-    decisions_.clear();
-    selector_->Flush(decisions_);  // the old policy decides what it holds
-    for (const auto& d : decisions_) FS_RETURN_IF_ERROR(Decide(d, nullptr, 0));
-    selector_.reset(next);   // only the valuation thread takes it: never null here
-    scorer_.RestartBlock();  // kappa's blocks are the new selector's
+    FS_RETURN_IF_ERROR(FlushSelector());  // the old policy decides what it holds
+    selector_.reset(next);                // only the valuation thread takes it: never null here
+    scorer_.RestartBlock();               // kappa's blocks are the new selector's
   }
   if (select_next_.load(std::memory_order_relaxed) && !score.degenerate) {
     // The operator's "select now": this frame goes to the spool; the
@@ -260,13 +308,12 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
     // selector's until the next swap: each later selector block has one
     // frame valued with the next block's kappa (docs/valuation-notes.md).
     select_next_.store(false, std::memory_order_relaxed);
-    Status forced = Decide({score.seq, true}, &score, slot);
-    pool_.Release(slot);
-    slot_freed_notify_.Notify();
+    Status forced = DecideOffered({score.seq, true}, score, slot);
+    links_.pool.Release(slot);
+    links_.slot_freed_notify.Notify();
     return forced;
   }
-  const bool paused = counters_.selection_paused.load(std::memory_order_relaxed) ||
-                      operator_paused_.load(std::memory_order_relaxed);
+  const bool paused = SelectionPaused();
   valuation::Candidate c{score.seq, score.value, score.stream_time,
                          frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
                          !score.degenerate && !paused};
@@ -278,14 +325,15 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
   bool decided = false;
   Status s;
   for (const auto& d : decisions_) {
-    if (d.seq == score.seq) decided = true;
-    s = Decide(d, &score, slot);
+    const bool offered = d.seq == score.seq;
+    decided = decided || offered;
+    s = offered ? DecideOffered(d, score, slot) : DecideHeld(d);
     if (!s.ok()) break;
   }
   if (s.ok() && !decided) {
     // Held by the selector: keep its JPEG, give back the frame's slot.
     FS_ASSIGN_OR_RETURN(auto buffer, TakeBuffer());
-    FS_RETURN_IF_ERROR(Encode(frame, jpegs_[buffer]));
+    FS_RETURN_IF_ERROR(Encode(frame, links_.jpegs[buffer]));
     auto free_held =
         std::find_if(held_.begin(), held_.end(), [](const Held& h) { return !h.used; });
     if (free_held == held_.end())
@@ -293,41 +341,42 @@ Status Pipeline::Deliver(const valuation::FrameScore& score) {
     *free_held =
         Held{score.seq, buffer, RecordOf(score, frame), SteadyNs(frame.captured_mono), true};
   }
-  pool_.Release(slot);
-  slot_freed_notify_.Notify();
+  links_.pool.Release(slot);
+  links_.slot_freed_notify.Notify();
   return s;
 }
 
-// `score`/`slot` describe the frame just offered; other decisions concern held frames.
-Status Pipeline::Decide(const valuation::Decision& d, const valuation::FrameScore* score,
-                        ipc::SlotIndex slot) {
-  if (score && d.seq == score->seq) {
-    if (!d.selected) return Status::Ok();
-    FS_ASSIGN_OR_RETURN(auto buffer, TakeBuffer());
-    FS_RETURN_IF_ERROR(Encode(pool_[slot], jpegs_[buffer]));
-    return SendToSpool(buffer, RecordOf(*score, pool_[slot]), SteadyNs(pool_[slot].captured_mono));
-  }
+Status ValuationStage::DecideOffered(const valuation::Decision& d,
+                                     const valuation::FrameScore& score, ipc::SlotIndex slot) {
+  if (!d.selected) return Status::Ok();
+  const hal::Frame& frame = links_.pool[slot];
+  FS_ASSIGN_OR_RETURN(auto buffer, TakeBuffer());
+  FS_RETURN_IF_ERROR(Encode(frame, links_.jpegs[buffer]));
+  return SendToSpool(buffer, RecordOf(score, frame), SteadyNs(frame.captured_mono));
+}
+
+Status ValuationStage::DecideHeld(const valuation::Decision& d) {
   auto h = std::find_if(held_.begin(), held_.end(),
                         [&](const Held& x) { return x.used && x.seq == d.seq; });
   if (h == held_.end()) return Internal("valuation: a decision for a frame nobody holds");
   h->used = false;
-  if (!d.selected || counters_.selection_paused.load(std::memory_order_relaxed) ||
-      operator_paused_.load(std::memory_order_relaxed)) {
+  if (!d.selected || SelectionPaused()) {
     free_jpegs_.push_back(h->buffer);
     return Status::Ok();
   }
   return SendToSpool(h->buffer, h->record, h->captured_ns);
 }
 
-Result<std::uint32_t> Pipeline::TakeBuffer() {
+Result<std::uint32_t> ValuationStage::TakeBuffer() {
   // Only when the spool is behind by every buffer: wait for it (the
   // capture thread keeps reading and counts overruns meanwhile).
   while (free_jpegs_.empty()) {
-    if (auto back = spool_returns_.TryPop()) {
+    if (auto back = links_.spool_returns.TryPop()) {
       free_jpegs_.push_back(*back);
       break;
     }
-    if (spool_done_.load(std::memory_order_acquire)) return Internal("spool thread ended early");
+    if (links_.spool_done.load(std::memory_order_acquire))
+      return Internal("spool thread ended early");
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   std::uint32_t b = free_jpegs_.back();
@@ -335,22 +384,24 @@ Result<std::uint32_t> Pipeline::TakeBuffer() {
   return b;
 }
 
-Status Pipeline::Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out) {
-  FS_RETURN_IF_ERROR(hal::EncodeFrame(frame, static_cast<int>(config_.store.jpeg_quality), out));
+Status ValuationStage::Encode(const hal::Frame& frame, std::vector<std::uint8_t>& out) {
+  FS_RETURN_IF_ERROR(
+      hal::EncodeFrame(frame, static_cast<int>(links_.config.store.jpeg_quality), out));
   if (frame.jpeg.empty()) jpeg_bytes_estimate_ = out.size();
   return Status::Ok();
 }
 
-Status Pipeline::SendToSpool(std::uint32_t buffer, const store::FrameRecord& record,
-                             std::int64_t captured_ns) {
-  SpoolItem item{buffer, static_cast<std::uint32_t>(jpegs_[buffer].size()), record, NowNs(),
+Status ValuationStage::SendToSpool(std::uint32_t buffer, const store::FrameRecord& record,
+                                   std::int64_t captured_ns) {
+  SpoolItem item{buffer, static_cast<std::uint32_t>(links_.jpegs[buffer].size()), record, NowNs(),
                  captured_ns};
-  while (!to_spool_.TryPush(item)) {
-    if (spool_done_.load(std::memory_order_acquire)) return Internal("spool thread ended early");
+  while (!links_.to_spool.TryPush(item)) {
+    if (links_.spool_done.load(std::memory_order_acquire))
+      return Internal("spool thread ended early");
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
-  to_spool_notify_.Notify();
+  links_.to_spool_notify.Notify();
   return Status::Ok();
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline::internal

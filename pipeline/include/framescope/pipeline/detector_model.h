@@ -10,7 +10,7 @@
 #include "framescope/config/config.h"
 #include "framescope/learning/head.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 
 struct DetectorModel {
   std::int64_t version = 0;  // in the store's models table
@@ -25,4 +25,4 @@ struct DetectorModel {
 Result<learning::DetectionHead> ReadInitialHead(const config::LearningConfig& learning,
                                                 const std::string& models_dir);
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

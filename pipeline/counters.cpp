@@ -1,9 +1,9 @@
-#include "counters.h"
+#include "framescope/pipeline/counters.h"
 
 #include <chrono>
 #include <cstdio>
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 
 double Counters::OldestPendingAgeS() const {
   const std::int64_t at = oldest_pending_at_ms.load(std::memory_order_relaxed);
@@ -81,4 +81,4 @@ nlohmann::json Counters::ToJson() const {
   };
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

@@ -10,7 +10,7 @@
 #include <thread>
 
 #include "../support/temp_dir.h"
-#include "pipeline.h"
+#include "framescope/pipeline/pipeline.h"
 
 namespace {
 
@@ -27,7 +27,7 @@ TEST(Pipeline, AFramesPerHourBudgetKeepsGrantingAcrossLoopsOfAFile) {
   // about 8 a loop.
   c.selection.frames_per_hour = 360;
   c.store.dir = dir.path() + "/store";
-  auto p = framescope::daemon::Pipeline::Create(c, "");
+  auto p = framescope::pipeline::Pipeline::Create(c, "");
   ASSERT_TRUE(p.ok()) << p.status().message();
   (*p)->Start();
   const auto& counters = (*p)->counters();

@@ -3,7 +3,7 @@
 // that every ID here is there. Never reuse an ID for another meaning.
 #pragma once
 
-namespace framescope::daemon {
+namespace framescope::journal {
 
 inline constexpr const char* kMsgStarted = "058420aac3a74aeda5e4fc6e2dceacdd";
 inline constexpr const char* kMsgStopped = "49cc4d91fbfb4b3aae456290fa3cd7b9";
@@ -28,4 +28,4 @@ inline constexpr const char* kMsgModelPromoted = "c5a74d2e395b47f89d2e7639b26c8a
 inline constexpr const char* kMsgModelRejected = "d0830a39a61d428ab7474ea4ca8f90b8";
 inline constexpr const char* kMsgModelRolledBack = "63537f2db0b446478460cf622e6946c7";
 
-}  // namespace framescope::daemon
+}  // namespace framescope::journal

@@ -35,12 +35,12 @@
 #include <optional>
 #include <string>
 
-#include "counters.h"
 #include "framescope/base/status.h"
 #include "framescope/config/config.h"
+#include "framescope/pipeline/counters.h"
 #include "framescope/store/store.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 
 struct RetentionPolicy {
   config::StoreConfig store;
@@ -121,4 +121,4 @@ class Retention {
   bool open_phase_warned_ = false;  // once per run
 };
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

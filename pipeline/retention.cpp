@@ -1,4 +1,4 @@
-#include "retention.h"
+#include "framescope/pipeline/retention.h"
 
 #include <unistd.h>
 
@@ -12,11 +12,13 @@
 #include <set>
 #include <vector>
 
+#include "framescope/journal/log.h"
+#include "framescope/journal/message_ids.h"
 #include "framescope/learning/replay.h"
-#include "log.h"
-#include "message_ids.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
+
+using namespace framescope::journal;  // Log, LogEvent, priorities, message IDs
 namespace {
 
 using store::Keep;
@@ -429,4 +431,4 @@ void Retention::RefreshCounts(store::Store& store, Counters& counters) {
   counters.reserve_held.store(store.reserve_held(), std::memory_order_relaxed);
 }
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

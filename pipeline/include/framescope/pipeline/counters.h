@@ -10,7 +10,7 @@
 
 #include "framescope/base/prometheus.h"
 
-namespace framescope::daemon {
+namespace framescope::pipeline {
 
 using prometheus::LatencyHistogram;
 
@@ -71,4 +71,4 @@ struct Counters {
   nlohmann::json ToJson() const;
 };
 
-}  // namespace framescope::daemon
+}  // namespace framescope::pipeline

@@ -10,7 +10,7 @@
 
 #include "framescope/config/choices.h"
 
-namespace framescope::daemon {
+namespace framescope::journal {
 
 enum Priority { kErr = 3, kWarning = 4, kNotice = 5, kInfo = 6, kDebug = 7 };
 
@@ -35,4 +35,4 @@ void SetLogThreshold(Priority threshold);
 // The priority of log.level's choice.
 Priority PriorityOf(config::LogLevel level);
 
-}  // namespace framescope::daemon
+}  // namespace framescope::journal
