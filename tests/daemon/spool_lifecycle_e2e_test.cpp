@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 
 #include <filesystem>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -65,7 +66,9 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
   int retrains_asked = 0;
   // Generous: 439 s beside stress-ng --cpu 2, 1315 s with more load still
   // (docs/testing.md, "Tests under load").
-  const auto deadline = std::chrono::steady_clock::now() + 2400s;
+  const auto started = std::chrono::steady_clock::now();
+  const auto deadline = started + 2400s;
+  std::optional<std::chrono::steady_clock::duration> filled_at;
   while (std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(1s);
     ASSERT_NE(::waitpid(daemon_.pid(), nullptr, WNOHANG), daemon_.pid()) << Slurp(daemon_.log());
@@ -80,6 +83,8 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
       if (e.path().extension() == ".jpg") on_disk += e.file_size(ec);
     max_spool = std::max(max_spool, on_disk);
     through = spool + s.value("evicted_bytes", 0ull);
+    if (!filled_at && through >= 20 * static_cast<std::uint64_t>(kQuota))
+      filled_at = std::chrono::steady_clock::now() - started;
     // A pause ends once labels arrive and retention makes room: no poll
     // streak of it may last (the oracle labels several frames a second).
     const Json st = Json::parse(Ctl("--json status"), nullptr, false);
@@ -141,10 +146,13 @@ TEST_F(SpoolLifecycle, TwentyQuotaFillsAndSelectionGoesOn) {
                static_cast<double>(through) / kQuota, final_stats["frames_evicted"].dump().c_str(),
                static_cast<unsigned long long>(max_spool), phases, retrains_asked,
                static_cast<unsigned long long>(longest_pause_polls));
+  std::fprintf(stderr, "spool lifecycle: twenty fills after %lld s, the test ended after %lld s\n",
+               static_cast<long long>(filled_at ? *filled_at / 1s : -1),
+               static_cast<long long>((std::chrono::steady_clock::now() - started) / 1s));
   // Each version's phase, replayed frames and age in seconds since the first.
   std::fprintf(stderr, "spool lifecycle: versions (phase/replay/s): %s\n",
                Q("SELECT group_concat(phase || '/' || replay_frames || '/' || "
-                 "(created_at - (SELECT min(created_at) FROM models)) / 1000, ' ') FROM models")
+                 "((created_at - (SELECT min(created_at) FROM models)) / 1000), ' ') FROM models")
                    .c_str());
 }
 
