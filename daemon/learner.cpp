@@ -200,6 +200,7 @@ Status Learner::ImportInitialHead() {
   FS_RETURN_IF_ERROR(MakeDir(models_root_ + "/" + name));
   FS_RETURN_IF_ERROR(head->Save(models_root_ + "/" + name + "/head.json"));
   store::ModelRecord r;
+  r.created_at_ms = UnixMs();
   r.phase = 0;
   r.dir = "models/" + name;
   r.note = "imported from " + dir;
@@ -630,6 +631,7 @@ Status Learner::ValidateAndRecord(int exit_code) {
   job_.reset();
   job_asked_ = false;
   store::ModelRecord rec;
+  rec.created_at_ms = UnixMs();
   rec.parent = job.parent;
   rec.phase = job.phase;
   rec.dir = "models/" + name;

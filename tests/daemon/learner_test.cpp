@@ -198,11 +198,17 @@ TEST_F(LearnerTest, PausesWhenTheWindowClosesResumesAndPromotes) {
   EXPECT_NE(calls.find("--input 384x288"), std::string::npos) << calls;
   EXPECT_EQ(calls.find("--model "), std::string::npos) << "no model to warm-start from";
 
+  const auto before_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                             std::chrono::system_clock::now().time_since_epoch())
+                             .count() -
+                         3600 * 1000;
   auto list = learner_->ListModels();
   ASSERT_TRUE(list.ok());
   const auto& v1 = (*list)["versions"][0];
   EXPECT_EQ(v1["state"], "active");
   EXPECT_EQ(v1["phase"], 1);
+  // When it was made, in Unix milliseconds (it was 0 for every version once).
+  EXPECT_GT(v1["created_at_ms"].get<std::int64_t>(), before_ms);
   EXPECT_EQ(v1["validation_frames"], 8);  // 0.2 of 40
   EXPECT_EQ(v1["train_frames"], 32);
   EXPECT_TRUE(fs::exists(v1["dir"].get<std::string>() + "/head.json"));
