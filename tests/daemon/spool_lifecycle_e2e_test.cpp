@@ -8,11 +8,11 @@
 #include <sys/wait.h>
 
 #include <filesystem>
-#include <optional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
 
 #include "learning_loop.h"
 
