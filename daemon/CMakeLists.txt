@@ -1,5 +1,5 @@
 add_library(framescope_daemon systemd_notify.cpp control_server.cpp service.cpp metrics.cpp
-  trainer_process.cpp learner.cpp model_pruning.cpp deployment_check.cpp reload_plan.cpp
+  trainer_process.cpp learner.cpp learner_retrain.cpp learner_versions.cpp model_pruning.cpp deployment_check.cpp reload_plan.cpp
   fleet_identity.cpp)
 # daemon/ wires the other modules into framescoped; its headers are not an
 # API. Only its own tests (tests/daemon/) see them, through
