@@ -1,28 +1,14 @@
 // The learning thread (learner.h): creation, start and stop, and its loop.
 #include "learner.h"
 
-#include <dirent.h>
-#include <fcntl.h>
 #include <sys/resource.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
-#include <algorithm>
 #include <cerrno>
-#include <cstring>
-#include <set>
 
-#include "framescope/base/durable_file.h"
-#include "framescope/base/human_format.h"
-#include "framescope/base/read_file.h"
 #include "framescope/hal/machine_probes.h"
 #include "framescope/journal/log.h"
 #include "framescope/journal/message_ids.h"
-#include "framescope/learning/manifest.h"
-#include "framescope/learning/promotion.h"
-#include "framescope/learning/validation.h"
 #include "learner_internal.h"
-#include "model_pruning.h"
 
 namespace framescope::daemon {
 

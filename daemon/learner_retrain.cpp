@@ -1,20 +1,12 @@
 // One retrain (learner.h): starting it (the training set and job.json),
 // the trainer child and its command line, validation and the new version's
 // record and promotion, pruning old versions.
-#include <dirent.h>
-#include <fcntl.h>
-#include <sys/resource.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
-#include <cstring>
 #include <set>
 
 #include "framescope/base/durable_file.h"
-#include "framescope/base/human_format.h"
-#include "framescope/base/read_file.h"
 #include "framescope/hal/machine_probes.h"
 #include "framescope/journal/log.h"
 #include "framescope/journal/message_ids.h"

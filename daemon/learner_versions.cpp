@@ -1,26 +1,12 @@
 // The model versions (learner.h): loading one, importing learning.head,
 // installing the active one, rollback, and what ListModels and the status
 // report.
-#include <dirent.h>
-#include <fcntl.h>
-#include <sys/resource.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
-#include <cstring>
-#include <set>
 
-#include "framescope/base/durable_file.h"
-#include "framescope/base/human_format.h"
-#include "framescope/base/read_file.h"
-#include "framescope/hal/machine_probes.h"
 #include "framescope/journal/log.h"
 #include "framescope/journal/message_ids.h"
-#include "framescope/learning/manifest.h"
-#include "framescope/learning/promotion.h"
-#include "framescope/learning/validation.h"
 #include "learner.h"
 #include "learner_internal.h"
 #include "model_pruning.h"
