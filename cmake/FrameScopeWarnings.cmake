@@ -10,7 +10,11 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
 endif()
 
 if(FRAMESCOPE_SANITIZE)
-  add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer -g)
+  # -g1: line tables and function names, what a sanitizer's stack trace
+  # prints; without local variables' descriptions the ASan tree is a fraction
+  # of its size and each object compiles in about three quarters of the time
+  # (docs/testing.md). After -g of CMAKE_CXX_FLAGS_RELWITHDEBINFO, so it wins.
+  add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer -g1)
   add_link_options(-fsanitize=${FRAMESCOPE_SANITIZE})
   if(FRAMESCOPE_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=undefined)
