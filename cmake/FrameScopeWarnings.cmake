@@ -9,12 +9,14 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(framescope_warnings INTERFACE -Wno-restrict -Wno-stringop-overflow)
 endif()
 
+# -g1: line tables and function names, what a sanitizer's stack trace
+# prints; without local variables' descriptions the ASan tree's objects
+# take a third of the disk and compile faster (docs/testing.md). -g gives
+# gdb the locals. Added after CMAKE_CXX_FLAGS_RELWITHDEBINFO's -g, so it wins.
+set(FRAMESCOPE_SANITIZE_DEBUG_INFO "-g1" CACHE STRING "debug information in a sanitizer tree")
 if(FRAMESCOPE_SANITIZE)
-  # -g1: line tables and function names, what a sanitizer's stack trace
-  # prints; without local variables' descriptions the ASan tree is a fraction
-  # of its size and each object compiles in about three quarters of the time
-  # (docs/testing.md). After -g of CMAKE_CXX_FLAGS_RELWITHDEBINFO, so it wins.
-  add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer -g1)
+  add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer
+    ${FRAMESCOPE_SANITIZE_DEBUG_INFO})
   add_link_options(-fsanitize=${FRAMESCOPE_SANITIZE})
   if(FRAMESCOPE_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=undefined)
