@@ -144,7 +144,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
   if (ec) return IoError("cannot create '" + arm_dir + "': " + ec.message());
 
   // valuation.kernel = "head-gradient": the kernel's feature is the arm's
-  // current head's gradient on the frame's map, as in the pipeline's ValuationStage::Detect.
+  // current head's gradient on the frame's map (learning::DetectWithGradient, as the
+  // daemon's valuation stage).
   const bool head_gradient = config.valuation.kernel == config::KernelFeature::kHeadGradient;
   const std::size_t kernel_dim =
       head_gradient ? learning::HeadGradientDim(prepared.initial_head) : prepared.dim;
@@ -292,10 +293,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
         changes[i] = seen.changes;
       }
       if (head_gradient) {
-        const auto map = f.segment->Map(f.index);
-        const auto boxes = head.Detect(map, f.segment->width, f.segment->height, decode, scratch);
-        learning::HeadGradient(head, map, boxes, f.segment->width, f.segment->height, scratch,
-                               feature);
+        learning::DetectWithGradient(head, f.segment->Map(f.index), f.segment->width,
+                                     f.segment->height, decode, scratch, feature);
       } else {
         std::copy(row.begin(), row.end(), feature.begin());
       }

@@ -43,4 +43,13 @@ void HeadGradient(const DetectionHead& head, const FeatureMapView& map,
   }
 }
 
+std::vector<Box> DetectWithGradient(const DetectionHead& head, const FeatureMapView& map,
+                                    int frame_width, int frame_height, const DecodeOptions& options,
+                                    HeadScratch& scratch, std::span<double> gradient) {
+  std::vector<Box> boxes = head.Detect(map, frame_width, frame_height, options, scratch);
+  if (!gradient.empty() && map.channels == head.channels())
+    HeadGradient(head, map, boxes, frame_width, frame_height, scratch, gradient);
+  return boxes;
+}
+
 }  // namespace framescope::learning

@@ -228,21 +228,20 @@ void ValuationStage::Detect(ipc::SlotIndex slot, const DetectorModel* model) {
   learning::DecodeOptions options;
   options.score_threshold = static_cast<float>(links_.config.learning.score_threshold);
   const learning::FeatureMapView view{map.ptr<float>(), map.size[1], map.size[2], map.size[3]};
-  auto boxes = model->head.Detect(view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_);
-  if (head_gradient_ && map.size[1] == model->head.channels()) {
-    if (learning::HeadGradientDim(model->head) == feature64_.size()) {
-      learning::HeadGradient(model->head, view, boxes, frame.bgr.cols, frame.bgr.rows,
-                             detect_scratch_, feature64_);
-    } else if (model->version != unusable_detector_version_) {
-      Log(kWarning,
-          "valuation.kernel = \"head-gradient\": detector v%lld has %zu gradient values where "
-          "the scorer was made for %zu; frames are not valued until a head of that shape is "
-          "active (restart to take this one's)",
-          static_cast<long long>(model->version), learning::HeadGradientDim(model->head),
-          feature64_.size());
-      unusable_detector_version_ = model->version;
-    }
+  const bool gradient_fits = learning::HeadGradientDim(model->head) == feature64_.size();
+  if (head_gradient_ && map.size[1] == model->head.channels() && !gradient_fits &&
+      model->version != unusable_detector_version_) {
+    Log(kWarning,
+        "valuation.kernel = \"head-gradient\": detector v%lld has %zu gradient values where "
+        "the scorer was made for %zu; frames are not valued until a head of that shape is "
+        "active (restart to take this one's)",
+        static_cast<long long>(model->version), learning::HeadGradientDim(model->head),
+        feature64_.size());
+    unusable_detector_version_ = model->version;
   }
+  auto boxes = learning::DetectWithGradient(
+      model->head, view, frame.bgr.cols, frame.bgr.rows, options, detect_scratch_,
+      head_gradient_ && gradient_fits ? std::span<double>(feature64_) : std::span<double>());
   if (!counts) return;
   const learning::FrameObjects seen =
       cadence_.Detected(std::move(boxes), frame.segment + segment_bump_);

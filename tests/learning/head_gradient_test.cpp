@@ -105,5 +105,33 @@ TEST(HeadGradient, IsLargestWhereTheHeadIsUnsure) {
   EXPECT_GT(unsure, 20 * sure) << "unsure " << unsure << ", sure " << sure;
 }
 
+// The one-pass helper the daemon and the evaluation share: Detect's boxes
+// and HeadGradient at them; no gradient asked for, none written; a map of
+// another width than the head's gives no boxes and leaves the gradient.
+TEST(DetectWithGradient, IsDetectThenHeadGradient) {
+  const auto head = RandomHead(3);
+  const auto data = NoiseMap(4);
+  const FeatureMapView map{data.data(), kC, kGh, kGw};
+  DecodeOptions options;
+  options.score_threshold = 0.3f;
+  HeadScratch apart, together;
+  const auto boxes = head.Detect(map, kFw, kFh, options, apart);
+  ASSERT_FALSE(boxes.empty());
+  std::vector<double> expected(HeadGradientDim(head)), got(HeadGradientDim(head), -1.0);
+  HeadGradient(head, map, boxes, kFw, kFh, apart, expected);
+
+  const auto same = DetectWithGradient(head, map, kFw, kFh, options, together, got);
+  ASSERT_EQ(same.size(), boxes.size());
+  for (std::size_t i = 0; i < boxes.size(); ++i) EXPECT_EQ(same[i].score, boxes[i].score) << i;
+  EXPECT_EQ(got, expected);
+
+  EXPECT_EQ(DetectWithGradient(head, map, kFw, kFh, options, together, {}).size(), boxes.size());
+
+  const FeatureMapView narrower{data.data(), kC - 1, kGh, kGw};
+  std::vector<double> untouched(HeadGradientDim(head), -1.0);
+  EXPECT_TRUE(DetectWithGradient(head, narrower, kFw, kFh, options, together, untouched).empty());
+  for (double v : untouched) ASSERT_EQ(v, -1.0);
+}
+
 }  // namespace
 }  // namespace framescope::learning

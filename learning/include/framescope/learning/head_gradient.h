@@ -24,6 +24,7 @@
 
 #include <cstddef>
 #include <span>
+#include <vector>
 
 #include "framescope/learning/box.h"
 #include "framescope/learning/feature_map.h"
@@ -42,5 +43,15 @@ std::size_t HeadGradientDim(const DetectionHead& head);
 void HeadGradient(const DetectionHead& head, const FeatureMapView& map,
                   std::span<const Box> pseudo_labels, int frame_width, int frame_height,
                   HeadScratch& scratch, std::span<double> out);
+
+// One pass of the head over a frame's map, as the daemon's valuation stage
+// and the evaluation's arms both run it: the head's detections (Detect at
+// `options`) and, when `gradient` is not empty, HeadGradient at those
+// detections into it. A map whose channels are not head.channels() gives no
+// boxes and leaves `gradient` untouched. REQUIRES: gradient is empty or
+// HeadGradientDim(head) long.
+std::vector<Box> DetectWithGradient(const DetectionHead& head, const FeatureMapView& map,
+                                    int frame_width, int frame_height, const DecodeOptions& options,
+                                    HeadScratch& scratch, std::span<double> gradient);
 
 }  // namespace framescope::learning
