@@ -79,6 +79,7 @@ Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
                             {"truth_source", prepared.truth_source},
                             {"oracle_version", prepared.oracle_version},
                             {"reference", prepared.reference},
+                            {"pixel_seed", prepared.pixel_seed},
                             {"block_frames", sc.config.selection.block_frames},
                             {"classes", sc.config.learning.classes},
                             {"phase_names", names},
@@ -96,6 +97,8 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
   v.truth_source = StringField(root, "truth_source");
   v.oracle_version = StringField(root, "oracle_version");
   v.reference = StringField(root, "reference");
+  if (root.contains("pixel_seed") && root["pixel_seed"].is_number_unsigned())  // from 2026-12-23
+    v.pixel_seed = root["pixel_seed"].get<std::uint64_t>();
   if (root.contains("block_frames") && root["block_frames"].is_number_integer())
     v.block_frames = root["block_frames"].get<std::int64_t>();
   // A missing key is an empty list (operator[] on a const json must not be

@@ -72,7 +72,8 @@ Status WriteCacheFile(const std::string& path, const std::vector<std::uint8_t>& 
 }
 
 std::string Key(const scenario::Segment& seg, const config::Config& config,
-                const std::string& models_dir, const valuation::Backbone& backbone) {
+                const std::string& models_dir, const valuation::Backbone& backbone,
+                std::uint64_t pixel_seed) {
   const auto& b = config.valuation.backbone;
   const std::string model = valuation::ResolveModelPath(b.model, models_dir);
   struct stat st {};
@@ -86,6 +87,7 @@ std::string Key(const scenario::Segment& seg, const config::Config& config,
     << b.input_width << "x" << b.input_height << " " << b.output << " " << b.scale << "\n"
     << "map " << backbone.map_output() << "\n"
     << config.store.jpeg_quality << "\n";
+  if (pixel_seed != 0) k << "pixel seed " << pixel_seed << "\n";  // 0: the keys of before
   const std::string text = k.str();
   return Sha256Hex({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
 }
@@ -129,7 +131,9 @@ Result<std::unique_ptr<PreparedSegment>> Load(const std::string& dir) {
 // 2026-12-23 it was the cache key, which holds the model's absolute path
 // and mtime: every new checkout or model build drew other noise and rain,
 // so a scenario's noisy phases (and their digests) were not reproducible.
-std::uint64_t PixelSeed(const scenario::Segment& seg) {
+// A non-zero `draw` (PrepareOptions::pixel_seed) adds a line, so draw 0 keeps
+// the seeds, and the pixels, every earlier report was made with.
+std::uint64_t PixelSeed(const scenario::Segment& seg, std::uint64_t draw) {
   const std::string& src = seg.source;
   const std::string name = src.substr(src.find_last_of("/:") + 1);
   std::ostringstream k;
@@ -137,6 +141,7 @@ std::uint64_t PixelSeed(const scenario::Segment& seg) {
     << name << "\n"
     << seg.frames.first << " " << seg.frames.end << "\n"
     << seg.transform.text() << "\n";
+  if (draw != 0) k << "draw " << draw << "\n";
   const std::string text = k.str();
   const std::string hex =
       Sha256Hex({reinterpret_cast<const std::uint8_t*>(text.data()), text.size()});
@@ -198,8 +203,9 @@ std::string PreparedSegment::TruthJpeg(std::size_t i) const {
 
 Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
     const scenario::Segment& segment, const config::Config& config, const std::string& models_dir,
-    valuation::Backbone& backbone, const std::string& cache_dir, Progress& progress) {
-  const std::string key = Key(segment, config, models_dir, backbone);
+    valuation::Backbone& backbone, const std::string& cache_dir, std::uint64_t pixel_seed,
+    Progress& progress) {
+  const std::string key = Key(segment, config, models_dir, backbone, pixel_seed);
   const std::string dir = cache_dir + "/frames/" + key.substr(0, 32);
   if (auto cached = Load(dir); cached.ok()) return cached;
 
@@ -219,7 +225,7 @@ Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
   const bool same_truth = geometric.text() == segment.transform.text();
   // Noise and rain are seeded by what decides the pixels: the same segment,
   // the same frames, in any checkout and with any build of the model.
-  std::mt19937_64 rng(PixelSeed(segment));
+  std::mt19937_64 rng(PixelSeed(segment, pixel_seed));
   std::mt19937_64 unused_rng(0);
   FloatWriter pooled_out, maps_out;
   FS_RETURN_IF_ERROR(pooled_out.Open(dir + "/pooled.f32"));

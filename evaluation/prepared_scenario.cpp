@@ -113,13 +113,14 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   out->dim = backbone->dim();
   out->truth_source = sc.validation.ground_truth;
   out->reference = sc.reference;
+  out->pixel_seed = options.pixel_seed;
 
   std::unordered_map<const PreparedSegment*, const scenario::Segment*> spec_of;
   auto prepare = [&](const scenario::Segment& seg) -> Result<const PreparedSegment*> {
     Say("preparing " + seg.label);
     Progress progress;
-    auto p =
-        PrepareSegment(seg, config, options.models_dir, *backbone, options.cache_dir, progress);
+    auto p = PrepareSegment(seg, config, options.models_dir, *backbone, options.cache_dir,
+                            options.pixel_seed, progress);
     if (!p.ok()) return p.status();
     out->segments.push_back(std::move(*p));
     return out->segments.back().get();

@@ -51,7 +51,11 @@ void Header(std::ostringstream& md, const ReportInput& in) {
              ? "the source domain's frames"
              : "what the daemon uses (valuation.mmd.profile, else valuation.mmd.reference: "
                "the last frames for \"rolling\", the first for \"first\" and framescope:v1)")
-     << ".\n\n";
+     << ".";
+  if (v.pixel_seed != 0)
+    md << " Noise and rain: draw " << v.pixel_seed
+       << " (framescope-eval run --pixel-seed), not the shipped reports' draw.";
+  md << "\n\n";
   md << "## Invariants\n\n";
   for (const auto& line : CheckInvariants(in.rows, v.block_frames)) md << "- " << line << "\n";
 }

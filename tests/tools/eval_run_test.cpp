@@ -281,6 +281,45 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
   EXPECT_NE(alien.err.find("differs from the first run's"), std::string::npos) << alien.err;
 }
 
+// --pixel-seed draws the noise again: the noisy phase's frames (and so
+// its features) change, the phases without noise stay the same frames, the
+// draw is recorded for the report, and a run of another draw does not
+// merge with one of the shipped draw.
+TEST_F(EvalRun, APixelSeedDrawsTheNoiseAgain) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  const Ran drawn = Eval("run --scenario " + *scenario_ + " --out " + Dir("draw7") + " --cache " +
+                         Dir("cache") + " --pixel-seed 7 --only framescope:paper:0.25:1");
+  ASSERT_EQ(drawn.exit_code, 0) << drawn.err;
+  const auto v = framescope::evaluation::ReadValidation(Dir("draw7") + "/validation.json");
+  const auto v0 = framescope::evaluation::ReadValidation(Dir("full") + "/validation.json");
+  ASSERT_TRUE(v.ok() && v0.ok());
+  EXPECT_EQ(v->pixel_seed, 7u);
+  EXPECT_EQ(v0->pixel_seed, 0u);
+  EXPECT_NE(Slurp(Dir("draw7") + "/report.md").find("Noise and rain: draw 7"), std::string::npos);
+
+  std::map<int, std::string> shipped;
+  for (const auto& r : Rows(Dir("full")))
+    if (r.method == "framescope:paper" && r.rate == 0.25 && r.seed == 1 && r.phase > 0)
+      shipped[r.phase] = r.stream_digest;
+  const auto rows = Rows(Dir("draw7"));
+  int compared = 0;
+  for (const auto& r : rows) {
+    if (r.phase == 0) continue;
+    ASSERT_TRUE(shipped.count(r.phase)) << r.phase;
+    ++compared;
+    if (r.phase == 2)  // noise:8
+      EXPECT_NE(r.stream_digest, shipped[r.phase]) << "the noisy phase drawn again";
+    else
+      EXPECT_EQ(r.stream_digest, shipped[r.phase]) << "phase " << r.phase << " has no noise";
+  }
+  EXPECT_EQ(compared, 3);
+
+  const Ran merged =
+      Eval("merge --out " + Dir("merged-draws") + " " + Dir("full") + " " + Dir("draw7"));
+  EXPECT_EQ(merged.exit_code, 2);
+  EXPECT_NE(merged.err.find("differs from the first run's"), std::string::npos) << merged.err;
+}
+
 // The paper's protocol on a dataset in the BDD100K MOT layout: the loader
 // orders the records into phases and holds out whole records; validation
 // is on the dataset's own boxes. The fixture's frames are vtest's, its

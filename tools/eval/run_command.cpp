@@ -76,11 +76,12 @@ struct RunArgs {
   std::string scenario_path, out, cache, models_dir;
   std::vector<std::string> only;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  std::uint64_t pixel_seed = 0;
   bool no_report = false;
 };
 
 int Run(RunArgs& args) {
-  auto& [scenario_path, out, cache, models_dir, only, jobs, no_report] = args;
+  auto& [scenario_path, out, cache, models_dir, only, jobs, pixel_seed, no_report] = args;
   const bool report = !no_report;
   auto sc = scenario::LoadScenario(scenario_path);
   if (!sc.ok()) return Fail(sc.status());
@@ -113,6 +114,7 @@ int Run(RunArgs& args) {
   PrepareOptions prep;
   prep.cache_dir = cache;
   prep.models_dir = models_dir;
+  prep.pixel_seed = pixel_seed;
   prep.labeler.batch_frames = static_cast<int>(sc->config.oracle.batch_frames);
   std::unique_ptr<LocalOracle> local;
   prep.labeler.connect = [&]() -> Result<oracle::ClientOptions> {
@@ -219,6 +221,9 @@ void AddRunCommand(CLI::App& app, CommandRun& run) {
   cmd->add_option("--only", a->only, "run only this arm, METHOD:RATE:SEED (repeatable)");
   cmd->add_option("--jobs", a->jobs, "arms at once (default: the CPUs)")->check(CLI::Range(1, 256));
   cmd->add_option("--models-dir", a->models_dir, "where relative model paths are found");
+  cmd->add_option("--pixel-seed", a->pixel_seed,
+                  "draw the phases' noise and rain again with this seed (default 0: the draw "
+                  "the shipped reports use), to check a result against redrawing the scenario");
   cmd->add_flag("--no-report", a->no_report, "write results.csv only");
   cmd->callback([a, &run] { run = [a] { return Run(*a); }; });
 }

@@ -82,10 +82,13 @@ struct PreparedSegment {
 
 // Loads the segment from the cache, or prepares it (reads the source,
 // transforms, encodes, runs `backbone`) and then loads it. `config` gives
-// the backbone keys and store.jpeg_quality.
+// the backbone keys and store.jpeg_quality. The noise and rain are drawn
+// from the segment and `pixel_seed` (PrepareOptions::pixel_seed; 0 is the
+// shipped reports' draw), which is part of the cache key.
 Result<std::unique_ptr<PreparedSegment>> PrepareSegment(
     const scenario::Segment& segment, const config::Config& config, const std::string& models_dir,
-    valuation::Backbone& backbone, const std::string& cache_dir, Progress& progress);
+    valuation::Backbone& backbone, const std::string& cache_dir, std::uint64_t pixel_seed,
+    Progress& progress);
 
 // Lowercase hex SHA-256 of `bytes`.
 std::string Sha256Hex(std::span<const std::uint8_t> bytes);

@@ -51,12 +51,18 @@ struct PreparedScenario {
   std::string truth_source;    // "oracle" or "dataset", as the report says
   std::string oracle_version;  // the oracle model that labelled
   double initial_head_seconds = 0;
+  std::uint64_t pixel_seed = 0;  // PrepareOptions::pixel_seed
 };
 
 struct PrepareOptions {
   std::string cache_dir;
   std::string models_dir;
   LabelerOptions labeler;
+  // Which draw of the noise and rain transforms (frame_cache.h): 0 is the
+  // draw every shipped report uses; another value prepares the same
+  // scenario's frames again under other noise, so a result can be checked
+  // against redrawing the scenario (framescope-eval run --pixel-seed).
+  std::uint64_t pixel_seed = 0;
 };
 
 // The FL-MMD reference an arm's scorer starts with: the source domain's
