@@ -11,7 +11,7 @@ endif()
 
 # -g1: line tables and function names, what a sanitizer's stack trace
 # prints; without local variables' descriptions the ASan tree's objects
-# take a third of the disk and compile faster (docs/testing.md). -g gives
+# take about a third of the disk and compile faster (docs/testing.md). -g gives
 # gdb the locals. Added after CMAKE_CXX_FLAGS_RELWITHDEBINFO's -g, so it wins.
 set(FRAMESCOPE_SANITIZE_DEBUG_INFO "-g1" CACHE STRING "debug information in a sanitizer tree")
 if(FRAMESCOPE_SANITIZE)
