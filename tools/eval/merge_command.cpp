@@ -40,9 +40,20 @@ int Merge(MergeArgs& a) {
   std::vector<ResultRow> merged;
   std::map<std::string, std::string> arm_lines;  // "method,rate,seed,phase" -> its CSV line
   std::string truth;
+  std::uint64_t first_draw = 0;
   for (const auto& run : runs) {
     auto v = ReadValidation(run + "/validation.json");
     if (!v.ok()) return Fail(v.status());
+    // The held-out truth is the same under every draw of the noise; the
+    // streamed frames are not, so runs of different draws never merge.
+    if (&run == &runs.front()) first_draw = v->pixel_seed;
+    if (v->pixel_seed != first_draw)
+      return Fail(InvalidArgument("merge: " + run +
+                                  "/validation.json differs from the first run's: "
+                                  "noise and rain draw " +
+                                  std::to_string(v->pixel_seed) +
+                                  " (--pixel-seed), the first run's " +
+                                  std::to_string(first_draw)));
     // Compare what the rows were measured on: the frames and their truth.
     const std::string t = ReadText(run + "/validation.json");
     const std::size_t at = t.find("\"frames\"");
