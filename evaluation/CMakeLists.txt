@@ -8,7 +8,7 @@ find_package(OpenSSL REQUIRED)
 framescope_module(evaluation SOURCES transform.cpp scenario.cpp bdd100k.cpp footage.cpp
   progress.cpp frame_cache.cpp labeler.cpp local_oracle.cpp text_file.cpp prepared_scenario.cpp
   arm.cpp results.cpp evaluation_files.cpp result_index.cpp invariants.cpp paired_bootstrap.cpp
-  report_plots.cpp report.cpp
+  pooled_draws.cpp report_plots.cpp report.cpp
   DEPS framescope_base framescope_config framescope_valuation framescope_hal framescope_learning
   framescope_oracle opencv_core)
 target_link_libraries(framescope_evaluation PRIVATE opencv_imgproc opencv_imgcodecs

@@ -9,11 +9,10 @@
 #include "framescope/learning/average_precision.h"
 
 namespace framescope::evaluation {
-namespace {
 
-// AP@50 averaged over the classes that have ground truth; NaN if none has.
-double MeanAp(std::span<const std::vector<learning::Box>> detections,
-              std::span<const std::vector<learning::Box>> truth, const std::vector<int>& classes) {
+double HeldOutAp50(std::span<const std::vector<learning::Box>> detections,
+                   std::span<const std::vector<learning::Box>> truth,
+                   const std::vector<int>& classes) {
   double sum = 0;
   int n = 0;
   for (int c : classes) {
@@ -24,6 +23,8 @@ double MeanAp(std::span<const std::vector<learning::Box>> detections,
   }
   return n ? sum / n : std::nan("");
 }
+
+namespace {
 
 // The units to draw from, each a list of frame indices: whole units when
 // `units` names one per frame, else every frame its own.
@@ -54,7 +55,7 @@ BootstrapInterval PairedBootstrap(const std::vector<FrameDetections>& a,
   if (pairs == 0 || truth.empty()) return bi;
   double delta = 0;
   for (std::size_t s = 0; s < pairs; ++s)
-    delta += MeanAp(a[s], truth, classes) - MeanAp(b[s], truth, classes);
+    delta += HeldOutAp50(a[s], truth, classes) - HeldOutAp50(b[s], truth, classes);
   bi.delta = delta / static_cast<double>(pairs);
   const auto groups = Groups(units, truth.size());
   std::mt19937_64 rng(seed);
@@ -76,7 +77,7 @@ BootstrapInterval PairedBootstrap(const std::vector<FrameDetections>& a,
         ra[i] = a[s][idx[i]];
         rb[i] = b[s][idx[i]];
       }
-      d += MeanAp(ra, rt, classes) - MeanAp(rb, rt, classes);
+      d += HeldOutAp50(ra, rt, classes) - HeldOutAp50(rb, rt, classes);
     }
     if (!std::isnan(d)) diffs.push_back(d / static_cast<double>(pairs));
   }

@@ -17,9 +17,6 @@
 namespace framescope::evaluation {
 namespace {
 
-constexpr int kResamples = 1000;
-constexpr std::uint64_t kBootstrapSeed = 20251213;
-
 // What every section reads: the rows, their index and the held-out set.
 struct ReportInput {
   std::string dir;
@@ -136,7 +133,7 @@ std::string Interval(const BootstrapInterval& bi) {
 void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
   const ValidationSet& v = in.validation;
   md << "## Paired bootstrap: FrameScope variant minus the best other method\n\n"
-     << "95% interval of the difference in AP@50 after the last phase, B = " << kResamples
+     << "95% interval of the difference in AP@50 after the last phase, B = " << kReportResamples
      << " resamples of the " << v.truth.size()
      << " held-out frames, paired over the same frames and seeds: drawn frame by frame (the "
         "paper's test), and drawn by whole held-out runs ("
@@ -156,9 +153,9 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
       const auto ours = Detections(in, m, rate);
       if (ours.empty() || base.empty()) continue;
       const auto frames =
-          PairedBootstrap(ours, base, v.truth, v.classes, kResamples, kBootstrapSeed);
-      const auto runs =
-          PairedBootstrap(ours, base, v.truth, v.classes, kResamples, kBootstrapSeed, v.units);
+          PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
+      const auto runs = PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples,
+                                        kReportBootstrapSeed, v.units);
       md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta) << " | "
          << Interval(frames) << " | " << Interval(runs) << " |\n";
       any = true;

@@ -287,8 +287,9 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
 // merge with one of the shipped draw.
 TEST_F(EvalRun, APixelSeedDrawsTheNoiseAgain) {
   ASSERT_EQ(first_->exit_code, 0) << first_->err;
-  const Ran drawn = Eval("run --scenario " + *scenario_ + " --out " + Dir("draw7") + " --cache " +
-                         Dir("cache") + " --pixel-seed 7 --only framescope:paper:0.25:1");
+  const Ran drawn =
+      Eval("run --scenario " + *scenario_ + " --out " + Dir("draw7") + " --cache " + Dir("cache") +
+           " --pixel-seed 7 --only framescope:paper:0.25:1 --only random:0.25:1");
   ASSERT_EQ(drawn.exit_code, 0) << drawn.err;
   const auto v = framescope::evaluation::ReadValidation(Dir("draw7") + "/validation.json");
   const auto v0 = framescope::evaluation::ReadValidation(Dir("full") + "/validation.json");
@@ -304,7 +305,7 @@ TEST_F(EvalRun, APixelSeedDrawsTheNoiseAgain) {
   const auto rows = Rows(Dir("draw7"));
   int compared = 0;
   for (const auto& r : rows) {
-    if (r.phase == 0) continue;
+    if (r.phase == 0 || r.method != "framescope:paper") continue;
     ASSERT_TRUE(shipped.count(r.phase)) << r.phase;
     ++compared;
     if (r.phase == 2)  // noise:8
@@ -318,6 +319,25 @@ TEST_F(EvalRun, APixelSeedDrawsTheNoiseAgain) {
       Eval("merge --out " + Dir("merged-draws") + " " + Dir("full") + " " + Dir("draw7"));
   EXPECT_EQ(merged.exit_code, 2);
   EXPECT_NE(merged.err.find("differs from the first run's"), std::string::npos) << merged.err;
+
+  // Pooled instead: the arms both draws ran (seed 1 at 25%), each draw's
+  // AP and the pooled one, FrameScope against random with each interval.
+  const Ran pooled = Eval("pool --out " + Dir("pooled") + " " + Dir("full") + " " + Dir("draw7"));
+  ASSERT_EQ(pooled.exit_code, 0) << pooled.err;
+  const std::string md = Slurp(Dir("pooled") + "/pooled.md");
+  EXPECT_NE(md.find("draw 0 (" + Dir("full") + ") draw 7 (" + Dir("draw7") + ")"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| 25% | framescope:paper | 1 |"), std::string::npos) << md;
+  EXPECT_EQ(md.find("| 25% | periodic |"), std::string::npos) << "draw 7 did not run it\n" << md;
+  const std::size_t row = md.find("| 25% | framescope:paper | random | ");
+  ASSERT_NE(row, std::string::npos) << md;
+  EXPECT_NE(md.find(" of 2 |", row), std::string::npos) << md;
+  // A draw given twice is refused, by name.
+  const Ran twice = Eval("pool --out " + Dir("pooled") + " " + Dir("full") + " " + Dir("full"));
+  EXPECT_EQ(twice.exit_code, 2);
+  EXPECT_NE(twice.err.find(Dir("full") + " is noise and rain draw 0 again"), std::string::npos)
+      << twice.err;
 }
 
 // The paper's protocol on a dataset in the BDD100K MOT layout: the loader

@@ -23,5 +23,7 @@ void AddRunCommand(CLI::App& app, CommandRun& run);
 void AddMergeCommand(CLI::App& app, CommandRun& run);
 // framescope-eval report DIR
 void AddReportCommand(CLI::App& app, CommandRun& run);
+// framescope-eval pool --out DIR RUN_DIR...
+void AddPoolCommand(CLI::App& app, CommandRun& run);
 
 }  // namespace framescope::evaluation

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   framescope::evaluation::AddRunCommand(app, run);
   framescope::evaluation::AddMergeCommand(app, run);
   framescope::evaluation::AddReportCommand(app, run);
+  framescope::evaluation::AddPoolCommand(app, run);
   if (auto exit = framescope::ParseCommandLine(app, argc, argv)) return *exit;
   return run();
 }

@@ -3,6 +3,9 @@
 // results.csv, the arms' files, the validation set (which must be the
 // same in every run: the same scenario and cache), and the report.
 // An arm found in two runs must have the same rows in both.
+// framescope-eval report DIR writes a run's report again, and
+// framescope-eval pool --out DIR RUN_DIR... reads runs of different noise
+// draws as one experiment (pooled_draws.h).
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -10,6 +13,7 @@
 
 #include "commands.h"
 #include "framescope/evaluation/evaluation_files.h"
+#include "framescope/evaluation/pooled_draws.h"
 #include "framescope/evaluation/report.h"
 #include "framescope/evaluation/results.h"
 #include "framescope/evaluation/text_file.h"
@@ -129,6 +133,24 @@ void AddReportCommand(CLI::App& app, CommandRun& run) {
     run = [dir] {
       if (Status s = WriteReport(*dir); !s.ok()) return Fail(s);
       std::printf("report: %s/report.md\n", dir->c_str());
+      return 0;
+    };
+  });
+}
+
+void AddPoolCommand(CLI::App& app, CommandRun& run) {
+  auto out = std::make_shared<std::string>();
+  auto runs = std::make_shared<std::vector<std::string>>();
+  auto* cmd = app.add_subcommand(
+      "pool",
+      "reads runs of one scenario under different draws of its noise (run --pixel-seed) "
+      "as one experiment: DIR/pooled.md");
+  cmd->add_option("--out", *out, "where pooled.md goes")->required();
+  cmd->add_option("RUN_DIR", *runs, "a run or merge of each draw")->required();
+  cmd->callback([out, runs, &run] {
+    run = [out, runs] {
+      if (Status s = WritePooledDraws(*runs, *out); !s.ok()) return Fail(s);
+      std::printf("pool: %zu draws in %s/pooled.md\n", runs->size(), out->c_str());
       return 0;
     };
   });

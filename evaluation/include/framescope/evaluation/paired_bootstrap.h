@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "framescope/learning/box.h"
@@ -12,6 +13,17 @@ namespace framescope::evaluation {
 
 // Detections of every held-out frame, one list per frame.
 using FrameDetections = std::vector<std::vector<learning::Box>>;
+
+// AP@50 averaged over the `classes` that have ground truth in `truth`
+// (detections[i] are frame i's); NaN if none has.
+double HeldOutAp50(std::span<const std::vector<learning::Box>> detections,
+                   std::span<const std::vector<learning::Box>> truth,
+                   const std::vector<int>& classes);
+
+// What the reports resample (report.cpp, pooled_draws.cpp): one draw's
+// interval is the same number wherever it is printed.
+inline constexpr int kReportResamples = 1000;
+inline constexpr std::uint64_t kReportBootstrapSeed = 20251213;
 
 struct BootstrapInterval {
   double delta = 0;  // AP(a) - AP(b) on the held-out set, averaged over seeds
