@@ -14,9 +14,16 @@ endif()
 # take about a third of the disk and compile faster (docs/testing.md). -g gives
 # gdb the locals. Added after CMAKE_CXX_FLAGS_RELWITHDEBINFO's -g, so it wins.
 set(FRAMESCOPE_SANITIZE_DEBUG_INFO "-g1" CACHE STRING "debug information in a sanitizer tree")
+# -O1, the level the sanitizers' own documentation asks for: ASan and UBSan
+# instrument every inlined copy, and at -O2 the ASan tree's compiles take
+# about 45% longer (retention.cpp: 15.7 s against 10.8 s) for tests that run
+# no faster (framescope-train's tests: 83 s at -O2, 77-84 s at -O1; the CNN
+# runs in OpenCV, which is not instrumented). docs/testing.md has the figures.
+# Added after CMAKE_CXX_FLAGS_RELWITHDEBINFO's -O2, so it wins.
+set(FRAMESCOPE_SANITIZE_OPTIMIZE "-O1" CACHE STRING "optimisation level of a sanitizer tree")
 if(FRAMESCOPE_SANITIZE)
   add_compile_options(-fsanitize=${FRAMESCOPE_SANITIZE} -fno-omit-frame-pointer
-    ${FRAMESCOPE_SANITIZE_DEBUG_INFO})
+    ${FRAMESCOPE_SANITIZE_DEBUG_INFO} ${FRAMESCOPE_SANITIZE_OPTIMIZE})
   add_link_options(-fsanitize=${FRAMESCOPE_SANITIZE})
   if(FRAMESCOPE_SANITIZE MATCHES "undefined")
     add_compile_options(-fno-sanitize-recover=undefined)
