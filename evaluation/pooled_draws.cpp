@@ -139,95 +139,121 @@ Result<std::vector<Draw>> ReadDraws(const std::vector<std::string>& runs) {
   return draws;
 }
 
-}  // namespace
-
-Status WritePooledDraws(const std::vector<std::string>& runs, const std::string& out) {
-  FS_ASSIGN_OR_RETURN(const std::vector<Draw> draws, ReadDraws(runs));
-  const ValidationSet& v = draws.front().validation;
-  FrameDetections truth;
+// What the pooled tables read: the draws, their held-out sets end to end,
+// and each (method, rate)'s common seeds and pooled AP@50.
+struct Pool {
+  std::vector<Draw> draws;
+  FrameDetections truth;  // every draw's held-out truth, end to end
   std::vector<int> units;
-  for (std::size_t k = 0; k < draws.size(); ++k) {
-    truth.insert(truth.end(), v.truth.begin(), v.truth.end());
-    units.insert(units.end(), v.units.begin(), v.units.end());
-  }
-
-  std::ostringstream md;
-  md << "# Pooled draws: " << draws.front().rows.front().scenario << "\n\n"
-     << draws.size() << " draws of the scenario's noise and rain (framescope-eval run "
-     << "--pixel-seed), the same " << v.truth.size() << " held-out frames in "
-     << std::set<int>(v.units.begin(), v.units.end()).size() << " runs under each:";
-  for (const auto& d : draws) md << " draw " << d.validation.pixel_seed << " (" << d.dir << ")";
-  md << ". Pooled: AP@50 over the draws' held-out frames laid end to end (" << truth.size()
-     << " frames), mean over the seeds every draw ran; the interval draws whole held-out runs, "
-        "a run's frames in every draw together, B = "
-     << kReportResamples << ". Each draw's own difference and interval beside it.\n\n";
-
-  // AP@50 per method and rate: each draw, and pooled.
-  md << "## AP@50 after the last phase (mean over seeds)\n\n| rate | method | seeds |";
-  for (const auto& d : draws) md << " draw " << d.validation.pixel_seed << " |";
-  md << " pooled |\n| --- | --- | --- |";
-  for (std::size_t k = 0; k < draws.size(); ++k) md << " --- |";
-  md << " --- |\n";
   struct Cell {
     std::vector<std::int64_t> seeds;
     double pooled = std::nan("");
   };
   std::map<std::pair<std::string, double>, Cell> cells;
-  const ResultIndex& ix = draws.front().ix;
+};
+
+// A table header's end: a column per draw and `last`, then the separator
+// line under all `fixed` + draws + 1 columns.
+void DrawColumns(std::ostringstream& md, const Pool& p, std::size_t fixed,
+                 const std::string& last) {
+  for (const auto& d : p.draws) md << " draw " << d.validation.pixel_seed << " |";
+  md << " " << last << " |\n|";
+  for (std::size_t k = 0; k < fixed + p.draws.size() + 1; ++k) md << " --- |";
+  md << "\n";
+}
+
+// AP@50 per method and rate: each draw's, and pooled (filling p.cells).
+Status ApTable(std::ostringstream& md, Pool& p) {
+  const ValidationSet& v = p.draws.front().validation;
+  md << "## AP@50 after the last phase (mean over seeds)\n\n| rate | method | seeds |";
+  DrawColumns(md, p, 3, "pooled");
+  const ResultIndex& ix = p.draws.front().ix;
   for (double rate : ix.rates)
     for (const auto& m : ix.methods) {
-      Cell c;
-      c.seeds = CommonSeeds(draws, m, rate);
+      Pool::Cell c;
+      c.seeds = CommonSeeds(p.draws, m, rate);
       if (c.seeds.empty()) continue;
-      FS_ASSIGN_OR_RETURN(auto det, Load(draws, m, rate, c.seeds));
-      c.pooled = MeanOverSeeds(Pooled(det), truth, v.classes);
+      FS_ASSIGN_OR_RETURN(auto det, Load(p.draws, m, rate, c.seeds));
+      c.pooled = MeanOverSeeds(Pooled(det), p.truth, v.classes);
       md << "| " << Rate(rate) << " | " << m << " | " << c.seeds.size() << " |";
       for (const auto& per_draw : det)
         md << " " << F3(MeanOverSeeds(per_draw, v.truth, v.classes)) << " |";
       md << " " << F3(c.pooled) << " |\n";
-      cells[{m, rate}] = std::move(c);
+      p.cells[{m, rate}] = std::move(c);
     }
+  return Status::Ok();
+}
 
-  // Each FrameScope variant against the best other method, pooled.
+// The non-FrameScope method with the highest pooled AP@50 at `rate`.
+std::string BestOther(const Pool& p, double rate) {
+  std::string best;
+  for (const auto& [key, c] : p.cells)
+    if (key.second == rate && !IsFrameScope(key.first) &&
+        (best.empty() || c.pooled > p.cells.at({best, rate}).pooled))
+      best = key.first;
+  return best;
+}
+
+// Each FrameScope variant minus the best other method: pooled, then each
+// draw's against the same method, paired by the seeds both ran everywhere.
+Status DifferenceTable(std::ostringstream& md, const Pool& p) {
+  const ValidationSet& v = p.draws.front().validation;
   md << "\n## FrameScope variant minus the best other method (pooled)\n\n"
      << "The best other method is the one with the highest pooled AP@50 at that rate; "
         "95% intervals by whole held-out runs.\n\n| rate | variant | best other | pooled |";
-  for (const auto& d : draws) md << " draw " << d.validation.pixel_seed << " |";
-  md << " draws ahead |\n| --- | --- | --- | --- |";
-  for (std::size_t k = 0; k < draws.size(); ++k) md << " --- |";
-  md << " --- |\n";
+  DrawColumns(md, p, 4, "draws ahead");
+  const ResultIndex& ix = p.draws.front().ix;
   for (double rate : ix.rates) {
-    if (rate >= 1.0) continue;
-    std::string best;
-    for (const auto& [key, c] : cells)
-      if (key.second == rate && !IsFrameScope(key.first) &&
-          (best.empty() || c.pooled > cells.at({best, rate}).pooled))
-        best = key.first;
+    const std::string best = rate < 1.0 ? BestOther(p, rate) : "";
     if (best.empty()) continue;
     for (const auto& m : ix.methods) {
-      if (!IsFrameScope(m) || !cells.count({m, rate})) continue;
-      // The seeds both ran in every draw, paired by seed.
+      if (!IsFrameScope(m) || !p.cells.count({m, rate})) continue;
       std::vector<std::int64_t> seeds;
-      const auto& ours = cells.at({m, rate}).seeds;
-      const auto& theirs = cells.at({best, rate}).seeds;
+      const auto& ours = p.cells.at({m, rate}).seeds;
+      const auto& theirs = p.cells.at({best, rate}).seeds;
       std::set_intersection(ours.begin(), ours.end(), theirs.begin(), theirs.end(),
                             std::back_inserter(seeds));
       if (seeds.empty()) continue;
-      FS_ASSIGN_OR_RETURN(auto a, Load(draws, m, rate, seeds));
-      FS_ASSIGN_OR_RETURN(auto b, Load(draws, best, rate, seeds));
-      const auto pooled = PairedBootstrap(Pooled(a), Pooled(b), truth, v.classes, kReportResamples,
-                                          kReportBootstrapSeed, units);
+      FS_ASSIGN_OR_RETURN(auto a, Load(p.draws, m, rate, seeds));
+      FS_ASSIGN_OR_RETURN(auto b, Load(p.draws, best, rate, seeds));
+      const auto pooled = PairedBootstrap(Pooled(a), Pooled(b), p.truth, v.classes,
+                                          kReportResamples, kReportBootstrapSeed, p.units);
       md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << Interval(pooled) << " |";
       int ahead = 0;
-      for (std::size_t k = 0; k < draws.size(); ++k) {
+      for (std::size_t k = 0; k < p.draws.size(); ++k) {
         const auto own = PairedBootstrap(a[k], b[k], v.truth, v.classes, kReportResamples,
                                          kReportBootstrapSeed, v.units);
         md << " " << Interval(own) << " |";
         ahead += own.delta > 0;
       }
-      md << " " << ahead << " of " << draws.size() << " |\n";
+      md << " " << ahead << " of " << p.draws.size() << " |\n";
     }
   }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status WritePooledDraws(const std::vector<std::string>& runs, const std::string& out) {
+  Pool p;
+  FS_ASSIGN_OR_RETURN(p.draws, ReadDraws(runs));
+  const ValidationSet& v = p.draws.front().validation;
+  for (std::size_t k = 0; k < p.draws.size(); ++k) {
+    p.truth.insert(p.truth.end(), v.truth.begin(), v.truth.end());
+    p.units.insert(p.units.end(), v.units.begin(), v.units.end());
+  }
+  std::ostringstream md;
+  md << "# Pooled draws: " << p.draws.front().rows.front().scenario << "\n\n"
+     << p.draws.size() << " draws of the scenario's noise and rain (framescope-eval run "
+     << "--pixel-seed), the same " << v.truth.size() << " held-out frames in "
+     << std::set<int>(v.units.begin(), v.units.end()).size() << " runs under each:";
+  for (const auto& d : p.draws) md << " draw " << d.validation.pixel_seed << " (" << d.dir << ")";
+  md << ". Pooled: AP@50 over the draws' held-out frames laid end to end (" << p.truth.size()
+     << " frames), mean over the seeds every draw ran; the interval draws whole held-out runs, "
+        "a run's frames in every draw together, B = "
+     << kReportResamples << ". Each draw's own difference and interval beside it.\n\n";
+  if (Status s = ApTable(md, p); !s.ok()) return s;
+  if (Status s = DifferenceTable(md, p); !s.ok()) return s;
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   if (ec) return IoError("pool: cannot create '" + out + "': " + ec.message());
