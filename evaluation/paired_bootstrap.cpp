@@ -6,6 +6,7 @@
 #include <random>
 #include <span>
 
+#include "framescope/evaluation/result_index.h"
 #include "framescope/learning/average_precision.h"
 
 namespace framescope::evaluation {
@@ -91,6 +92,13 @@ BootstrapInterval PairedBootstrap(const std::vector<FrameDetections>& a,
   bi.high = at(0.975);
   bi.resamples = static_cast<int>(diffs.size());
   return bi;
+}
+
+std::string IntervalText(const BootstrapInterval& bi) {
+  return "[" + F3(bi.low) + ", " + F3(bi.high) + "]" +
+         (bi.low > 0    ? " above 0"
+          : bi.high < 0 ? " below 0"
+                        : " crosses 0");
 }
 
 }  // namespace framescope::evaluation

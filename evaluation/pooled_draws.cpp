@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <iterator>
 #include <map>
 #include <set>
 #include <sstream>
@@ -91,10 +90,7 @@ double MeanOverSeeds(const std::vector<FrameDetections>& seeds, const FrameDetec
 }
 
 std::string Interval(const BootstrapInterval& bi) {
-  return F3(bi.delta) + " [" + F3(bi.low) + ", " + F3(bi.high) + "]" +
-         (bi.low > 0    ? " above 0"
-          : bi.high < 0 ? " below 0"
-                        : " crosses 0");
+  return F3(bi.delta) + " " + IntervalText(bi);
 }
 
 // The same held-out frames with the same truth: what differs between two
@@ -147,6 +143,7 @@ struct Pool {
   std::vector<int> units;
   struct Cell {
     std::vector<std::int64_t> seeds;
+    DrawDetections detections;  // [draw][i]: seeds[i]'s, read once
     double pooled = std::nan("");
   };
   std::map<std::pair<std::string, double>, Cell> cells;
@@ -173,10 +170,10 @@ Status ApTable(std::ostringstream& md, Pool& p) {
       Pool::Cell c;
       c.seeds = CommonSeeds(p.draws, m, rate);
       if (c.seeds.empty()) continue;
-      FS_ASSIGN_OR_RETURN(auto det, Load(p.draws, m, rate, c.seeds));
-      c.pooled = MeanOverSeeds(Pooled(det), p.truth, v.classes);
+      FS_ASSIGN_OR_RETURN(c.detections, Load(p.draws, m, rate, c.seeds));
+      c.pooled = MeanOverSeeds(Pooled(c.detections), p.truth, v.classes);
       md << "| " << Rate(rate) << " | " << m << " | " << c.seeds.size() << " |";
-      for (const auto& per_draw : det)
+      for (const auto& per_draw : c.detections)
         md << " " << F3(MeanOverSeeds(per_draw, v.truth, v.classes)) << " |";
       md << " " << F3(c.pooled) << " |\n";
       p.cells[{m, rate}] = std::move(c);
@@ -194,9 +191,24 @@ std::string BestOther(const Pool& p, double rate) {
   return best;
 }
 
+// Two cells' detections at the seeds both ran in every draw, in the same
+// order: what the paired bootstrap compares.
+std::pair<DrawDetections, DrawDetections> Paired(const Pool::Cell& x, const Pool::Cell& y) {
+  DrawDetections a(x.detections.size()), b(y.detections.size());
+  for (std::size_t i = 0; i < x.seeds.size(); ++i) {
+    const auto j = std::find(y.seeds.begin(), y.seeds.end(), x.seeds[i]) - y.seeds.begin();
+    if (j == static_cast<std::ptrdiff_t>(y.seeds.size())) continue;
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      a[k].push_back(x.detections[k][i]);
+      b[k].push_back(y.detections[k][j]);
+    }
+  }
+  return {std::move(a), std::move(b)};
+}
+
 // Each FrameScope variant minus the best other method: pooled, then each
 // draw's against the same method, paired by the seeds both ran everywhere.
-Status DifferenceTable(std::ostringstream& md, const Pool& p) {
+void DifferenceTable(std::ostringstream& md, const Pool& p) {
   const ValidationSet& v = p.draws.front().validation;
   md << "\n## FrameScope variant minus the best other method (pooled)\n\n"
      << "The best other method is the one with the highest pooled AP@50 at that rate; "
@@ -208,14 +220,8 @@ Status DifferenceTable(std::ostringstream& md, const Pool& p) {
     if (best.empty()) continue;
     for (const auto& m : ix.methods) {
       if (!IsFrameScope(m) || !p.cells.count({m, rate})) continue;
-      std::vector<std::int64_t> seeds;
-      const auto& ours = p.cells.at({m, rate}).seeds;
-      const auto& theirs = p.cells.at({best, rate}).seeds;
-      std::set_intersection(ours.begin(), ours.end(), theirs.begin(), theirs.end(),
-                            std::back_inserter(seeds));
-      if (seeds.empty()) continue;
-      FS_ASSIGN_OR_RETURN(auto a, Load(p.draws, m, rate, seeds));
-      FS_ASSIGN_OR_RETURN(auto b, Load(p.draws, best, rate, seeds));
+      const auto [a, b] = Paired(p.cells.at({m, rate}), p.cells.at({best, rate}));
+      if (a.front().empty()) continue;
       const auto pooled = PairedBootstrap(Pooled(a), Pooled(b), p.truth, v.classes,
                                           kReportResamples, kReportBootstrapSeed, p.units);
       md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << Interval(pooled) << " |";
@@ -229,7 +235,6 @@ Status DifferenceTable(std::ostringstream& md, const Pool& p) {
       md << " " << ahead << " of " << p.draws.size() << " |\n";
     }
   }
-  return Status::Ok();
 }
 
 }  // namespace
@@ -253,7 +258,7 @@ Status WritePooledDraws(const std::vector<std::string>& runs, const std::string&
         "a run's frames in every draw together, B = "
      << kReportResamples << ". Each draw's own difference and interval beside it.\n\n";
   if (Status s = ApTable(md, p); !s.ok()) return s;
-  if (Status s = DifferenceTable(md, p); !s.ok()) return s;
+  DifferenceTable(md, p);
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   if (ec) return IoError("pool: cannot create '" + out + "': " + ec.message());

@@ -122,13 +122,6 @@ std::string BestBaseline(const ReportInput& in, double rate) {
   return best;
 }
 
-std::string Interval(const BootstrapInterval& bi) {
-  return "[" + F3(bi.low) + ", " + F3(bi.high) + "]" +
-         (bi.low > 0    ? " above 0"
-          : bi.high < 0 ? " below 0"
-                        : " crosses 0");
-}
-
 // Each FrameScope variant against the best other method, per rate below 100%.
 void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
   const ValidationSet& v = in.validation;
@@ -157,7 +150,7 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
       const auto runs = PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples,
                                         kReportBootstrapSeed, v.units);
       md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta) << " | "
-         << Interval(frames) << " | " << Interval(runs) << " |\n";
+         << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
       any = true;
     }
   }

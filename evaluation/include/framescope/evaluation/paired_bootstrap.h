@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "framescope/learning/box.h"
@@ -38,6 +39,10 @@ struct BootstrapInterval {
 // consecutive held-out frames, a held-out recording) and whole units are
 // drawn: neighbouring frames are nearly the same picture, and drawing them
 // one by one would count one observation many times.
+// "[low, high] above 0" (or "below 0", "crosses 0"): how the reports print
+// an interval.
+std::string IntervalText(const BootstrapInterval& bi);
+
 BootstrapInterval PairedBootstrap(const std::vector<FrameDetections>& a,
                                   const std::vector<FrameDetections>& b,
                                   const FrameDetections& truth, const std::vector<int>& classes,
