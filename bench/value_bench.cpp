@@ -174,6 +174,7 @@ void BM_FrameValueAndSelect(benchmark::State& state) {
     auto st = scorer->Push(seq, 0, std::chrono::nanoseconds(seq), stream.Next(), out);
     for (const FrameScore& f : out) {
       framescope::valuation::Candidate cand{f.seq, f.value, f.stream_time, 0, !f.degenerate};
+      cand.settled = f.settled;
       cand.feature = f.kernel_feature;
       decisions.clear();
       (*selector)->Offer(cand, decisions);

@@ -145,6 +145,10 @@ const Key kKeys[] = {
     FS_KEY("valuation.standardise_frames", valuation.standardise_frames,
            "frames the running mean and variance of features = \"standardised\" span",
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
+    FS_KEY("valuation.settle_frames", valuation.settle_frames,
+           "features = \"standardised\": frames of statistics a frame's windows need before its "
+           "value ranks with later ones (before, value-ranked selection takes it last); 0: none",
+           [](const Config& c) { return IntRange(c.valuation.settle_frames, 0, 1000000); }),
     FS_KEY("valuation.kernel", valuation.kernel,
            "what the window kernel compares: \"pooled\" (the backbone's pooled feature) or "
            "\"head-gradient\" (the on-vehicle head's loss gradient at its own detections; needs "

@@ -9,8 +9,10 @@
 #include <filesystem>
 #include <limits>
 #include <random>
+#include <sstream>
 #include <unordered_map>
 
+#include "framescope/base/durable_file.h"
 #include "framescope/learning/detection_cadence.h"
 #include "framescope/learning/head_gradient.h"
 #include "framescope/learning/training_set.h"
@@ -124,6 +126,35 @@ class Diagnostics {
   double kappa_min_ = std::numeric_limits<double>::infinity();
   double kappa_max_ = -std::numeric_limits<double>::infinity();
 };
+
+// One streamed frame's score, kept for the arm's picks file.
+struct ScoredFrame {
+  double value = 0, tntk = 0, dynamics = 0, mmd = 0, kappa = 0;
+  bool mmd_in_value = false, settled = true, degenerate = false;
+};
+
+// DIR/picks-pN.csv (docs/evaluation.md, "Diagnostics"): every streamed
+// frame of the phase, where it is in its footage, its score and whether the
+// arm picked it, so a selection can be read frame by frame.
+Status WritePicks(const std::string& path, const PreparedPhase& pp,
+                  const std::vector<ScoredFrame>& scored, const std::vector<bool>& selected) {
+  std::ostringstream csv;
+  csv.precision(9);
+  csv << "stream_index,footage,frame,value,tntk,dynamics,mmd,mmd_in_value,kappa,settled,"
+         "degenerate,selected\n";
+  for (std::size_t i = 0; i < pp.stream.size(); ++i) {
+    const ScoredFrame& s = scored[i];
+    std::string footage = pp.stream[i].segment->label;  // has commas: quoted, as RFC 4180 says
+    for (std::size_t q = footage.find('"'); q != std::string::npos; q = footage.find('"', q + 2))
+      footage.insert(q, 1, '"');
+    csv << i << ",\"" << footage << "\"," << pp.stream[i].index << ',' << s.value << ',' << s.tntk
+        << ',' << s.dynamics << ',' << s.mmd << ',' << (s.mmd_in_value ? 1 : 0) << ',' << s.kappa
+        << ',' << (s.settled ? 1 : 0) << ',' << (s.degenerate ? 1 : 0) << ','
+        << (selected[i] ? 1 : 0) << '\n';
+  }
+  const std::string text = csv.str();
+  return WriteFileDurably(path, std::string_view(text));
+}
 
 }  // namespace
 
@@ -243,7 +274,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     const std::uint64_t first_seq = seq + 1;
     std::vector<int> objects(pp.stream.size(), 0), changes(pp.stream.size(), 0);
     std::vector<bool> selected(pp.stream.size(), false);
-    std::vector<double> own_value(pp.stream.size(), 0);
+    std::vector<ScoredFrame> scored(pp.stream.size());
     Diagnostics diagnostics;
     Digest stream_digest;
     learning::DetectionCadence cadence(config.learning.detect_every);
@@ -256,10 +287,12 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       for (const auto& s : scores) {
         const std::size_t i = s.seq - first_seq;
         const FrameRef& f = pp.stream[i];
-        own_value[i] = s.value;
+        scored[i] = {s.value, s.tntk,         s.dynamics, s.mmd,
+                     s.kappa, s.mmd_in_value, s.settled,  s.degenerate};
         diagnostics.Add(s);
         valuation::Candidate c{s.seq, s.value, s.stream_time, f.segment->jpeg_bytes[f.index],
                                !s.degenerate};
+        c.settled = s.settled;
         c.objects = objects[i];
         c.object_changes = changes[i];
         c.feature = s.kernel_feature;
@@ -326,7 +359,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       lf.id = FrameId(number, i);
       lf.jpeg_path = pp.stream[i].segment->Jpeg(pp.stream[i].index);
       const double key = uniform(replay_key);  // drawn for every pick: same picks, same keys
-      lf.value = own_ranking ? own_value[i] : key;
+      lf.value = own_ranking ? scored[i].value : key;
       for (const auto& b : l.boxes) lf.labels.push_back(b);
       by_id[lf.id] = pp.stream[i];
       phase.frames.push_back(std::move(lf));
@@ -365,6 +398,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_down = FileSize(head_path);
     diagnostics.Finish(pp, selected, r);
+    FS_RETURN_IF_ERROR(
+        WritePicks(arm_dir + "/picks-p" + std::to_string(number) + ".csv", pp, scored, selected));
     r.stream_digest = stream_digest.Hex();
     r.selected_digest = selected_digest.Hex();
     result.rows.push_back(std::move(r));

@@ -424,8 +424,8 @@ Result<Method> ParseMethod(const std::string& text) {
         "method '" + text +
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, "
         "head-gradient or strata");
-  static const std::set<std::string> kKeys = {"kappa",  "mu",    "window", "stride",
-                                              "lambda", "theta", "eps",    "beta"};
+  static const std::set<std::string> kKeys = {"kappa", "mu",  "window", "stride", "lambda",
+                                              "theta", "eps", "beta",   "settle"};
   std::size_t at = slash;
   while (at != std::string::npos) {
     const std::size_t next = text.find('/', at + 1);
@@ -436,7 +436,7 @@ Result<Method> ParseMethod(const std::string& text) {
     if (eq == std::string::npos || !kKeys.count(key) || eq + 1 >= opt.size())
       return InvalidArgument("method '" + text + "': option '" + opt +
                              "' must be key=value with key kappa, mu, window, stride, lambda, "
-                             "theta, eps or beta");
+                             "theta, eps, beta or settle");
     m.overrides.emplace_back(key, opt.substr(eq + 1));
     at = next;
   }
@@ -499,7 +499,10 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     const double x = std::strtod(text.c_str(), &end);
     if (end == text.c_str() || *end != '\0' || !std::isfinite(x))
       return InvalidArgument(where + ": must be a number" + (key == "kappa" ? " or auto" : ""));
-    if ((key == "window" || key == "stride") && x != std::floor(x))
+    // Bounded before the cast (a larger double does not convert); the
+    // daemon's loader below checks each key's own range.
+    if ((key == "window" || key == "stride" || key == "settle") &&
+        (x != std::floor(x) || std::abs(x) > 1e9))
       return InvalidArgument(where + ": must be an integer");
     if (key == "kappa") v.kappa = x;
     if (key == "mu") v.mu = x;
@@ -509,6 +512,7 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "theta") v.theta = x;
     if (key == "eps") v.eps = x;
     if (key == "beta") v.beta = x;
+    if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
   }
   // The daemon's own checks, through its own loader: a variant the daemon
   // would refuse is refused here, with the daemon's words.

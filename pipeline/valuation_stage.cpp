@@ -316,6 +316,7 @@ Status ValuationStage::Deliver(const valuation::FrameScore& score) {
   valuation::Candidate c{score.seq, score.value, score.stream_time,
                          frame.jpeg.empty() ? jpeg_bytes_estimate_ : frame.jpeg.size(),
                          !score.degenerate && !paused};
+  c.settled = score.settled;
   c.objects = slot_detections_[slot].objects;
   c.object_changes = slot_detections_[slot].changes;
   c.feature = score.kernel_feature;

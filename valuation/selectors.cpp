@@ -123,6 +123,7 @@ class BlockTopK final : public Selector {
     if (rank_ == Rank::kObjects) r.value = c.objects;
     if (rank_ == Rank::kObjectChanges) r.value = c.object_changes;
     if (rank_ == Rank::kRandom) r.value = uniform_(rng_);
+    if (rank_ != Rank::kValue) r.settled = true;  // only the value is unsettled
     return r;
   }
 
@@ -136,9 +137,11 @@ class BlockTopK final : public Selector {
   }
 
   // Used as the heap's "less": the heap's front (its largest element) is then
-  // the worst kept candidate. Ties go to the earlier frame, so results do not
-  // depend on heap internals.
+  // the worst kept candidate. A settled value beats an unsettled one (its
+  // scale is another: selector.h); ties go to the earlier frame, so results
+  // do not depend on heap internals.
   static bool Better(const Candidate& a, const Candidate& b) {
+    if (a.settled != b.settled) return a.settled;
     if (a.value != b.value) return a.value > b.value;
     return a.seq < b.seq;
   }
@@ -190,9 +193,14 @@ class BlockTopK final : public Selector {
         static_cast<std::size_t>(std::ceil(rate_ * static_cast<double>(in_block_) - 1e-9)));
     std::sort_heap(heap_.begin(), heap_.end(), BetterHeld);  // best first
     chosen_.assign(heap_.size(), 0);
-    std::size_t picked = logdet_ ? PickByLogDet(take) : PickByValue(take);
+    // The settled lead heap_ (Better); the pass takes from them alone, and
+    // from every candidate only when none is settled.
+    std::size_t ranked = 0;
+    while (ranked < heap_.size() && heap_[ranked].c.settled) ++ranked;
+    if (ranked == 0) ranked = heap_.size();
+    std::size_t picked = logdet_ ? PickByLogDet(take, ranked) : PickByValue(take, ranked);
     // Too few frames apart (a short block), or too few that add diversity:
-    // the best of the rest.
+    // the best of the rest (settled first).
     for (std::size_t i = 0; i < heap_.size() && picked < take; ++i)
       if (!chosen_[i]) chosen_[i] = 1, ++picked;
     for (std::size_t i = 0; i < heap_.size(); ++i) {
@@ -205,10 +213,11 @@ class BlockTopK final : public Selector {
     in_block_ = 0;
   }
 
-  // Best first, more than gap_ frames from every pick (no gap: the best take).
-  std::size_t PickByValue(std::size_t take) {
+  // Best first among heap_[0, n), more than gap_ frames from every pick (no
+  // gap: the best take).
+  std::size_t PickByValue(std::size_t take, std::size_t n) {
     std::size_t picked = 0;
-    for (std::size_t i = 0; i < heap_.size() && picked < take; ++i) {
+    for (std::size_t i = 0; i < n && picked < take; ++i) {
       bool near = false;
       for (std::size_t j = 0; j < i && !near; ++j)
         near = chosen_[j] && Distance(heap_[i].c.seq, heap_[j].c.seq) <= gap_;
@@ -217,11 +226,11 @@ class BlockTopK final : public Selector {
     return picked;
   }
 
-  // The greedy log-determinant pass (see the class comment). heap_ is
-  // sorted best first, so ties in the gain go to the better value, then the
-  // earlier frame: the pass depends on the pool's contents only.
-  std::size_t PickByLogDet(std::size_t take) {
-    const std::size_t n = heap_.size();
+  // The greedy log-determinant pass (see the class comment) over heap_[0,
+  // n). heap_ is sorted best first, so ties in the gain go to the better
+  // value, then the earlier frame: the pass depends on the pool's contents
+  // only.
+  std::size_t PickByLogDet(std::size_t take, std::size_t n) {
     if (n == 0) return 0;
     // The values' robust z-scores: median and MAD of the pool.
     for (std::size_t i = 0; i < n; ++i) scratch_[i] = heap_[i].c.value;
@@ -349,7 +358,9 @@ class Threshold final : public Selector {
 
   void Offer(const Candidate& c, std::vector<Decision>& out) override {
     credit_ = std::min(credit_cap_, credit_ + rate_);
-    if (!c.eligible) {
+    // An unsettled value is on another scale: neither selected nor a part
+    // of the quantile that later values are held to.
+    if (!c.eligible || !c.settled) {
       out.push_back({c.seq, false});
       return;
     }

@@ -170,6 +170,7 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
   }
   f.mmd = p.mmd;
   f.mmd_ready = p.mmd_ready;
+  f.settled = p.settled;
   if (config_.kappa) {
     f.kappa = *config_.kappa;
     f.mmd_in_value = p.mmd_ready;
@@ -195,7 +196,9 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
 }
 
 void TemporalScorer::CountFinal(const FrameScore& f) {
-  if (!f.degenerate) {
+  // An unsettled TNTK is on another scale; the next block's kappa is the
+  // settled frames' (a block with none keeps kappa as it was).
+  if (!f.degenerate && f.settled) {
     block_.tntk += f.tntk;
     ++block_.frames;
     if (f.mmd_ready) {
@@ -282,6 +285,10 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
     return Status::Ok();
   }
   for (std::size_t k = 0; k < dim_; ++k) unit_[k] = feature[k] / norm;
+  // The frames of this one's windows are at most w - 1 pushes before it, so
+  // w - 1 more frames of statistics than settle_frames cover them all.
+  const bool settled = !standardise_ || config_.settle_frames == 0 ||
+                       standardised_ >= static_cast<std::uint64_t>(config_.settle_frames) + w_ - 1;
   KernelFeature();
 
   // The new Gram row: w - 1 dot products, O(w d). Features are never
@@ -316,6 +323,7 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
   p.segment = segment;
   p.stream_time = stream_time;
   p.pos = pos_;
+  p.settled = settled;
   if (reference_.ready()) {
     p.mmd = reference_.Distance(mmd_feature);
     p.mmd_ready = true;

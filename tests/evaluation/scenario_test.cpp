@@ -90,6 +90,17 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   auto bad = ParseMethod("framescope:paper/window=4").value().ApplyTo(w, 0.1, 1);
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.message().find("valuation.window = 4"), std::string::npos) << bad.message();
+  // settle=0 is the valuation before settling (2026-12-24); a huge count is
+  // refused before it is converted.
+  framescope::config::Config u;
+  ASSERT_TRUE(ParseMethod("framescope:paper/settle=0").value().ApplyTo(u, 0.1, 1).ok());
+  EXPECT_EQ(u.valuation.settle_frames, 0);
+  EXPECT_EQ(framescope::config::Config{}.valuation.settle_frames, 128);
+  framescope::config::Config h;
+  auto huge = ParseMethod("framescope:paper/settle=1e30").value().ApplyTo(h, 0.1, 1);
+  ASSERT_FALSE(huge.ok());
+  EXPECT_NE(huge.message().find("settle = 1e30: must be an integer"), std::string::npos)
+      << huge.message();
 }
 
 TEST(Scenario, EveryMistakeIsReportedWithItsLineAndKey) {

@@ -444,6 +444,61 @@ TEST(Selectors, IneligibleFramesAreNeverSelected) {
   }
 }
 
+// A block whose first 40 frames are unsettled (the scorer's statistics
+// still settling) and hold the block's best values: block-topk, with the
+// gap or logdet, takes settled frames only while the block has enough;
+// threshold never takes an unsettled one; the baselines ignore settling.
+TEST(Selectors, UnsettledValuesRankBelowEverySettledOne) {
+  constexpr std::size_t kFrames = 100, kUnsettled = 40;
+  auto values = Random(kFrames, 21);
+  for (std::size_t i = 0; i < kUnsettled; ++i) values[i] += 100;  // the best by far
+  const auto features = GroupFeatures(std::vector<int>(kFrames, 0), 0.5, 2);
+  auto decide = [&](const config::SelectionConfig& c) {
+    auto s = MakeSelector(c, features[0].size());
+    EXPECT_TRUE(s.ok()) << s.status().message();
+    std::map<std::uint64_t, bool> d;
+    std::vector<Decision> out;
+    for (std::size_t i = 0; i < kFrames; ++i) {
+      Candidate cand{i, values[i], std::chrono::milliseconds(100 * i), 0, true};
+      cand.settled = i >= kUnsettled;
+      cand.feature = features[i];
+      (*s)->Offer(cand, out);
+    }
+    (*s)->Flush(out);
+    for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
+    EXPECT_EQ(d.size(), kFrames);
+    return Picks(d);
+  };
+  for (auto diversity : {config::Diversity::kGap, config::Diversity::kLogdet}) {
+    auto c = Policy("block-topk", 0.1);
+    c.block_frames = 100;
+    c.diversity = diversity;
+    const auto picks = decide(c);
+    ASSERT_EQ(picks.size(), 10u) << config::Name(diversity);
+    for (auto seq : picks) EXPECT_GE(seq, kUnsettled) << config::Name(diversity);
+  }
+  // 30 picks of a block with 60 settled frames and a gap of 2: the settled
+  // frames give 20 picks gap apart, the top-up takes the best skipped
+  // settled ones before any unsettled frame.
+  auto many = Policy("block-topk", 0.3);
+  many.block_frames = 100;
+  const auto crowded = decide(many);
+  ASSERT_EQ(crowded.size(), 30u);
+  for (auto seq : crowded) EXPECT_GE(seq, kUnsettled);
+  // 70 picks of 60 settled frames: every settled one, and the best 10
+  // unsettled.
+  auto most = Policy("block-topk", 0.7);
+  most.block_frames = 100;
+  const auto taken = decide(most);
+  ASSERT_EQ(taken.size(), 70u);
+  EXPECT_EQ(std::count_if(taken.begin(), taken.end(), [&](auto seq) { return seq < kUnsettled; }),
+            10);
+  auto threshold = Policy("threshold", 0.2);
+  for (auto seq : decide(threshold)) EXPECT_GE(seq, kUnsettled);
+  // periodic takes frame 0 whatever its value's state.
+  EXPECT_EQ(decide(Policy("periodic", 0.1)).front(), 0u);
+}
+
 TEST(Threshold, KeepsTheRateAndPrefersHighValues) {
   auto s = MakeSelector(Policy("threshold", 0.1));
   auto values = Random(20000, 4);

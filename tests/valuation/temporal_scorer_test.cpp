@@ -385,6 +385,72 @@ TEST(TemporalScorer, StandardisedFeaturesTakeTheTraceOffItsCeiling) {
   EXPECT_LT(median_tntk(config::FeatureScaling::kStandardised), 0.1 * ceiling);
 }
 
+// A scene that changes slowly, seen through a little sensor noise, as a
+// camera's pooled features are: over a long stretch most of each
+// dimension's variance is the slow change, over the first few frames it is
+// the noise.
+std::vector<Eigen::VectorXd> SlowScene(std::size_t n, int d, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  Eigen::VectorXd common = Eigen::VectorXd::Constant(d, 10.0);
+  Eigen::VectorXd scene = Eigen::VectorXd::Zero(d);
+  std::vector<Eigen::VectorXd> x;
+  for (std::size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < d; ++k) scene(k) = 0.99 * scene(k) + 0.14 * g(rng);
+    Eigen::VectorXd noisy = common + scene;
+    for (int k = 0; k < d; ++k) noisy(k) += 0.05 * g(rng);
+    x.push_back(noisy);
+  }
+  return x;
+}
+
+// Settling (docs/valuation-notes.md): a frame is settled once settle_frames
+// frames of statistics stand behind every frame of its windows (w - 1
+// frames more than settle_frames before it); an unsettled frame's TNTK is
+// on a lower scale (statistics of a few frames make any window look
+// diverse) and is left out of the next block's kappa.
+TEST(TemporalScorer, TheFirstFramesAreUnsettledAndKeptOutOfKappa) {
+  auto c = Params(5, 2);
+  c.features = config::FeatureScaling::kStandardised;
+  c.settle_frames = 20;
+  c.kappa.reset();
+  c.kappa_update = config::KappaUpdate::kBlock;
+  const std::int64_t block = 100;
+  auto x = SlowScene(300, 64, 5);
+  auto scorer = TemporalScorer::Create(c, 64, NoReference(c, 64), block);
+  ASSERT_TRUE(scorer.ok());
+  std::vector<FrameScore> out;
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    std::span<const double> f(x[i].data(), 64);
+    ASSERT_TRUE(scorer->Push(i, 0, std::chrono::milliseconds(100 * i), f, out).ok());
+  }
+  scorer->EndSegment(out);
+  ASSERT_EQ(out.size(), x.size());
+  for (std::size_t i = 0; i < out.size(); ++i) EXPECT_EQ(out[i].settled, i >= 24) << i;
+  auto median = [](std::vector<double> t) {
+    std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
+    return t[t.size() / 2];
+  };
+  std::vector<double> early, late;
+  for (std::size_t i = 0; i < 24; ++i) early.push_back(out[i].tntk);
+  for (std::size_t i = 100; i < 300; ++i) late.push_back(out[i].tntk);
+  EXPECT_LT(median(early), 0.7 * median(late)) << median(early) << " " << median(late);
+  // The second block's kappa: 1 / the mean TNTK of the first block's
+  // settled frames (76 of 100), not of all of them.
+  double t = 0;
+  for (std::size_t i = 24; i < 100; ++i) t += out[i].tntk;
+  EXPECT_NEAR(out[100].kappa, 76 / t, 1e-12);
+  // Raw features have no statistics to settle; settle_frames = 0 settles at once.
+  for (auto [features, settle] :
+       {std::pair{config::FeatureScaling::kRaw, std::int64_t{20}},
+        std::pair{config::FeatureScaling::kStandardised, std::int64_t{0}}}) {
+    auto u = c;
+    u.features = features;
+    u.settle_frames = settle;
+    for (const auto& s : ScoreAll(u, x, NoReference(u, 64))) EXPECT_TRUE(s.settled) << s.seq;
+  }
+}
+
 // kappa = "auto", kappa_update = "block": one kappa per block, from the
 // block before; the first block ranks by TNTK alone.
 TEST(TemporalScorer, KappaIsOnePerBlockFromTheBlockBefore) {

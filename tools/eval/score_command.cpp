@@ -103,6 +103,7 @@ class Run {
       printer_.Add(s);
       decisions_.clear();
       valuation::Candidate c{s.seq, s.value, s.stream_time, 0, !s.degenerate};
+      c.settled = s.settled;
       c.feature = s.kernel_feature;
       selector_->Offer(c, decisions_);
       for (const auto& d : decisions_) printer_.Decide(d);

@@ -77,6 +77,10 @@ struct ValuationConfig {
   // "raw": the pooled features as they are (release 1).
   FeatureScaling features = FeatureScaling::kStandardised;
   std::int64_t standardise_frames = 256;
+  // features = "standardised": a frame is settled (FrameScore::settled) once
+  // every frame of its windows was standardised with the statistics of at
+  // least this many frames before it; 0: every frame is.
+  std::int64_t settle_frames = 128;
   // What a frame's kernel feature is: "pooled", the backbone's pooled
   // feature; "head-gradient", the on-vehicle head's loss gradient at its own
   // detections (learning/head_gradient.h), which needs learning.head.

@@ -22,6 +22,13 @@ struct FrameScore {
   // The FL-MMD term is in value (kappa_update = "block": not in a block whose
   // block before had no FL-MMD; otherwise whenever mmd_ready).
   bool mmd_in_value = false;
+  // false while the kernel's running statistics were still settling for a
+  // frame of this one's windows (valuation.settle_frames; features =
+  // "standardised"): statistics of a few frames amplify what little has
+  // varied, so such a frame's windows look diverse and its TNTK is low on
+  // another scale than later frames'. Not counted in kappa's block means;
+  // selectors rank it last.
+  bool settled = true;
   int windows = 0;             // windows aggregated into tntk
   std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final
   // A zero or non-finite feature (black frame, decode error): never selected,

@@ -63,6 +63,11 @@ struct Candidate {
   std::chrono::nanoseconds stream_time{0};
   std::uint64_t jpeg_bytes = 0;  // 0 when not known (offline scoring of features)
   bool eligible = true;          // false for degenerate frames: never selected
+  // false while the scorer's kernel statistics are still settling
+  // (FrameScore::settled): the value does not yet compare with later
+  // frames'. Policies that rank by value take such a frame only after
+  // every settled one of its block (threshold: never); the others ignore it.
+  bool settled = true;
   // The on-vehicle detector's view (the event and density baselines): the
   // objects it found in this frame, and how many appeared or disappeared
   // since the frame it ran on before (learning::ObjectChanges). 0 when it

@@ -21,6 +21,13 @@
 // the same kernel features when it is "rolling", the unit features when it
 // is a profile or "first" (their rows are kept in that space).
 //
+// Settling (docs/valuation-notes.md, "Settling"): the first frames of a
+// scorer's life are standardised with the statistics of only a few frames
+// before them; until settle_frames frames stand behind every frame of a
+// frame's windows, its score is marked settled = false, left out of kappa's
+// block means, and ranked last by the selectors.
+// The statistics are not saved: a new scorer (a daemon start) settles again.
+//
 // kappa = "auto" with kappa_update = "block": one kappa for every frame of a
 // selection block of `kappa_block_frames` final frames (counted as the
 // selector counts its offers), taken from the block before: mean(MMD) /
@@ -100,6 +107,7 @@ class TemporalScorer {
     bool has_dynamics = false;
     double mmd = 0;
     bool mmd_ready = false;
+    bool settled = true;
   };
 
   TemporalScorer() = default;
