@@ -59,6 +59,7 @@ class BlockTopK final : public Selector {
             std::ceil(c.rate * static_cast<double>(c.block_frames) - 1e-9))),
         logdet_(rank == Rank::kValue && c.diversity == config::Diversity::kLogdet),
         strata_(rank == Rank::kValue && c.diversity == config::Diversity::kStrata),
+        settling_(rank == Rank::kValue && !strata_),
         dim_(logdet_ ? kernel_dim : 0),
         value_weight_(c.logdet_value_weight),
         gap_(rank == Rank::kValue && !strata_ ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
@@ -67,6 +68,7 @@ class BlockTopK final : public Selector {
     heap_.reserve(pool_);
     chosen_.reserve(pool_);
     if (strata_) stratum_best_.assign(pool_, std::nullopt);
+    if (settling_) unsettled_best_.assign(k_, std::nullopt);
     if (logdet_) {
       features_.assign(pool_ * dim_, 0.0);
       factors_.assign(pool_ * k_, 0.0);
@@ -85,6 +87,8 @@ class BlockTopK final : public Selector {
       out.push_back({c.seq, false});
     } else if (strata_) {
       OfferToStratum(ranked, out);
+    } else if (settling_ && !ranked.settled) {
+      OfferUnsettled(ranked, out);
     } else if (heap_.size() < block_pool_) {
       heap_.push_back({ranked, static_cast<std::uint32_t>(heap_.size())});
       KeepFeature(heap_.back().row, c.feature);
@@ -104,7 +108,7 @@ class BlockTopK final : public Selector {
   }
 
   void Flush(std::vector<Decision>& out) override { EndBlock(out); }
-  std::size_t max_held() const override { return pool_; }
+  std::size_t max_held() const override { return pool_ + unsettled_best_.size(); }
   Budget& budget() override { return budget_; }
 
  private:
@@ -176,6 +180,22 @@ class BlockTopK final : public Selector {
     }
   }
 
+  // An unsettled frame (selector.h) competes only with the unsettled frames
+  // of its stratum, one of k per block (N / k frames, as strata cut): its
+  // value compares with its neighbours' but not with settled values. The
+  // loser is decided at once.
+  void OfferUnsettled(const Candidate& ranked, std::vector<Decision>& out) {
+    std::optional<Candidate>& best = unsettled_best_[(in_block_ - 1) * k_ / block_];
+    if (!best) {
+      best = ranked;
+    } else if (Better(ranked, *best)) {
+      out.push_back({best->seq, false});
+      best = ranked;
+    } else {
+      out.push_back({ranked.seq, false});
+    }
+  }
+
   void EndBlock(std::vector<Decision>& out) {
     if (in_block_ > 0) last_span_ = last_time_ - block_start_;
     if (strata_) {
@@ -187,21 +207,29 @@ class BlockTopK final : public Selector {
       }
       std::make_heap(heap_.begin(), heap_.end(), BetterHeld);
     }
+    // The unsettled strata's picks: one per stratum that had an unsettled
+    // frame, so the block's picks are shared between its unsettled and its
+    // settled stretches as their lengths are; the settled take the rest by
+    // value (fewer if the block holds fewer settled candidates).
+    std::size_t unsettled = 0;
+    for (const auto& best : unsettled_best_) unsettled += best.has_value();
     // A short last block selects its own share, not a full block's.
-    std::size_t take = std::min(
-        heap_.size(),
+    const std::size_t take = std::min(
+        heap_.size() + unsettled,
         static_cast<std::size_t>(std::ceil(rate_ * static_cast<double>(in_block_) - 1e-9)));
     std::sort_heap(heap_.begin(), heap_.end(), BetterHeld);  // best first
     chosen_.assign(heap_.size(), 0);
-    // The settled lead heap_ (Better); the pass takes from them alone, and
-    // from every candidate only when none is settled.
+    const std::size_t settled_take = std::min(take - std::min(unsettled, take), heap_.size());
+    // In diversity = "strata" the settled lead heap_ (Better): the pass
+    // takes from them alone, and from every candidate only when none is.
     std::size_t ranked = 0;
     while (ranked < heap_.size() && heap_[ranked].c.settled) ++ranked;
     if (ranked == 0) ranked = heap_.size();
-    std::size_t picked = logdet_ ? PickByLogDet(take, ranked) : PickByValue(take, ranked);
+    std::size_t picked =
+        logdet_ ? PickByLogDet(settled_take, ranked) : PickByValue(settled_take, ranked);
     // Too few frames apart (a short block), or too few that add diversity:
     // the best of the rest (settled first).
-    for (std::size_t i = 0; i < heap_.size() && picked < take; ++i)
+    for (std::size_t i = 0; i < heap_.size() && picked < settled_take; ++i)
       if (!chosen_[i]) chosen_[i] = 1, ++picked;
     for (std::size_t i = 0; i < heap_.size(); ++i) {
       const Candidate& c = heap_[i].c;
@@ -209,8 +237,24 @@ class BlockTopK final : public Selector {
       if (selected) budget_.Charge(c.jpeg_bytes);
       out.push_back({c.seq, selected});
     }
+    DecideUnsettled(take - picked, out);
     heap_.clear();
     in_block_ = 0;
+  }
+
+  // The best `take` of the unsettled strata's frames (Better), in stratum
+  // order; the budget has the last word, after the settled picks. O(k^2)
+  // comparisons a block.
+  void DecideUnsettled(std::size_t take, std::vector<Decision>& out) {
+    for (std::optional<Candidate>& best : unsettled_best_) {
+      if (!best) continue;
+      std::size_t better = 0;  // strata whose frame beats this one
+      for (const auto& other : unsettled_best_) better += other && Better(*other, *best);
+      const bool selected = better < take && budget_.Allows(last_time_, best->jpeg_bytes);
+      if (selected) budget_.Charge(best->jpeg_bytes);
+      out.push_back({best->seq, selected});
+    }
+    for (std::optional<Candidate>& best : unsettled_best_) best.reset();
   }
 
   // Best first among heap_[0, n), more than gap_ frames from every pick (no
@@ -323,6 +367,7 @@ class BlockTopK final : public Selector {
   std::size_t block_, k_;
   bool logdet_;                 // diversity = "logdet" (ranked by value only)
   bool strata_;                 // diversity = "strata" (ranked by value only)
+  bool settling_;               // ranked by value, not by strata: unsettled frames by stratum
   std::size_t dim_;             // kernel feature width; 0 without logdet
   double value_weight_;         // logdet_value_weight
   std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
@@ -340,6 +385,8 @@ class BlockTopK final : public Selector {
   // strata only: each stratum's best so far, pool_ of them; this block
   // uses the first block_pool_.
   std::vector<std::optional<Candidate>> stratum_best_;
+  // settling_ only: each of the k strata's best unsettled frame so far.
+  std::vector<std::optional<Candidate>> unsettled_best_;
   Budget budget_;
 };
 

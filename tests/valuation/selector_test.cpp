@@ -445,29 +445,42 @@ TEST(Selectors, IneligibleFramesAreNeverSelected) {
 }
 
 // A block whose first 40 frames are unsettled (the scorer's statistics
-// still settling) and hold the block's best values: block-topk, with the
-// gap or logdet, takes settled frames only while the block has enough;
-// threshold never takes an unsettled one; the baselines ignore settling.
-TEST(Selectors, UnsettledValuesRankBelowEverySettledOne) {
+// still settling) and hold the block's best values by far. block-topk, with
+// the gap or logdet, gives the unsettled stretch its share of the picks, the
+// best of each of its strata of N / k frames, and the settled stretch the
+// rest by value; threshold never takes an unsettled frame; the baselines
+// ignore settling.
+TEST(Selectors, UnsettledFramesGetTheirStretchsShareByStrata) {
   constexpr std::size_t kFrames = 100, kUnsettled = 40;
   auto values = Random(kFrames, 21);
-  for (std::size_t i = 0; i < kUnsettled; ++i) values[i] += 100;  // the best by far
+  for (std::size_t i = 0; i < kUnsettled; ++i) values[i] += 100;
   const auto features = GroupFeatures(std::vector<int>(kFrames, 0), 0.5, 2);
   auto decide = [&](const config::SelectionConfig& c) {
     auto s = MakeSelector(c, features[0].size());
     EXPECT_TRUE(s.ok()) << s.status().message();
     std::map<std::uint64_t, bool> d;
     std::vector<Decision> out;
+    auto take = [&] {
+      EXPECT_LE(out.size(), (*s)->max_decisions_per_call());
+      for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
+      out.clear();
+    };
     for (std::size_t i = 0; i < kFrames; ++i) {
       Candidate cand{i, values[i], std::chrono::milliseconds(100 * i), 0, true};
       cand.settled = i >= kUnsettled;
       cand.feature = features[i];
       (*s)->Offer(cand, out);
+      take();
     }
     (*s)->Flush(out);
-    for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
+    take();
     EXPECT_EQ(d.size(), kFrames);
     return Picks(d);
+  };
+  // The best value of each unsettled stratum [10 j, 10 j + 10).
+  auto best_in = [&](std::size_t lo, std::size_t hi) {
+    return static_cast<std::uint64_t>(std::max_element(values.begin() + lo, values.begin() + hi) -
+                                      values.begin());
   };
   for (auto diversity : {config::Diversity::kGap, config::Diversity::kLogdet}) {
     auto c = Policy("block-topk", 0.1);
@@ -475,26 +488,19 @@ TEST(Selectors, UnsettledValuesRankBelowEverySettledOne) {
     c.diversity = diversity;
     const auto picks = decide(c);
     ASSERT_EQ(picks.size(), 10u) << config::Name(diversity);
-    for (auto seq : picks) EXPECT_GE(seq, kUnsettled) << config::Name(diversity);
+    for (std::size_t j = 0; j < 4; ++j)
+      EXPECT_EQ(picks[j], best_in(10 * j, 10 * j + 10)) << config::Name(diversity) << " " << j;
+    for (std::size_t j = 4; j < 10; ++j) EXPECT_GE(picks[j], kUnsettled) << config::Name(diversity);
   }
-  // 30 picks of a block with 60 settled frames and a gap of 2: the settled
-  // frames give 20 picks gap apart, the top-up takes the best skipped
-  // settled ones before any unsettled frame.
-  auto many = Policy("block-topk", 0.3);
-  many.block_frames = 100;
-  const auto crowded = decide(many);
-  ASSERT_EQ(crowded.size(), 30u);
-  for (auto seq : crowded) EXPECT_GE(seq, kUnsettled);
-  // 70 picks of 60 settled frames: every settled one, and the best 10
-  // unsettled.
+  // 70 picks of a block of 100: strata of 10 / 7 frames, 28 of them in the
+  // unsettled 40 frames; the other 42 picks from the 60 settled frames.
   auto most = Policy("block-topk", 0.7);
   most.block_frames = 100;
   const auto taken = decide(most);
   ASSERT_EQ(taken.size(), 70u);
   EXPECT_EQ(std::count_if(taken.begin(), taken.end(), [&](auto seq) { return seq < kUnsettled; }),
-            10);
-  auto threshold = Policy("threshold", 0.2);
-  for (auto seq : decide(threshold)) EXPECT_GE(seq, kUnsettled);
+            28);
+  for (auto seq : decide(Policy("threshold", 0.2))) EXPECT_GE(seq, kUnsettled);
   // periodic takes frame 0 whatever its value's state.
   EXPECT_EQ(decide(Policy("periodic", 0.1)).front(), 0u);
 }

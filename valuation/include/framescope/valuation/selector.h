@@ -64,9 +64,12 @@ struct Candidate {
   std::uint64_t jpeg_bytes = 0;  // 0 when not known (offline scoring of features)
   bool eligible = true;          // false for degenerate frames: never selected
   // false while the scorer's kernel statistics are still settling
-  // (FrameScore::settled): the value does not yet compare with later
-  // frames'. Policies that rank by value take such a frame only after
-  // every settled one of its block (threshold: never); the others ignore it.
+  // (FrameScore::settled): the value compares with its neighbours' but not
+  // with later frames'. block-topk gives a block's unsettled frames their
+  // share of its picks, one for each stratum of N / k frames that has one
+  // (the best value there; held beside the pool, so max_held() is k more),
+  // and the settled the rest by value; threshold never takes one; the
+  // baselines ignore it.
   bool settled = true;
   // The on-vehicle detector's view (the event and density baselines): the
   // objects it found in this frame, and how many appeared or disappeared
