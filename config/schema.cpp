@@ -147,7 +147,8 @@ const Key kKeys[] = {
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
     FS_KEY("valuation.settle_frames", valuation.settle_frames,
            "features = \"standardised\": frames of statistics a frame's windows need before its "
-           "value ranks with later ones (before, value-ranked selection takes it last); 0: none",
+           "value ranks with later ones (before, block-topk picks such frames one per stratum); "
+           "0: none",
            [](const Config& c) { return IntRange(c.valuation.settle_frames, 0, 1000000); }),
     FS_KEY("valuation.kernel", valuation.kernel,
            "what the window kernel compares: \"pooled\" (the backbone's pooled feature) or "

@@ -27,7 +27,8 @@ struct FrameScore {
   // "standardised"): statistics of a few frames amplify what little has
   // varied, so such a frame's windows look diverse and its TNTK is low on
   // another scale than later frames'. Not counted in kappa's block means;
-  // selectors rank it last.
+  // block-topk gives such frames their stretch's share of picks by strata
+  // (Candidate::settled).
   bool settled = true;
   int windows = 0;             // windows aggregated into tntk
   std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final

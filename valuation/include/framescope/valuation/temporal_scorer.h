@@ -24,8 +24,9 @@
 // Settling (docs/valuation-notes.md, "Settling"): the first frames of a
 // scorer's life are standardised with the statistics of only a few frames
 // before them; until settle_frames frames stand behind every frame of a
-// frame's windows, its score is marked settled = false, left out of kappa's
-// block means, and ranked last by the selectors.
+// frame's windows, its score is marked settled = false and left out of
+// kappa's block means; the selectors do not rank it against settled values
+// (Candidate::settled).
 // The statistics are not saved: a new scorer (a daemon start) settles again.
 //
 // kappa = "auto" with kappa_update = "block": one kappa for every frame of a
