@@ -168,24 +168,19 @@ class BlockTopK final : public Selector {
   // strata: the frame at position in_block_ - 1 of the block competes with
   // its stratum's best so far; the loser is decided at once.
   void OfferToStratum(const Candidate& ranked, std::vector<Decision>& out) {
-    const std::size_t stratum = (in_block_ - 1) * block_pool_ / block_;
-    std::optional<Candidate>& best = stratum_best_[stratum];
-    if (!best) {
-      best = ranked;
-    } else if (Better(ranked, *best)) {
-      out.push_back({best->seq, false});
-      best = ranked;
-    } else {
-      out.push_back({ranked.seq, false});
-    }
+    Compete(stratum_best_[(in_block_ - 1) * block_pool_ / block_], ranked, out);
   }
 
   // An unsettled frame (selector.h) competes only with the unsettled frames
   // of its stratum, one of k per block (N / k frames, as strata cut): its
-  // value compares with its neighbours' but not with settled values. The
-  // loser is decided at once.
+  // value compares with its neighbours' but not with settled values.
   void OfferUnsettled(const Candidate& ranked, std::vector<Decision>& out) {
-    std::optional<Candidate>& best = unsettled_best_[(in_block_ - 1) * k_ / block_];
+    Compete(unsettled_best_[(in_block_ - 1) * k_ / block_], ranked, out);
+  }
+
+  // `ranked` against a stratum's best so far: the loser is decided at once.
+  static void Compete(std::optional<Candidate>& best, const Candidate& ranked,
+                      std::vector<Decision>& out) {
     if (!best) {
       best = ranked;
     } else if (Better(ranked, *best)) {
