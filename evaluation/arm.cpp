@@ -134,22 +134,29 @@ struct ScoredFrame {
 };
 
 // DIR/picks-pN.csv (docs/evaluation.md, "Diagnostics"): every streamed
-// frame of the phase, where it is in its footage, its score and whether the
-// arm picked it, so a selection can be read frame by frame.
+// frame of the phase, where it is in its footage, its score, how many boxes
+// of `classes` its labels hold and whether the arm picked it, so a
+// selection can be read frame by frame.
 Status WritePicks(const std::string& path, const PreparedPhase& pp,
-                  const std::vector<ScoredFrame>& scored, const std::vector<bool>& selected) {
+                  const std::vector<ScoredFrame>& scored, const std::vector<bool>& selected,
+                  const std::vector<int>& classes) {
   std::ostringstream csv;
   csv.precision(9);
   csv << "stream_index,footage,frame,value,tntk,dynamics,mmd,mmd_in_value,kappa,settled,"
-         "degenerate,selected\n";
+         "degenerate,oracle_boxes,selected\n";
   for (std::size_t i = 0; i < pp.stream.size(); ++i) {
     const ScoredFrame& s = scored[i];
     std::string footage = pp.stream[i].segment->label;  // has commas: quoted, as RFC 4180 says
     for (std::size_t q = footage.find('"'); q != std::string::npos; q = footage.find('"', q + 2))
       footage.insert(q, 1, '"');
+    const auto boxes = std::count_if(pp.stream_labels[i].boxes.begin(),
+                                     pp.stream_labels[i].boxes.end(), [&](const learning::Box& b) {
+                                       return std::find(classes.begin(), classes.end(),
+                                                        b.class_id) != classes.end();
+                                     });
     csv << i << ",\"" << footage << "\"," << pp.stream[i].index << ',' << s.value << ',' << s.tntk
         << ',' << s.dynamics << ',' << s.mmd << ',' << (s.mmd_in_value ? 1 : 0) << ',' << s.kappa
-        << ',' << (s.settled ? 1 : 0) << ',' << (s.degenerate ? 1 : 0) << ','
+        << ',' << (s.settled ? 1 : 0) << ',' << (s.degenerate ? 1 : 0) << ',' << boxes << ','
         << (selected[i] ? 1 : 0) << '\n';
   }
   const std::string text = csv.str();
@@ -398,8 +405,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_down = FileSize(head_path);
     diagnostics.Finish(pp, selected, r);
-    FS_RETURN_IF_ERROR(
-        WritePicks(arm_dir + "/picks-p" + std::to_string(number) + ".csv", pp, scored, selected));
+    FS_RETURN_IF_ERROR(WritePicks(arm_dir + "/picks-p" + std::to_string(number) + ".csv", pp,
+                                  scored, selected, classes));
     r.stream_digest = stream_digest.Hex();
     r.selected_digest = selected_digest.Hex();
     result.rows.push_back(std::move(r));

@@ -80,6 +80,7 @@ Status WriteValidation(const std::string& path, const scenario::Scenario& sc,
                             {"oracle_version", prepared.oracle_version},
                             {"reference", prepared.reference},
                             {"pixel_seed", prepared.pixel_seed},
+                            {"train_labels", TrainLabelsName(prepared.labels)},
                             {"block_frames", sc.config.selection.block_frames},
                             {"classes", sc.config.learning.classes},
                             {"phase_names", names},
@@ -99,6 +100,13 @@ Result<ValidationSet> ReadValidation(const std::string& path) {
   v.reference = StringField(root, "reference");
   if (root.contains("pixel_seed") && root["pixel_seed"].is_number_unsigned())  // from 2026-12-23
     v.pixel_seed = root["pixel_seed"].get<std::uint64_t>();
+  if (root.contains("train_labels")) {  // from 2026-12-24; before, every run's were "sent"
+    const auto* labels = root["train_labels"].get_ptr<const std::string*>();
+    if (!labels || (*labels != "sent" && *labels != "clean"))
+      return InvalidArgument(path + ": train_labels is " + root["train_labels"].dump() +
+                             ", not \"sent\" or \"clean\"");
+    v.train_labels = *labels;
+  }
   if (root.contains("block_frames") && root["block_frames"].is_number_integer())
     v.block_frames = root["block_frames"].get<std::int64_t>();
   // A missing key is an empty list (operator[] on a const json must not be

@@ -122,6 +122,10 @@ Result<std::vector<Draw>> ReadDraws(const std::vector<std::string>& runs) {
       return InvalidArgument("pool: " + run + " is noise and rain draw " +
                              std::to_string(d.validation.pixel_seed) +
                              " again; merge runs of one draw first (framescope-eval merge)");
+    if (!draws.empty() && d.validation.train_labels != draws.front().validation.train_labels)
+      return InvalidArgument("pool: " + run + " trained on the labels of the frame " +
+                             d.validation.train_labels + ", " + runs.front() + " on the " +
+                             draws.front().validation.train_labels + " (--labels)");
     if (!draws.empty() && !SameHeldOut(d.validation, draws.front().validation))
       return InvalidArgument("pool: " + run + "/validation.json differs from " + runs.front() +
                              "'s: not the same scenario, held-out frames or ground truth");

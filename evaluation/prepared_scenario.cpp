@@ -33,6 +33,10 @@ void Say(const std::string& line) {
 
 }  // namespace
 
+const char* TrainLabelsName(TrainLabels labels) {
+  return labels == TrainLabels::kClean ? "clean" : "sent";
+}
+
 std::vector<bool> HeldOut(std::size_t n, double share, std::size_t chunk) {
   std::vector<bool> held(n, false);
   chunk = std::max<std::size_t>(1, chunk);
@@ -114,6 +118,7 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   out->truth_source = sc.validation.ground_truth;
   out->reference = sc.reference;
   out->pixel_seed = options.pixel_seed;
+  out->labels = options.labels;
 
   std::unordered_map<const PreparedSegment*, const scenario::Segment*> spec_of;
   auto prepare = [&](const scenario::Segment& seg) -> Result<const PreparedSegment*> {
@@ -211,6 +216,20 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     Say("labelling " + std::to_string(paths.size()) + " frames of phase '" + phase.name + "'");
     Progress stream_progress;
     FS_ASSIGN_OR_RETURN(auto labels, labeler.Label(paths, stream_progress));
+    if (options.labels == TrainLabels::kClean) {
+      // The boxes of the frame before its condition; the uplink stays the
+      // sent JPEG's, the downlink is the reply that carried these boxes.
+      paths.clear();
+      for (const auto& f : pp.stream) paths.push_back(f.segment->TruthJpeg(f.index));
+      Say("labelling " + std::to_string(paths.size()) + " frames of phase '" + phase.name +
+          "' before its condition (--labels clean)");
+      Progress clean_progress;
+      FS_ASSIGN_OR_RETURN(auto clean, labeler.Label(paths, clean_progress));
+      for (std::size_t i = 0; i < labels.size(); ++i) {
+        labels[i].boxes = std::move(clean[i].boxes);
+        labels[i].bytes_down = clean[i].bytes_down;
+      }
+    }
     pp.stream_labels = std::move(labels);
     out->phases.push_back(std::move(pp));
   }

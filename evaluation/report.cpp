@@ -52,6 +52,9 @@ void Header(std::ostringstream& md, const ReportInput& in) {
   if (v.pixel_seed != 0)
     md << " Noise and rain: draw " << v.pixel_seed
        << " (framescope-eval run --pixel-seed), not the shipped reports' draw.";
+  if (v.train_labels == "clean")
+    md << " Training labels: the oracle's on each picked frame before the phase's condition "
+          "(framescope-eval run --labels clean), not on the JPEG the vehicle sent.";
   md << "\n\n";
   md << "## Invariants\n\n";
   for (const auto& line : CheckInvariants(in.rows, v.block_frames)) md << "- " << line << "\n";

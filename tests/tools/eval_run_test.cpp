@@ -340,6 +340,66 @@ TEST_F(EvalRun, APixelSeedDrawsTheNoiseAgain) {
       << twice.err;
 }
 
+// --labels clean trains on the oracle's labels of each frame before its
+// phase's condition: the valuation sees the same frames, so the picks files
+// list the same frames; their label counts differ where the condition made
+// the oracle miss or invent boxes, and not where there is no condition to
+// see through (the third phase only crops, and its truth is cropped too).
+// Runs of the two kinds do not merge.
+TEST_F(EvalRun, CleanLabelsAreTheOraclesOnTheFrameBeforeItsCondition) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  const Ran clean = Eval("run --scenario " + *scenario_ + " --out " + Dir("clean") + " --cache " +
+                         Dir("cache") + " --labels clean --only framescope:paper:0.25:1");
+  ASSERT_EQ(clean.exit_code, 0) << clean.err;
+  const auto v = framescope::evaluation::ReadValidation(Dir("clean") + "/validation.json");
+  const auto v0 = framescope::evaluation::ReadValidation(Dir("full") + "/validation.json");
+  ASSERT_TRUE(v.ok() && v0.ok());
+  EXPECT_EQ(v->train_labels, "clean");
+  EXPECT_EQ(v0->train_labels, "sent");
+  EXPECT_NE(Slurp(Dir("clean") + "/report.md").find("--labels clean"), std::string::npos);
+
+  // Column 12 of a picks file (1-based, after the quoted footage's commas
+  // are skipped): oracle_boxes; the rows in stream order.
+  auto boxes = [](const std::string& path) {
+    std::vector<std::string> counts;
+    std::istringstream in(Slurp(path));
+    std::string line;
+    std::getline(in, line);
+    EXPECT_NE(line.find(",oracle_boxes,selected"), std::string::npos) << path << ": " << line;
+    while (std::getline(in, line)) {
+      const std::size_t close = line.find("\",");  // the footage's closing quote
+      std::vector<std::string> cells;
+      std::istringstream rest(line.substr(close + 2));
+      for (std::string c; std::getline(rest, c, ',');) cells.push_back(c);
+      // frame, value, tntk, dynamics, mmd, mmd_in_value, kappa, settled,
+      // degenerate, oracle_boxes, selected
+      EXPECT_EQ(cells.size(), 11u) << line;
+      counts.push_back(cells.size() == 11 ? cells[0] + "/" + cells[9] : line);
+    }
+    return counts;
+  };
+  const std::string arm = "/arms/framescope-paper_r0.25_s1/picks-p";
+  int conditioned_differ = 0;
+  for (int p = 1; p <= 3; ++p) {
+    const auto sent = boxes(Dir("full") + arm + std::to_string(p) + ".csv");
+    const auto seen = boxes(Dir("clean") + arm + std::to_string(p) + ".csv");
+    ASSERT_EQ(sent.size(), static_cast<std::size_t>(kStreamed)) << "phase " << p;
+    ASSERT_EQ(seen.size(), sent.size()) << "phase " << p;
+    if (p == 3) {
+      EXPECT_EQ(seen, sent) << "a crop is not a condition: the same labels";
+      continue;
+    }
+    for (std::size_t i = 0; i < sent.size(); ++i) conditioned_differ += seen[i] != sent[i];
+  }
+  EXPECT_GT(conditioned_differ, 0) << "tint, JPEG 35, dusk and noise changed no frame's boxes";
+
+  const Ran merged =
+      Eval("merge --out " + Dir("merged-labels") + " " + Dir("full") + " " + Dir("clean"));
+  EXPECT_EQ(merged.exit_code, 2);
+  EXPECT_NE(merged.err.find("training labels of the frame clean (--labels)"), std::string::npos)
+      << merged.err;
+}
+
 // The paper's protocol on a dataset in the BDD100K MOT layout: the loader
 // orders the records into phases and holds out whole records; validation
 // is on the dataset's own boxes. The fixture's frames are vtest's, its

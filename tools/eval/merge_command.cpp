@@ -45,6 +45,7 @@ int Merge(MergeArgs& a) {
   std::map<std::string, std::string> arm_lines;  // "method,rate,seed,phase" -> its CSV line
   std::string truth;
   std::uint64_t first_draw = 0;
+  std::string first_labels;
   for (const auto& run : runs) {
     auto v = ReadValidation(run + "/validation.json");
     if (!v.ok()) return Fail(v.status());
@@ -58,6 +59,14 @@ int Merge(MergeArgs& a) {
                                   std::to_string(v->pixel_seed) +
                                   " (--pixel-seed), the first run's " +
                                   std::to_string(first_draw)));
+    // Heads trained on other labels are another experiment.
+    if (&run == &runs.front()) first_labels = v->train_labels;
+    if (v->train_labels != first_labels)
+      return Fail(InvalidArgument("merge: " + run +
+                                  "/validation.json differs from the first run's: training "
+                                  "labels of the frame " +
+                                  v->train_labels + " (--labels), the first run's " +
+                                  first_labels));
     // Compare what the rows were measured on: the frames and their truth.
     const std::string t = ReadText(run + "/validation.json");
     const std::size_t at = t.find("\"frames\"");

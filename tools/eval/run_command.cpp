@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -77,11 +78,12 @@ struct RunArgs {
   std::vector<std::string> only;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::uint64_t pixel_seed = 0;
+  TrainLabels labels = TrainLabels::kSent;
   bool no_report = false;
 };
 
 int Run(RunArgs& args) {
-  auto& [scenario_path, out, cache, models_dir, only, jobs, pixel_seed, no_report] = args;
+  auto& [scenario_path, out, cache, models_dir, only, jobs, pixel_seed, labels, no_report] = args;
   const bool report = !no_report;
   auto sc = scenario::LoadScenario(scenario_path);
   if (!sc.ok()) return Fail(sc.status());
@@ -115,6 +117,7 @@ int Run(RunArgs& args) {
   prep.cache_dir = cache;
   prep.models_dir = models_dir;
   prep.pixel_seed = pixel_seed;
+  prep.labels = labels;
   prep.labeler.batch_frames = static_cast<int>(sc->config.oracle.batch_frames);
   std::unique_ptr<LocalOracle> local;
   prep.labeler.connect = [&]() -> Result<oracle::ClientOptions> {
@@ -224,6 +227,14 @@ void AddRunCommand(CLI::App& app, CommandRun& run) {
   cmd->add_option("--pixel-seed", a->pixel_seed,
                   "draw the phases' noise and rain again with this seed (default 0: the draw "
                   "the shipped reports use), to check a result against redrawing the scenario");
+  cmd->add_option("--labels", a->labels,
+                  "what the oracle labels a picked frame from: sent (default: the JPEG the "
+                  "vehicle sent, under the phase's condition) or clean (the frame before its "
+                  "condition, as the held-out truth is), to see what the oracle's misses cost")
+      ->transform(CLI::CheckedTransformer(
+          std::map<std::string, TrainLabels>{{"sent", TrainLabels::kSent},
+                                             {"clean", TrainLabels::kClean}},
+          CLI::ignore_case));
   cmd->add_flag("--no-report", a->no_report, "write results.csv only");
   cmd->callback([a, &run] { run = [a] { return Run(*a); }; });
 }

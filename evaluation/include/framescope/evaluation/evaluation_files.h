@@ -20,9 +20,10 @@ struct ValidationSet {
   std::string scenario;
   std::string truth_source;  // "oracle" or "dataset"
   std::string oracle_version;
-  std::string reference;            // scenario.reference
-  std::uint64_t pixel_seed = 0;     // PrepareOptions::pixel_seed
-  std::int64_t block_frames = 300;  // the scenario's selection.block_frames
+  std::string reference;              // scenario.reference
+  std::uint64_t pixel_seed = 0;       // PrepareOptions::pixel_seed
+  std::string train_labels = "sent";  // PrepareOptions::labels (TrainLabelsName)
+  std::int64_t block_frames = 300;    // the scenario's selection.block_frames
   std::vector<int> classes;
   std::vector<std::string> phase_names;
   std::vector<int> phases;  // per frame, 1-based

@@ -4,7 +4,8 @@
 //   - each phase split into the frames the vehicle streams and the frames
 //     held out for validation (validation.share, in runs of chunk_frames);
 //   - the oracle's labels of every streamed frame (what a selected frame is
-//     labelled with), and the ground truth of every held-out frame;
+//     labelled with: of the frame as sent, or before its condition, see
+//     TrainLabels), and the ground truth of every held-out frame;
 //   - the first head, trained on the source domain with the oracle's labels;
 //   - the source domain's pooled features, the FL-MMD reference when the
 //     scenario asks for it (scenario.reference = "source_domain");
@@ -27,6 +28,19 @@
 
 namespace framescope::evaluation {
 
+// What the oracle labels a streamed frame from (framescope-eval run
+// --labels; docs/evaluation.md, "What the oracle sees").
+enum class TrainLabels {
+  // The JPEG the vehicle sent, under the phase's condition: what a
+  // labelling model on the fleet's server sees. The shipped reports' choice.
+  kSent,
+  // The same frame before the phase's condition (only its crop and flip),
+  // as the held-out ground truth is labelled: an annotator who sees through
+  // the weather. The bytes on the wire stay the sent JPEG's.
+  kClean,
+};
+const char* TrainLabelsName(TrainLabels labels);  // "sent", "clean"
+
 struct FrameRef {
   const PreparedSegment* segment = nullptr;
   std::size_t index = 0;         // frame in the segment
@@ -36,7 +50,7 @@ struct FrameRef {
 struct PreparedPhase {
   std::string name;
   std::vector<FrameRef> stream;            // in order
-  std::vector<FrameLabels> stream_labels;  // per stream frame: the oracle's, on the frame as seen
+  std::vector<FrameLabels> stream_labels;  // per stream frame: the oracle's (TrainLabels)
   std::vector<FrameRef> validation;
   std::vector<std::vector<learning::Box>> truth;  // per validation frame, classes of interest
 };
@@ -51,7 +65,8 @@ struct PreparedScenario {
   std::string truth_source;    // "oracle" or "dataset", as the report says
   std::string oracle_version;  // the oracle model that labelled
   double initial_head_seconds = 0;
-  std::uint64_t pixel_seed = 0;  // PrepareOptions::pixel_seed
+  std::uint64_t pixel_seed = 0;             // PrepareOptions::pixel_seed
+  TrainLabels labels = TrainLabels::kSent;  // PrepareOptions::labels
 };
 
 struct PrepareOptions {
@@ -63,6 +78,9 @@ struct PrepareOptions {
   // scenario's frames again under other noise, so a result can be checked
   // against redrawing the scenario (framescope-eval run --pixel-seed).
   std::uint64_t pixel_seed = 0;
+  // What the oracle labels the streamed frames from. kClean labels each one
+  // twice (the sent JPEG for the bytes, the clean one for the boxes).
+  TrainLabels labels = TrainLabels::kSent;
 };
 
 // The FL-MMD reference an arm's scorer starts with: the source domain's
