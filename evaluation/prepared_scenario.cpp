@@ -31,6 +31,20 @@ void Say(const std::string& line) {
   std::fprintf(stderr, "framescope-eval: %s\n", line.c_str());
 }
 
+// The oracle's labels of `frames` as they were before their phase's
+// condition (PreparedSegment::TruthJpeg: only the crop and flip applied);
+// `what` names them in the progress line.
+Result<std::vector<FrameLabels>> LabelBeforeCondition(Labeler& labeler,
+                                                      const std::vector<FrameRef>& frames,
+                                                      const std::string& what) {
+  std::vector<std::string> paths;
+  paths.reserve(frames.size());
+  for (const auto& f : frames) paths.push_back(f.segment->TruthJpeg(f.index));
+  Say("labelling " + std::to_string(paths.size()) + " " + what);
+  Progress progress;
+  return labeler.Label(paths, progress);
+}
+
 }  // namespace
 
 const char* TrainLabelsName(TrainLabels labels) {
@@ -219,12 +233,10 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
     if (options.labels == TrainLabels::kClean) {
       // The boxes of the frame before its condition; the uplink stays the
       // sent JPEG's, the downlink is the reply that carried these boxes.
-      paths.clear();
-      for (const auto& f : pp.stream) paths.push_back(f.segment->TruthJpeg(f.index));
-      Say("labelling " + std::to_string(paths.size()) + " frames of phase '" + phase.name +
-          "' before its condition (--labels clean)");
-      Progress clean_progress;
-      FS_ASSIGN_OR_RETURN(auto clean, labeler.Label(paths, clean_progress));
+      FS_ASSIGN_OR_RETURN(auto clean,
+                          LabelBeforeCondition(labeler, pp.stream,
+                                               "frames of phase '" + phase.name +
+                                                   "' before its condition (--labels clean)"));
       for (std::size_t i = 0; i < labels.size(); ++i) {
         labels[i].boxes = std::move(clean[i].boxes);
         labels[i].bytes_down = clean[i].bytes_down;
@@ -245,12 +257,9 @@ Result<std::unique_ptr<PreparedScenario>> Prepare(const scenario::Scenario& sc,
   for (auto& pp : out->phases) {
     held_frames += pp.validation.size();
     if (sc.validation.ground_truth == "oracle") {
-      paths.clear();
-      for (const auto& f : pp.validation) paths.push_back(f.segment->TruthJpeg(f.index));
-      Say("labelling " + std::to_string(paths.size()) + " held-out frames of phase '" + pp.name +
-          "' (ground truth)");
-      Progress truth_progress;
-      FS_ASSIGN_OR_RETURN(auto truth, labeler.Label(paths, truth_progress));
+      FS_ASSIGN_OR_RETURN(auto truth, LabelBeforeCondition(labeler, pp.validation,
+                                                           "held-out frames of phase '" + pp.name +
+                                                               "' (ground truth)"));
       for (const auto& t : truth) pp.truth.push_back(OfClasses(t.boxes, classes));
       continue;
     }
