@@ -354,7 +354,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     // (each arm replays by its own method, not by FrameScope's value).
     std::mt19937_64 replay_key(static_cast<std::uint64_t>(arm.seed) * 104729 + number);
     std::uniform_real_distribution<double> uniform(0.0, 1.0);
-    const bool own_ranking = arm.method.family == "framescope";
+    const bool own_ranking = arm.method.family == "framescope" && arm.method.ranked_replay;
     learning::Phase phase{number, {}};
     Digest selected_digest;
     ResultRow r;

@@ -101,6 +101,20 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(huge.ok());
   EXPECT_NE(huge.message().find("settle = 1e30: must be an integer"), std::string::npos)
       << huge.message();
+  // ranked_replay=0: the arm replays at random, and changes no config key.
+  EXPECT_TRUE(ParseMethod("framescope:paper").value().ranked_replay);
+  auto unranked = ParseMethod("framescope:paper/ranked_replay=0");
+  ASSERT_TRUE(unranked.ok()) << unranked.status().message();
+  EXPECT_FALSE(unranked->ranked_replay);
+  EXPECT_TRUE(unranked->overrides.empty());
+  framescope::config::Config r, d;
+  ASSERT_TRUE(unranked->ApplyTo(r, 0.1, 1).ok());
+  ASSERT_TRUE(ParseMethod("framescope:paper").value().ApplyTo(d, 0.1, 1).ok());
+  EXPECT_EQ(framescope::config::ToToml(r), framescope::config::ToToml(d));
+  auto half = ParseMethod("framescope:paper/ranked_replay=0.5");
+  ASSERT_FALSE(half.ok());
+  EXPECT_NE(half.status().message().find("ranked_replay = 0.5: must be 0"), std::string::npos)
+      << half.status().message();
 }
 
 TEST(Scenario, EveryMistakeIsReportedWithItsLineAndKey) {

@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 #include <set>
@@ -398,6 +399,25 @@ TEST_F(EvalRun, CleanLabelsAreTheOraclesOnTheFrameBeforeItsCondition) {
   EXPECT_EQ(merged.exit_code, 2);
   EXPECT_NE(merged.err.find("training labels of the frame clean (--labels)"), std::string::npos)
       << merged.err;
+
+  // A run from before --labels (its validation.json has no train_labels)
+  // trained on the sent labels, and merges with a run of today's.
+  std::filesystem::remove_all(Dir("before-labels"));
+  std::filesystem::copy(Dir("full"), Dir("before-labels"),
+                        std::filesystem::copy_options::recursive);
+  auto old = nlohmann::json::parse(Slurp(Dir("full") + "/validation.json"));
+  ASSERT_EQ(old.erase("train_labels"), 1u);
+  std::ofstream(Dir("before-labels") + "/validation.json") << old.dump();
+  const auto before =
+      framescope::evaluation::ReadValidation(Dir("before-labels") + "/validation.json");
+  ASSERT_TRUE(before.ok()) << before.status().message();
+  EXPECT_EQ(before->train_labels, "sent");
+  const Ran sent = Eval("run --scenario " + *scenario_ + " --out " + Dir("sent-today") +
+                        " --cache " + Dir("cache") + " --no-report --only random:0.25:2");
+  ASSERT_EQ(sent.exit_code, 0) << sent.err;
+  const Ran joined = Eval("merge --no-report --out " + Dir("merged-before") + " " +
+                          Dir("before-labels") + " " + Dir("sent-today"));
+  EXPECT_EQ(joined.exit_code, 0) << joined.err;
 }
 
 // The paper's protocol on a dataset in the BDD100K MOT layout: the loader

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 
 #include "commands.h"
 #include "framescope/evaluation/evaluation_files.h"
@@ -68,7 +69,11 @@ int Merge(MergeArgs& a) {
                                   v->train_labels + " (--labels), the first run's " +
                                   first_labels));
     // Compare what the rows were measured on: the frames and their truth.
-    const std::string t = ReadText(run + "/validation.json");
+    // train_labels, compared above, is left out: a file from before it
+    // existed lacks it and means "sent".
+    auto parsed = nlohmann::json::parse(ReadText(run + "/validation.json"), nullptr, false);
+    if (parsed.is_object()) parsed.erase("train_labels");
+    const std::string t = parsed.is_discarded() ? std::string() : parsed.dump();
     const std::size_t at = t.find("\"frames\"");
     const std::string frames = at == std::string::npos ? t : t.substr(at);
     if (truth.empty()) {

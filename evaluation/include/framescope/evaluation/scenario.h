@@ -50,6 +50,10 @@ struct Method {
   std::string family;  // random | periodic | event | density | framescope
   std::string variant;
   std::vector<std::pair<std::string, std::string>> overrides;  // valuation key, value
+  // framescope only: replay an earlier phase's frames from its highest-valued
+  // ones, as the daemon does (learning/replay.h); false (option
+  // ranked_replay=0) gives them random keys, as every baseline's are.
+  bool ranked_replay = true;
 
   // REQUIRES: a method from ParseMethod. Sets selection.policy (random is
   // block-random: the same count a block as the others), rate and
