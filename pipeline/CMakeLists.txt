@@ -3,7 +3,7 @@
 # the spool keeps (retention); the daemon wires it to the uplink and the
 # learner, the pipeline benchmark measures it alone.
 add_library(framescope_pipeline pipeline.cpp stage_links.cpp capture_stage.cpp valuation_stage.cpp
-  spool_stage.cpp counters.cpp detector_model.cpp retention.cpp)
+  spool_stage.cpp counters.cpp detector_model.cpp retention.cpp kernel_statistics.cpp)
 target_include_directories(framescope_pipeline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(framescope_pipeline PUBLIC framescope_hal framescope_valuation framescope_store

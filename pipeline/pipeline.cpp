@@ -3,6 +3,7 @@
 #include "capture_stage.h"
 #include "framescope/learning/head_gradient.h"
 #include "framescope/valuation/reference_loader.h"
+#include "kernel_statistics.h"
 #include "spool_stage.h"
 #include "stage_links.h"
 #include "valuation_stage.h"
@@ -55,6 +56,10 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
   FS_ASSIGN_OR_RETURN(auto scorer, valuation::TemporalScorer::Create(
                                        config.valuation, kernel_dim, std::move(reference),
                                        config.selection.block_frames));
+  const std::string kernel_feature =
+      internal::KernelFeatureIdentity(config.valuation, backbone, kernel_dim);
+  if (config.valuation.features == config::FeatureScaling::kStandardised)
+    FS_RETURN_IF_ERROR(internal::RestoreKernelStatistics(*store, kernel_feature, scorer));
   FS_ASSIGN_OR_RETURN(auto selector, valuation::MakeSelector(config.selection, kernel_dim));
   FS_ASSIGN_OR_RETURN(auto to_valuation_notify, ipc::Notifier::Create());
   FS_ASSIGN_OR_RETURN(auto to_spool_notify, ipc::Notifier::Create());
@@ -67,6 +72,10 @@ Result<std::unique_ptr<Pipeline>> Pipeline::Create(const config::Config& config,
   p->links_ = std::make_unique<internal::StageLinks>(
       config, source->frame_size(), PoolSlots(config), jpeg_buffers, std::move(to_valuation_notify),
       std::move(to_spool_notify), std::move(slot_freed_notify));
+  // The hand-over's vectors at their width now: no copy allocates later.
+  p->links_->statistics.feature = kernel_feature;
+  p->links_->statistics.mean.assign(kernel_dim, 0.0);
+  p->links_->statistics.var.assign(kernel_dim, 0.0);
   // The saved first frames are pooled unit features, for `profile build`: a
   // head-gradient daemon has none to give.
   const bool save_reference =

@@ -100,6 +100,29 @@ void SpoolStage::SaveReference() {
   next_reference_try_ = Clock::now() + std::chrono::seconds(10);
 }
 
+void SpoolStage::SaveStatistics() {
+  {
+    std::lock_guard<std::mutex> lock(links_.statistics_mu);
+    if (!links_.statistics_fresh) return;
+    links_.statistics_fresh = false;
+    statistics_.feature = links_.statistics.feature;
+    statistics_.saved_at_ms = links_.statistics.saved_at_ms;
+    statistics_.frames = links_.statistics.frames;
+    statistics_.mean.assign(links_.statistics.mean.begin(), links_.statistics.mean.end());
+    statistics_.var.assign(links_.statistics.var.begin(), links_.statistics.var.end());
+  }
+  Status s = store_->SaveStatistics(statistics_);
+  if (s.ok()) {
+    if (statistics_failures_ > 0)
+      Log(kNotice, "saved the kernel statistics after %d failed tries", statistics_failures_);
+    statistics_failures_ = 0;
+    return;
+  }
+  if (statistics_failures_++ == 0)
+    Log(kWarning, "could not save the kernel statistics (trying again with the next): %s",
+        s.message().c_str());
+}
+
 void SpoolStage::CountDurable(const SpoolItem& item) {
   Counters& c = links_.counters;
   c.frames_selected.fetch_add(1, std::memory_order_relaxed);
@@ -185,6 +208,7 @@ void SpoolStage::Run() {
     links_.Beat(Stage::kSpool);
     retention_.Tick(*store_, c, /*quota_reached=*/false);
     SaveReference();
+    SaveStatistics();
     TryResume();
     auto item = links_.to_spool.TryPop();
     if (!item) {
@@ -209,6 +233,7 @@ void SpoolStage::Run() {
         std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - paused_since_).count();
     c.selection_paused_ms.fetch_add(static_cast<std::uint64_t>(ms), std::memory_order_relaxed);
   }
+  SaveStatistics();  // the valuation stage's last, handed over before valuation_done
   retention_.RefreshCounts(*store_, c);  // the exit's textfile counts every frame
   // release: pairs with Finished()'s acquire load in the owner's thread.
   links_.spool_done.store(true, std::memory_order_release);

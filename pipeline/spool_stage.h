@@ -43,6 +43,9 @@ class SpoolStage {
   bool ResumeAllowed(std::uint64_t next_bytes);
   void TryResume();
   void SaveReference();
+  // The kernel statistics the valuation stage handed over last, if new.
+  // A failure is told once and left for the next hand-over to mend.
+  void SaveStatistics();
   void Keep(const SpoolItem& item);  // AddSelected, and what follows from its answer
   void CountDurable(const SpoolItem& item);
 
@@ -60,6 +63,8 @@ class SpoolStage {
   bool reference_unsaved_ = false;   // reference rows handed over, not yet saved
   int reference_failures_ = 0;
   Clock::time_point next_reference_try_{};
+  store::SavedStatistics statistics_;  // the copy being saved, reused
+  int statistics_failures_ = 0;        // in a row
 };
 
 }  // namespace framescope::pipeline::internal

@@ -53,6 +53,9 @@ inline constexpr std::int64_t kResumeMarginBytes = 1 << 20;
 inline constexpr auto kWaitSlice = std::chrono::milliseconds(100);
 // Selected frames in flight between the valuation and the spool stage.
 inline constexpr std::size_t kSpoolQueueFrames = 16;
+// How often the valuation stage hands its kernel statistics over to be
+// saved, in frames valued: about 9 s at 30 fps, one small row each time.
+inline constexpr std::uint64_t kStatisticsEveryFrames = 256;
 
 enum class Stage { kCapture = 0, kValuation = 1, kSpool = 2 };
 inline constexpr int kStages = 3;
@@ -120,6 +123,15 @@ class StageLinks {
   // acquire exchange of it.
   std::vector<double> reference_rows;
   std::atomic<bool> reference_ready{false};
+
+  // The scorer's kernel statistics, handed over for the spool stage to save
+  // (kernel_statistics.h): the valuation stage copies them in every
+  // kStatisticsEveryFrames frames and as it ends, the spool stage copies
+  // them out when `statistics_fresh`. Both under statistics_mu; the vectors
+  // keep the scorer's width, so neither copy allocates after the first.
+  std::mutex statistics_mu;
+  store::SavedStatistics statistics;  // guarded by statistics_mu
+  bool statistics_fresh = false;      // guarded by statistics_mu
 
  private:
   std::array<std::atomic<std::int64_t>, kStages> beat_ns_{};  // steady clock

@@ -137,6 +137,7 @@ void ValuationStage::Run() {
     }
     if (s.ok()) s = FlushSelector();
   }
+  PublishStatistics();  // what the next start begins with
   if (!s.ok()) links_.Fail(s);
   // release: pairs with the spool thread's acquire load of valuation_done.
   links_.valuation_done.store(true, std::memory_order_release);
@@ -185,6 +186,7 @@ Status ValuationStage::ValueFrame(ipc::SlotIndex slot) {
   FS_RETURN_IF_ERROR(scorer_.Push(frame.seq, frame.segment + segment_bump_, frame.stream_time,
                                   feature64_, scores_));
   for (const auto& score : scores_) FS_RETURN_IF_ERROR(Deliver(score));
+  if (++valued_since_statistics_ >= kStatisticsEveryFrames) PublishStatistics();
 
   if (!reference_saved_ && scorer_.reference().rolling()) CollectFirstRows();
   const bool rows_ready =
@@ -200,6 +202,19 @@ Status ValuationStage::ValueFrame(ipc::SlotIndex slot) {
     links_.reference_ready.store(true, std::memory_order_release);
   }
   return Status::Ok();
+}
+
+void ValuationStage::PublishStatistics() {
+  valued_since_statistics_ = 0;
+  if (!scorer_.CopyStatistics(statistics_) || statistics_.frames == 0) return;
+  const auto now = std::chrono::system_clock::now().time_since_epoch();
+  std::lock_guard<std::mutex> lock(links_.statistics_mu);
+  links_.statistics.frames = statistics_.frames;
+  links_.statistics.mean.assign(statistics_.mean.begin(), statistics_.mean.end());
+  links_.statistics.var.assign(statistics_.var.begin(), statistics_.var.end());
+  links_.statistics.saved_at_ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(now).count();
+  links_.statistics_fresh = true;
 }
 
 void ValuationStage::CollectFirstRows() {

@@ -72,6 +72,9 @@ class ValuationStage {
   void Detect(ipc::SlotIndex slot, const DetectorModel* model);
   // A rolling reference: adds this frame's unit feature to first_rows_.
   void CollectFirstRows();
+  // Copies the scorer's kernel statistics into links_.statistics for the
+  // spool stage to save (nothing for features = "raw").
+  void PublishStatistics();
   // A score became final: its frame is the oldest pending slot.
   Status Deliver(const valuation::FrameScore& score);
   // A decision on the frame just offered (`score`, in `slot`).
@@ -131,7 +134,9 @@ class ValuationStage {
   // `reservoir` unit features are collected here (reserved up front) and
   // handed to the spool stage once, for `framescopectl profile build`.
   std::vector<double> first_rows_;
-  bool reference_saved_ = false;  // first_rows_ handed over, or nothing to save
+  bool reference_saved_ = false;            // first_rows_ handed over, or nothing to save
+  valuation::KernelStatistics statistics_;  // PublishStatistics' copy, reused
+  std::uint64_t valued_since_statistics_ = 0;
   // Which frames the head runs on, and per pool slot what it saw there
   // (the event and density policies' input).
   learning::DetectionCadence cadence_;

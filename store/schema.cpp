@@ -120,6 +120,19 @@ UPDATE frames SET phase = 1 + (SELECT count(DISTINCT m.last_upload_id) FROM mode
     upload_id <= (SELECT coalesce(max(last_upload_id), 0) FROM models);
 CREATE INDEX frames_by_phase ON frames (phase, id) WHERE state = 'labeled';
 )sql",
+    // 6: the valuation's kernel statistics (issue 17), so that a restart
+    // starts where the last run's standardisation stopped.
+    R"sql(
+CREATE TABLE kernel_statistics (
+  id       INTEGER PRIMARY KEY CHECK (id = 1),
+  feature  TEXT NOT NULL,
+  saved_at INTEGER NOT NULL,
+  dim      INTEGER NOT NULL,
+  frames   INTEGER NOT NULL,
+  mean     BLOB NOT NULL,
+  var      BLOB NOT NULL
+);
+)sql",
 };
 static_assert(std::size(kMigrations) == Store::kSchemaVersion);
 

@@ -94,6 +94,38 @@ void TemporalScorer::KernelFeature() {
   ++standardised_;
 }
 
+bool TemporalScorer::CopyStatistics(KernelStatistics& out) const {
+  if (!standardise_) return false;
+  out.frames = standardised_;
+  out.mean.assign(mean_.begin(), mean_.end());  // same size: no allocation
+  out.var.assign(var_.begin(), var_.end());
+  return true;
+}
+
+Status TemporalScorer::RestoreStatistics(const KernelStatistics& saved) {
+  const auto refuse = [](const std::string& why) {
+    return InvalidArgument("valuation: cannot restore the kernel statistics: " + why);
+  };
+  if (!standardise_) return refuse("valuation.features = \"raw\" keeps none");
+  if (counters_.pushed > 0)
+    return refuse("this scorer has valued " + std::to_string(counters_.pushed) + " frames");
+  if (saved.mean.size() != dim_ || saved.var.size() != dim_)
+    return refuse("they have width " + std::to_string(saved.mean.size()) + "/" +
+                  std::to_string(saved.var.size()) + ", the kernel feature " +
+                  std::to_string(dim_));
+  if (saved.frames == 0) return refuse("they cover no frames");
+  for (std::size_t k = 0; k < dim_; ++k) {
+    if (!std::isfinite(saved.mean[k]))
+      return refuse("mean " + std::to_string(k) + " is not finite");
+    if (!std::isfinite(saved.var[k]) || saved.var[k] < 0)
+      return refuse("variance " + std::to_string(k) + " is " + std::to_string(saved.var[k]));
+  }
+  std::copy(saved.mean.begin(), saved.mean.end(), mean_.begin());
+  std::copy(saved.var.begin(), saved.var.end(), var_.begin());
+  standardised_ = saved.frames;
+  return Status::Ok();
+}
+
 TemporalScorer::Pending* TemporalScorer::FindPending(std::int64_t pos) {
   for (std::size_t k = 0; k < pending_count_; ++k) {
     Pending& p = pending_[(pending_head_ + k) % pending_.size()];

@@ -5,3 +5,5 @@ framescope_test(looped_budget_test SOURCES looped_budget_test.cpp LIBS framescop
   LABELS unit)
 framescope_test(retention_test SOURCES retention_test.cpp
   LIBS framescope_pipeline framescope_store opencv_imgcodecs LABELS unit)
+framescope_test(kernel_statistics_test SOURCES kernel_statistics_test.cpp
+  LIBS framescope_pipeline framescope_store LABELS unit)

@@ -166,8 +166,8 @@ TEST(ModelRegistry, ASchema4StoreGetsItsPhasesFromItsCuts) {
     sqlite3* raw = nullptr;
     ASSERT_EQ(sqlite3_open(db.c_str(), &raw), SQLITE_OK);
     ASSERT_EQ(sqlite3_exec(raw,
-                           "DROP INDEX frames_by_phase; ALTER TABLE frames DROP COLUMN phase; "
-                           "PRAGMA user_version = 4;",
+                           "DROP TABLE kernel_statistics; DROP INDEX frames_by_phase; "
+                           "ALTER TABLE frames DROP COLUMN phase; PRAGMA user_version = 4;",
                            nullptr, nullptr, nullptr),
               SQLITE_OK);
     sqlite3_close(raw);

@@ -71,7 +71,8 @@ TEST(Store, RecordsASelectedFrameDurablyWithItsScores) {
   EXPECT_EQ(ReadFile(dir.path() + "/" + f.jpeg_path), jpeg);
   EXPECT_EQ((*store)->spool_bytes(), 1000u);
   EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA journal_mode"), "wal");
-  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"), "5");
+  EXPECT_EQ(QueryText(dir.path() + "/framescope.db", "PRAGMA user_version"),
+            std::to_string(Store::kSchemaVersion));
 }
 
 TEST(Store, ReopenKeepsRowsAndSpoolBytesAndNeverOverwritesAFile) {
@@ -301,6 +302,42 @@ TEST(Store, ReferenceRoundTrips) {
   EXPECT_EQ(back, rows);
   ASSERT_TRUE((*store)->LoadReference(4, back).ok());
   EXPECT_TRUE(back.empty()) << "saved for another feature width: not used";
+}
+
+// The kernel statistics row (schema version 6): none on a new store, what
+// was saved last after a reopen, and a row whose blobs do not match its
+// width is kCorrupt, not a crash or a short read.
+TEST(Store, KernelStatisticsRoundTripAndABadRowIsCorrupt) {
+  TempDir dir;
+  {
+    auto store = Store::Open(Config(dir.path()));
+    ASSERT_TRUE(store.ok());
+    EXPECT_EQ((*store)->LoadStatistics().status().code(), Code::kNotFound);
+    SavedStatistics s{"pooled model=a width=3", 1700000000000, 40, {1, 2, 3}, {0.5, 0.25, 0.125}};
+    ASSERT_TRUE((*store)->SaveStatistics(s).ok());
+    s.frames = 300;
+    s.mean = {4, 5, 6};
+    ASSERT_TRUE((*store)->SaveStatistics(s).ok());  // replaces the row
+    EXPECT_EQ((*store)->SaveStatistics(SavedStatistics{"x", 0, 1, {1}, {}}).code(),
+              Code::kInvalidArgument);
+  }
+  {
+    auto store = Store::Open(Config(dir.path()));
+    auto back = (*store)->LoadStatistics();
+    ASSERT_TRUE(back.ok()) << back.status().message();
+    EXPECT_EQ(back->feature, "pooled model=a width=3");
+    EXPECT_EQ(back->saved_at_ms, 1700000000000);
+    EXPECT_EQ(back->frames, 300u);
+    EXPECT_EQ(back->mean, (std::vector<double>{4, 5, 6}));
+    EXPECT_EQ(back->var, (std::vector<double>{0.5, 0.25, 0.125}));
+  }
+  ASSERT_TRUE(framescope::testing::ExecSql(dir.path() + "/framescope.db",
+                                           "UPDATE kernel_statistics SET dim = 4"));
+  auto store = Store::Open(Config(dir.path()));
+  auto bad = (*store)->LoadStatistics();
+  EXPECT_EQ(bad.status().code(), Code::kCorrupt);
+  EXPECT_NE(bad.status().message().find("width 4, 24 and 24 bytes"), std::string::npos)
+      << bad.status().message();
 }
 
 // kill -9 at random moments while frames are being stored: afterwards every

@@ -183,7 +183,8 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   ASSERT_EQ(sqlite3_open(Db(dir).c_str(), &db), SQLITE_OK);
   ASSERT_EQ(
       sqlite3_exec(db,
-                   "DROP INDEX frames_by_phase; ALTER TABLE frames DROP COLUMN phase; "
+                   "DROP TABLE kernel_statistics; DROP INDEX frames_by_phase; "
+                   "ALTER TABLE frames DROP COLUMN phase; "
                    "DROP TABLE upload_totals; DROP TABLE phases; DROP INDEX frames_evicting; ALTER "
                    "TABLE frames DROP "
                    "COLUMN keep; ALTER TABLE frames DROP COLUMN evicting; "
@@ -195,7 +196,7 @@ TEST(UploadQueue, ASchema1DatabaseIsMigratedWithItsRows) {
   sqlite3_close(db);
   auto store = OpenStore(dir.path());
   ASSERT_TRUE(store);
-  EXPECT_EQ(QueryText(Db(dir), "PRAGMA user_version"), "5");
+  EXPECT_EQ(QueryText(Db(dir), "PRAGMA user_version"), std::to_string(Store::kSchemaVersion));
   auto q = UploadQueue::Open(dir.path());
   ASSERT_TRUE(q.ok()) << q.status().message();
   auto batch = (*q)->Claim(5);

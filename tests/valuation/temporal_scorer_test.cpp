@@ -451,6 +451,107 @@ TEST(TemporalScorer, TheFirstFramesAreUnsettledAndKeptOutOfKappa) {
   }
 }
 
+// Statistics across restarts (docs/valuation-notes.md): a scorer given the
+// statistics another one gathered scores the next frames as that one does
+// (same kernel features, same TNTK) and settled from the first, where a new
+// scorer settles again.
+TEST(TemporalScorer, RestoredStatisticsScoreAsTheScorerThatGatheredThem) {
+  auto c = Params(5, 2);
+  c.features = config::FeatureScaling::kStandardised;
+  c.settle_frames = 20;
+  auto x = SlowScene(300, 64, 7);
+  auto push = [&](TemporalScorer& s, std::size_t from, std::size_t to, std::uint64_t segment,
+                  std::vector<FrameScore>& out) {
+    for (std::size_t i = from; i < to; ++i) {
+      std::span<const double> f(x[i].data(), 64);
+      ASSERT_TRUE(s.Push(i, segment, std::chrono::milliseconds(100 * i), f, out).ok());
+    }
+    s.EndSegment(out);
+  };
+  auto first = TemporalScorer::Create(c, 64, NoReference(c, 64), 300);
+  ASSERT_TRUE(first.ok());
+  std::vector<FrameScore> before;
+  push(*first, 0, 200, 0, before);
+  KernelStatistics saved;
+  ASSERT_TRUE(first->CopyStatistics(saved));
+  EXPECT_EQ(saved.frames, 200u);
+  ASSERT_EQ(saved.mean.size(), 64u);
+
+  std::vector<FrameScore> went_on, restored, fresh;
+  push(*first, 200, 300, 1, went_on);
+  auto next = TemporalScorer::Create(c, 64, NoReference(c, 64), 300);
+  ASSERT_TRUE(next.ok());
+  ASSERT_TRUE(next->RestoreStatistics(saved).ok());
+  push(*next, 200, 300, 1, restored);
+  auto anew = TemporalScorer::Create(c, 64, NoReference(c, 64), 300);
+  ASSERT_TRUE(anew.ok());
+  push(*anew, 200, 300, 1, fresh);
+  ASSERT_EQ(went_on.size(), 100u);
+  ASSERT_EQ(restored.size(), 100u);
+  ASSERT_EQ(fresh.size(), 100u);
+  int fresh_differs = 0;
+  for (std::size_t i = 0; i < 100; ++i) {
+    EXPECT_EQ(restored[i].tntk, went_on[i].tntk) << i;
+    EXPECT_TRUE(restored[i].settled) << i;
+    EXPECT_TRUE(std::equal(restored[i].kernel_feature.begin(), restored[i].kernel_feature.end(),
+                           went_on[i].kernel_feature.begin()))
+        << i;
+    EXPECT_EQ(fresh[i].settled, i >= 24) << i;
+    if (std::abs(fresh[i].tntk - went_on[i].tntk) > 1e-6 * went_on[i].tntk) ++fresh_differs;
+  }
+  EXPECT_GE(fresh_differs, 24);  // at least the unsettled stretch is on another scale
+}
+
+TEST(TemporalScorer, RestoreStatisticsRefusesWhatItCannotUseAndChangesNothing) {
+  auto c = Params(5, 2);
+  c.features = config::FeatureScaling::kStandardised;
+  auto make = [&](config::ValuationConfig cc) {
+    auto s = TemporalScorer::Create(cc, 8, NoReference(cc, 8), 300);
+    EXPECT_TRUE(s.ok());
+    return std::move(*s);
+  };
+  KernelStatistics good{100, std::vector<double>(8, 0.1), std::vector<double>(8, 0.01)};
+  auto expect_refused = [&](TemporalScorer& s, const KernelStatistics& k, const std::string& why) {
+    Status r = s.RestoreStatistics(k);
+    EXPECT_EQ(r.code(), Code::kInvalidArgument) << why;
+    EXPECT_NE(r.message().find(why), std::string::npos) << r.message();
+    KernelStatistics now;
+    EXPECT_TRUE(s.CopyStatistics(now));
+    EXPECT_EQ(now.frames, 0u) << why;  // unchanged: still a new scorer's
+  };
+  auto s = make(c);
+  auto wide = good;
+  wide.var.push_back(0.01);
+  expect_refused(s, wide, "width 8/9");
+  auto nan = good;
+  nan.mean[3] = std::nan("");
+  expect_refused(s, nan, "mean 3 is not finite");
+  auto negative = good;
+  negative.var[5] = -1;
+  expect_refused(s, negative, "variance 5 is");
+  auto none = good;
+  none.frames = 0;
+  expect_refused(s, none, "no frames");
+  // After a frame has been valued, and with raw features, nothing to restore.
+  auto busy = make(c);
+  std::vector<FrameScore> out;
+  std::vector<double> f(8, 1.0);
+  f[0] = 2;
+  ASSERT_TRUE(busy.Push(0, 0, std::chrono::milliseconds(0), f, out).ok());
+  EXPECT_NE(busy.RestoreStatistics(good).message().find("has valued 1 frames"), std::string::npos);
+  auto raw_config = c;
+  raw_config.features = config::FeatureScaling::kRaw;
+  auto raw = make(raw_config);
+  EXPECT_NE(raw.RestoreStatistics(good).message().find("raw"), std::string::npos);
+  KernelStatistics unused;
+  EXPECT_FALSE(raw.CopyStatistics(unused));
+  EXPECT_TRUE(s.RestoreStatistics(good).ok());
+  KernelStatistics now;
+  ASSERT_TRUE(s.CopyStatistics(now));
+  EXPECT_EQ(now.frames, 100u);
+  EXPECT_EQ(now.var, good.var);
+}
+
 // kappa = "auto", kappa_update = "block": one kappa per block, from the
 // block before; the first block ranks by TNTK alone.
 TEST(TemporalScorer, KappaIsOnePerBlockFromTheBlockBefore) {

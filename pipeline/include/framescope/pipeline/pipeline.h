@@ -12,7 +12,9 @@
 //   spool thread     Store::AddSelected (durable before it counts);
 //                    Retention evicts labelled frames past the high-water
 //                    mark; disk or quota full pauses selection until space
-//                    returns
+//                    returns; the scorer's kernel statistics, handed over
+//                    every 256 frames, saved for the next start
+//                    (kernel_statistics.h)
 //
 // One class a stage, each with the state its thread owns, in a file of its
 // own: capture_stage, valuation_stage, spool_stage; what they share (the

@@ -103,6 +103,17 @@ struct SpoolCounts {
   std::int64_t oldest_pending_at_ms = 0;                 // captured_at; 0: none pending
 };
 
+// The valuation's running kernel statistics (valuation/temporal_scorer.h,
+// KernelStatistics), saved so that a restart does not settle again.
+// `feature` names the kernel feature they were gathered in (the caller
+// compares it before using them); one row, each save replaces it.
+struct SavedStatistics {
+  std::string feature;
+  std::int64_t saved_at_ms = 0;  // wall clock, ms since the epoch
+  std::uint64_t frames = 0;
+  std::vector<double> mean, var;
+};
+
 // The saved FL-MMD reference of the store in `dir`, read over a connection
 // of its own (any thread, while a Store is open elsewhere): its width and
 // rows. kNotFound when none is saved yet.
@@ -155,6 +166,11 @@ class Store {
   // Empty rows when none is saved (or it was saved for another width).
   Status LoadReference(std::size_t dim, std::vector<double>& rows);
 
+  // The kernel statistics (statistics_row.cpp). Load: kNotFound when none
+  // is saved, kCorrupt when the row's blobs do not match its width.
+  Status SaveStatistics(const SavedStatistics& statistics);
+  Result<SavedStatistics> LoadStatistics();
+
   // ---- Lifecycle (lifecycle.cpp): what retention reads and changes.
 
   // Labelled frames labelled by uploads in (after_upload_id, up_to_upload_id],
@@ -192,7 +208,7 @@ class Store {
 
   // All rows, oldest first (tests and tools; not for the hot path).
   Result<std::vector<StoredFrame>> List();
-  static constexpr int kSchemaVersion = 5;
+  static constexpr int kSchemaVersion = 6;
 
  private:
   class Impl;

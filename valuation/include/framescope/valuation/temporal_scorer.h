@@ -27,7 +27,10 @@
 // frame's windows, its score is marked settled = false and left out of
 // kappa's block means; the selectors do not rank it against settled values
 // (Candidate::settled).
-// The statistics are not saved: a new scorer (a daemon start) settles again.
+// The statistics can be carried over: CopyStatistics and RestoreStatistics
+// let the daemon save them and start its next scorer where this one stopped
+// (docs/valuation-notes.md, "Statistics across restarts"); a scorer that is
+// given none settles again.
 //
 // kappa = "auto" with kappa_update = "block": one kappa for every frame of a
 // selection block of `kappa_block_frames` final frames (counted as the
@@ -57,6 +60,13 @@
 #include "framescope/valuation/score.h"
 
 namespace framescope::valuation {
+
+// The running per-dimension statistics that standardise kernel features:
+// `frames` frames stand behind them. The vectors have the scorer's width.
+struct KernelStatistics {
+  std::uint64_t frames = 0;
+  std::vector<double> mean, var;
+};
 
 struct ScorerCounters {
   std::uint64_t pushed = 0;
@@ -89,6 +99,19 @@ class TemporalScorer {
   // kappa_update = "block": the next final frame starts a new block, with
   // the kappa of the frames since the last block start.
   void RestartBlock();
+
+  // features = "standardised": the statistics the next frame is
+  // standardised with. `out`'s vectors are resized to dim() (no allocation
+  // once they have that size). False, and `out` untouched, for "raw".
+  bool CopyStatistics(KernelStatistics& out) const;
+
+  // Starts this scorer with statistics another scorer of the same kernel
+  // feature gathered (a restart): the next frames are standardised with
+  // them, and settled once `saved.frames` covers settle_frames. Errors, and
+  // no change: a scorer that has pushed a frame, features = "raw", a width
+  // other than dim(), a mean that is not finite or a variance that is not
+  // finite and >= 0, zero frames.
+  Status RestoreStatistics(const KernelStatistics& saved);
 
   std::size_t dim() const { return dim_; }
   std::size_t max_final_per_call() const { return pending_.size() + 1; }
