@@ -49,8 +49,12 @@ Result<SavedStatistics> Store::LoadStatistics() {
   const std::int64_t frames = st.Int(3);
   auto mean = st.Blob(4);
   auto var = st.Blob(5);
-  const auto bytes = static_cast<std::size_t>(std::max<std::int64_t>(dim, 0)) * sizeof(double);
-  if (dim <= 0 || frames < 0 || mean.size() != bytes || var.size() != bytes)
+  // A width past any backbone's (2^24) is damage too, and must not wrap
+  // the byte count into one the blobs happen to match.
+  constexpr std::int64_t kMaxDim = std::int64_t{1} << 24;
+  const auto bytes =
+      static_cast<std::size_t>(std::clamp<std::int64_t>(dim, 0, kMaxDim)) * sizeof(double);
+  if (dim <= 0 || dim > kMaxDim || frames < 0 || mean.size() != bytes || var.size() != bytes)
     return Corrupt("the saved kernel statistics have the wrong size (width " + std::to_string(dim) +
                    ", " + std::to_string(mean.size()) + " and " + std::to_string(var.size()) +
                    " bytes)");

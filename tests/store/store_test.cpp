@@ -338,6 +338,11 @@ TEST(Store, KernelStatisticsRoundTripAndABadRowIsCorrupt) {
   EXPECT_EQ(bad.status().code(), Code::kCorrupt);
   EXPECT_NE(bad.status().message().find("width 4, 24 and 24 bytes"), std::string::npos)
       << bad.status().message();
+  // A width whose byte count would wrap to the empty blobs' 0.
+  ASSERT_TRUE(framescope::testing::ExecSql(
+      dir.path() + "/framescope.db",
+      "UPDATE kernel_statistics SET dim = 2305843009213693952, mean = x'', var = x''"));
+  EXPECT_EQ((*store)->LoadStatistics().status().code(), Code::kCorrupt);
 }
 
 // kill -9 at random moments while frames are being stored: afterwards every
