@@ -290,6 +290,9 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
         if (d.selected) selected[d.seq - first_seq] = true;
       decisions.clear();
     };
+    // The diagnostic reverse=1 (scenario.h) ranks by the value negated; the
+    // picks files keep the scorer's own value.
+    const bool reverse = arm.method.family == "framescope" && arm.method.reversed;
     auto offer = [&] {
       for (const auto& s : scores) {
         const std::size_t i = s.seq - first_seq;
@@ -297,8 +300,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
         scored[i] = {s.value, s.tntk,         s.dynamics, s.mmd,
                      s.kappa, s.mmd_in_value, s.settled,  s.degenerate};
         diagnostics.Add(s);
-        valuation::Candidate c{s.seq, s.value, s.stream_time, f.segment->jpeg_bytes[f.index],
-                               !s.degenerate};
+        valuation::Candidate c{s.seq, reverse ? -s.value : s.value, s.stream_time,
+                               f.segment->jpeg_bytes[f.index], !s.degenerate};
         c.settled = s.settled;
         c.objects = objects[i];
         c.object_changes = changes[i];
@@ -366,7 +369,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       lf.id = FrameId(number, i);
       lf.jpeg_path = pp.stream[i].segment->Jpeg(pp.stream[i].index);
       const double key = uniform(replay_key);  // drawn for every pick: same picks, same keys
-      lf.value = own_ranking ? scored[i].value : key;
+      lf.value = !own_ranking ? key : reverse ? -scored[i].value : scored[i].value;
       for (const auto& b : l.boxes) lf.labels.push_back(b);
       by_id[lf.id] = pp.stream[i];
       phase.frames.push_back(std::move(lf));

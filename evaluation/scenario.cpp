@@ -424,8 +424,9 @@ Result<Method> ParseMethod(const std::string& text) {
         "method '" + text +
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, "
         "head-gradient or strata");
-  static const std::set<std::string> kKeys = {"kappa", "mu",  "window", "stride", "lambda",
-                                              "theta", "eps", "beta",   "settle", "ranked_replay"};
+  static const std::set<std::string> kKeys = {"kappa",  "mu",  "window", "stride", "lambda",
+                                              "theta",  "eps", "beta",   "settle", "ranked_replay",
+                                              "reverse"};
   std::size_t at = slash;
   while (at != std::string::npos) {
     const std::size_t next = text.find('/', at + 1);
@@ -436,14 +437,17 @@ Result<Method> ParseMethod(const std::string& text) {
     if (eq == std::string::npos || !kKeys.count(key) || eq + 1 >= opt.size())
       return InvalidArgument("method '" + text + "': option '" + opt +
                              "' must be key=value with key kappa, mu, window, stride, lambda, "
-                             "theta, eps, beta, settle or ranked_replay");
-    if (key == "ranked_replay") {
-      // Not a valuation key: how the arm replays (arm.cpp).
+                             "theta, eps, beta, settle, ranked_replay or reverse");
+    if (key == "ranked_replay" || key == "reverse") {
+      // Not valuation keys: how the arm ranks what the scorer gives (arm.cpp).
       const std::string flag = opt.substr(eq + 1);
       if (flag != "0" && flag != "1")
-        return InvalidArgument("method '" + text + "': ranked_replay = " + flag +
-                               ": must be 0 (replay at random) or 1 (from the highest-valued)");
-      m.ranked_replay = flag == "1";
+        return InvalidArgument("method '" + text + "': " + key + " = " + flag +
+                               (key == "reverse"
+                                    ? ": must be 0 (rank by the value) or 1 (by the value negated)"
+                                    : ": must be 0 (replay at random) or 1 (from the "
+                                      "highest-valued)"));
+      (key == "reverse" ? m.reversed : m.ranked_replay) = flag == "1";
     } else {
       m.overrides.emplace_back(key, opt.substr(eq + 1));
     }

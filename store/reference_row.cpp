@@ -1,7 +1,5 @@
 // The FL-MMD reference's row: saved when the reservoir fills, loaded at
 // start (docs/store-schema.md, "Schema version 1").
-#include <cstring>
-
 #include "framescope/store/store.h"
 #include "spool_dir.h"
 #include "sqlite.h"
@@ -18,12 +16,16 @@ Status ReadReferenceRow(sqlite3* db, std::size_t& dim, std::vector<double>& rows
   auto has = st.Step("reading the FL-MMD reference");
   if (!has.ok()) return has.status();
   if (!*has) return NotFound("no FL-MMD reference saved yet (the reservoir is not full)");
-  dim = static_cast<std::size_t>(st.Int(0));
-  auto blob = st.Blob(2);
-  if (dim == 0 || blob.size() != static_cast<std::size_t>(st.Int(1)) * dim * sizeof(double))
-    return Corrupt("the saved FL-MMD reference has the wrong size");
-  rows.resize(blob.size() / sizeof(double));
-  std::memcpy(rows.data(), blob.data(), blob.size());
+  // Each count bounded before the product (sqlite.h, ReadDoubles).
+  constexpr std::int64_t kMaxCount = std::int64_t{1} << 24;
+  const std::int64_t width = st.Int(0);
+  const std::int64_t count = st.Int(1);
+  if (width <= 0 || width > kMaxCount || count < 0 || count > kMaxCount ||
+      !st.ReadDoubles(2, count * width, rows))
+    return Corrupt("the saved FL-MMD reference has the wrong size (" + std::to_string(count) +
+                   " rows of width " + std::to_string(width) + ", " +
+                   std::to_string(st.Blob(2).size()) + " bytes)");
+  dim = static_cast<std::size_t>(width);
   return Status::Ok();
 }
 

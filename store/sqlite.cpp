@@ -1,6 +1,7 @@
 #include "sqlite.h"
 
 #include <cerrno>
+#include <cstring>
 
 namespace framescope::store {
 
@@ -70,6 +71,17 @@ std::span<const std::uint8_t> Stmt::Blob(int col) const {
   const void* p = sqlite3_column_blob(stmt_.get(), col);
   int n = sqlite3_column_bytes(stmt_.get(), col);
   return {static_cast<const std::uint8_t*>(p), static_cast<std::size_t>(n)};
+}
+
+bool Stmt::ReadDoubles(int col, std::int64_t count, std::vector<double>& out) const {
+  constexpr std::int64_t kMaxDoubles = std::int64_t{1} << 28;
+  const auto blob = Blob(col);
+  if (count < 0 || count > kMaxDoubles ||
+      blob.size() != static_cast<std::size_t>(count) * sizeof(double))
+    return false;
+  out.resize(static_cast<std::size_t>(count));
+  if (count > 0) std::memcpy(out.data(), blob.data(), blob.size());
+  return true;
 }
 
 void Stmt::Reset() {

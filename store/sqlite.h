@@ -7,6 +7,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <vector>
 
 #include "framescope/base/status.h"
 
@@ -41,6 +42,11 @@ class Stmt {
   double Real(int col) const { return sqlite3_column_double(stmt_.get(), col); }
   std::string Text(int col) const;
   std::span<const std::uint8_t> Blob(int col) const;
+  // Copies the blob into `out` as `count` doubles (the row's own counts, so
+  // possibly damaged): false, and `out` unchanged, unless 0 <= count <=
+  // 2^28 and the blob holds exactly that many. A caller bounds each count
+  // before multiplying them, so a product cannot wrap into a match.
+  bool ReadDoubles(int col, std::int64_t count, std::vector<double>& out) const;
   void Reset();
 
  private:

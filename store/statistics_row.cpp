@@ -1,8 +1,5 @@
 // The valuation's kernel statistics row: saved while the daemon runs,
 // loaded at start (docs/store-schema.md, "Schema version 6").
-#include <algorithm>
-#include <cstring>
-
 #include "framescope/store/store.h"
 #include "sqlite.h"
 #include "store_impl.h"
@@ -47,22 +44,11 @@ Result<SavedStatistics> Store::LoadStatistics() {
   s.saved_at_ms = st.Int(1);
   const std::int64_t dim = st.Int(2);
   const std::int64_t frames = st.Int(3);
-  auto mean = st.Blob(4);
-  auto var = st.Blob(5);
-  // A width past any backbone's (2^24) is damage too, and must not wrap
-  // the byte count into one the blobs happen to match.
-  constexpr std::int64_t kMaxDim = std::int64_t{1} << 24;
-  const auto bytes =
-      static_cast<std::size_t>(std::clamp<std::int64_t>(dim, 0, kMaxDim)) * sizeof(double);
-  if (dim <= 0 || dim > kMaxDim || frames < 0 || mean.size() != bytes || var.size() != bytes)
+  if (dim <= 0 || frames < 0 || !st.ReadDoubles(4, dim, s.mean) || !st.ReadDoubles(5, dim, s.var))
     return Corrupt("the saved kernel statistics have the wrong size (width " + std::to_string(dim) +
-                   ", " + std::to_string(mean.size()) + " and " + std::to_string(var.size()) +
-                   " bytes)");
+                   ", " + std::to_string(st.Blob(4).size()) + " and " +
+                   std::to_string(st.Blob(5).size()) + " bytes)");
   s.frames = static_cast<std::uint64_t>(frames);
-  s.mean.resize(static_cast<std::size_t>(dim));
-  s.var.resize(static_cast<std::size_t>(dim));
-  std::memcpy(s.mean.data(), mean.data(), bytes);
-  std::memcpy(s.var.data(), var.data(), bytes);
   return s;
 }
 

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 
 namespace {
 
@@ -115,6 +116,21 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(half.ok());
   EXPECT_NE(half.status().message().find("ranked_replay = 0.5: must be 0"), std::string::npos)
       << half.status().message();
+  // reverse=1: the arm ranks by the value negated, and changes no config key.
+  EXPECT_FALSE(ParseMethod("framescope:paper").value().reversed);
+  auto reversed = ParseMethod("framescope:paper/reverse=1/ranked_replay=0");
+  ASSERT_TRUE(reversed.ok()) << reversed.status().message();
+  EXPECT_TRUE(reversed->reversed);
+  EXPECT_FALSE(reversed->ranked_replay);
+  EXPECT_TRUE(reversed->overrides.empty());
+  framescope::config::Config rv;
+  ASSERT_TRUE(reversed->ApplyTo(rv, 0.1, 1).ok());
+  EXPECT_EQ(framescope::config::ToToml(rv), framescope::config::ToToml(d));
+  auto minus = ParseMethod("framescope:paper/reverse=-1");
+  ASSERT_FALSE(minus.ok());
+  EXPECT_NE(minus.status().message().find("reverse = -1: must be 0 (rank by the value) or 1"),
+            std::string::npos)
+      << minus.status().message();
 }
 
 TEST(Scenario, EveryMistakeIsReportedWithItsLineAndKey) {
@@ -171,28 +187,53 @@ transform = "gama:2"
 
 // Every shipped scenario (scenario/shipped/, what `tools/dev eval` runs and
 // the package installs) loads, with its daemon config, and its footage is
-// there; the moving-camera one reads its own config and footage.
+// there; the moving-camera one reads its own config and footage. So does
+// every experiment (scenario/experiments/: a shipped scenario's frames with
+// other methods), and each is a shipped scenario's frames: the same name
+// and phases.
 TEST(Scenario, EveryShippedScenarioLoads) {
-  const std::filesystem::path dir = std::string(FRAMESCOPE_SOURCE_DIR) + "/scenario/shipped";
-  int count = 0;
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-    if (entry.path().extension() != ".toml") continue;
-    ++count;
-    auto sc = framescope::scenario::LoadScenario(entry.path().string());
-    ASSERT_TRUE(sc.ok()) << sc.status().message();
-    EXPECT_FALSE(sc->phases.empty()) << entry.path();
-    for (const auto& phase : sc->phases)
-      for (const auto& segment : phase.segments) {
-        const std::string& source = segment.source;
-        ASSERT_EQ(source.rfind("file:", 0), 0u) << source;
-        EXPECT_TRUE(std::filesystem::exists(source.substr(5))) << entry.path() << ": " << source;
+  std::map<std::string, framescope::scenario::Scenario> shipped;
+  for (const char* folder : {"shipped", "experiments"}) {
+    const std::filesystem::path dir = std::string(FRAMESCOPE_SOURCE_DIR) + "/scenario/" + folder;
+    int count = 0;
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      if (entry.path().extension() != ".toml") continue;
+      ++count;
+      auto sc = framescope::scenario::LoadScenario(entry.path().string());
+      ASSERT_TRUE(sc.ok()) << sc.status().message();
+      EXPECT_FALSE(sc->phases.empty()) << entry.path();
+      for (const auto& phase : sc->phases)
+        for (const auto& segment : phase.segments) {
+          const std::string& source = segment.source;
+          ASSERT_EQ(source.rfind("file:", 0), 0u) << source;
+          EXPECT_TRUE(std::filesystem::exists(source.substr(5))) << entry.path() << ": " << source;
+        }
+      if (sc->name == "highway" || sc->name == "highway-weather") {
+        EXPECT_EQ(sc->config.learning.head, "centernet-head");
+        EXPECT_EQ(sc->config.learning.classes, std::vector<std::int64_t>{2});
       }
-    if (sc->name == "highway" || sc->name == "highway-weather") {
-      EXPECT_EQ(sc->config.learning.head, "centernet-head");
-      EXPECT_EQ(sc->config.learning.classes, std::vector<std::int64_t>{2});
+      if (std::string(folder) == "shipped") {
+        shipped.emplace(sc->name, *sc);
+        continue;
+      }
+      EXPECT_EQ(entry.path().stem().string(), sc->name) << "named after the shipped one";
+      ASSERT_TRUE(shipped.count(sc->name)) << entry.path() << ": no shipped scenario " << sc->name;
+      const auto& same = shipped.at(sc->name);
+      ASSERT_EQ(sc->phases.size(), same.phases.size()) << entry.path();
+      for (std::size_t p = 0; p < sc->phases.size(); ++p) {
+        EXPECT_EQ(sc->phases[p].name, same.phases[p].name) << entry.path();
+        ASSERT_EQ(sc->phases[p].segments.size(), same.phases[p].segments.size()) << entry.path();
+        for (std::size_t k = 0; k < sc->phases[p].segments.size(); ++k)
+          EXPECT_EQ(sc->phases[p].segments[k].label, same.phases[p].segments[k].label)
+              << entry.path() << ": phase " << p + 1;
+      }
+      EXPECT_EQ(sc->seeds, same.seeds) << entry.path();
+      EXPECT_EQ(sc->rates, same.rates) << entry.path();
+      EXPECT_EQ(framescope::config::ToToml(sc->config), framescope::config::ToToml(same.config))
+          << entry.path() << ": the same daemon config";
     }
+    EXPECT_EQ(count, 5) << folder;
   }
-  EXPECT_EQ(count, 5);
 }
 
 }  // namespace

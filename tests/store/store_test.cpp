@@ -302,6 +302,23 @@ TEST(Store, ReferenceRoundTrips) {
   EXPECT_EQ(back, rows);
   ASSERT_TRUE((*store)->LoadReference(4, back).ok());
   EXPECT_TRUE(back.empty()) << "saved for another feature width: not used";
+  std::size_t dim = 0;
+  ASSERT_TRUE(framescope::store::ReadSavedReference(dir.path(), dim, back).ok());
+  EXPECT_EQ(dim, 3u);
+  EXPECT_EQ(back, rows);
+  // A damaged row is kCorrupt, also where rows x width x 8 bytes would wrap
+  // to the blob's size (2^61 + 1 rows of width 1: 8 bytes mod 2^64).
+  for (const char* damage : {"UPDATE reference SET rows = 3",
+                             "UPDATE reference SET rows = 2305843009213693953, dim = 1, "
+                             "data = x'0000000000000000'"}) {
+    ASSERT_TRUE(framescope::testing::ExecSql(dir.path() + "/framescope.db", damage));
+    auto read = framescope::store::ReadSavedReference(dir.path(), dim, back);
+    EXPECT_EQ(read.code(), Code::kCorrupt) << damage;
+    EXPECT_NE(read.message().find("the saved FL-MMD reference has the wrong size ("),
+              std::string::npos)
+        << read.message();
+  }
+  EXPECT_EQ((*store)->LoadReference(3, back).code(), Code::kCorrupt);
 }
 
 // The kernel statistics row (schema version 6): none on a new store, what

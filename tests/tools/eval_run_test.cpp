@@ -282,6 +282,73 @@ TEST_F(EvalRun, OnlyArmsMergeIntoTheSameRows) {
   EXPECT_NE(alien.err.find("differs from the first run's"), std::string::npos) << alien.err;
 }
 
+// One phase's picks file: each streamed frame's value and whether the arm
+// picked it. The fields after `footage` (which is quoted and may hold
+// commas) are numbers, so they are read from the right.
+std::vector<std::pair<double, bool>> ReadPicks(const std::string& path) {
+  std::vector<std::pair<double, bool>> out;
+  std::istringstream in(Slurp(path));
+  std::string line;
+  std::getline(in, line);  // header
+  while (std::getline(in, line)) {
+    std::vector<std::string> right;  // selected, oracle_boxes, ..., value, frame
+    std::size_t end = line.size();
+    for (int k = 0; k < 11 && end != std::string::npos; ++k) {
+      const std::size_t comma = line.rfind(',', end - 1);
+      if (comma == std::string::npos) break;
+      right.push_back(line.substr(comma + 1, end - comma - 1));
+      end = comma;
+    }
+    if (right.size() != 11) {
+      ADD_FAILURE() << path << ": a line without its fields: " << line;
+      return {};
+    }
+    out.emplace_back(std::stod(right[9]), right[0] == "1");
+  }
+  return out;
+}
+
+// reverse=1 (a diagnostic): the same scorer, the same values in the picks
+// files, but the arm takes the frames the value likes least.
+TEST_F(EvalRun, ReverseTakesTheFramesTheValueLikesLeast) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  std::string text = Slurp(*scenario_);
+  const std::size_t from = text.find("methods = [");
+  const std::size_t to = text.find(']', from);
+  ASSERT_NE(from, std::string::npos);
+  text.replace(from, to + 1 - from,
+               R"(methods = ["framescope:paper", "framescope:paper/reverse=1"])");
+  const std::string reversed_scenario = Dir("reversed.toml");  // beside short-retrains.toml
+  std::ofstream(reversed_scenario) << text;
+  const Ran run =
+      Eval("run --scenario " + reversed_scenario + " --out " + Dir("reversed") + " --cache " +
+           Dir("cache") + " --no-report --only framescope:paper/reverse=1:0.25:1");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  for (int phase = 1; phase <= 3; ++phase) {
+    const std::string file = "/picks-p" + std::to_string(phase) + ".csv";
+    const auto by_value = ReadPicks(Dir("full") + "/arms/framescope-paper_r0.25_s1" + file);
+    const auto reverse =
+        ReadPicks(Dir("reversed") + "/arms/framescope-paper-reverse-1_r0.25_s1" + file);
+    ASSERT_EQ(by_value.size(), static_cast<std::size_t>(kStreamed)) << file;
+    ASSERT_EQ(reverse.size(), by_value.size()) << file;
+    double picked[2] = {0, 0};
+    int count[2] = {0, 0};
+    for (std::size_t i = 0; i < by_value.size(); ++i) {
+      EXPECT_EQ(reverse[i].first, by_value[i].first) << "the scorer's own value: " << file;
+      for (int arm = 0; arm < 2; ++arm) {
+        const auto& f = arm == 0 ? by_value[i] : reverse[i];
+        if (!f.second) continue;
+        picked[arm] += f.first;
+        ++count[arm];
+      }
+    }
+    ASSERT_EQ(count[0], 15) << file;
+    ASSERT_EQ(count[1], 15) << file;
+    EXPECT_LT(picked[1] / count[1], picked[0] / count[0])
+        << "the reversed arm's picks are worth less on average: " << file;
+  }
+}
+
 // --pixel-seed draws the noise again: the noisy phase's frames (and so
 // its features) change, the phases without noise stay the same frames, the
 // draw is recorded for the report, and a run of another draw does not

@@ -44,7 +44,8 @@ namespace framescope::scenario {
 // with VARIANT paper (the paper's dynamics), value (the value-difference
 // dynamics), tntk-only (mu = 0) or mmd-only (kappa = 0), and key one of the
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
-// theta, eps, beta: "framescope:value/kappa=0.5".
+// theta, eps, beta, settle, or one of the arm's own options ranked_replay
+// and reverse (0 or 1, below): "framescope:value/kappa=0.5".
 struct Method {
   std::string name;    // as written, the label in results.csv
   std::string family;  // random | periodic | event | density | framescope
@@ -54,6 +55,11 @@ struct Method {
   // ones, as the daemon does (learning/replay.h); false (option
   // ranked_replay=0) gives them random keys, as every baseline's are.
   bool ranked_replay = true;
+  // framescope only, a diagnostic (option reverse=1): the selector and the
+  // replay rank by the value negated, so the arm takes the frames the value
+  // likes least. Against random it says whether the value's ranking holds
+  // information about what teaches the head, and of which sign.
+  bool reversed = false;
 
   // REQUIRES: a method from ParseMethod. Sets selection.policy (random is
   // block-random: the same count a block as the others), rate and
