@@ -3,8 +3,8 @@ find_package(OpenSSL REQUIRED)
 # (scenario.cpp, transform.cpp, bdd100k.cpp), the prepared footage and its
 # caches, one arm's replay through the daemon's own valuation, selection,
 # trainer and validation (arm.cpp), results.csv and the report. The data it
-# reads, shipped scenarios and footage, lives in scenario/; its command
-# line in tools/eval/.
+# reads, shipped scenarios, experiments on their frames and footage, lives
+# in scenario/; its command line in tools/eval/.
 framescope_module(evaluation SOURCES transform.cpp scenario.cpp bdd100k.cpp footage.cpp
   progress.cpp frame_cache.cpp labeler.cpp local_oracle.cpp text_file.cpp prepared_scenario.cpp
   arm.cpp results.cpp evaluation_files.cpp result_index.cpp invariants.cpp paired_bootstrap.cpp

@@ -1,5 +1,6 @@
 #include "framescope/evaluation/report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <set>
@@ -125,9 +126,34 @@ std::string BestBaseline(const ReportInput& in, double rate) {
   return best;
 }
 
-// Each FrameScope variant against the best other method, per rate below 100%.
+// One row of a paired-bootstrap table: `method` minus `against` at `rate`,
+// drawn frame by frame and by whole held-out runs; false when either has no
+// detections to compare.
+bool BootstrapRow(std::ostringstream& md, const ReportInput& in, double rate,
+                  const std::string& method, const std::string& against) {
+  const ValidationSet& v = in.validation;
+  const auto ours = Detections(in, method, rate);
+  const auto base = Detections(in, against, rate);
+  if (ours.empty() || base.empty()) return false;
+  const auto frames =
+      PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
+  const auto runs = PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples,
+                                    kReportBootstrapSeed, v.units);
+  md << "| " << Rate(rate) << " | " << method << " | " << against << " | " << F3(frames.delta)
+     << " | " << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
+  return true;
+}
+
+// Each FrameScope variant against the best other method, per rate below
+// 100%; then each other variant against the default, `framescope:paper`,
+// when it ran: what a variant changes, measured as the baselines are.
 void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
   const ValidationSet& v = in.validation;
+  auto header = [](const char* against) {
+    return std::string("| rate | variant | ") + against +
+           " | Δ AP@50 | 95% interval, frames | 95% interval, runs |\n"
+           "| --- | --- | --- | --- | --- | --- |\n";
+  };
   md << "## Paired bootstrap: FrameScope variant minus the best other method\n\n"
      << "95% interval of the difference in AP@50 after the last phase, B = " << kReportResamples
      << " resamples of the " << v.truth.size()
@@ -136,28 +162,31 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
      << std::set<int>(v.units.begin(), v.units.end()).size()
      << " of them). Neighbouring frames are nearly the same picture, so the second is the "
         "honest one; an interval that crosses 0 means the difference is within the noise.\n\n"
-     << "| rate | variant | best other | Δ AP@50 | 95% interval, frames | 95% interval, runs |\n"
-        "| --- | --- | --- | --- | --- | --- |\n";
+     << header("best other");
   bool any = false;
   for (double rate : in.ix.rates) {
     if (rate >= 1.0) continue;
     const std::string best = BestBaseline(in, rate);
     if (best.empty()) continue;
-    const auto base = Detections(in, best, rate);
-    for (const auto& m : in.ix.methods) {
-      if (!IsFrameScope(m)) continue;
-      const auto ours = Detections(in, m, rate);
-      if (ours.empty() || base.empty()) continue;
-      const auto frames =
-          PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
-      const auto runs = PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples,
-                                        kReportBootstrapSeed, v.units);
-      md << "| " << Rate(rate) << " | " << m << " | " << best << " | " << F3(frames.delta) << " | "
-         << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
-      any = true;
-    }
+    for (const auto& m : in.ix.methods)
+      if (IsFrameScope(m)) any = BootstrapRow(md, in, rate, m, best) || any;
   }
   if (!any) md << "| - | (needs a FrameScope variant and another method below 100%) | | | | |\n";
+
+  const std::string kDefault = "framescope:paper";
+  if (std::find(in.ix.methods.begin(), in.ix.methods.end(), kDefault) == in.ix.methods.end())
+    return;
+  std::ostringstream rows;
+  for (double rate : in.ix.rates) {
+    if (rate >= 1.0) continue;
+    for (const auto& m : in.ix.methods)
+      if (IsFrameScope(m) && m != kDefault) BootstrapRow(rows, in, rate, m, kDefault);
+  }
+  if (rows.str().empty()) return;
+  md << "\n## Paired bootstrap: FrameScope variant minus the default\n\n"
+     << "The same test against `" << kDefault
+     << "` (the daemon's default valuation and selection): what each variant changes.\n\n"
+     << header("against") << rows.str();
 }
 
 // "## WHAT after each phase" (Fig. 6): per rate, a method's mean over seeds

@@ -208,6 +208,8 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
                            "- ok: every arm selected each phase at its stated rate",
                            "- ok: at 100% every method that ran it selected the same frames",
                            "| 25% | framescope:paper |", "| 25% | framescope:mmd-only |",
+                           "## Paired bootstrap: FrameScope variant minus the default",
+                           "| 25% | framescope:value | framescope:paper |",
                            "Ground truth: the oracle's labels", "## Bytes on the wire per phase"})
     EXPECT_NE(report.find(line), std::string::npos) << line << "\n" << report;
   EXPECT_EQ(report.find("VIOLATED"), std::string::npos) << report;
