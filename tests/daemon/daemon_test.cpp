@@ -417,14 +417,16 @@ TEST(Framescoped, StartsOnAFullDiskPausedAndResumesWhenSpaceReturns) {
   ASSERT_TRUE(MountTmpfs(store_dir, "8m"));
   std::string cfg = WriteConfig(dir, kFullDiskConfig);
   const std::string db_path = store_dir + "/framescope.db";
+  // -1 until the daemon has written its schema: the first poll can find
+  // the database file before its tables (a busy machine, 2026-12-24).
   auto count = [&](const std::string& where) {
-    return static_cast<std::size_t>(std::stoul(framescope::testing::QueryText(
-        db_path, ("SELECT count(*) FROM frames WHERE " + where).c_str())));
+    return framescope::testing::QueryCount(db_path,
+                                           ("SELECT count(*) FROM frames WHERE " + where).c_str());
   };
   std::string log = dir.path() + "/log-1.txt";
   pid_t pid = Spawn({"--config", cfg}, log);
-  EXPECT_TRUE(framescope::testing::Eventually(
-      [&] { return fs::exists(db_path) && count("1") >= 5; }, std::chrono::seconds(600)))
+  EXPECT_TRUE(
+      framescope::testing::Eventually([&] { return count("1") >= 5; }, std::chrono::seconds(600)))
       << Slurp(log);
   ::kill(pid, SIGTERM);
   ASSERT_EQ(Wait(pid), 0) << Slurp(log);
@@ -442,16 +444,16 @@ TEST(Framescoped, StartsOnAFullDiskPausedAndResumesWhenSpaceReturns) {
                          "(SELECT id FROM frames ORDER BY id LIMIT 3)",
                          nullptr, nullptr, nullptr),
             SQLITE_OK);
-  std::size_t rows = 0;
+  std::int64_t rows = 0;
   sqlite3_exec(
       db, "SELECT count(*) FROM frames",
       [](void* out, int, char** v, char**) {
-        *static_cast<std::size_t*>(out) = std::stoul(v[0]);
+        *static_cast<std::int64_t*>(out) = std::stoll(v[0]);
         return 0;
       },
       &rows, nullptr);
   sqlite3_close(db);
-  ASSERT_GE(rows, 5u);
+  ASSERT_GE(rows, 5);
   // The reserve used up earlier, and the rest of the disk taken by other
   // files, to the last block.
   fs::remove(store_dir + "/reserve");
@@ -468,7 +470,7 @@ TEST(Framescoped, StartsOnAFullDiskPausedAndResumesWhenSpaceReturns) {
   EXPECT_NE(Slurp(log).find("reconciling waits for space"), std::string::npos) << Slurp(log);
   ASSERT_NE(::waitpid(pid, nullptr, WNOHANG), pid) << "the daemon runs\n" << Slurp(log);
   EXPECT_EQ(count("1"), rows) << "nothing stored is lost";
-  EXPECT_EQ(count("state = 'uploading'"), 3u) << "not reconciled while the disk is full";
+  EXPECT_EQ(count("state = 'uploading'"), 3) << "not reconciled while the disk is full";
 
   fs::remove(store_dir + "/filler-64k");
   fs::remove(store_dir + "/filler-4k");
@@ -480,7 +482,7 @@ TEST(Framescoped, StartsOnAFullDiskPausedAndResumesWhenSpaceReturns) {
       << Slurp(log);
   ::kill(pid, SIGTERM);
   EXPECT_EQ(Wait(pid), 0) << Slurp(log);
-  EXPECT_EQ(count("state = 'uploading'"), 0u);
+  EXPECT_EQ(count("state = 'uploading'"), 0);
   EXPECT_TRUE(fs::exists(store_dir + "/reserve")) << "held again before selection resumed";
   EXPECT_EQ(IntegrityCheck(db_path), "ok");
   EXPECT_EQ(RowsIn(store_dir), count("1")) << "the store opens and reconciles to the same rows";

@@ -1,10 +1,11 @@
 // Test helpers: the first column of the first row of `sql` on a database
-// opened read-only, as text ("" when there is none); and a statement run
-// read-write.
+// opened read-only, as text ("" when there is none) or as a count (-1 when
+// the query fails); and a statement run read-write.
 #pragma once
 
 #include <sqlite3.h>
 
+#include <cstdint>
 #include <string>
 
 namespace framescope::testing {
@@ -24,6 +25,15 @@ inline std::string QueryText(const std::string& db_path, const char* sql) {
   }
   sqlite3_close(db);
   return out;
+}
+
+// The count `sql` (a SELECT count(*) ...) gives, or -1 when the query
+// fails: the database not created yet, or its schema not yet written, as
+// a daemon that has just started leaves it. For polling a starting daemon.
+inline std::int64_t QueryCount(const std::string& db_path, const char* sql) {
+  const std::string text = QueryText(db_path, sql);
+  if (text.empty() || text.find_first_not_of("0123456789") != std::string::npos) return -1;
+  return std::stoll(text);
 }
 
 // Runs `sql` read-write (what a crash would have left behind); false on error.
