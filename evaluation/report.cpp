@@ -126,14 +126,14 @@ std::string BestBaseline(const ReportInput& in, double rate) {
   return best;
 }
 
-// One row of a paired-bootstrap table: `method` minus `against` at `rate`,
-// drawn frame by frame and by whole held-out runs; false when either has no
-// detections to compare.
+// One row of a paired-bootstrap table: `method` minus `against` (whose
+// detections the caller read once for the rate) at `rate`, drawn frame by
+// frame and by whole held-out runs; false when either has no detections.
 bool BootstrapRow(std::ostringstream& md, const ReportInput& in, double rate,
-                  const std::string& method, const std::string& against) {
+                  const std::string& method, const std::string& against,
+                  const std::vector<FrameDetections>& base) {
   const ValidationSet& v = in.validation;
   const auto ours = Detections(in, method, rate);
-  const auto base = Detections(in, against, rate);
   if (ours.empty() || base.empty()) return false;
   const auto frames =
       PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
@@ -168,8 +168,9 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
     if (rate >= 1.0) continue;
     const std::string best = BestBaseline(in, rate);
     if (best.empty()) continue;
+    const auto base = Detections(in, best, rate);
     for (const auto& m : in.ix.methods)
-      if (IsFrameScope(m)) any = BootstrapRow(md, in, rate, m, best) || any;
+      if (IsFrameScope(m)) any = BootstrapRow(md, in, rate, m, best, base) || any;
   }
   if (!any) md << "| - | (needs a FrameScope variant and another method below 100%) | | | | |\n";
 
@@ -179,8 +180,9 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
   std::ostringstream rows;
   for (double rate : in.ix.rates) {
     if (rate >= 1.0) continue;
+    const auto base = Detections(in, kDefault, rate);
     for (const auto& m : in.ix.methods)
-      if (IsFrameScope(m) && m != kDefault) BootstrapRow(rows, in, rate, m, kDefault);
+      if (IsFrameScope(m) && m != kDefault) BootstrapRow(rows, in, rate, m, kDefault, base);
   }
   if (rows.str().empty()) return;
   md << "\n## Paired bootstrap: FrameScope variant minus the default\n\n"
