@@ -400,8 +400,8 @@ Result<Method> ParseMethod(const std::string& text) {
   m.family = head.substr(0, colon);
   if (colon != std::string::npos) m.variant = head.substr(colon + 1);
   static const std::set<std::string> kBaselines = {"random", "periodic", "event", "density"};
-  static const std::set<std::string> kVariants = {"paper", "value",  "tntk-only",     "mmd-only",
-                                                  "v1",    "logdet", "head-gradient", "strata"};
+  static const std::set<std::string> kVariants = {
+      "paper", "value", "tntk-only", "mmd-only", "v1", "logdet", "gap", "head-gradient", "strata"};
   if (kBaselines.count(m.family)) {
     const bool detector = m.family == "event" || m.family == "density";
     if (slash != std::string::npos ||
@@ -417,12 +417,12 @@ Result<Method> ParseMethod(const std::string& text) {
                            "': unknown (known: random, periodic, event, density, event:oracle, "
                            "density:oracle, "
                            "framescope:paper, framescope:value, framescope:tntk-only, "
-                           "framescope:mmd-only, framescope:v1, framescope:logdet, "
+                           "framescope:mmd-only, framescope:v1, framescope:logdet, framescope:gap, "
                            "framescope:head-gradient, framescope:strata)");
   if (!kVariants.count(m.variant))
     return InvalidArgument(
         "method '" + text +
-        "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, "
+        "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   static const std::set<std::string> kKeys = {"kappa",  "mu",  "window", "stride", "lambda",
                                               "theta",  "eps", "beta",   "settle", "ranked_replay",
@@ -475,9 +475,17 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
   if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only")
     v.dynamics = Dynamics::kPaper;
   if (variant == "logdet") {
-    // paper's value, the picks by the greedy log-determinant (selector.h).
+    // paper's value, the picks by the greedy log-determinant (selector.h):
+    // the daemon's default since 2026-12-24, so paper unless the scenario's
+    // config says otherwise.
     v.dynamics = Dynamics::kPaper;
     config.selection.diversity = config::Diversity::kLogdet;
+  }
+  if (variant == "gap") {
+    // paper's value, the picks best value first (selector.h): the daemon's
+    // default before 2026-12-24, kept so that reports show old against new.
+    v.dynamics = Dynamics::kPaper;
+    config.selection.diversity = config::Diversity::kGap;
   }
   if (variant == "strata") {
     // paper's value, one pick in each stratum of the block (selector.h).
@@ -493,8 +501,9 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
   if (variant == "v1") {
     // Release 1's valuation, to compare against (docs/valuation-notes.md):
     // raw features, kappa per frame, the first frames as the FL-MMD
-    // reference, no temporal suppression.
+    // reference, no temporal suppression, the picks best value first.
     v.dynamics = Dynamics::kPaper;
+    config.selection.diversity = config::Diversity::kGap;
     v.features = config::FeatureScaling::kRaw;
     v.kappa_update = config::KappaUpdate::kFrame;
     v.mmd.reference = config::MmdReferenceSource::kFirst;

@@ -131,6 +131,20 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_NE(minus.status().message().find("reverse = -1: must be 0 (rank by the value) or 1"),
             std::string::npos)
       << minus.status().message();
+  // paper takes the daemon's diversity (logdet since 2026-12-24); gap and
+  // v1 take the picks best value first, as the default before did.
+  using framescope::config::Diversity;
+  EXPECT_EQ(d.selection.diversity, Diversity::kLogdet);
+  for (const char* name : {"framescope:gap", "framescope:v1"}) {
+    framescope::config::Config g;
+    ASSERT_TRUE(ParseMethod(name).value().ApplyTo(g, 0.1, 1).ok()) << name;
+    EXPECT_EQ(g.selection.diversity, Diversity::kGap) << name;
+    EXPECT_EQ(g.valuation.dynamics, framescope::config::Dynamics::kPaper) << name;
+  }
+  framescope::config::Config gl;
+  gl.selection.diversity = Diversity::kGap;  // a scenario's config may name gap
+  ASSERT_TRUE(ParseMethod("framescope:logdet").value().ApplyTo(gl, 0.1, 1).ok());
+  EXPECT_EQ(gl.selection.diversity, Diversity::kLogdet);
 }
 
 TEST(Scenario, EveryMistakeIsReportedWithItsLineAndKey) {

@@ -33,8 +33,9 @@ TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
   vc.mmd.reservoir = 64;
   auto scorer = TemporalScorer::Create(vc, kDim, MmdReference::Rolling(vc.mmd, kDim), 300);
   ASSERT_TRUE(scorer.ok());
-  config::SelectionConfig sc;  // block-topk, 10%, 300-frame blocks
-  auto selector = MakeSelector(sc);
+  config::SelectionConfig sc;  // block-topk, 10%, 300-frame blocks, logdet
+  ASSERT_EQ(sc.diversity, config::Diversity::kLogdet) << "the test is of the default";
+  auto selector = MakeSelector(sc, kDim);
   ASSERT_TRUE(selector.ok());
 
   std::vector<FrameScore> scores;
@@ -59,7 +60,9 @@ TEST(LongStream, NoAllocationsAndFlatRssOver100kFrames) {
     ASSERT_TRUE(scorer->Push(seq, 0, std::chrono::milliseconds(33 * seq), x, scores).ok());
     for (const FrameScore& s : scores) {
       decisions.clear();
-      (*selector)->Offer({s.seq, s.value, s.stream_time, 0, !s.degenerate}, decisions);
+      Candidate c{s.seq, s.value, s.stream_time, 0, !s.degenerate};
+      c.feature = s.kernel_feature;  // the default diversity needs them
+      (*selector)->Offer(c, decisions);
       for (const Decision& d : decisions) selected += d.selected;
     }
   }

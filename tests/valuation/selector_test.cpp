@@ -10,8 +10,12 @@
 namespace framescope::valuation {
 namespace {
 
+// The tests below that offer no kernel features are about block-topk's
+// picks by value, so they name diversity = "gap"; the default, "logdet",
+// needs features and has its own tests (LogDet below).
 config::SelectionConfig Policy(std::string_view name, double rate) {
   config::SelectionConfig c;
+  c.diversity = config::Diversity::kGap;
   const auto policy = config::ParseChoice<config::Policy>(name);
   EXPECT_TRUE(policy.has_value()) << "no policy '" << name << "'";
   c.policy = policy.value_or(config::Policy::kBlockTopk);

@@ -111,8 +111,10 @@ struct SelectionConfig {
   // (docs/valuation-notes.md, "Selection"): "gap" best value first;
   // "logdet" greedily by the value's robust z-score times
   // logdet_value_weight plus the log-determinant gain of the picks' kernel
-  // features (a k-DPP's greedy MAP). min_gap_frames holds in both.
-  Diversity diversity = Diversity::kGap;
+  // features (a k-DPP's greedy MAP). min_gap_frames holds in both. The
+  // default since 2026-12-24, chosen on time of day (docs/evaluation.md,
+  // "Diversity and the value reversed"); "gap" was the default before.
+  Diversity diversity = Diversity::kLogdet;
   double logdet_value_weight = 1.0;
 };
 

@@ -42,7 +42,10 @@ namespace framescope::scenario {
 // frame (the paper's density baseline: it needs every frame up, as
 // filter-on-cloud does), event and density by the vehicle's own head;
 // with VARIANT paper (the paper's dynamics), value (the value-difference
-// dynamics), tntk-only (mu = 0) or mmd-only (kappa = 0), and key one of the
+// dynamics), tntk-only (mu = 0), mmd-only (kappa = 0), v1 (release 1's
+// valuation), logdet or gap (paper with selection.diversity "logdet", the
+// default, or "gap", the default before 2026-12-24), strata, or
+// head-gradient (paper on the head's gradient), and key one of the
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
 // theta, eps, beta, settle, or one of the arm's own options ranked_replay
 // and reverse (0 or 1, below): "framescope:value/kappa=0.5".
