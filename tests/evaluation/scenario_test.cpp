@@ -246,7 +246,7 @@ TEST(Scenario, EveryShippedScenarioLoads) {
       EXPECT_EQ(framescope::config::ToToml(sc->config), framescope::config::ToToml(same.config))
           << entry.path() << ": the same daemon config";
     }
-    EXPECT_EQ(count, std::string(folder) == "shipped" ? 5 : 4) << folder;
+    EXPECT_EQ(count, 5) << folder;
   }
 }
 
