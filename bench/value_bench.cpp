@@ -148,9 +148,9 @@ void BM_FrameValueDefault(benchmark::State& state) {
 
 // Valuation and selection per frame as the daemon runs them (today's
 // default valuation, block-topk at 10% in blocks of 300): /0 with
-// selection.diversity = "gap", /1 with "logdet" (its greedy pass at each
-// block's end, amortised over the block's frames), /2 with "strata". Side
-// by side, so the ratios are what each choice costs.
+// selection.diversity = "gap", /1 with "logdet" (the default: its greedy
+// pass at each block's end, amortised over the block's frames), /2 with
+// "strata". Side by side, so the ratios are what each choice costs.
 void BM_FrameValueAndSelect(benchmark::State& state) {
   const std::size_t d = 528;
   framescope::config::ValuationConfig c;
