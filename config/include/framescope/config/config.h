@@ -111,9 +111,10 @@ struct SelectionConfig {
   // (docs/valuation-notes.md, "Selection"): "gap" best value first;
   // "logdet" greedily by the value's robust z-score times
   // logdet_value_weight plus the log-determinant gain of the picks' kernel
-  // features (a k-DPP's greedy MAP). min_gap_frames holds in both. The
-  // default since 2026-12-24, chosen on time of day (docs/evaluation.md,
-  // "Diversity and the value reversed"); "gap" was the default before.
+  // features (a k-DPP's greedy MAP); "strata" the best value in each
+  // stretch of N / k frames. min_gap_frames holds in gap and logdet.
+  // logdet is the default since 2026-12-24, chosen on the time-of-day
+  // scenario (docs/evaluation.md, "logdet as the default"); gap was before.
   Diversity diversity = Diversity::kLogdet;
   double logdet_value_weight = 1.0;
 };
