@@ -474,23 +474,13 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
   if (variant == "value") v.dynamics = Dynamics::kValue;
   if (variant == "paper" || variant == "tntk-only" || variant == "mmd-only")
     v.dynamics = Dynamics::kPaper;
-  if (variant == "logdet") {
-    // paper's value, the picks by the greedy log-determinant (selector.h):
-    // the daemon's default since 2026-12-24, so paper unless the scenario's
-    // config says otherwise.
+  if (const auto diversity = config::ParseChoice<config::Diversity>(variant)) {
+    // logdet, gap, strata: paper's value, the picks by that
+    // selection.diversity (selector.h). logdet is the daemon's default
+    // since 2026-12-24 (so paper, unless the scenario's config names
+    // another); gap the default before, kept so reports show old against new.
     v.dynamics = Dynamics::kPaper;
-    config.selection.diversity = config::Diversity::kLogdet;
-  }
-  if (variant == "gap") {
-    // paper's value, the picks best value first (selector.h): the daemon's
-    // default before 2026-12-24, kept so that reports show old against new.
-    v.dynamics = Dynamics::kPaper;
-    config.selection.diversity = config::Diversity::kGap;
-  }
-  if (variant == "strata") {
-    // paper's value, one pick in each stratum of the block (selector.h).
-    v.dynamics = Dynamics::kPaper;
-    config.selection.diversity = config::Diversity::kStrata;
+    config.selection.diversity = *diversity;
   }
   if (variant == "head-gradient") {
     // paper's value on the on-vehicle head's gradient (learning/head_gradient.h).
