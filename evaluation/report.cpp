@@ -191,6 +191,46 @@ void BootstrapTable(std::ostringstream& md, const ReportInput& in) {
      << header("against") << rows.str();
 }
 
+// What labelling every frame adds over the best other method's frames, per
+// rate below 100%, by the same paired bootstrap: the room a selection has to
+// pass that method by the information in its frames (docs/evaluation.md,
+// "Headroom"). A selection can still pass the 100% arm, by training better
+// on fewer frames, so this is a reading, not a bound.
+void HeadroomTable(std::ostringstream& md, const ReportInput& in) {
+  std::string full_method;
+  std::vector<FrameDetections> full;
+  for (const auto& m : in.ix.methods) {
+    full = Detections(in, m, 1.0);
+    if (!full.empty()) {
+      full_method = m;
+      break;
+    }
+  }
+  if (full.empty()) return;
+  const ValidationSet& v = in.validation;
+  md << "\n## Headroom: every frame minus the best other method\n\n"
+     << "The 100% arm (" << full_method
+     << " at 100%: every method labels every frame there) minus the best other method at each "
+        "rate, paired as above. Where the interval by runs crosses 0, every frame's labels "
+        "are not shown to teach more than that method's, and no selection can be shown above "
+        "it by the information in its frames alone.\n\n"
+     << "| rate | best other | Δ AP@50, 100% minus it | 95% interval, frames | 95% interval, "
+        "runs |\n| --- | --- | --- | --- | --- |\n";
+  for (double rate : in.ix.rates) {
+    if (rate >= 1.0) continue;
+    const std::string best = BestBaseline(in, rate);
+    if (best.empty()) continue;
+    const auto base = Detections(in, best, rate);
+    if (base.empty()) continue;
+    const auto frames =
+        PairedBootstrap(full, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
+    const auto runs = PairedBootstrap(full, base, v.truth, v.classes, kReportResamples,
+                                      kReportBootstrapSeed, v.units);
+    md << "| " << Rate(rate) << " | " << best << " | " << F3(frames.delta) << " | "
+       << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
+  }
+}
+
 // "## WHAT after each phase" (Fig. 6): per rate, a method's mean over seeds
 // after each phase, phase 0 being the first model.
 template <class Get>
@@ -332,6 +372,7 @@ Status WriteReport(const std::string& dir) {
   Header(md, in);
   FinalTable(md, in);
   BootstrapTable(md, in);
+  HeadroomTable(md, in);
   PhaseTables(md, in.ix, "AP@50", [](const ResultRow& r) { return r.map50; });
   if (in.classes.size() > 1)  // one class: its table is the mean's
     for (const auto& c : in.classes)

@@ -424,9 +424,9 @@ Result<Method> ParseMethod(const std::string& text) {
         "method '" + text +
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
-  static const std::set<std::string> kKeys = {"kappa",  "mu",  "window", "stride", "lambda",
-                                              "theta",  "eps", "beta",   "settle", "ranked_replay",
-                                              "reverse"};
+  static const std::set<std::string> kKeys = {"kappa",       "mu",     "window",        "stride",
+                                              "lambda",      "theta",  "eps",           "beta",
+                                              "standardise", "settle", "ranked_replay", "reverse"};
   std::size_t at = slash;
   while (at != std::string::npos) {
     const std::size_t next = text.find('/', at + 1);
@@ -437,7 +437,7 @@ Result<Method> ParseMethod(const std::string& text) {
     if (eq == std::string::npos || !kKeys.count(key) || eq + 1 >= opt.size())
       return InvalidArgument("method '" + text + "': option '" + opt +
                              "' must be key=value with key kappa, mu, window, stride, lambda, "
-                             "theta, eps, beta, settle, ranked_replay or reverse");
+                             "theta, eps, beta, standardise, settle, ranked_replay or reverse");
     if (key == "ranked_replay" || key == "reverse") {
       // Not valuation keys: how the arm ranks what the scorer gives (arm.cpp).
       const std::string flag = opt.substr(eq + 1);
@@ -513,7 +513,7 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
       return InvalidArgument(where + ": must be a number" + (key == "kappa" ? " or auto" : ""));
     // Bounded before the cast (a larger double does not convert); the
     // daemon's loader below checks each key's own range.
-    if ((key == "window" || key == "stride" || key == "settle") &&
+    if ((key == "window" || key == "stride" || key == "standardise" || key == "settle") &&
         (x != std::floor(x) || std::abs(x) > 1e9))
       return InvalidArgument(where + ": must be an integer");
     if (key == "kappa") v.kappa = x;
@@ -524,6 +524,7 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "theta") v.theta = x;
     if (key == "eps") v.eps = x;
     if (key == "beta") v.beta = x;
+    if (key == "standardise") v.standardise_frames = static_cast<std::int64_t>(x);
     if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
   }
   // The daemon's own checks, through its own loader: a variant the daemon

@@ -97,6 +97,17 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_TRUE(ParseMethod("framescope:paper/settle=0").value().ApplyTo(u, 0.1, 1).ok());
   EXPECT_EQ(u.valuation.settle_frames, 0);
   EXPECT_EQ(framescope::config::Config{}.valuation.settle_frames, 128);
+  // standardise sets the span of the kernel features' running statistics;
+  // the daemon's range check (>= 2) holds for it.
+  framescope::config::Config st;
+  ASSERT_TRUE(ParseMethod("framescope:paper/standardise=64").value().ApplyTo(st, 0.1, 1).ok());
+  EXPECT_EQ(st.valuation.standardise_frames, 64);
+  EXPECT_EQ(framescope::config::Config{}.valuation.standardise_frames, 256);
+  framescope::config::Config st1;
+  auto one = ParseMethod("framescope:paper/standardise=1").value().ApplyTo(st1, 0.1, 1);
+  ASSERT_FALSE(one.ok());
+  EXPECT_NE(one.message().find("valuation.standardise_frames = 1"), std::string::npos)
+      << one.message();
   framescope::config::Config h;
   auto huge = ParseMethod("framescope:paper/settle=1e30").value().ApplyTo(h, 0.1, 1);
   ASSERT_FALSE(huge.ok());

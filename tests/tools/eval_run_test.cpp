@@ -213,6 +213,29 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
                            "Ground truth: the oracle's labels", "## Bytes on the wire per phase"})
     EXPECT_NE(report.find(line), std::string::npos) << line << "\n" << report;
   EXPECT_EQ(report.find("VIOLATED"), std::string::npos) << report;
+  // Headroom: the 100% arm minus the best other method at 25%, the same
+  // difference as the rows' AP@50 after the last phase, mean over seeds.
+  const std::size_t headroom = report.find("## Headroom: every frame minus the best other method");
+  ASSERT_NE(headroom, std::string::npos) << report;
+  const std::size_t row = report.find("\n| 25% | ", headroom);
+  ASSERT_NE(row, std::string::npos) << report.substr(headroom);
+  std::istringstream cells(report.substr(row + 9, report.find('\n', row + 1) - row - 9));
+  std::string best, bar, delta_text;
+  cells >> best >> bar >> delta_text;
+  std::map<std::string, std::pair<double, int>> last;  // method@rate -> sum, count
+  for (const auto& r : rows)
+    if (r.phase == 3) {
+      auto& [sum, n] = last[r.method + "@" + std::to_string(r.rate)];
+      sum += r.map50;
+      ++n;
+    }
+  auto mean = [&](const std::string& key) {
+    const auto it = last.find(key);
+    return it == last.end() ? std::nan("") : it->second.first / it->second.second;
+  };
+  const double expected =
+      mean("random@" + std::to_string(1.0)) - mean(best + "@" + std::to_string(0.25));
+  EXPECT_NEAR(std::stod(delta_text), expected, 1.5e-3) << best << "\n" << report.substr(headroom);
   for (const char* png : {"ap-per-phase-r0.250.png", "ap-vs-rate.png", "uplink.png"}) {
     struct stat st {};
     ASSERT_EQ(::stat((Dir("full") + "/plots/" + png).c_str(), &st), 0) << png << "\n" << report;
