@@ -49,9 +49,19 @@ std::int64_t FileSize(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 ? static_cast<std::int64_t>(st.st_size) : 0;
 }
 
+// How many boxes of `classes` a stream frame's training labels hold: what
+// the head would learn from it if picked.
+std::int64_t LabelledBoxes(const PreparedPhase& pp, std::size_t i,
+                           const std::vector<int>& classes) {
+  const auto& boxes = pp.stream_labels[i].boxes;
+  return std::count_if(boxes.begin(), boxes.end(), [&](const learning::Box& b) {
+    return std::find(classes.begin(), classes.end(), b.class_id) != classes.end();
+  });
+}
+
 // What explains a selection (docs/evaluation.md, "Diagnostics"): how the
-// picks cluster, how far held-out frames are from them, and the value's
-// components over the phase.
+// picks cluster, how far held-out frames are from them, what their labels
+// hold, and the value's components over the phase.
 class Diagnostics {
  public:
   void Add(const valuation::FrameScore& s) {
@@ -62,13 +72,22 @@ class Diagnostics {
     kappa_max_ = std::max(kappa_max_, s.kappa);
   }
 
-  void Finish(const PreparedPhase& pp, const std::vector<bool>& selected, ResultRow& r) {
+  void Finish(const PreparedPhase& pp, const std::vector<bool>& selected,
+              const std::vector<int>& classes, ResultRow& r) {
     const double nan = std::nan("");
-    // Picks by footage: (segment, frame index), sorted.
+    // Picks by footage: (segment, frame index), sorted; what their labels hold.
     std::vector<std::pair<const PreparedSegment*, std::int64_t>> picks;
+    std::int64_t boxes = 0, empty = 0;
     for (std::size_t i = 0; i < pp.stream.size(); ++i)
-      if (selected[i])
+      if (selected[i]) {
         picks.emplace_back(pp.stream[i].segment, static_cast<std::int64_t>(pp.stream[i].index));
+        const std::int64_t n = LabelledBoxes(pp, i, classes);
+        boxes += n;
+        empty += n == 0;
+      }
+    const double count = static_cast<double>(picks.size());
+    r.pick_boxes_mean = picks.empty() ? nan : static_cast<double>(boxes) / count;
+    r.pick_empty_share = picks.empty() ? nan : static_cast<double>(empty) / count;
     std::sort(picks.begin(), picks.end());
     std::int64_t run = 0, longest = 0, near = 0;
     for (std::size_t k = 0; k < picks.size(); ++k) {
@@ -149,11 +168,7 @@ Status WritePicks(const std::string& path, const PreparedPhase& pp,
     std::string footage = pp.stream[i].segment->label;  // has commas: quoted, as RFC 4180 says
     for (std::size_t q = footage.find('"'); q != std::string::npos; q = footage.find('"', q + 2))
       footage.insert(q, 1, '"');
-    const auto boxes = std::count_if(pp.stream_labels[i].boxes.begin(),
-                                     pp.stream_labels[i].boxes.end(), [&](const learning::Box& b) {
-                                       return std::find(classes.begin(), classes.end(),
-                                                        b.class_id) != classes.end();
-                                     });
+    const std::int64_t boxes = LabelledBoxes(pp, i, classes);
     csv << i << ",\"" << footage << "\"," << pp.stream[i].index << ',' << s.value << ',' << s.tntk
         << ',' << s.dynamics << ',' << s.mmd << ',' << (s.mmd_in_value ? 1 : 0) << ',' << s.kappa
         << ',' << (s.settled ? 1 : 0) << ',' << (s.degenerate ? 1 : 0) << ',' << boxes << ','
@@ -407,7 +422,7 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
     if (on_oracle) r.bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_up = r.filter_cloud_bytes_up;
     r.train_cloud_bytes_down = FileSize(head_path);
-    diagnostics.Finish(pp, selected, r);
+    diagnostics.Finish(pp, selected, classes, r);
     FS_RETURN_IF_ERROR(WritePicks(arm_dir + "/picks-p" + std::to_string(number) + ".csv", pp,
                                   scored, selected, classes));
     r.stream_digest = stream_digest.Hex();

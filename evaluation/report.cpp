@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -317,16 +318,26 @@ void BytesTable(std::ostringstream& md, const ResultIndex& ix) {
 // "## Diagnostics": what explains a method's picks (docs/evaluation.md,
 // "Diagnostics"), mean over seeds and phases; MMD's coefficient of
 // variation as its smallest phase (the bar: > 0.05 in every phase).
-void DiagnosticsTable(std::ostringstream& md, const ResultIndex& ix) {
+void DiagnosticsTable(std::ostringstream& md, const std::vector<ResultRow>& rows,
+                      const ResultIndex& ix) {
+  // What the picks' labels hold: only for runs that measured it (a
+  // results.csv from before 2026-12-24 has NaN there), so that such a run's
+  // report reads as it did.
+  const bool labels = std::any_of(rows.begin(), rows.end(), [](const ResultRow& r) {
+    return !std::isnan(r.pick_boxes_mean) || !std::isnan(r.pick_empty_share);
+  });
   md << "\n## Diagnostics (mean over seeds and phases)\n\n"
      << "| rate | method | picks within 2 frames of another | longest run of consecutive picks "
-        "| held-out frame to nearest pick, frames | FL-MMD CV, smallest phase | median TNTK | "
-        "kappa, min-max |\n"
-     << "| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+        "| held-out frame to nearest pick, frames | "
+     << (labels ? "boxes a pick | picks with no box, most in a phase | " : "")
+     << "FL-MMD CV, smallest phase | median TNTK | kappa, min-max |\n"
+     << "| --- | --- | --- | --- | --- | " << (labels ? "--- | --- | " : "")
+     << "--- | --- | --- |\n";
   for (double rate : ix.rates) {
     if (rate >= 1.0) continue;
     for (const auto& m : ix.methods) {
-      std::vector<double> near, run, dist, tntk;
+      std::vector<double> near, run, dist, tntk, boxes;
+      std::map<int, std::vector<double>> empty;  // phase -> each seed's share
       double cv_min = std::nan(""), k_min = std::nan(""), k_max = std::nan("");
       for (auto s : ix.seeds) {
         auto it = ix.arms.find({m, rate, s});
@@ -337,6 +348,8 @@ void DiagnosticsTable(std::ostringstream& md, const ResultIndex& ix) {
           run.push_back(static_cast<double>(r->pick_run_max));
           if (!std::isnan(r->heldout_pick_distance)) dist.push_back(r->heldout_pick_distance);
           if (!std::isnan(r->tntk_median)) tntk.push_back(r->tntk_median);
+          if (!std::isnan(r->pick_boxes_mean)) boxes.push_back(r->pick_boxes_mean);
+          if (!std::isnan(r->pick_empty_share)) empty[p].push_back(r->pick_empty_share);
           if (!std::isnan(r->mmd_cv))
             cv_min = std::isnan(cv_min) ? r->mmd_cv : std::min(cv_min, r->mmd_cv);
           if (!std::isnan(r->kappa_min))
@@ -346,12 +359,22 @@ void DiagnosticsTable(std::ostringstream& md, const ResultIndex& ix) {
         }
       }
       if (run.empty()) continue;
+      // The phase where most picks carry no box (a dark phase's empty
+      // labels teach the head that there is nothing to see).
+      double empty_max = std::nan("");
+      for (const auto& [p, shares] : empty)
+        empty_max = std::isnan(empty_max) ? Of(shares).mean : std::max(empty_max, Of(shares).mean);
       char kappa[64];
       std::snprintf(kappa, sizeof kappa, "%.3g-%.3g", k_min, k_max);
       md << "| " << Rate(rate) << " | " << m << " | "
          << (near.empty() ? "-" : std::to_string(std::lround(100 * Of(near).mean)) + "%") << " | "
-         << F3(Of(run).mean) << " | " << F3(Of(dist).mean) << " | " << F3(cv_min) << " | "
-         << F3(Of(tntk).mean) << " | " << (IsFrameScope(m) ? kappa : "-") << " |\n";
+         << F3(Of(run).mean) << " | " << F3(Of(dist).mean) << " | ";
+      if (labels)
+        md << F3(Of(boxes).mean) << " | "
+           << (std::isnan(empty_max) ? "-" : std::to_string(std::lround(100 * empty_max)) + "%")
+           << " | ";
+      md << F3(cv_min) << " | " << F3(Of(tntk).mean) << " | " << (IsFrameScope(m) ? kappa : "-")
+         << " |\n";
     }
   }
 }
@@ -379,7 +402,7 @@ Status WriteReport(const std::string& dir) {
       PhaseTables(md, in.ix, c + " AP@50", [&](const ResultRow& r) { return r.ap50.at(c); });
   RateTable(md, in);
   BytesTable(md, in.ix);
-  DiagnosticsTable(md, in.ix);
+  DiagnosticsTable(md, in.rows, in.ix);
   md << WritePlots(dir, in.scenario, in.ix);
   return WriteFileDurably(dir + "/report.md", md.str());
 }

@@ -33,7 +33,12 @@ constexpr const char* kAfter[] = {"map50",
                                   "mmd_cv",
                                   "kappa_min",
                                   "kappa_max",
-                                  "tntk_median"};
+                                  "tntk_median",
+                                  "pick_boxes_mean",
+                                  "pick_empty_share"};
+// A results.csv written before 2026-12-24 ends at tntk_median: read, with
+// the columns after it NaN, so older runs still merge with newer ones.
+constexpr std::size_t kAddedAfter = 2;
 
 std::string Num(double x) {
   if (std::isnan(x)) return "";
@@ -108,7 +113,7 @@ std::string CsvLine(const ResultRow& r, const std::vector<std::string>& classes)
     << ',' << Num(r.train_s) << ',' << r.stream_digest << ',' << r.selected_digest << ','
     << r.pick_run_max << ',' << Num(r.pick_near_share) << ',' << Num(r.heldout_pick_distance) << ','
     << Num(r.mmd_cv) << ',' << Num(r.kappa_min) << ',' << Num(r.kappa_max) << ','
-    << Num(r.tntk_median);
+    << Num(r.tntk_median) << ',' << Num(r.pick_boxes_mean) << ',' << Num(r.pick_empty_share);
   return o.str();
 }
 
@@ -126,7 +131,11 @@ Result<std::vector<ResultRow>> ReadResults(const std::string& path,
   std::string line;
   if (!std::getline(in, line)) return InvalidArgument(path + ":1: empty, expected the header");
   const auto header = SplitCsv(line);
-  const std::size_t nb = std::size(kBefore), na = std::size(kAfter);
+  const std::size_t nb = std::size(kBefore);
+  // The header's last column says which layout it is.
+  const bool older =
+      !header.empty() && header.back() == kAfter[std::size(kAfter) - kAddedAfter - 1];
+  const std::size_t na = std::size(kAfter) - (older ? kAddedAfter : 0);
   if (header.size() < nb + na)
     return InvalidArgument(path + ":1: not a framescope-eval results.csv header");
   classes.clear();
@@ -197,6 +206,8 @@ Result<std::vector<ResultRow>> ReadResults(const std::string& path,
     r.kappa_min = num(next());
     r.kappa_max = num(next());
     r.tntk_median = num(next());
+    r.pick_boxes_mean = older ? std::nan("") : num(next());
+    r.pick_empty_share = older ? std::nan("") : num(next());
     if (!bad.ok()) return bad;
     rows.push_back(std::move(r));
   }

@@ -45,6 +45,8 @@ TEST(ResultsCsv, RoundTripsEveryColumn) {
   r.kappa_min = 1e-4;
   r.kappa_max = 3e-4;
   r.tntk_median = std::nan("");  // a baseline's phase without scores
+  r.pick_boxes_mean = 3.5;
+  r.pick_empty_share = 0.125;
   r.map50_phase = 0.25;
   r.map50_seen = std::nan("");
   r.bytes_up = 123456789;
@@ -82,7 +84,39 @@ TEST(ResultsCsv, RoundTripsEveryColumn) {
   EXPECT_EQ(b.kappa_min, 1e-4);
   EXPECT_EQ(b.kappa_max, 3e-4);
   EXPECT_TRUE(std::isnan(b.tntk_median));
+  EXPECT_EQ(b.pick_boxes_mean, 3.5);
+  EXPECT_EQ(b.pick_empty_share, 0.125);
   EXPECT_EQ(CsvLine(b, classes), CsvLine(r, classes));
+}
+
+// A results.csv from before the picks' label columns (it ends at
+// tntk_median) still reads, with them NaN, so older runs merge with newer.
+TEST(ResultsCsv, ReadsTheLayoutBeforeThePicksLabelColumns) {
+  ResultRow r = Row("random", 0.1, 2, 480, 48);
+  r.tntk_median = 21.5;
+  r.pick_boxes_mean = 6.0;
+  r.pick_empty_share = 0.0;
+  const std::string strip = ",pick_boxes_mean,pick_empty_share";
+  std::string header = CsvHeader({"person"});
+  ASSERT_EQ(header.substr(header.size() - strip.size()), strip);
+  header.resize(header.size() - strip.size());
+  std::string line = CsvLine(r, {"person"});
+  ASSERT_EQ(line.substr(line.size() - 4), ",6,0");
+  line.resize(line.size() - 4);
+  const std::string path = ::testing::TempDir() + "/older.csv";
+  std::ofstream(path) << header << "\n" << line << "\n";
+  std::vector<std::string> classes;
+  auto back = ReadResults(path, classes);
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  ASSERT_EQ(back->size(), 1u);
+  EXPECT_EQ(classes, std::vector<std::string>{"person"});
+  EXPECT_EQ(back->front().tntk_median, 21.5);
+  EXPECT_EQ(back->front().frames_selected, 48);
+  EXPECT_TRUE(std::isnan(back->front().pick_boxes_mean));
+  EXPECT_TRUE(std::isnan(back->front().pick_empty_share));
+  // A row of the newer layout under the older header is one too long.
+  std::ofstream(path) << header << "\n" << CsvLine(r, {"person"}) << "\n";
+  EXPECT_NE(ReadResults(path, classes).status().message().find(":2: "), std::string::npos);
 }
 
 TEST(ResultsCsv, ErrorsNameTheLineAndColumn) {
@@ -90,7 +124,7 @@ TEST(ResultsCsv, ErrorsNameTheLineAndColumn) {
   std::ofstream(path)
       << CsvHeader({"person"}) << "\n"
       << CsvLine(Row("random", 0.1, 1, 10, 1), {"person"}) << "\n"
-      << "s,random,0.1,1,1,p1,ten,1,0,0,0.5,0.5,0.5,0.5,1,1,1,1,1,1,0,d,d,1,0.5,3,0.1,1,1,20\n";
+      << "s,random,0.1,1,1,p1,ten,1,0,0,0.5,0.5,0.5,0.5,1,1,1,1,1,1,0,d,d,1,0.5,3,0.1,1,1,20,1,0\n";
   std::vector<std::string> classes;
   auto bad = ReadResults(path, classes);
   ASSERT_FALSE(bad.ok());

@@ -25,12 +25,14 @@
 
 #include "../evaluation/bdd100k_fixture.h"
 #include "../support/process.h"
+#include "framescope/evaluation/arm.h"
 #include "framescope/evaluation/evaluation_files.h"
 #include "framescope/evaluation/results.h"
 #include "framescope/oracle/detector.h"
 
 namespace {
 
+using framescope::evaluation::ArmSpec;
 using framescope::evaluation::ReadResults;
 using framescope::evaluation::ResultRow;
 
@@ -204,13 +206,14 @@ TEST_F(EvalRun, EveryArmRunsAndTheInvariantsHold) {
   EXPECT_GE(low.size(), 4u);
 
   const std::string report = Slurp(Dir("full") + "/report.md");
-  for (const char* line : {"- ok: every arm streamed the same frames in every phase",
-                           "- ok: every arm selected each phase at its stated rate",
-                           "- ok: at 100% every method that ran it selected the same frames",
-                           "| 25% | framescope:paper |", "| 25% | framescope:mmd-only |",
-                           "## Paired bootstrap: FrameScope variant minus the default",
-                           "| 25% | framescope:value | framescope:paper |",
-                           "Ground truth: the oracle's labels", "## Bytes on the wire per phase"})
+  for (const char* line :
+       {"- ok: every arm streamed the same frames in every phase",
+        "- ok: every arm selected each phase at its stated rate",
+        "- ok: at 100% every method that ran it selected the same frames",
+        "| 25% | framescope:paper |", "| 25% | framescope:mmd-only |",
+        "## Paired bootstrap: FrameScope variant minus the default",
+        "| 25% | framescope:value | framescope:paper |", "Ground truth: the oracle's labels",
+        "## Bytes on the wire per phase", "| boxes a pick | picks with no box, most in a phase |"})
     EXPECT_NE(report.find(line), std::string::npos) << line << "\n" << report;
   EXPECT_EQ(report.find("VIOLATED"), std::string::npos) << report;
   // Headroom: the 100% arm minus the best other method at 25%, the same
@@ -331,6 +334,39 @@ std::vector<std::pair<double, bool>> ReadPicks(const std::string& path) {
     out.emplace_back(std::stod(right[9]), right[0] == "1");
   }
   return out;
+}
+
+// The rows' pick_boxes_mean and pick_empty_share are what the picks files
+// say of the picked frames' labels (oracle_boxes, the next-to-last field).
+TEST_F(EvalRun, DiagnosticsSayWhatThePicksLabelsHold) {
+  ASSERT_EQ(first_->exit_code, 0) << first_->err;
+  int checked = 0;
+  for (const auto& r : Rows(Dir("full"))) {
+    if (r.phase == 0 || r.seed != 1 || r.rate != 0.25) continue;
+    ArmSpec spec;
+    spec.method.name = r.method;
+    spec.rate = r.rate;
+    spec.seed = r.seed;
+    std::istringstream in(Slurp(Dir("full") + "/arms/" + spec.Slug() + "/picks-p" +
+                                std::to_string(r.phase) + ".csv"));
+    std::string line;
+    std::getline(in, line);  // header
+    int picks = 0, empty = 0, boxes = 0;
+    while (std::getline(in, line)) {
+      const std::size_t last = line.rfind(',');
+      const std::size_t before = line.rfind(',', last - 1);
+      if (line.substr(last + 1) != "1") continue;
+      const int n = std::stoi(line.substr(before + 1, last - before - 1));
+      ++picks;
+      boxes += n;
+      empty += n == 0;
+    }
+    ASSERT_EQ(picks, 15) << spec.Slug() << " phase " << r.phase;
+    EXPECT_NEAR(r.pick_boxes_mean, static_cast<double>(boxes) / picks, 1e-5) << spec.Slug();
+    EXPECT_NEAR(r.pick_empty_share, static_cast<double>(empty) / picks, 1e-5) << spec.Slug();
+    ++checked;
+  }
+  EXPECT_EQ(checked, 8 * 3) << "every method below 100%, every phase";
 }
 
 // reverse=1 (a diagnostic): the same scorer, the same values in the picks

@@ -46,6 +46,10 @@ struct ResultRow {
   double mmd_cv = 0;                    // FL-MMD's sd / mean over the phase's frames that have it
   double kappa_min = 0, kappa_max = 0;  // the kappa the phase's values used
   double tntk_median = 0;               // median TNTK of the phase's frames
+  // What the picks' training labels hold, boxes of the scenario's classes
+  // (added 2026-12-24: NaN in a results.csv from before, which lacks them).
+  double pick_boxes_mean = 0;   // boxes a pick
+  double pick_empty_share = 0;  // picks whose labels hold none
 };
 
 // `classes`: the class names, in column order.
