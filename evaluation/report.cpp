@@ -127,21 +127,30 @@ std::string BestBaseline(const ReportInput& in, double rate) {
   return best;
 }
 
-// One row of a paired-bootstrap table: `method` minus `against` (whose
-// detections the caller read once for the rate) at `rate`, drawn frame by
-// frame and by whole held-out runs; false when either has no detections.
-bool BootstrapRow(std::ostringstream& md, const ReportInput& in, double rate,
-                  const std::string& method, const std::string& against,
-                  const std::vector<FrameDetections>& base) {
+// The end of a paired-bootstrap row: `ours` minus `base`, the difference
+// and its 95% intervals drawn frame by frame and by whole held-out runs.
+void IntervalCells(std::ostringstream& md, const ReportInput& in,
+                   const std::vector<FrameDetections>& ours,
+                   const std::vector<FrameDetections>& base) {
   const ValidationSet& v = in.validation;
-  const auto ours = Detections(in, method, rate);
-  if (ours.empty() || base.empty()) return false;
   const auto frames =
       PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
   const auto runs = PairedBootstrap(ours, base, v.truth, v.classes, kReportResamples,
                                     kReportBootstrapSeed, v.units);
-  md << "| " << Rate(rate) << " | " << method << " | " << against << " | " << F3(frames.delta)
-     << " | " << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
+  md << " | " << F3(frames.delta) << " | " << IntervalText(frames) << " | " << IntervalText(runs)
+     << " |\n";
+}
+
+// One row of a paired-bootstrap table: `method` minus `against` (whose
+// detections the caller read once for the rate) at `rate`; false when
+// either has no detections.
+bool BootstrapRow(std::ostringstream& md, const ReportInput& in, double rate,
+                  const std::string& method, const std::string& against,
+                  const std::vector<FrameDetections>& base) {
+  const auto ours = Detections(in, method, rate);
+  if (ours.empty() || base.empty()) return false;
+  md << "| " << Rate(rate) << " | " << method << " | " << against;
+  IntervalCells(md, in, ours, base);
   return true;
 }
 
@@ -208,7 +217,6 @@ void HeadroomTable(std::ostringstream& md, const ReportInput& in) {
     }
   }
   if (full.empty()) return;
-  const ValidationSet& v = in.validation;
   md << "\n## Headroom: every frame minus the best other method\n\n"
      << "The 100% arm (" << full_method
      << " at 100%: every method labels every frame there) minus the best other method at each "
@@ -223,12 +231,8 @@ void HeadroomTable(std::ostringstream& md, const ReportInput& in) {
     if (best.empty()) continue;
     const auto base = Detections(in, best, rate);
     if (base.empty()) continue;
-    const auto frames =
-        PairedBootstrap(full, base, v.truth, v.classes, kReportResamples, kReportBootstrapSeed);
-    const auto runs = PairedBootstrap(full, base, v.truth, v.classes, kReportResamples,
-                                      kReportBootstrapSeed, v.units);
-    md << "| " << Rate(rate) << " | " << best << " | " << F3(frames.delta) << " | "
-       << IntervalText(frames) << " | " << IntervalText(runs) << " |\n";
+    md << "| " << Rate(rate) << " | " << best;
+    IntervalCells(md, in, full, base);
   }
 }
 
