@@ -6,6 +6,8 @@
 
 #include <toml++/toml.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -424,9 +426,16 @@ Result<Method> ParseMethod(const std::string& text) {
         "method '" + text +
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
-  static const std::set<std::string> kKeys = {"kappa",       "mu",     "window",        "stride",
-                                              "lambda",      "theta",  "eps",           "beta",
-                                              "standardise", "settle", "ranked_replay", "reverse"};
+  // The options a variant takes, in the order its error lists them.
+  static constexpr std::array<const char*, 12> kKeys = {
+      "kappa", "mu",   "window",      "stride", "lambda",        "theta",
+      "eps",   "beta", "standardise", "settle", "ranked_replay", "reverse"};
+  static const std::string kKeyList = [] {
+    std::string list;
+    for (std::size_t i = 0; i < kKeys.size(); ++i)
+      list += std::string(i == 0 ? "" : i + 1 == kKeys.size() ? " or " : ", ") + kKeys[i];
+    return list;
+  }();
   std::size_t at = slash;
   while (at != std::string::npos) {
     const std::size_t next = text.find('/', at + 1);
@@ -434,10 +443,11 @@ Result<Method> ParseMethod(const std::string& text) {
         text.substr(at + 1, next == std::string::npos ? std::string::npos : next - at - 1);
     const std::size_t eq = opt.find('=');
     const std::string key = opt.substr(0, eq);
-    if (eq == std::string::npos || !kKeys.count(key) || eq + 1 >= opt.size())
+    const bool known = std::find_if(kKeys.begin(), kKeys.end(),
+                                    [&](const char* k) { return key == k; }) != kKeys.end();
+    if (eq == std::string::npos || !known || eq + 1 >= opt.size())
       return InvalidArgument("method '" + text + "': option '" + opt +
-                             "' must be key=value with key kappa, mu, window, stride, lambda, "
-                             "theta, eps, beta, standardise, settle, ranked_replay or reverse");
+                             "' must be key=value with key " + kKeyList);
     if (key == "ranked_replay" || key == "reverse") {
       // Not valuation keys: how the arm ranks what the scorer gives (arm.cpp).
       const std::string flag = opt.substr(eq + 1);

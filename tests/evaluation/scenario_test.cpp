@@ -108,6 +108,14 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(one.ok());
   EXPECT_NE(one.message().find("valuation.standardise_frames = 1"), std::string::npos)
       << one.message();
+  // An unknown option names every known one.
+  auto unknown = ParseMethod("framescope:paper/standardize=64");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find(
+                "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
+                "lambda, theta, eps, beta, standardise, settle, ranked_replay or reverse"),
+            std::string::npos)
+      << unknown.status().message();
   framescope::config::Config h;
   auto huge = ParseMethod("framescope:paper/settle=1e30").value().ApplyTo(h, 0.1, 1);
   ASSERT_FALSE(huge.ok());
