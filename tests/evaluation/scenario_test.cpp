@@ -102,7 +102,7 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   framescope::config::Config st;
   ASSERT_TRUE(ParseMethod("framescope:paper/standardise=64").value().ApplyTo(st, 0.1, 1).ok());
   EXPECT_EQ(st.valuation.standardise_frames, 64);
-  EXPECT_EQ(framescope::config::Config{}.valuation.standardise_frames, 256);
+  EXPECT_EQ(framescope::config::Config{}.valuation.standardise_frames, 1024);
   framescope::config::Config st1;
   auto one = ParseMethod("framescope:paper/standardise=1").value().ApplyTo(st1, 0.1, 1);
   ASSERT_FALSE(one.ok());

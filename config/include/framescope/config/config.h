@@ -74,9 +74,11 @@ struct ValuationConfig {
   Dynamics dynamics = Dynamics::kPaper;
   // "standardised": features centred and scaled by running per-dimension
   // statistics over about `standardise_frames` frames before the kernel;
-  // "raw": the pooled features as they are (release 1).
+  // "raw": the pooled features as they are (release 1). The span's default
+  // was chosen on time of day (docs/valuation-notes.md, "Kernel features"):
+  // a short one rescales a dark phase by its own sensor noise.
   FeatureScaling features = FeatureScaling::kStandardised;
-  std::int64_t standardise_frames = 256;
+  std::int64_t standardise_frames = 1024;
   // features = "standardised": a frame is settled (FrameScore::settled) once
   // every frame of its windows was standardised with the statistics of at
   // least this many frames before it; 0: every frame is.
