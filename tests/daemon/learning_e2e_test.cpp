@@ -7,7 +7,6 @@
 // a rollback reaches the valuation thread while the camera keeps going.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -69,13 +68,14 @@ class LearningE2E : public framescope::testing::LearningLoop {
   }
 
   // The three phases; checks what holds with or without replay.
-  // The worst loss of AP@50 on the first condition of any candidate
-  // against the head it was compared with.
-  static double WorstForgetting(const std::vector<PhaseResult>& results) {
-    double worst = 0;
-    for (std::size_t p = 1; p < results.size(); ++p)
-      worst = std::max(worst, results[p].Active(1) - results[p].Candidate(1));
-    return worst;
+  // AP@50 on the first condition of the head the arm ends with (the last
+  // candidate if it was promoted, else the head it was compared with).
+  // Forgetting is measured from the first head, which both arms share, to
+  // this one: a step-by-step loss would charge the replay arm for having
+  // kept more of the first condition before its last step.
+  static double FirstConditionAtEnd(const std::vector<PhaseResult>& results) {
+    const PhaseResult& last = results.back();
+    return last.state == "active" ? last.Candidate(1) : last.Active(1);
   }
 
   // The three phases, in a store of their own; checks what holds with or
@@ -127,10 +127,13 @@ TEST_F(LearningE2E, ReplayHoldsOffForgettingThatTheGuardOtherwiseCatches) {
     // and keeps the first one within the documented margin.
     EXPECT_GE(r.Candidate(1), r.Active(1) - kForgettingMargin) << r.metrics.dump();
   }
-  const double with = WorstForgetting(results), without = WorstForgetting(plain);
-  std::fprintf(stderr, "worst loss on the first condition: %.3f with replay, %.3f without\n", with,
-               without);
-  EXPECT_LT(with, without);
+  const double with = FirstConditionAtEnd(results), without = FirstConditionAtEnd(plain);
+  std::fprintf(stderr,
+               "AP@50 on the first condition at the end: %.3f with replay, %.3f without (the "
+               "first head %.3f)\n",
+               with, without, results.front().Candidate(1));
+  EXPECT_NEAR(results.front().Candidate(1), plain.front().Candidate(1), 1e-9) << "one first head";
+  EXPECT_GT(with, without);
 
   // framescopectl sees the same versions; a rollback swaps the model live,
   // between two frames, while the camera keeps going.
