@@ -67,7 +67,6 @@ class LearningE2E : public framescope::testing::LearningLoop {
     return c;
   }
 
-  // The three phases; checks what holds with or without replay.
   // AP@50 on the first condition of the head the arm ends with (the last
   // candidate if it was promoted, else the head it was compared with).
   // Forgetting is measured from the first head, which both arms share, to
