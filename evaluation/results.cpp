@@ -129,7 +129,14 @@ Result<std::vector<ResultRow>> ReadResults(const std::string& path,
   std::ifstream in(path);
   if (!in) return ErrnoStatus("cannot read '" + path + "'", errno);
   std::string line;
-  if (!std::getline(in, line)) return InvalidArgument(path + ":1: empty, expected the header");
+  // A CSV saved with CRLF line ends (RFC 4180's, a spreadsheet's) reads as
+  // one with LF: the '\r' is not part of the last field.
+  const auto read_line = [&] {
+    if (!std::getline(in, line)) return false;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    return true;
+  };
+  if (!read_line()) return InvalidArgument(path + ":1: empty, expected the header");
   const auto header = SplitCsv(line);
   const std::size_t nb = std::size(kBefore);
   // The header's last column says which layout it is.
@@ -153,7 +160,7 @@ Result<std::vector<ResultRow>> ReadResults(const std::string& path,
     }
   }
   std::vector<ResultRow> rows;
-  for (int n = 2; std::getline(in, line); ++n) {
+  for (int n = 2; read_line(); ++n) {
     if (line.empty()) continue;
     const auto f = SplitCsv(line);
     if (f.size() != header.size())

@@ -427,9 +427,10 @@ Result<Method> ParseMethod(const std::string& text) {
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   // The options a variant takes, in the order its error lists them.
-  static constexpr std::array<const char*, 12> kKeys = {
-      "kappa", "mu",   "window",      "stride", "lambda",        "theta",
-      "eps",   "beta", "standardise", "settle", "ranked_replay", "reverse"};
+  static constexpr std::array<const char*, 17> kKeys = {
+      "kappa",        "mu",        "window",      "stride",        "lambda",   "theta",
+      "eps",          "beta",      "standardise", "settle",        "features", "reference",
+      "kappa_update", "diversity", "min_gap",     "ranked_replay", "reverse"};
   static const std::string kKeyList = [] {
     std::string list;
     for (std::size_t i = 0; i < kKeys.size(); ++i)
@@ -517,13 +518,38 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
       v.kappa.reset();
       continue;
     }
+    // Choices, by the daemon's own names: one part of a variant swapped at
+    // a time (say, release 1's raw features under today's value).
+    const auto choice = [&]<typename E>(E& field) -> Status {
+      const auto parsed = config::ParseChoice<E>(text);
+      if (!parsed) return InvalidArgument(where + ": must be " + config::ChoiceList<E>());
+      field = *parsed;
+      return Status::Ok();
+    };
+    if (key == "features") {
+      FS_RETURN_IF_ERROR(choice(v.features));
+      continue;
+    }
+    if (key == "reference") {
+      FS_RETURN_IF_ERROR(choice(v.mmd.reference));
+      continue;
+    }
+    if (key == "kappa_update") {
+      FS_RETURN_IF_ERROR(choice(v.kappa_update));
+      continue;
+    }
+    if (key == "diversity") {
+      FS_RETURN_IF_ERROR(choice(config.selection.diversity));
+      continue;
+    }
     char* end = nullptr;
     const double x = std::strtod(text.c_str(), &end);
     if (end == text.c_str() || *end != '\0' || !std::isfinite(x))
       return InvalidArgument(where + ": must be a number" + (key == "kappa" ? " or auto" : ""));
     // Bounded before the cast (a larger double does not convert); the
     // daemon's loader below checks each key's own range.
-    if ((key == "window" || key == "stride" || key == "standardise" || key == "settle") &&
+    if ((key == "window" || key == "stride" || key == "standardise" || key == "settle" ||
+         key == "min_gap") &&
         (x != std::floor(x) || std::abs(x) > 1e9))
       return InvalidArgument(where + ": must be an integer");
     if (key == "kappa") v.kappa = x;
@@ -536,10 +562,20 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "beta") v.beta = x;
     if (key == "standardise") v.standardise_frames = static_cast<std::int64_t>(x);
     if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
+    if (key == "min_gap") config.selection.min_gap_frames = static_cast<std::int64_t>(x);
   }
   // The daemon's own checks, through its own loader: a variant the daemon
-  // would refuse is refused here, with the daemon's words.
-  auto checked = config::LoadString(config::ToToml(config), "-");
+  // would refuse is refused here, with the daemon's words. One exception:
+  // the daemon wants a learning.head for head-gradient because a first
+  // start would have no head to take a gradient of; here every arm starts
+  // from the scenario's first head (prepared_scenario.h), trained before
+  // any frame is valued, so that head stands in for learning.head.
+  config::Config as_daemon = config;
+  if (v.kernel == config::KernelFeature::kHeadGradient && as_daemon.learning.head.empty()) {
+    as_daemon.learning.enabled = true;
+    as_daemon.learning.head = "(the scenario's first head)";
+  }
+  auto checked = config::LoadString(config::ToToml(as_daemon), "-");
   if (!checked.ok()) {
     // "-:16: valuation.window = 4: ..." without the line of the generated text.
     std::string why = checked.status().message();

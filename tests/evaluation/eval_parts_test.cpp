@@ -89,6 +89,25 @@ TEST(ResultsCsv, RoundTripsEveryColumn) {
   EXPECT_EQ(CsvLine(b, classes), CsvLine(r, classes));
 }
 
+// The same file with CRLF line ends (saved by a spreadsheet) reads the
+// same rows; before, the header's last column kept its '\r' and was refused.
+TEST(ResultsCsv, ReadsCrlfLineEnds) {
+  ResultRow r = Row("framescope:paper", 0.1, 2, 480, 48);
+  r.pick_empty_share = 0.25;
+  const std::string text = CsvHeader({"person"}) + "\r\n" + CsvLine(r, {"person"}) + "\r\n";
+  const std::string path = ::testing::TempDir() + "/crlf.csv";
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << text;
+  }
+  std::vector<std::string> classes;
+  auto back = ReadResults(path, classes);
+  ASSERT_TRUE(back.ok()) << back.status().message();
+  ASSERT_EQ(back->size(), 1u);
+  EXPECT_EQ(back->front().pick_empty_share, 0.25);
+  EXPECT_EQ(CsvLine(back->front(), classes), CsvLine(r, {"person"}));
+}
+
 // A results.csv from before the picks' label columns (it ends at
 // tntk_median) still reads, with them NaN, so older runs merge with newer.
 TEST(ResultsCsv, ReadsTheLayoutBeforeThePicksLabelColumns) {

@@ -108,12 +108,56 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(one.ok());
   EXPECT_NE(one.message().find("valuation.standardise_frames = 1"), std::string::npos)
       << one.message();
+  // head-gradient runs without a learning.head: every arm starts from the
+  // scenario's first head. The arm's config keeps learning.head as it was,
+  // and the daemon's other condition (no profile) still holds.
+  framescope::config::Config hg;
+  ASSERT_TRUE(hg.learning.head.empty());
+  auto gradient = ParseMethod("framescope:head-gradient").value().ApplyTo(hg, 0.1, 1);
+  ASSERT_TRUE(gradient.ok()) << gradient.message();
+  EXPECT_EQ(hg.valuation.kernel, framescope::config::KernelFeature::kHeadGradient);
+  EXPECT_TRUE(hg.learning.head.empty());
+  framescope::config::Config hp;
+  hp.valuation.mmd.profile = "/var/lib/framescope/profile.bin";
+  auto profiled = ParseMethod("framescope:head-gradient").value().ApplyTo(hp, 0.1, 1);
+  ASSERT_FALSE(profiled.ok());
+  EXPECT_NE(profiled.message().find("no valuation.mmd.profile"), std::string::npos)
+      << profiled.message();
+  // Choices by the daemon's names swap one part of a variant: release 1's
+  // raw features under today's value, or v1 with today's diversity.
+  framescope::config::Config raw;
+  ASSERT_TRUE(
+      ParseMethod("framescope:paper/features=raw/min_gap=0").value().ApplyTo(raw, 0.1, 1).ok());
+  EXPECT_EQ(raw.valuation.features, framescope::config::FeatureScaling::kRaw);
+  EXPECT_EQ(raw.selection.min_gap_frames, 0);
+  EXPECT_EQ(raw.valuation.mmd.reference, framescope::config::MmdReferenceSource::kRolling);
+  framescope::config::Config v1;
+  ASSERT_TRUE(ParseMethod("framescope:v1/diversity=logdet/reference=rolling/kappa_update=block")
+                  .value()
+                  .ApplyTo(v1, 0.1, 1)
+                  .ok());
+  EXPECT_EQ(v1.selection.diversity, framescope::config::Diversity::kLogdet);
+  EXPECT_EQ(v1.valuation.mmd.reference, framescope::config::MmdReferenceSource::kRolling);
+  EXPECT_EQ(v1.valuation.kappa_update, framescope::config::KappaUpdate::kBlock);
+  EXPECT_EQ(v1.valuation.features, framescope::config::FeatureScaling::kRaw);
+  framescope::config::Config bad_choice;
+  auto rawish = ParseMethod("framescope:paper/features=rawish").value().ApplyTo(bad_choice, 0.1, 1);
+  ASSERT_FALSE(rawish.ok());
+  EXPECT_NE(rawish.message().find("features = rawish: must be \"standardised\" | \"raw\""),
+            std::string::npos)
+      << rawish.message();
+  framescope::config::Config bad_gap;
+  auto gap = ParseMethod("framescope:paper/min_gap=1.5").value().ApplyTo(bad_gap, 0.1, 1);
+  ASSERT_FALSE(gap.ok());
+  EXPECT_NE(gap.message().find("min_gap = 1.5: must be an integer"), std::string::npos)
+      << gap.message();
   // An unknown option names every known one.
   auto unknown = ParseMethod("framescope:paper/standardize=64");
   ASSERT_FALSE(unknown.ok());
   EXPECT_NE(unknown.status().message().find(
                 "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
-                "lambda, theta, eps, beta, standardise, settle, ranked_replay or reverse"),
+                "lambda, theta, eps, beta, standardise, settle, features, reference, "
+                "kappa_update, diversity, min_gap, ranked_replay or reverse"),
             std::string::npos)
       << unknown.status().message();
   framescope::config::Config h;

@@ -47,13 +47,17 @@ namespace framescope::scenario {
 // default, or "gap", the default before 2026-12-24), strata, or
 // head-gradient (paper on the head's gradient), and key one of the
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
-// theta, eps, beta, settle, or one of the arm's own options ranked_replay
-// and reverse (0 or 1, below): "framescope:value/kappa=0.5".
+// theta, eps, beta, standardise (standardise_frames), settle
+// (settle_frames), features, reference (mmd.reference), kappa_update, the
+// selection keys diversity and min_gap (min_gap_frames), with the daemon's
+// names for choices, or one of the arm's own options ranked_replay and
+// reverse (0 or 1, below): "framescope:value/kappa=0.5",
+// "framescope:paper/features=raw".
 struct Method {
   std::string name;    // as written, the label in results.csv
   std::string family;  // random | periodic | event | density | framescope
   std::string variant;
-  std::vector<std::pair<std::string, std::string>> overrides;  // valuation key, value
+  std::vector<std::pair<std::string, std::string>> overrides;  // option key, value
   // framescope only: replay an earlier phase's frames from its highest-valued
   // ones, as the daemon does (learning/replay.h); false (option
   // ranked_replay=0) gives them random keys, as every baseline's are.
