@@ -150,6 +150,14 @@ const Key kKeys[] = {
            "value ranks with later ones (before, block-topk picks such frames one per stratum); "
            "0: none",
            [](const Config& c) { return IntRange(c.valuation.settle_frames, 0, 1000000); }),
+    FS_KEY("valuation.settle_misfit", valuation.settle_misfit,
+           "features = \"standardised\": a frame whose mean squared standardised feature is "
+           "above this is not settled either (the running statistics do not describe it, as "
+           "after a change of condition); 0: off",
+           [](const Config& c) {
+             return c.valuation.settle_misfit == 0 ? std::string()
+                                                   : Within(c.valuation.settle_misfit, 1, 1e6);
+           }),
     FS_KEY("valuation.kernel", valuation.kernel,
            "what the window kernel compares: \"pooled\" (the backbone's pooled feature) or "
            "\"head-gradient\" (the on-vehicle head's loss gradient at its own detections; needs "

@@ -148,7 +148,7 @@ class Diagnostics {
 
 // One streamed frame's score, kept for the arm's picks file.
 struct ScoredFrame {
-  double value = 0, tntk = 0, dynamics = 0, mmd = 0, kappa = 0;
+  double value = 0, tntk = 0, dynamics = 0, mmd = 0, kappa = 0, misfit = 0;
   bool mmd_in_value = false, settled = true, degenerate = false;
 };
 
@@ -162,7 +162,7 @@ Status WritePicks(const std::string& path, const PreparedPhase& pp,
   std::ostringstream csv;
   csv.precision(9);
   csv << "stream_index,footage,frame,value,tntk,dynamics,mmd,mmd_in_value,kappa,settled,"
-         "degenerate,oracle_boxes,selected\n";
+         "degenerate,oracle_boxes,selected,misfit\n";
   for (std::size_t i = 0; i < pp.stream.size(); ++i) {
     const ScoredFrame& s = scored[i];
     std::string footage = pp.stream[i].segment->label;  // has commas: quoted, as RFC 4180 says
@@ -172,7 +172,7 @@ Status WritePicks(const std::string& path, const PreparedPhase& pp,
     csv << i << ",\"" << footage << "\"," << pp.stream[i].index << ',' << s.value << ',' << s.tntk
         << ',' << s.dynamics << ',' << s.mmd << ',' << (s.mmd_in_value ? 1 : 0) << ',' << s.kappa
         << ',' << (s.settled ? 1 : 0) << ',' << (s.degenerate ? 1 : 0) << ',' << boxes << ','
-        << (selected[i] ? 1 : 0) << '\n';
+        << (selected[i] ? 1 : 0) << ',' << s.misfit << '\n';
   }
   const std::string text = csv.str();
   return WriteFileDurably(path, std::string_view(text));
@@ -312,8 +312,8 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
       for (const auto& s : scores) {
         const std::size_t i = s.seq - first_seq;
         const FrameRef& f = pp.stream[i];
-        scored[i] = {s.value, s.tntk,         s.dynamics, s.mmd,
-                     s.kappa, s.mmd_in_value, s.settled,  s.degenerate};
+        scored[i] = {s.value,  s.tntk,         s.dynamics, s.mmd,       s.kappa,
+                     s.misfit, s.mmd_in_value, s.settled,  s.degenerate};
         diagnostics.Add(s);
         valuation::Candidate c{s.seq, reverse ? -s.value : s.value, s.stream_time,
                                f.segment->jpeg_bytes[f.index], !s.degenerate};

@@ -427,10 +427,10 @@ Result<Method> ParseMethod(const std::string& text) {
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   // The options a variant takes, in the order its error lists them.
-  static constexpr std::array<const char*, 17> kKeys = {
-      "kappa",        "mu",        "window",      "stride",        "lambda",   "theta",
-      "eps",          "beta",      "standardise", "settle",        "features", "reference",
-      "kappa_update", "diversity", "min_gap",     "ranked_replay", "reverse"};
+  static constexpr std::array<const char*, 18> kKeys = {
+      "kappa",     "mu",           "window",      "stride",  "lambda",        "theta",
+      "eps",       "beta",         "standardise", "settle",  "misfit",        "features",
+      "reference", "kappa_update", "diversity",   "min_gap", "ranked_replay", "reverse"};
   static const std::string kKeyList = [] {
     std::string list;
     for (std::size_t i = 0; i < kKeys.size(); ++i)
@@ -562,6 +562,7 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "beta") v.beta = x;
     if (key == "standardise") v.standardise_frames = static_cast<std::int64_t>(x);
     if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
+    if (key == "misfit") v.settle_misfit = x;
     if (key == "min_gap") config.selection.min_gap_frames = static_cast<std::int64_t>(x);
   }
   // The daemon's own checks, through its own loader: a variant the daemon

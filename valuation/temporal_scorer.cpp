@@ -58,10 +58,10 @@ Result<TemporalScorer> TemporalScorer::Create(const config::ValuationConfig& con
   return s;
 }
 
-void TemporalScorer::KernelFeature() {
+double TemporalScorer::KernelFeature() {
   if (!standardise_) {
     std::copy(unit_.begin(), unit_.end(), kernel_.begin());
-    return;
+    return 0;
   }
   // z = (u - mean) / sd with the statistics of the frames before this one; a
   // dimension whose variance is below 1e-3 of the average is damped instead
@@ -91,7 +91,9 @@ void TemporalScorer::KernelFeature() {
     mean_[k] += alpha * delta;
     var_[k] = (1 - alpha) * (var_[k] + alpha * delta * delta);
   }
+  const bool first = standardised_ == 0;
   ++standardised_;
+  return first ? 0 : sq / static_cast<double>(dim_);
 }
 
 bool TemporalScorer::CopyStatistics(KernelStatistics& out) const {
@@ -203,6 +205,7 @@ FrameScore TemporalScorer::Finalise(const Pending& p, std::uint64_t final_at) {
   f.mmd = p.mmd;
   f.mmd_ready = p.mmd_ready;
   f.settled = p.settled;
+  f.misfit = p.misfit;
   if (config_.kappa) {
     f.kappa = *config_.kappa;
     f.mmd_in_value = p.mmd_ready;
@@ -319,9 +322,13 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
   for (std::size_t k = 0; k < dim_; ++k) unit_[k] = feature[k] / norm;
   // The frames of this one's windows are at most w - 1 pushes before it, so
   // w - 1 more frames of statistics than settle_frames cover them all.
-  const bool settled = !standardise_ || config_.settle_frames == 0 ||
+  const bool covered = !standardise_ || config_.settle_frames == 0 ||
                        standardised_ >= static_cast<std::uint64_t>(config_.settle_frames) + w_ - 1;
-  KernelFeature();
+  const double misfit = KernelFeature();
+  // A frame the statistics do not describe is on another scale too: every
+  // dimension off by the same shift points its windows' kernel features one
+  // way, and its TNTK is high (docs/valuation-notes.md, "Misfit").
+  const bool settled = covered && (config_.settle_misfit == 0 || !(misfit > config_.settle_misfit));
 
   // The new Gram row: w - 1 dot products, O(w d). Features are never
   // recomputed per window.
@@ -356,6 +363,7 @@ Status TemporalScorer::Push(std::uint64_t seq, std::uint64_t segment,
   p.stream_time = stream_time;
   p.pos = pos_;
   p.settled = settled;
+  p.misfit = misfit;
   if (reference_.ready()) {
     p.mmd = reference_.Distance(mmd_feature);
     p.mmd_ready = true;

@@ -130,6 +130,15 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
       ParseMethod("framescope:paper/features=raw/min_gap=0").value().ApplyTo(raw, 0.1, 1).ok());
   EXPECT_EQ(raw.valuation.features, framescope::config::FeatureScaling::kRaw);
   EXPECT_EQ(raw.selection.min_gap_frames, 0);
+  framescope::config::Config mf;
+  ASSERT_TRUE(ParseMethod("framescope:paper/misfit=2").value().ApplyTo(mf, 0.1, 1).ok());
+  EXPECT_EQ(mf.valuation.settle_misfit, 2.0);
+  EXPECT_EQ(framescope::config::Config{}.valuation.settle_misfit, 0.0);
+  framescope::config::Config mf_low;
+  auto low = ParseMethod("framescope:paper/misfit=0.5").value().ApplyTo(mf_low, 0.1, 1);
+  ASSERT_FALSE(low.ok());
+  EXPECT_NE(low.message().find("valuation.settle_misfit = 0.5"), std::string::npos)
+      << low.message();
   EXPECT_EQ(raw.valuation.mmd.reference, framescope::config::MmdReferenceSource::kRolling);
   framescope::config::Config v1;
   ASSERT_TRUE(ParseMethod("framescope:v1/diversity=logdet/reference=rolling/kappa_update=block")
@@ -156,7 +165,7 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(unknown.ok());
   EXPECT_NE(unknown.status().message().find(
                 "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
-                "lambda, theta, eps, beta, standardise, settle, features, reference, "
+                "lambda, theta, eps, beta, standardise, settle, misfit, features, reference, "
                 "kappa_update, diversity, min_gap, ranked_replay or reverse"),
             std::string::npos)
       << unknown.status().message();

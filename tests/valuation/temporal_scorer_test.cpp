@@ -451,6 +451,66 @@ TEST(TemporalScorer, TheFirstFramesAreUnsettledAndKeptOutOfKappa) {
   }
 }
 
+// Misfit (docs/valuation-notes.md): after a change of condition the running
+// statistics describe the new frames badly, every dimension is off by one
+// shift, the windows' kernel features point one way and TNTK is high; the
+// misfit says so (about 1 before, far above after), and with
+// settle_misfit set such frames are not settled.
+TEST(TemporalScorer, MisfitRisesAfterAShiftAndUnsettlesFramesAboveTheBar) {
+  constexpr int kDim = 64;
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g;
+  Eigen::VectorXd common = Eigen::VectorXd::Constant(kDim, 10.0), shift(kDim);
+  for (int k = 0; k < kDim; ++k) shift(k) = 0.5 * g(rng);  // about 5 sd in every dimension
+  std::vector<Eigen::VectorXd> x;
+  for (std::size_t i = 0; i < 800; ++i) {
+    Eigen::VectorXd f = common + (i >= 400 ? shift : Eigen::VectorXd::Zero(kDim));
+    for (int k = 0; k < kDim; ++k) f(k) += 0.1 * g(rng);
+    x.push_back(f);
+  }
+  auto c = Params(5, 2);
+  c.features = config::FeatureScaling::kStandardised;
+  c.standardise_frames = 256;
+  c.settle_frames = 20;
+  auto median = [](std::vector<double> t) {
+    std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
+    return t[t.size() / 2];
+  };
+  auto field = [](const std::vector<FrameScore>& s, std::size_t from, std::size_t to, auto get) {
+    std::vector<double> v;
+    for (std::size_t i = from; i < to; ++i) v.push_back(get(s[i]));
+    return v;
+  };
+  const auto misfit = [](const FrameScore& f) { return f.misfit; };
+  const auto tntk = [](const FrameScore& f) { return f.tntk; };
+  const auto off = ScoreAll(c, x, NoReference(c, kDim));
+  ASSERT_EQ(off.size(), x.size());
+  const double before = median(field(off, 200, 400, misfit));
+  EXPECT_GT(before, 0.5);
+  EXPECT_LT(before, 1.5);
+  EXPECT_GT(median(field(off, 400, 420, misfit)), 5 * before);
+  EXPECT_GT(median(field(off, 400, 420, tntk)), 2 * median(field(off, 200, 400, tntk)));
+  for (std::size_t i = 24; i < off.size(); ++i) EXPECT_TRUE(off[i].settled) << i;  // off: 0
+
+  auto on = c;
+  on.settle_misfit = 2;
+  const auto scored = ScoreAll(on, x, NoReference(on, kDim));
+  ASSERT_EQ(scored.size(), x.size());
+  std::size_t unsettled_before = 0;
+  for (std::size_t i = 24; i < 400; ++i) unsettled_before += !scored[i].settled;
+  EXPECT_EQ(unsettled_before, 0u);
+  for (std::size_t i = 400; i < 420; ++i) EXPECT_FALSE(scored[i].settled) << i;
+  // The value is the same either way: settling only tells the selector.
+  for (std::size_t i = 0; i < x.size(); ++i) EXPECT_EQ(scored[i].tntk, off[i].tntk) << i;
+  // Raw features have no statistics: misfit 0, settled.
+  auto raw = on;
+  raw.features = config::FeatureScaling::kRaw;
+  for (const auto& s : ScoreAll(raw, x, NoReference(raw, kDim))) {
+    EXPECT_EQ(s.misfit, 0) << s.seq;
+    EXPECT_TRUE(s.settled) << s.seq;
+  }
+}
+
 // Statistics across restarts (docs/valuation-notes.md): a scorer given the
 // statistics another one gathered scores the next frames as that one does
 // (same kernel features, same TNTK) and settled from the first, where a new

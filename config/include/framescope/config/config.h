@@ -83,6 +83,13 @@ struct ValuationConfig {
   // every frame of its windows was standardised with the statistics of at
   // least this many frames before it; 0: every frame is.
   std::int64_t settle_frames = 128;
+  // features = "standardised": a frame whose misfit (FrameScore::misfit, the
+  // mean squared standardised feature: about 1 when the statistics describe
+  // it) exceeds this is not settled either: after a change of condition or
+  // of scene the statistics have not caught up with, its TNTK is high on
+  // another scale (docs/valuation-notes.md, "Misfit"). 0: off, the default
+  // until it is measured on every shipped scenario.
+  double settle_misfit = 0;
   // What a frame's kernel feature is: "pooled", the backbone's pooled
   // feature; "head-gradient", the on-vehicle head's loss gradient at its own
   // detections (learning/head_gradient.h), which needs learning.head.

@@ -48,7 +48,7 @@ namespace framescope::scenario {
 // head-gradient (paper on the head's gradient), and key one of the
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
 // theta, eps, beta, standardise (standardise_frames), settle
-// (settle_frames), features, reference (mmd.reference), kappa_update, the
+// (settle_frames), misfit (settle_misfit), features, reference (mmd.reference), kappa_update, the
 // selection keys diversity and min_gap (min_gap_frames), with the daemon's
 // names for choices, or one of the arm's own options ranked_replay and
 // reverse (0 or 1, below): "framescope:value/kappa=0.5",

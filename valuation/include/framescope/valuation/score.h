@@ -26,10 +26,21 @@ struct FrameScore {
   // frame of this one's windows (valuation.settle_frames; features =
   // "standardised"): statistics of a few frames amplify what little has
   // varied, so such a frame's windows look diverse and its TNTK is low on
-  // another scale than later frames'. Not counted in kappa's block means;
-  // block-topk gives such frames their stretch's share of picks by strata
-  // (Candidate::settled).
+  // another scale than later frames'. Also false, when
+  // valuation.settle_misfit is set, for a frame whose misfit (below) is
+  // above it: its TNTK is high on another scale. Not counted in kappa's
+  // block means; block-topk gives such frames their stretch's share of
+  // picks by strata (Candidate::settled).
   bool settled = true;
+  // How badly the running statistics describe this frame ("misfit"): the
+  // mean over dimensions of its squared standardised feature, before it is
+  // made unit. About 1 (a little less: the variance floor) when the frame
+  // is like the frames the statistics came from; far above 1 after a change
+  // of condition or scene they have not caught up with, when every
+  // dimension is off by one shift and the window kernel is near rank one
+  // again. 0 for raw features and for a scorer's first frame. Above
+  // valuation.settle_misfit (when set) the frame is not settled.
+  double misfit = 0;
   int windows = 0;             // windows aggregated into tntk
   std::uint64_t final_at = 0;  // seq of the frame whose arrival made this score final
   // A zero or non-finite feature (black frame, decode error): never selected,

@@ -132,6 +132,7 @@ class TemporalScorer {
     double mmd = 0;
     bool mmd_ready = false;
     bool settled = true;
+    double misfit = 0;
   };
 
   TemporalScorer() = default;
@@ -149,7 +150,9 @@ class TemporalScorer {
   // The kernel feature of the unit feature in unit_, into kernel_ (unit_
   // itself for "raw", or when the frame is the running mean); updates the
   // running statistics.
-  void KernelFeature();
+  // Returns the mean over dimensions of the squared standardised feature
+  // before it is made unit (FrameScore::misfit).
+  double KernelFeature();
   void CountFinal(const FrameScore& f);
 
   config::ValuationConfig config_;
