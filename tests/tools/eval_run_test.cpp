@@ -319,25 +319,25 @@ std::vector<std::pair<double, bool>> ReadPicks(const std::string& path) {
   std::string line;
   std::getline(in, line);  // header
   while (std::getline(in, line)) {
-    std::vector<std::string> right;  // selected, oracle_boxes, ..., value, frame
+    std::vector<std::string> right;  // misfit, selected, oracle_boxes, ..., value, frame
     std::size_t end = line.size();
-    for (int k = 0; k < 11 && end != std::string::npos; ++k) {
+    for (int k = 0; k < 12 && end != std::string::npos; ++k) {
       const std::size_t comma = line.rfind(',', end - 1);
       if (comma == std::string::npos) break;
       right.push_back(line.substr(comma + 1, end - comma - 1));
       end = comma;
     }
-    if (right.size() != 11) {
+    if (right.size() != 12) {
       ADD_FAILURE() << path << ": a line without its fields: " << line;
       return {};
     }
-    out.emplace_back(std::stod(right[9]), right[0] == "1");
+    out.emplace_back(std::stod(right[10]), right[1] == "1");
   }
   return out;
 }
 
 // The rows' pick_boxes_mean and pick_empty_share are what the picks files
-// say of the picked frames' labels (oracle_boxes, the next-to-last field).
+// say of the picked frames' labels (oracle_boxes, two fields from the end).
 TEST_F(EvalRun, DiagnosticsSayWhatThePicksLabelsHold) {
   ASSERT_EQ(first_->exit_code, 0) << first_->err;
   int checked = 0;
@@ -351,11 +351,16 @@ TEST_F(EvalRun, DiagnosticsSayWhatThePicksLabelsHold) {
                                 std::to_string(r.phase) + ".csv"));
     std::string line;
     std::getline(in, line);  // header
+    EXPECT_NE(line.find(",oracle_boxes,selected,misfit"), std::string::npos) << line;
     int picks = 0, empty = 0, boxes = 0;
     while (std::getline(in, line)) {
-      const std::size_t last = line.rfind(',');
+      // ..., oracle_boxes, selected, misfit
+      const std::size_t misfit = line.rfind(',');
+      const std::size_t last = line.rfind(',', misfit - 1);
       const std::size_t before = line.rfind(',', last - 1);
-      if (line.substr(last + 1) != "1") continue;
+      // The misfit: a mean of squares, about 1 once the statistics settle.
+      EXPECT_GE(std::stod(line.substr(misfit + 1)), 0.0) << line;
+      if (line.substr(last + 1, misfit - last - 1) != "1") continue;
       const int n = std::stoi(line.substr(before + 1, last - before - 1));
       ++picks;
       boxes += n;
@@ -501,9 +506,9 @@ TEST_F(EvalRun, CleanLabelsAreTheOraclesOnTheFrameBeforeItsCondition) {
       std::istringstream rest(line.substr(close + 2));
       for (std::string c; std::getline(rest, c, ',');) cells.push_back(c);
       // frame, value, tntk, dynamics, mmd, mmd_in_value, kappa, settled,
-      // degenerate, oracle_boxes, selected
-      EXPECT_EQ(cells.size(), 11u) << line;
-      counts.push_back(cells.size() == 11 ? cells[0] + "/" + cells[9] : line);
+      // degenerate, oracle_boxes, selected, misfit
+      EXPECT_EQ(cells.size(), 12u) << line;
+      counts.push_back(cells.size() == 12 ? cells[0] + "/" + cells[9] : line);
     }
     return counts;
   };

@@ -87,8 +87,8 @@ struct ValuationConfig {
   // mean squared standardised feature: about 1 when the statistics describe
   // it) exceeds this is not settled either: after a change of condition or
   // of scene the statistics have not caught up with, its TNTK is high on
-  // another scale (docs/valuation-notes.md, "Misfit"). 0: off, the default
-  // until it is measured on every shipped scenario.
+  // another scale (docs/valuation-notes.md, "Misfit"). 0: off, the default:
+  // measured on every shipped scenario, it helped time of day only.
   double settle_misfit = 0;
   // What a frame's kernel feature is: "pooled", the backbone's pooled
   // feature; "head-gradient", the on-vehicle head's loss gradient at its own
