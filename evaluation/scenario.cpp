@@ -526,20 +526,11 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
       field = *parsed;
       return Status::Ok();
     };
-    if (key == "features") {
-      FS_RETURN_IF_ERROR(choice(v.features));
-      continue;
-    }
-    if (key == "reference") {
-      FS_RETURN_IF_ERROR(choice(v.mmd.reference));
-      continue;
-    }
-    if (key == "kappa_update") {
-      FS_RETURN_IF_ERROR(choice(v.kappa_update));
-      continue;
-    }
-    if (key == "diversity") {
-      FS_RETURN_IF_ERROR(choice(config.selection.diversity));
+    if (key == "features" || key == "reference" || key == "kappa_update" || key == "diversity") {
+      FS_RETURN_IF_ERROR(key == "features"       ? choice(v.features)
+                         : key == "reference"    ? choice(v.mmd.reference)
+                         : key == "kappa_update" ? choice(v.kappa_update)
+                                                 : choice(config.selection.diversity));
       continue;
     }
     char* end = nullptr;
