@@ -145,6 +145,14 @@ const Key kKeys[] = {
     FS_KEY("valuation.standardise_frames", valuation.standardise_frames,
            "frames the running mean and variance of features = \"standardised\" span",
            [](const Config& c) { return IntRange(c.valuation.standardise_frames, 2, 1000000); }),
+    FS_KEY("valuation.centre_frames", valuation.centre_frames,
+           "features = \"standardised\": frames the running mean alone spans (the centre can "
+           "follow a change faster than the scale); 0: standardise_frames",
+           [](const Config& c) {
+             return c.valuation.centre_frames == 0
+                        ? std::string()
+                        : IntRange(c.valuation.centre_frames, 2, 1000000);
+           }),
     FS_KEY("valuation.settle_frames", valuation.settle_frames,
            "features = \"standardised\": frames of statistics a frame's windows need before its "
            "value ranks with later ones (before, block-topk picks such frames one per stratum); "

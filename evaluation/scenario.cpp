@@ -427,10 +427,11 @@ Result<Method> ParseMethod(const std::string& text) {
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   // The options a variant takes, in the order its error lists them.
-  static constexpr std::array<const char*, 18> kKeys = {
-      "kappa",     "mu",           "window",      "stride",  "lambda",        "theta",
-      "eps",       "beta",         "standardise", "settle",  "misfit",        "features",
-      "reference", "kappa_update", "diversity",   "min_gap", "ranked_replay", "reverse"};
+  static constexpr std::array<const char*, 20> kKeys = {
+      "kappa",     "mu",           "window",   "stride",        "lambda",
+      "theta",     "eps",          "beta",     "standardise",   "centre",
+      "settle",    "misfit",       "features", "reference",     "kappa_update",
+      "diversity", "value_weight", "min_gap",  "ranked_replay", "reverse"};
   static const std::string kKeyList = [] {
     std::string list;
     for (std::size_t i = 0; i < kKeys.size(); ++i)
@@ -539,8 +540,8 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
       return InvalidArgument(where + ": must be a number" + (key == "kappa" ? " or auto" : ""));
     // Bounded before the cast (a larger double does not convert); the
     // daemon's loader below checks each key's own range.
-    if ((key == "window" || key == "stride" || key == "standardise" || key == "settle" ||
-         key == "min_gap") &&
+    if ((key == "window" || key == "stride" || key == "standardise" || key == "centre" ||
+         key == "settle" || key == "min_gap") &&
         (x != std::floor(x) || std::abs(x) > 1e9))
       return InvalidArgument(where + ": must be an integer");
     if (key == "kappa") v.kappa = x;
@@ -552,9 +553,11 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "eps") v.eps = x;
     if (key == "beta") v.beta = x;
     if (key == "standardise") v.standardise_frames = static_cast<std::int64_t>(x);
+    if (key == "centre") v.centre_frames = static_cast<std::int64_t>(x);
     if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
     if (key == "misfit") v.settle_misfit = x;
     if (key == "min_gap") config.selection.min_gap_frames = static_cast<std::int64_t>(x);
+    if (key == "value_weight") config.selection.logdet_value_weight = x;
   }
   // The daemon's own checks, through its own loader: a variant the daemon
   // would refuse is refused here, with the daemon's words. One exception:

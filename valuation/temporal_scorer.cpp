@@ -81,15 +81,22 @@ double TemporalScorer::KernelFeature() {
   } else {
     std::copy(unit_.begin(), unit_.end(), kernel_.begin());  // the frame is the mean
   }
-  // EWMA mean and variance, alpha = 1 / n up to standardise_frames (the
-  // exact mean and population variance of the frames so far), then fixed.
-  const double alpha =
-      1.0 / static_cast<double>(std::min<std::uint64_t>(
-                standardised_ + 1, static_cast<std::uint64_t>(config_.standardise_frames)));
+  // EWMA mean and variance, alpha = 1 / n up to the span (the exact mean and
+  // population variance of the frames so far), then fixed. With a shorter
+  // centre_frames the mean follows faster than the variance, which is then
+  // the spread about the recent mean (docs/valuation-notes.md, "A faster
+  // centre"); with the same span this is the textbook update.
+  const auto alpha_of = [this](std::int64_t span) {
+    return 1.0 / static_cast<double>(
+                     std::min<std::uint64_t>(standardised_ + 1, static_cast<std::uint64_t>(span)));
+  };
+  const double alpha_var = alpha_of(config_.standardise_frames);
+  const double alpha_mean =
+      alpha_of(config_.centre_frames > 0 ? config_.centre_frames : config_.standardise_frames);
   for (std::size_t k = 0; k < dim_; ++k) {
     const double delta = unit_[k] - mean_[k];
-    mean_[k] += alpha * delta;
-    var_[k] = (1 - alpha) * (var_[k] + alpha * delta * delta);
+    mean_[k] += alpha_mean * delta;
+    var_[k] = (1 - alpha_var) * (var_[k] + alpha_var * delta * delta);
   }
   const bool first = standardised_ == 0;
   ++standardised_;

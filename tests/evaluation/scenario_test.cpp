@@ -108,6 +108,29 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_FALSE(one.ok());
   EXPECT_NE(one.message().find("valuation.standardise_frames = 1"), std::string::npos)
       << one.message();
+  // centre sets the span of the running mean alone; 1 is refused by the
+  // daemon's check, 0 means "the same as standardise".
+  framescope::config::Config ce;
+  ASSERT_TRUE(ParseMethod("framescope:paper/centre=64").value().ApplyTo(ce, 0.1, 1).ok());
+  EXPECT_EQ(ce.valuation.centre_frames, 64);
+  EXPECT_EQ(ce.valuation.standardise_frames, 1024);
+  EXPECT_EQ(framescope::config::Config{}.valuation.centre_frames, 0);
+  framescope::config::Config ce1;
+  auto centre_one = ParseMethod("framescope:paper/centre=1").value().ApplyTo(ce1, 0.1, 1);
+  ASSERT_FALSE(centre_one.ok());
+  EXPECT_NE(centre_one.message().find("valuation.centre_frames = 1"), std::string::npos)
+      << centre_one.message();
+  // value_weight sets logdet's weight of the value; the daemon's range
+  // check ([0, 100]) holds for it.
+  framescope::config::Config vw;
+  ASSERT_TRUE(ParseMethod("framescope:paper/value_weight=0").value().ApplyTo(vw, 0.1, 1).ok());
+  EXPECT_EQ(vw.selection.logdet_value_weight, 0.0);
+  EXPECT_EQ(framescope::config::Config{}.selection.logdet_value_weight, 1.0);
+  framescope::config::Config vw_neg;
+  auto negative = ParseMethod("framescope:paper/value_weight=-1").value().ApplyTo(vw_neg, 0.1, 1);
+  ASSERT_FALSE(negative.ok());
+  EXPECT_NE(negative.message().find("selection.logdet_value_weight = -1"), std::string::npos)
+      << negative.message();
   // head-gradient runs without a learning.head: every arm starts from the
   // scenario's first head. The arm's config keeps learning.head as it was,
   // and the daemon's other condition (no profile) still holds.
@@ -163,11 +186,12 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   // An unknown option names every known one.
   auto unknown = ParseMethod("framescope:paper/standardize=64");
   ASSERT_FALSE(unknown.ok());
-  EXPECT_NE(unknown.status().message().find(
-                "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
-                "lambda, theta, eps, beta, standardise, settle, misfit, features, reference, "
-                "kappa_update, diversity, min_gap, ranked_replay or reverse"),
-            std::string::npos)
+  EXPECT_NE(
+      unknown.status().message().find(
+          "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
+          "lambda, theta, eps, beta, standardise, centre, settle, misfit, features, reference, "
+          "kappa_update, diversity, value_weight, min_gap, ranked_replay or reverse"),
+      std::string::npos)
       << unknown.status().message();
   framescope::config::Config h;
   auto huge = ParseMethod("framescope:paper/settle=1e30").value().ApplyTo(h, 0.1, 1);

@@ -60,6 +60,34 @@ std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c,
   return out;
 }
 
+// 800 frames of width 64 about one point, with noise of 0.1, that move at
+// frame 400 by a shift of about 5 sd in every dimension (a change of
+// condition as the running statistics see it).
+constexpr std::size_t kShiftAt = 400;
+std::vector<Eigen::VectorXd> StreamWithAShift(std::uint64_t seed) {
+  constexpr int kDim = 64;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g;
+  Eigen::VectorXd common = Eigen::VectorXd::Constant(kDim, 10.0), shift(kDim);
+  for (int k = 0; k < kDim; ++k) shift(k) = 0.5 * g(rng);
+  std::vector<Eigen::VectorXd> x;
+  for (std::size_t i = 0; i < 2 * kShiftAt; ++i) {
+    Eigen::VectorXd f = common + (i >= kShiftAt ? shift : Eigen::VectorXd::Zero(kDim));
+    for (int k = 0; k < kDim; ++k) f(k) += 0.1 * g(rng);
+    x.push_back(f);
+  }
+  return x;
+}
+
+// The median of one field of scores [from, to).
+double MedianOf(const std::vector<FrameScore>& s, std::size_t from, std::size_t to,
+                double FrameScore::*field) {
+  std::vector<double> v;
+  for (std::size_t i = from; i < to; ++i) v.push_back(s[i].*field);
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
 void ExpectRel(double got, double want, double rel, const std::string& what) {
   EXPECT_NEAR(got, want, rel * std::max(1.0, std::abs(want))) << what;
 }
@@ -457,39 +485,20 @@ TEST(TemporalScorer, TheFirstFramesAreUnsettledAndKeptOutOfKappa) {
 // misfit says so (about 1 before, far above after), and with
 // settle_misfit set such frames are not settled.
 TEST(TemporalScorer, MisfitRisesAfterAShiftAndUnsettlesFramesAboveTheBar) {
-  constexpr int kDim = 64;
-  std::mt19937_64 rng(11);
-  std::normal_distribution<double> g;
-  Eigen::VectorXd common = Eigen::VectorXd::Constant(kDim, 10.0), shift(kDim);
-  for (int k = 0; k < kDim; ++k) shift(k) = 0.5 * g(rng);  // about 5 sd in every dimension
-  std::vector<Eigen::VectorXd> x;
-  for (std::size_t i = 0; i < 800; ++i) {
-    Eigen::VectorXd f = common + (i >= 400 ? shift : Eigen::VectorXd::Zero(kDim));
-    for (int k = 0; k < kDim; ++k) f(k) += 0.1 * g(rng);
-    x.push_back(f);
-  }
+  const auto x = StreamWithAShift(11);
+  constexpr std::size_t kDim = 64;
   auto c = Params(5, 2);
   c.features = config::FeatureScaling::kStandardised;
   c.standardise_frames = 256;
   c.settle_frames = 20;
-  auto median = [](std::vector<double> t) {
-    std::nth_element(t.begin(), t.begin() + static_cast<long>(t.size() / 2), t.end());
-    return t[t.size() / 2];
-  };
-  auto field = [](const std::vector<FrameScore>& s, std::size_t from, std::size_t to, auto get) {
-    std::vector<double> v;
-    for (std::size_t i = from; i < to; ++i) v.push_back(get(s[i]));
-    return v;
-  };
-  const auto misfit = [](const FrameScore& f) { return f.misfit; };
-  const auto tntk = [](const FrameScore& f) { return f.tntk; };
   const auto off = ScoreAll(c, x, NoReference(c, kDim));
   ASSERT_EQ(off.size(), x.size());
-  const double before = median(field(off, 200, 400, misfit));
+  const double before = MedianOf(off, 200, 400, &FrameScore::misfit);
   EXPECT_GT(before, 0.5);
   EXPECT_LT(before, 1.5);
-  EXPECT_GT(median(field(off, 400, 420, misfit)), 5 * before);
-  EXPECT_GT(median(field(off, 400, 420, tntk)), 2 * median(field(off, 200, 400, tntk)));
+  EXPECT_GT(MedianOf(off, 400, 420, &FrameScore::misfit), 5 * before);
+  EXPECT_GT(MedianOf(off, 400, 420, &FrameScore::tntk),
+            2 * MedianOf(off, 200, 400, &FrameScore::tntk));
   for (std::size_t i = 24; i < off.size(); ++i) EXPECT_TRUE(off[i].settled) << i;  // off: 0
 
   auto on = c;
@@ -509,6 +518,42 @@ TEST(TemporalScorer, MisfitRisesAfterAShiftAndUnsettlesFramesAboveTheBar) {
     EXPECT_EQ(s.misfit, 0) << s.seq;
     EXPECT_TRUE(s.settled) << s.seq;
   }
+}
+
+// A faster centre (docs/valuation-notes.md): with centre_frames shorter than
+// standardise_frames the mean follows a shift within tens of frames while the
+// scale stays, so the misfit and TNTK come back to a settled frame's sooner;
+// with centre_frames equal to standardise_frames nothing changes.
+TEST(TemporalScorer, AFasterCentreFollowsAShiftThatTheScaleDoesNot) {
+  const auto x = StreamWithAShift(12);
+  constexpr std::size_t kDim = 64;
+  auto c = Params(5, 2);
+  c.features = config::FeatureScaling::kStandardised;
+  c.standardise_frames = 256;
+  const auto slow = ScoreAll(c, x, NoReference(c, kDim));
+  auto fast_config = c;
+  fast_config.centre_frames = 16;
+  const auto fast = ScoreAll(fast_config, x, NoReference(fast_config, kDim));
+  auto same_config = c;
+  same_config.centre_frames = 256;
+  const auto same = ScoreAll(same_config, x, NoReference(same_config, kDim));
+  ASSERT_EQ(slow.size(), x.size());
+  ASSERT_EQ(fast.size(), x.size());
+  ASSERT_EQ(same.size(), x.size());
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    EXPECT_EQ(same[i].tntk, slow[i].tntk) << i;
+    EXPECT_EQ(same[i].misfit, slow[i].misfit) << i;
+  }
+  const double before = MedianOf(slow, 200, 400, &FrameScore::misfit);
+  // 20 to 60 frames after the shift the slow centre has moved a tenth of
+  // the way (measured: misfit 2.3-4.4 times a settled frame's, TNTK 4-6
+  // times); the fast one has caught up.
+  EXPECT_GT(MedianOf(slow, 420, 460, &FrameScore::misfit), 2 * before);
+  EXPECT_LT(MedianOf(fast, 420, 460, &FrameScore::misfit), 1.5 * before);
+  EXPECT_GT(MedianOf(slow, 420, 460, &FrameScore::tntk),
+            2 * MedianOf(fast, 420, 460, &FrameScore::tntk));
+  EXPECT_LT(MedianOf(fast, 420, 460, &FrameScore::tntk),
+            1.5 * MedianOf(fast, 200, 400, &FrameScore::tntk));
 }
 
 // Statistics across restarts (docs/valuation-notes.md): a scorer given the

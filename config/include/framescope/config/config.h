@@ -79,6 +79,10 @@ struct ValuationConfig {
   // a short one rescales a dark phase by its own sensor noise.
   FeatureScaling features = FeatureScaling::kStandardised;
   std::int64_t standardise_frames = 1024;
+  // features = "standardised": the span of the running mean alone, so that
+  // the centre can follow a change of condition faster than the scale
+  // (docs/valuation-notes.md, "A faster centre"); 0: standardise_frames.
+  std::int64_t centre_frames = 0;
   // features = "standardised": a frame is settled (FrameScore::settled) once
   // every frame of its windows was standardised with the statistics of at
   // least this many frames before it; 0: every frame is.

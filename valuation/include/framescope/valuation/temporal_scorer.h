@@ -15,7 +15,8 @@
 // Kernel features (valuation.features, docs/valuation-notes.md "Kernel
 // features"): "standardised" centres and scales each unit feature by running
 // per-dimension means and variances of the frames before it (an EWMA over
-// about standardise_frames frames; 2 d doubles) and normalises the result,
+// about standardise_frames frames, the mean over centre_frames when that is
+// set; 2 d doubles) and normalises the result,
 // so that unrelated frames are near orthogonal and the window kernel is not
 // rank one; "raw" uses the unit feature as it is. The FL-MMD reference sees
 // the same kernel features when it is "rolling", the unit features when it
