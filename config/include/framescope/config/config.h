@@ -76,7 +76,7 @@ struct ValuationConfig {
   // statistics over about `standardise_frames` frames before the kernel;
   // "raw": the pooled features as they are (release 1). The span's default
   // was chosen on time of day (docs/valuation-notes.md, "Kernel features"):
-  // a short one rescales a dark phase by its own sensor noise.
+  // with a short one the value takes dark frames with nothing in them.
   FeatureScaling features = FeatureScaling::kStandardised;
   std::int64_t standardise_frames = 1024;
   // features = "standardised": the span of the running mean alone, so that
