@@ -64,8 +64,9 @@ std::vector<FrameScore> ScoreAll(const config::ValuationConfig& c,
 // frame 400 by a shift of about 5 sd in every dimension (a change of
 // condition as the running statistics see it).
 constexpr std::size_t kShiftAt = 400;
+constexpr int kShiftWidth = 64;
 std::vector<Eigen::VectorXd> StreamWithAShift(std::uint64_t seed) {
-  constexpr int kDim = 64;
+  constexpr int kDim = kShiftWidth;
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g;
   Eigen::VectorXd common = Eigen::VectorXd::Constant(kDim, 10.0), shift(kDim);
@@ -486,7 +487,7 @@ TEST(TemporalScorer, TheFirstFramesAreUnsettledAndKeptOutOfKappa) {
 // settle_misfit set such frames are not settled.
 TEST(TemporalScorer, MisfitRisesAfterAShiftAndUnsettlesFramesAboveTheBar) {
   const auto x = StreamWithAShift(11);
-  constexpr std::size_t kDim = 64;
+  constexpr std::size_t kDim = kShiftWidth;
   auto c = Params(5, 2);
   c.features = config::FeatureScaling::kStandardised;
   c.standardise_frames = 256;
@@ -525,18 +526,17 @@ TEST(TemporalScorer, MisfitRisesAfterAShiftAndUnsettlesFramesAboveTheBar) {
 // scale stays, so the misfit and TNTK come back to a settled frame's sooner;
 // with centre_frames equal to standardise_frames nothing changes.
 TEST(TemporalScorer, AFasterCentreFollowsAShiftThatTheScaleDoesNot) {
-  const auto x = StreamWithAShift(12);
-  constexpr std::size_t kDim = 64;
   auto c = Params(5, 2);
   c.features = config::FeatureScaling::kStandardised;
   c.standardise_frames = 256;
-  const auto slow = ScoreAll(c, x, NoReference(c, kDim));
+  const auto x = StreamWithAShift(12);
+  const auto slow = ScoreAll(c, x, NoReference(c, kShiftWidth));
   auto fast_config = c;
   fast_config.centre_frames = 16;
-  const auto fast = ScoreAll(fast_config, x, NoReference(fast_config, kDim));
+  const auto fast = ScoreAll(fast_config, x, NoReference(fast_config, kShiftWidth));
   auto same_config = c;
   same_config.centre_frames = 256;
-  const auto same = ScoreAll(same_config, x, NoReference(same_config, kDim));
+  const auto same = ScoreAll(same_config, x, NoReference(same_config, kShiftWidth));
   ASSERT_EQ(slow.size(), x.size());
   ASSERT_EQ(fast.size(), x.size());
   ASSERT_EQ(same.size(), x.size());
