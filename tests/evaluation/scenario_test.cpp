@@ -12,6 +12,27 @@ namespace {
 using framescope::scenario::LoadScenarioString;
 using framescope::scenario::ParseMethod;
 
+// The config a method's options make of `base` (the arm's rate 0.1, seed
+// 1); a refused method fails the test.
+framescope::config::Config Applied(const std::string& method,
+                                   framescope::config::Config base = {}) {
+  auto parsed = ParseMethod(method);
+  EXPECT_TRUE(parsed.ok()) << parsed.status().message();
+  if (!parsed.ok()) return base;
+  const auto applied = parsed->ApplyTo(base, 0.1, 1);
+  EXPECT_TRUE(applied.ok()) << method << ": " << applied.message();
+  return base;
+}
+
+// Why the daemon's checks refuse what a method makes of `base`; a method
+// they accept gives "(accepted)", which no expected message contains.
+std::string Refusal(const std::string& method, framescope::config::Config base = {}) {
+  auto parsed = ParseMethod(method);
+  if (!parsed.ok()) return parsed.status().message();
+  const auto applied = parsed->ApplyTo(base, 0.1, 1);
+  return applied.ok() ? "(accepted)" : applied.message();
+}
+
 constexpr const char* kGood = R"(
 [scenario]
 name = "dusk"
@@ -87,50 +108,32 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   ASSERT_TRUE(ParseMethod("event").value().ApplyTo(e, 0.2, 1).ok());
   EXPECT_EQ(e.selection.policy, framescope::config::Policy::kEvent);
   // The daemon's own check refuses an even window, in its words.
-  framescope::config::Config w;
-  auto bad = ParseMethod("framescope:paper/window=4").value().ApplyTo(w, 0.1, 1);
-  ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.message().find("valuation.window = 4"), std::string::npos) << bad.message();
+  EXPECT_NE(Refusal("framescope:paper/window=4").find("valuation.window = 4"), std::string::npos)
+      << Refusal("framescope:paper/window=4");
   // settle=0 is the valuation before settling (2026-12-24); a huge count is
   // refused before it is converted.
-  framescope::config::Config u;
-  ASSERT_TRUE(ParseMethod("framescope:paper/settle=0").value().ApplyTo(u, 0.1, 1).ok());
-  EXPECT_EQ(u.valuation.settle_frames, 0);
+  EXPECT_EQ(Applied("framescope:paper/settle=0").valuation.settle_frames, 0);
   EXPECT_EQ(framescope::config::Config{}.valuation.settle_frames, 128);
   // standardise sets the span of the kernel features' running statistics;
   // the daemon's range check (>= 2) holds for it.
-  framescope::config::Config st;
-  ASSERT_TRUE(ParseMethod("framescope:paper/standardise=64").value().ApplyTo(st, 0.1, 1).ok());
-  EXPECT_EQ(st.valuation.standardise_frames, 64);
+  EXPECT_EQ(Applied("framescope:paper/standardise=64").valuation.standardise_frames, 64);
   EXPECT_EQ(framescope::config::Config{}.valuation.standardise_frames, 1024);
-  framescope::config::Config st1;
-  auto one = ParseMethod("framescope:paper/standardise=1").value().ApplyTo(st1, 0.1, 1);
-  ASSERT_FALSE(one.ok());
-  EXPECT_NE(one.message().find("valuation.standardise_frames = 1"), std::string::npos)
-      << one.message();
+  const std::string one = Refusal("framescope:paper/standardise=1");
+  EXPECT_NE(one.find("valuation.standardise_frames = 1"), std::string::npos) << one;
   // centre sets the span of the running mean alone; 1 is refused by the
   // daemon's check, 0 means "the same as standardise".
-  framescope::config::Config ce;
-  ASSERT_TRUE(ParseMethod("framescope:paper/centre=64").value().ApplyTo(ce, 0.1, 1).ok());
+  const auto ce = Applied("framescope:paper/centre=64");
   EXPECT_EQ(ce.valuation.centre_frames, 64);
   EXPECT_EQ(ce.valuation.standardise_frames, 1024);
   EXPECT_EQ(framescope::config::Config{}.valuation.centre_frames, 0);
-  framescope::config::Config ce1;
-  auto centre_one = ParseMethod("framescope:paper/centre=1").value().ApplyTo(ce1, 0.1, 1);
-  ASSERT_FALSE(centre_one.ok());
-  EXPECT_NE(centre_one.message().find("valuation.centre_frames = 1"), std::string::npos)
-      << centre_one.message();
+  const std::string centre_one = Refusal("framescope:paper/centre=1");
+  EXPECT_NE(centre_one.find("valuation.centre_frames = 1"), std::string::npos) << centre_one;
   // value_weight sets logdet's weight of the value; the daemon's range
   // check ([0, 100]) holds for it.
-  framescope::config::Config vw;
-  ASSERT_TRUE(ParseMethod("framescope:paper/value_weight=0").value().ApplyTo(vw, 0.1, 1).ok());
-  EXPECT_EQ(vw.selection.logdet_value_weight, 0.0);
+  EXPECT_EQ(Applied("framescope:paper/value_weight=0").selection.logdet_value_weight, 0.0);
   EXPECT_EQ(framescope::config::Config{}.selection.logdet_value_weight, 1.0);
-  framescope::config::Config vw_neg;
-  auto negative = ParseMethod("framescope:paper/value_weight=-1").value().ApplyTo(vw_neg, 0.1, 1);
-  ASSERT_FALSE(negative.ok());
-  EXPECT_NE(negative.message().find("selection.logdet_value_weight = -1"), std::string::npos)
-      << negative.message();
+  const std::string negative = Refusal("framescope:paper/value_weight=-1");
+  EXPECT_NE(negative.find("selection.logdet_value_weight = -1"), std::string::npos) << negative;
   // head-gradient runs without a learning.head: every arm starts from the
   // scenario's first head. The arm's config keeps learning.head as it was,
   // and the daemon's other condition (no profile) still holds.
@@ -142,47 +145,28 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_TRUE(hg.learning.head.empty());
   framescope::config::Config hp;
   hp.valuation.mmd.profile = "/var/lib/framescope/profile.bin";
-  auto profiled = ParseMethod("framescope:head-gradient").value().ApplyTo(hp, 0.1, 1);
-  ASSERT_FALSE(profiled.ok());
-  EXPECT_NE(profiled.message().find("no valuation.mmd.profile"), std::string::npos)
-      << profiled.message();
+  const std::string profiled = Refusal("framescope:head-gradient", hp);
+  EXPECT_NE(profiled.find("no valuation.mmd.profile"), std::string::npos) << profiled;
   // Choices by the daemon's names swap one part of a variant: release 1's
   // raw features under today's value, or v1 with today's diversity.
-  framescope::config::Config raw;
-  ASSERT_TRUE(
-      ParseMethod("framescope:paper/features=raw/min_gap=0").value().ApplyTo(raw, 0.1, 1).ok());
+  const auto raw = Applied("framescope:paper/features=raw/min_gap=0");
   EXPECT_EQ(raw.valuation.features, framescope::config::FeatureScaling::kRaw);
   EXPECT_EQ(raw.selection.min_gap_frames, 0);
-  framescope::config::Config mf;
-  ASSERT_TRUE(ParseMethod("framescope:paper/misfit=2").value().ApplyTo(mf, 0.1, 1).ok());
-  EXPECT_EQ(mf.valuation.settle_misfit, 2.0);
+  EXPECT_EQ(Applied("framescope:paper/misfit=2").valuation.settle_misfit, 2.0);
   EXPECT_EQ(framescope::config::Config{}.valuation.settle_misfit, 0.0);
-  framescope::config::Config mf_low;
-  auto low = ParseMethod("framescope:paper/misfit=0.5").value().ApplyTo(mf_low, 0.1, 1);
-  ASSERT_FALSE(low.ok());
-  EXPECT_NE(low.message().find("valuation.settle_misfit = 0.5"), std::string::npos)
-      << low.message();
+  const std::string low = Refusal("framescope:paper/misfit=0.5");
+  EXPECT_NE(low.find("valuation.settle_misfit = 0.5"), std::string::npos) << low;
   EXPECT_EQ(raw.valuation.mmd.reference, framescope::config::MmdReferenceSource::kRolling);
-  framescope::config::Config v1;
-  ASSERT_TRUE(ParseMethod("framescope:v1/diversity=logdet/reference=rolling/kappa_update=block")
-                  .value()
-                  .ApplyTo(v1, 0.1, 1)
-                  .ok());
+  const auto v1 = Applied("framescope:v1/diversity=logdet/reference=rolling/kappa_update=block");
   EXPECT_EQ(v1.selection.diversity, framescope::config::Diversity::kLogdet);
   EXPECT_EQ(v1.valuation.mmd.reference, framescope::config::MmdReferenceSource::kRolling);
   EXPECT_EQ(v1.valuation.kappa_update, framescope::config::KappaUpdate::kBlock);
   EXPECT_EQ(v1.valuation.features, framescope::config::FeatureScaling::kRaw);
-  framescope::config::Config bad_choice;
-  auto rawish = ParseMethod("framescope:paper/features=rawish").value().ApplyTo(bad_choice, 0.1, 1);
-  ASSERT_FALSE(rawish.ok());
-  EXPECT_NE(rawish.message().find("features = rawish: must be \"standardised\" | \"raw\""),
-            std::string::npos)
-      << rawish.message();
-  framescope::config::Config bad_gap;
-  auto gap = ParseMethod("framescope:paper/min_gap=1.5").value().ApplyTo(bad_gap, 0.1, 1);
-  ASSERT_FALSE(gap.ok());
-  EXPECT_NE(gap.message().find("min_gap = 1.5: must be an integer"), std::string::npos)
-      << gap.message();
+  const std::string rawish = Refusal("framescope:paper/features=rawish");
+  EXPECT_NE(rawish.find("features = rawish: must be \"standardised\" | \"raw\""), std::string::npos)
+      << rawish;
+  const std::string gap = Refusal("framescope:paper/min_gap=1.5");
+  EXPECT_NE(gap.find("min_gap = 1.5: must be an integer"), std::string::npos) << gap;
   // An unknown option names every known one.
   auto unknown = ParseMethod("framescope:paper/standardize=64");
   ASSERT_FALSE(unknown.ok());
@@ -193,11 +177,8 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
           "kappa_update, diversity, value_weight, min_gap, ranked_replay or reverse"),
       std::string::npos)
       << unknown.status().message();
-  framescope::config::Config h;
-  auto huge = ParseMethod("framescope:paper/settle=1e30").value().ApplyTo(h, 0.1, 1);
-  ASSERT_FALSE(huge.ok());
-  EXPECT_NE(huge.message().find("settle = 1e30: must be an integer"), std::string::npos)
-      << huge.message();
+  const std::string huge = Refusal("framescope:paper/settle=1e30");
+  EXPECT_NE(huge.find("settle = 1e30: must be an integer"), std::string::npos) << huge;
   // ranked_replay=0: the arm replays at random, and changes no config key.
   EXPECT_TRUE(ParseMethod("framescope:paper").value().ranked_replay);
   auto unranked = ParseMethod("framescope:paper/ranked_replay=0");
