@@ -311,6 +311,17 @@ const Key kKeys[] = {
              const double v = c.selection.logdet_value_weight;
              return std::isfinite(v) && v >= 0 && v <= 100 ? "" : "must be in [0, 100]";
            }),
+    FS_KEY("selection.sampling", selection.sampling,
+           "block-topk by value: \"greedy\" (the best values) or \"softrank\" (the block's "
+           "frames sampled, the r-th best with weight r^-softrank_beta)",
+           nullptr),
+    FS_KEY("selection.softrank_beta", selection.softrank_beta,
+           "sampling = \"softrank\": how sharply the sample favours the best ranks (large: "
+           "greedy; near 0: at random)",
+           [](const Config& c) -> std::string {
+             const double v = c.selection.softrank_beta;
+             return std::isfinite(v) && v > 0 && v <= 100 ? "" : "must be in (0, 100]";
+           }),
 
     // [store]
     FS_KEY("store.dir", store.dir, "spool directory of selected JPEGs and the database",

@@ -45,6 +45,19 @@ namespace {
 // daemon offers frames in sequence). min_gap_frames does not apply: the
 // strata already spread the picks. Memory: k candidates; cost per frame
 // O(1), per block O(k log k).
+//
+// sampling = "softrank" (ranked by value, with gap or logdet): the pool is
+// the whole block, and at its end each settled candidate's value is
+// replaced by a key  -beta ln(r) + G,  r its rank by value (1 the best), G
+// a standard Gumbel variate drawn from (selection.seed, seq). Taking the
+// top keys samples the block without replacement, the r-th best with
+// weight r^-beta (Kirsch et al., TMLR 2023, "Stochastic Batch
+// Acquisition"); gap and logdet then choose among the keys as they would
+// among values, logdet with the key itself as the log-quality in place of
+// the value's z-score (it is already on a log scale). Rank and G depend on
+// the block's (value, seq) pairs only, so the picks still do not depend on
+// arrival order. Memory: the block's N candidates (and N x d features with
+// logdet); under a budget too, since a rank needs the whole block.
 class BlockTopK final : public Selector {
  public:
   // What a block's frames are ranked by.
@@ -62,8 +75,11 @@ class BlockTopK final : public Selector {
         settling_(rank == Rank::kValue && !strata_),
         dim_(logdet_ ? kernel_dim : 0),
         value_weight_(c.logdet_value_weight),
+        softrank_(rank == Rank::kValue && !strata_ && c.sampling == config::Sampling::kSoftRank),
+        softrank_beta_(c.softrank_beta),
+        seed_(static_cast<std::uint64_t>(c.seed)),
         gap_(rank == Rank::kValue && !strata_ ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
-        pool_(PoolSize(block_, k_, gap_, logdet_)),
+        pool_(softrank_ ? block_ : PoolSize(block_, k_, gap_, logdet_)),
         budget_(c) {
     heap_.reserve(pool_);
     chosen_.reserve(pool_);
@@ -158,7 +174,7 @@ class BlockTopK final : public Selector {
   void BeginBlock(const Candidate& first) {
     block_start_ = first.stream_time;
     block_pool_ = pool_;
-    if (!budget_.enabled() || last_span_.count() <= 0) return;
+    if (softrank_ || !budget_.enabled() || last_span_.count() <= 0) return;
     const std::size_t grant =
         std::clamp<std::size_t>(budget_.Grantable(first.stream_time, last_span_, first.jpeg_bytes),
                                 1, std::max<std::size_t>(k_, 1));
@@ -220,6 +236,7 @@ class BlockTopK final : public Selector {
     std::size_t ranked = 0;
     while (ranked < heap_.size() && heap_[ranked].c.settled) ++ranked;
     if (ranked == 0) ranked = heap_.size();
+    if (softrank_) SampleKeys(ranked);
     std::size_t picked =
         logdet_ ? PickByLogDet(settled_take, ranked) : PickByValue(settled_take, ranked);
     // Too few frames apart (a short block), or too few that add diversity:
@@ -252,6 +269,28 @@ class BlockTopK final : public Selector {
     for (std::optional<Candidate>& best : unsettled_best_) best.reset();
   }
 
+  // softrank (see the class comment): heap_[0, n), sorted best first, gets
+  // its keys in place of its values, and is sorted again by them.
+  void SampleKeys(std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+      Candidate& c = heap_[i].c;
+      c.value = -softrank_beta_ * std::log(static_cast<double>(i + 1)) + Gumbel(seed_, c.seq);
+    }
+    std::sort(heap_.begin(), heap_.begin() + static_cast<std::ptrdiff_t>(n),
+              [](const Held& a, const Held& b) { return Better(a.c, b.c); });
+  }
+
+  // A standard Gumbel variate that depends on (seed, seq) alone: -ln(-ln u)
+  // for u uniform in (0, 1) from splitmix64's finaliser.
+  static double Gumbel(std::uint64_t seed, std::uint64_t seq) {
+    std::uint64_t h = seed * 0x9E3779B97F4A7C15ULL + seq + 0x632BE59BD9B4E019ULL;
+    h = (h ^ (h >> 30)) * 0xBF58476D1CE4E5B9ULL;
+    h = (h ^ (h >> 27)) * 0x94D049BB133111EBULL;
+    h ^= h >> 31;
+    const double u = (static_cast<double>(h >> 11) + 0.5) * 0x1.0p-53;
+    return -std::log(-std::log(u));
+  }
+
   // Best first among heap_[0, n), more than gap_ frames from every pick (no
   // gap: the best take).
   std::size_t PickByValue(std::size_t take, std::size_t n) {
@@ -282,7 +321,8 @@ class BlockTopK final : public Selector {
       scale = sq > 0 ? std::sqrt(sq / static_cast<double>(n)) : 1.0;
     }
     for (std::size_t i = 0; i < n; ++i) {
-      z_[i] = (heap_[i].c.value - median) / scale;
+      // softrank's key is a log-weight already (the class comment).
+      z_[i] = softrank_ ? heap_[i].c.value : (heap_[i].c.value - median) / scale;
       const double* f = Feature(i);
       double sq = 0;
       for (std::size_t d = 0; d < dim_; ++d) sq += f[d] * f[d];
@@ -360,11 +400,14 @@ class BlockTopK final : public Selector {
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double rate_;
   std::size_t block_, k_;
-  bool logdet_;                 // diversity = "logdet" (ranked by value only)
-  bool strata_;                 // diversity = "strata" (ranked by value only)
-  bool settling_;               // ranked by value, not by strata: unsettled frames by stratum
-  std::size_t dim_;             // kernel feature width; 0 without logdet
-  double value_weight_;         // logdet_value_weight
+  bool logdet_;          // diversity = "logdet" (ranked by value only)
+  bool strata_;          // diversity = "strata" (ranked by value only)
+  bool settling_;        // ranked by value, not by strata: unsettled frames by stratum
+  std::size_t dim_;      // kernel feature width; 0 without logdet
+  double value_weight_;  // logdet_value_weight
+  bool softrank_;        // sampling = "softrank" (ranked by value, not by strata)
+  double softrank_beta_;
+  std::uint64_t seed_;          // selection.seed, for softrank's keys
   std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
   std::size_t pool_;            // candidates held: see PoolSize
   std::size_t block_pool_ = 0;  // this block's: pool_, or fewer under a budget (BeginBlock)

@@ -134,6 +134,14 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_EQ(framescope::config::Config{}.selection.logdet_value_weight, 1.0);
   const std::string negative = Refusal("framescope:paper/value_weight=-1");
   EXPECT_NE(negative.find("selection.logdet_value_weight = -1"), std::string::npos) << negative;
+  // softrank samples the block with that beta; greedy is the default, and
+  // the daemon's range ((0, 100]) holds for beta.
+  const auto soft = Applied("framescope:paper/softrank=2");
+  EXPECT_EQ(soft.selection.sampling, framescope::config::Sampling::kSoftRank);
+  EXPECT_EQ(soft.selection.softrank_beta, 2.0);
+  EXPECT_EQ(framescope::config::Config{}.selection.sampling, framescope::config::Sampling::kGreedy);
+  const std::string flat = Refusal("framescope:paper/softrank=0");
+  EXPECT_NE(flat.find("selection.softrank_beta = 0"), std::string::npos) << flat;
   // head-gradient runs without a learning.head: every arm starts from the
   // scenario's first head. The arm's config keeps learning.head as it was,
   // and the daemon's other condition (no profile) still holds.
@@ -174,7 +182,7 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
       unknown.status().message().find(
           "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
           "lambda, theta, eps, beta, standardise, centre, settle, misfit, features, reference, "
-          "kappa_update, diversity, value_weight, min_gap, ranked_replay or reverse"),
+          "kappa_update, diversity, value_weight, softrank, min_gap, ranked_replay or reverse"),
       std::string::npos)
       << unknown.status().message();
   const std::string huge = Refusal("framescope:paper/settle=1e30");

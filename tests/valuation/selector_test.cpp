@@ -294,13 +294,15 @@ TEST(BlockTopK, LogDetValueWeightTradesValueAgainstDiversity) {
   EXPECT_LT(diverse.second, valued.second - 0.05) << "mean cosine between picks";
 }
 
-TEST(BlockTopK, LogDetPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
+// A block of 300 with ties and eight kinds of frame, offered in order and
+// shuffled five times: `c` (rate 0.1, gap 2) takes 30 picks more than 2
+// frames apart, the same in every order.
+void ExpectPicksFreeOfArrivalOrderAndGapped(const config::SelectionConfig& c) {
   auto values = Random(300, 5);
   for (std::size_t i = 0; i < values.size(); i += 7) values[i] = 1.5;  // ties
   std::vector<int> group(300);
   for (std::size_t i = 0; i < group.size(); ++i) group[i] = static_cast<int>(i / 40);
   const auto features = GroupFeatures(group, 0.2, 3);
-  const auto c = LogDet(0.1, 300, 2);
   std::vector<std::size_t> order(values.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   const auto in_order = DecideWithFeatures(c, values, features, order);
@@ -314,11 +316,84 @@ TEST(BlockTopK, LogDetPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
   }
 }
 
+TEST(BlockTopK, LogDetPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
+  ExpectPicksFreeOfArrivalOrderAndGapped(LogDet(0.1, 300, 2));
+}
+
 TEST(BlockTopK, LogDetNeedsKernelFeatures) {
   auto s = MakeSelector(LogDet(0.1, 300, 2));
   ASSERT_FALSE(s.ok());
   EXPECT_EQ(s.status().message(),
             "selection.diversity = \"logdet\": the selector was given no kernel features");
+}
+
+// ---- sampling = "softrank"
+
+config::SelectionConfig SoftRank(config::Diversity diversity, double beta, std::int64_t seed) {
+  auto c = LogDet(0.1, 300, 2);
+  c.diversity = diversity;
+  c.sampling = config::Sampling::kSoftRank;
+  c.softrank_beta = beta;
+  c.seed = seed;
+  return c;
+}
+
+// Whatever order a block's frames arrive in, its sample is the same: the
+// keys come from the ranks and from (seed, seq).
+TEST(BlockTopK, SoftRankPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
+  for (auto diversity : {config::Diversity::kGap, config::Diversity::kLogdet}) {
+    SCOPED_TRACE(config::Name(diversity));
+    ExpectPicksFreeOfArrivalOrderAndGapped(SoftRank(diversity, 1.0, 7));
+  }
+}
+
+// The sample favours the best ranks as sharply as beta says: over many
+// seeds, a large beta takes exactly the greedy picks, beta = 1 takes the
+// best frame nearly always and reaches well past the best 30, and near 0
+// it is as likely to take any frame. Another seed, another sample.
+TEST(BlockTopK, SoftRankSamplesTheBlockByRank) {
+  const auto values = Random(300, 13);
+  std::vector<std::size_t> by_value(values.size());
+  for (std::size_t i = 0; i < by_value.size(); ++i) by_value[i] = i;
+  std::sort(by_value.begin(), by_value.end(),
+            [&](std::size_t a, std::size_t b) { return values[a] > values[b]; });
+  std::vector<std::size_t> rank(values.size());
+  for (std::size_t r = 0; r < by_value.size(); ++r) rank[by_value[r]] = r;
+  const auto features = GroupFeatures(std::vector<int>(300, 0), 0.0, 1);  // not read by gap
+  auto greedy = SoftRank(config::Diversity::kGap, 1.0, 1);
+  greedy.sampling = config::Sampling::kGreedy;
+  greedy.min_gap_frames = 0;
+  const auto best = Picks(DecideWithFeatures(greedy, values, features));
+  // Over 100 seeds: how often the best frame is taken, and the share of
+  // picks among the block's best 30.
+  auto summary = [&](double beta) {
+    double top1 = 0, top30 = 0;
+    std::vector<std::uint64_t> first;
+    for (std::int64_t seed = 1; seed <= 100; ++seed) {
+      auto c = SoftRank(config::Diversity::kGap, beta, seed);
+      c.min_gap_frames = 0;
+      const auto picks = Picks(DecideWithFeatures(c, values, features));
+      EXPECT_EQ(picks.size(), 30u);
+      if (seed == 1) first = picks;
+      if (seed == 2) {
+        EXPECT_NE(picks, first) << "beta " << beta << ": seeds 1 and 2";
+      }
+      for (std::uint64_t p : picks) top1 += rank[p] == 0, top30 += rank[p] < 30;
+    }
+    return std::pair{top1 / 100, top30 / 3000};
+  };
+  auto sharp = SoftRank(config::Diversity::kGap, 100.0, 3);
+  sharp.min_gap_frames = 0;
+  EXPECT_EQ(Picks(DecideWithFeatures(sharp, values, features)), best);
+  const auto [one_top1, one_top30] = summary(1.0);
+  EXPECT_GT(one_top1, 0.9);
+  EXPECT_GT(one_top30, 0.3);
+  EXPECT_LT(one_top30, 0.8);
+  const auto [two_top1, two_top30] = summary(2.0);
+  EXPECT_GT(two_top30, one_top30 + 0.1);
+  const auto [flat_top1, flat_top30] = summary(0.01);
+  EXPECT_LT(flat_top30, 0.2);  // at random: 0.1
+  EXPECT_LT(flat_top1, 0.3);
 }
 
 // ---- diversity = "strata"

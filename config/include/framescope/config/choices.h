@@ -105,6 +105,14 @@ struct Choices<Diversity> {
   static constexpr std::array<std::string_view, 3> kNames = {"gap", "logdet", "strata"};
 };
 
+// selection.sampling: whether block-topk takes the best-valued frames or
+// samples them by their rank in the block.
+enum class Sampling { kGreedy, kSoftRank };
+template <>
+struct Choices<Sampling> {
+  static constexpr std::array<std::string_view, 2> kNames = {"greedy", "softrank"};
+};
+
 // log.level: syslog's priorities, most important first.
 enum class LogLevel { kErr, kWarning, kNotice, kInfo, kDebug };
 template <>

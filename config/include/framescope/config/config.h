@@ -130,6 +130,14 @@ struct SelectionConfig {
   // scenario (docs/evaluation.md, "logdet as the default"); gap was before.
   Diversity diversity = Diversity::kLogdet;
   double logdet_value_weight = 1.0;
+  // block-topk, ranked by value, with gap or logdet (docs/valuation-notes.md,
+  // "Selection"): "greedy" takes the best; "softrank" samples the
+  // block's frames, the r-th best with weight r^-softrank_beta (Gumbel keys
+  // from selection.seed and the frame's seq, so the picks do not depend on
+  // arrival order), and gap or logdet choose among the sampled keys. A
+  // large beta is greedy, 0 would be block-random.
+  Sampling sampling = Sampling::kGreedy;
+  double softrank_beta = 1.0;
 };
 
 struct StoreConfig {

@@ -26,7 +26,10 @@
 // consecutive frames (docs/valuation-notes.md, "Selection"). With gap and
 // logdet its picks depend only on the block's (value, seq, feature) triples,
 // not on their order; with strata a frame's stratum is its position in the
-// block.
+// block. With selection.sampling = "softrank" (gap or logdet) it samples
+// the block instead of taking its best: the r-th best value with weight
+// r^-softrank_beta, by Gumbel keys from (selection.seed, seq), still
+// independent of the order (docs/valuation-notes.md, "Selection").
 //
 // Under a budget, block-topk holds only as many candidates as the picks the
 // budget can grant in the block (from its tokens and the last block's stream
@@ -40,7 +43,8 @@
 // Memory: fixed at creation (block-topk: k = ceil(rate * block) candidates,
 // also with strata,
 // P = min(block, k (2 min_gap_frames + 1)) with suppression or logdet, and
-// for logdet P x kernel_dim features and P x k factors; threshold:
+// for logdet P x kernel_dim features and P x k factors; P = block with
+// softrank, budget or not (a rank needs the whole block); threshold:
 // quantile_window values). Offer and Flush allocate nothing when
 // `out` has capacity for max_decisions_per_call() more entries.
 // Thread-safety: one thread per selector.
