@@ -266,6 +266,13 @@ const Key kKeys[] = {
     FS_KEY("valuation.mmd.refresh_frames", valuation.mmd.refresh_frames,
            "reference = \"rolling\": frames between rebuilds of the reference's kernel",
            [](const Config& c) { return IntRange(c.valuation.mmd.refresh_frames, 1, 1000000); }),
+    FS_KEY("valuation.mmd.bandwidth_scale", valuation.mmd.bandwidth_scale,
+           "rbf and rff: the bandwidth sigma over the median pairwise distance of the "
+           "reference (1: the median heuristic)",
+           [](const Config& c) -> std::string {
+             const double v = c.valuation.mmd.bandwidth_scale;
+             return std::isfinite(v) && v >= 0.01 && v <= 100 ? "" : "must be in [0.01, 100]";
+           }),
     FS_KEY("valuation.mmd.rff_features", valuation.mmd.rff_features,
            "random Fourier features D for kernel = \"rff\"",
            [](const Config& c) { return IntRange(c.valuation.mmd.rff_features, 16, 65536); }),

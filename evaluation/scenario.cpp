@@ -427,12 +427,11 @@ Result<Method> ParseMethod(const std::string& text) {
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   // The options a variant takes, in the order its error lists them.
-  static constexpr std::array<const char*, 21> kKeys = {
-      "kappa",     "mu",           "window",   "stride",      "lambda",
-      "theta",     "eps",          "beta",     "standardise", "centre",
-      "settle",    "misfit",       "features", "reference",   "kappa_update",
-      "diversity", "value_weight", "softrank", "min_gap",     "ranked_replay",
-      "reverse"};
+  static constexpr std::array<const char*, 22> kKeys = {
+      "kappa",     "mu",        "window",        "stride",    "lambda",       "theta",
+      "eps",       "beta",      "standardise",   "centre",    "settle",       "misfit",
+      "features",  "reference", "kappa_update",  "diversity", "value_weight", "softrank",
+      "bandwidth", "min_gap",   "ranked_replay", "reverse"};
   static const std::string kKeyList = [] {
     std::string list;
     for (std::size_t i = 0; i < kKeys.size(); ++i)
@@ -557,6 +556,7 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "centre") v.centre_frames = static_cast<std::int64_t>(x);
     if (key == "settle") v.settle_frames = static_cast<std::int64_t>(x);  // 0: before 2026-12-24
     if (key == "misfit") v.settle_misfit = x;
+    if (key == "bandwidth") v.mmd.bandwidth_scale = x;
     if (key == "min_gap") config.selection.min_gap_frames = static_cast<std::int64_t>(x);
     if (key == "value_weight") config.selection.logdet_value_weight = x;
     if (key == "softrank") {  // sampling = "softrank" with this beta

@@ -50,7 +50,8 @@ std::size_t Pairs(Eigen::Index n) {
 
 class RbfMmd final : public Mmd {
  public:
-  explicit RbfMmd(const ReferenceSet& ref) : r_(ref.rows()), dots_(ref.size()) {
+  RbfMmd(const ReferenceSet& ref, double bandwidth_scale)
+      : r_(ref.rows()), dots_(ref.size()), bandwidth_scale_(bandwidth_scale) {
     dist_.reserve(Pairs(r_.rows()));
     Fit();
   }
@@ -73,7 +74,7 @@ class RbfMmd final : public Mmd {
 
  private:
   void Fit() {
-    sigma_ = MedianPairwiseDistance(r_, dist_);
+    sigma_ = bandwidth_scale_ * MedianPairwiseDistance(r_, dist_);
     gamma_ = 1.0 / (2 * sigma_ * sigma_);
     // dist_ still holds every pairwise distance (nth_element only reorders).
     const auto n = static_cast<double>(r_.rows());
@@ -87,13 +88,15 @@ class RbfMmd final : public Mmd {
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> r_;
   VectorXd dots_;             // scratch, n
   std::vector<double> dist_;  // scratch, n (n - 1) / 2
+  double bandwidth_scale_;    // mmd.bandwidth_scale: sigma over the median distance
   double sigma_ = 1, gamma_ = 0.5, ref_term_ = 0;
 };
 
 class RffMmd final : public Mmd {
  public:
-  RffMmd(const ReferenceSet& ref, std::size_t features, std::uint64_t seed)
-      : w_(static_cast<Eigen::Index>(features), static_cast<Eigen::Index>(ref.dim())),
+  RffMmd(const ReferenceSet& ref, std::size_t features, std::uint64_t seed, double bandwidth_scale)
+      : bandwidth_scale_(bandwidth_scale),
+        w_(static_cast<Eigen::Index>(features), static_cast<Eigen::Index>(ref.dim())),
         b_(static_cast<Eigen::Index>(features)),
         z_(static_cast<Eigen::Index>(features)),
         mean_embedding_(static_cast<Eigen::Index>(features)) {
@@ -121,7 +124,7 @@ class RffMmd final : public Mmd {
  private:
   template <class Rows>
   void Fit(const Rows& rows) {
-    sigma_ = MedianPairwiseDistance(rows, dist_);
+    sigma_ = bandwidth_scale_ * MedianPairwiseDistance(rows, dist_);
     mean_embedding_.setZero();
     for (Eigen::Index k = 0; k < rows.rows(); ++k) {
       Embed(rows.row(k).transpose());
@@ -134,6 +137,7 @@ class RffMmd final : public Mmd {
     z_.noalias() = w_ * u;
     for (Eigen::Index i = 0; i < z_.size(); ++i) z_(i) = scale_ * std::cos(z_(i) / sigma_ + b_(i));
   }
+  double bandwidth_scale_;  // as RbfMmd's
   MatrixXd w_;
   VectorXd b_, z_, mean_embedding_;
   std::vector<double> dist_;  // scratch, n (n - 1) / 2
@@ -182,11 +186,11 @@ Result<std::unique_ptr<Mmd>> MakeMmd(const config::MmdConfig& config,
                                      const ReferenceSet& reference) {
   switch (config.kernel) {
     case config::MmdKernel::kRbf:
-      return std::unique_ptr<Mmd>(new RbfMmd(reference));
+      return std::unique_ptr<Mmd>(new RbfMmd(reference, config.bandwidth_scale));
     case config::MmdKernel::kRff:
-      return std::unique_ptr<Mmd>(new RffMmd(reference,
-                                             static_cast<std::size_t>(config.rff_features),
-                                             static_cast<std::uint64_t>(config.seed)));
+      return std::unique_ptr<Mmd>(
+          new RffMmd(reference, static_cast<std::size_t>(config.rff_features),
+                     static_cast<std::uint64_t>(config.seed), config.bandwidth_scale));
     case config::MmdKernel::kLinear:
       return std::unique_ptr<Mmd>(new LinearMmd(reference));
   }

@@ -142,6 +142,11 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_EQ(framescope::config::Config{}.selection.sampling, framescope::config::Sampling::kGreedy);
   const std::string flat = Refusal("framescope:paper/softrank=0");
   EXPECT_NE(flat.find("selection.softrank_beta = 0"), std::string::npos) << flat;
+  // bandwidth scales FL-MMD's median-heuristic sigma, within the daemon's range.
+  EXPECT_EQ(Applied("framescope:paper/bandwidth=0.5").valuation.mmd.bandwidth_scale, 0.5);
+  EXPECT_EQ(framescope::config::Config{}.valuation.mmd.bandwidth_scale, 1.0);
+  const std::string narrow = Refusal("framescope:paper/bandwidth=0.001");
+  EXPECT_NE(narrow.find("valuation.mmd.bandwidth_scale = 0.001"), std::string::npos) << narrow;
   // head-gradient runs without a learning.head: every arm starts from the
   // scenario's first head. The arm's config keeps learning.head as it was,
   // and the daemon's other condition (no profile) still holds.
@@ -182,7 +187,8 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
       unknown.status().message().find(
           "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
           "lambda, theta, eps, beta, standardise, centre, settle, misfit, features, reference, "
-          "kappa_update, diversity, value_weight, softrank, min_gap, ranked_replay or reverse"),
+          "kappa_update, diversity, value_weight, softrank, bandwidth, min_gap, ranked_replay or "
+          "reverse"),
       std::string::npos)
       << unknown.status().message();
   const std::string huge = Refusal("framescope:paper/settle=1e30");

@@ -76,6 +76,42 @@ TEST(Mmd, RandomFourierFeaturesApproximateTheExactKernel) {
   EXPECT_LT(worst, 0.03);
 }
 
+// bandwidth_scale multiplies the median heuristic's sigma, for both RBF
+// kernels. In 16 dimensions a narrower kernel sees no reference near any
+// frame and gives every frame of a cloud about the same distance (it
+// saturates: the coefficient of variation of the distances falls); a wider
+// one tends to the distance from the reference's mean and spreads them.
+TEST(Mmd, BandwidthScaleNarrowsTheMedianHeuristic) {
+  auto ref = Cloud(80, 16, 1.0, 6);
+  auto set = *ReferenceSet::FromRows(ref.flat, 16);
+  auto probe = Cloud(40, 16, 1.0, 7);
+  for (auto kernel : {config::MmdKernel::kRbf, config::MmdKernel::kRff}) {
+    SCOPED_TRACE(config::Name(kernel));
+    auto cv = [&](double scale, double* sigma) {
+      config::MmdConfig c;
+      c.kernel = kernel;
+      c.rff_features = 4096;
+      c.bandwidth_scale = scale;
+      auto mmd = MakeMmd(c, set);
+      EXPECT_TRUE(mmd.ok());
+      *sigma = (*mmd)->sigma();
+      std::vector<double> d;
+      for (const auto& x : probe.rows) d.push_back((*mmd)->Distance(Unit(x)));
+      double mean = 0, sq = 0;
+      for (double x : d) mean += x / static_cast<double>(d.size());
+      for (double x : d) sq += (x - mean) * (x - mean) / static_cast<double>(d.size());
+      return std::sqrt(sq) / mean;
+    };
+    double median = 0, narrow = 0, wide = 0;
+    const double cv_median = cv(1.0, &median), cv_narrow = cv(0.25, &narrow),
+                 cv_wide = cv(4.0, &wide);
+    EXPECT_DOUBLE_EQ(narrow, 0.25 * median);
+    EXPECT_DOUBLE_EQ(wide, 4.0 * median);
+    EXPECT_LT(cv_narrow, 0.5 * cv_median) << cv_narrow << " against " << cv_median;
+    EXPECT_GT(cv_wide, 1.1 * cv_median) << cv_wide << " against " << cv_median;
+  }
+}
+
 TEST(Mmd, LinearIsDistanceToTheMeanUnitFeature) {
   auto ref = Cloud(10, 4, 1.0, 8);
   config::MmdConfig c;

@@ -57,6 +57,9 @@ struct MmdConfig {
   std::int64_t reservoir = 256;
   std::int64_t rff_features = 512;
   std::int64_t seed = 1;
+  // rbf and rff: sigma is this times the median pairwise distance of the
+  // reference (the median heuristic at 1; docs/valuation-notes.md, "FL-MMD").
+  double bandwidth_scale = 1.0;
   // "rolling": the last `reservoir` kernel features, rebuilt every
   // `refresh_frames` frames (where the vehicle drives now); "first": the
   // first `reservoir` frames, frozen (release 1). A profile overrides both.

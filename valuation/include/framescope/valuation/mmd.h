@@ -3,7 +3,7 @@
 // against a reference set R of unit features of the target domain.
 //
 // Kernels: "rbf" exact, sigma by the median heuristic on R (the median of the
-// pairwise distances), O(n d) per frame; "rff" D random Fourier features of
+// pairwise distances, times mmd.bandwidth_scale), O(n d) per frame; "rff" D random Fourier features of
 // the same RBF with R's mean embedding precomputed, O(D d); "linear"
 // ||u - mean(R)||, O(d).
 //
