@@ -150,13 +150,16 @@ void BM_FrameValueDefault(benchmark::State& state) {
 // default valuation, block-topk at 10% in blocks of 300): /0 with
 // selection.diversity = "gap", /1 with "logdet" (the default: its greedy
 // pass at each block's end, amortised over the block's frames), /2 with
-// "strata". Side by side, so the ratios are what each choice costs.
+// "strata"; sampling:1 with selection.sampling = "softrank" (its pool the
+// whole block). Side by side, so the ratios are what each choice costs.
 void BM_FrameValueAndSelect(benchmark::State& state) {
   const std::size_t d = 528;
   framescope::config::ValuationConfig c;
   framescope::config::SelectionConfig sc;
   sc.diversity = static_cast<framescope::config::Diversity>(state.range(0));
-  state.SetLabel(std::string(framescope::config::Name(sc.diversity)));
+  sc.sampling = static_cast<framescope::config::Sampling>(state.range(1));
+  state.SetLabel(std::string(framescope::config::Name(sc.diversity)) + ", " +
+                 std::string(framescope::config::Name(sc.sampling)));
   auto scorer = TemporalScorer::Create(c, d, MmdReference::Rolling(c.mmd, d), sc.block_frames);
   auto selector = framescope::valuation::MakeSelector(sc, d);
   if (!scorer.ok() || !selector.ok()) {
@@ -220,5 +223,11 @@ BENCHMARK(BM_FrameValueStream)
     ->ArgName("frames")
     ->UseManualTime()
     ->Iterations(3);
-BENCHMARK(BM_FrameValueAndSelect)->DenseRange(0, 2)->ArgName("diversity");
+BENCHMARK(BM_FrameValueAndSelect)
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({0, 1})
+    ->Args({1, 1})
+    ->ArgNames({"diversity", "sampling"});
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {528}})->ArgNames({"kernel", "d"});
