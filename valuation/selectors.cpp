@@ -400,13 +400,13 @@ class BlockTopK final : public Selector {
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   double rate_;
   std::size_t block_, k_;
-  bool logdet_;          // diversity = "logdet" (ranked by value only)
-  bool strata_;          // diversity = "strata" (ranked by value only)
-  bool settling_;        // ranked by value, not by strata: unsettled frames by stratum
-  std::size_t dim_;      // kernel feature width; 0 without logdet
-  double value_weight_;  // logdet_value_weight
-  bool softrank_;        // sampling = "softrank" (ranked by value, not by strata)
-  double softrank_beta_;
+  bool logdet_;                 // diversity = "logdet" (ranked by value only)
+  bool strata_;                 // diversity = "strata" (ranked by value only)
+  bool settling_;               // ranked by value, not by strata: unsettled frames by stratum
+  std::size_t dim_;             // kernel feature width; 0 without logdet
+  double value_weight_;         // logdet_value_weight
+  bool softrank_;               // sampling = "softrank" (ranked by value, not by strata)
+  double softrank_beta_;        // softrank_beta
   std::uint64_t seed_;          // selection.seed, for softrank's keys
   std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
   std::size_t pool_;            // candidates held: see PoolSize

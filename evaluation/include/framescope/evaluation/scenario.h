@@ -49,10 +49,12 @@ namespace framescope::scenario {
 // valuation keys kappa ("auto" or a number), mu, window, stride, lambda,
 // theta, eps, beta, standardise (standardise_frames), centre
 // (centre_frames), settle (settle_frames), misfit (settle_misfit), features, reference
-// (mmd.reference), bandwidth (mmd.bandwidth_scale), kappa_update, the selection keys diversity, value_weight (logdet_value_weight),
-// softrank (sampling = "softrank" with this softrank_beta) and min_gap (min_gap_frames), with the
-// daemon's names for choices, or one of the arm's own options ranked_replay and reverse (0 or 1,
-// below): "framescope:value/kappa=0.5", "framescope:paper/features=raw".
+// (mmd.reference), bandwidth (mmd.bandwidth_scale), kappa_update, the
+// selection keys diversity, value_weight (logdet_value_weight), softrank
+// (sampling = "softrank" with this softrank_beta) and min_gap
+// (min_gap_frames), with the daemon's names for choices, or one of the arm's
+// own options ranked_replay and reverse (0 or 1, below):
+// "framescope:value/kappa=0.5", "framescope:paper/features=raw".
 struct Method {
   std::string name;    // as written, the label in results.csv
   std::string family;  // random | periodic | event | density | framescope

@@ -3,9 +3,9 @@
 // against a reference set R of unit features of the target domain.
 //
 // Kernels: "rbf" exact, sigma by the median heuristic on R (the median of the
-// pairwise distances, times mmd.bandwidth_scale), O(n d) per frame; "rff" D random Fourier features of
-// the same RBF with R's mean embedding precomputed, O(D d); "linear"
-// ||u - mean(R)||, O(d).
+// pairwise distances, times mmd.bandwidth_scale), O(n d) per frame; "rff" D
+// random Fourier features of the same RBF with R's mean embedding
+// precomputed, O(D d); "linear" ||u - mean(R)||, O(d).
 //
 // Memory is fixed at construction: n * d (rbf) or D * d (rff) doubles.
 // Thread-safety: Distance uses internal scratch; one thread per object.
