@@ -81,7 +81,7 @@ TEST(Mmd, RandomFourierFeaturesApproximateTheExactKernel) {
 // frame and gives every frame of a cloud about the same distance (it
 // saturates: the coefficient of variation of the distances falls); a wider
 // one tends to the distance from the reference's mean and spreads them.
-TEST(Mmd, BandwidthScaleNarrowsTheMedianHeuristic) {
+TEST(Mmd, BandwidthScaleMultipliesTheMedianHeuristic) {
   auto ref = Cloud(80, 16, 1.0, 6);
   auto set = *ReferenceSet::FromRows(ref.flat, 16);
   auto probe = Cloud(40, 16, 1.0, 7);
