@@ -310,19 +310,8 @@ class BlockTopK final : public Selector {
   // only.
   std::size_t PickByLogDet(std::size_t take, std::size_t n) {
     if (n == 0) return 0;
-    // The values' robust z-scores: median and MAD of the pool.
-    for (std::size_t i = 0; i < n; ++i) scratch_[i] = heap_[i].c.value;
-    const double median = Middle(n);
-    for (std::size_t i = 0; i < n; ++i) scratch_[i] = std::abs(heap_[i].c.value - median);
-    double scale = 1.4826 * Middle(n);
-    if (!(scale > 0)) {  // most values equal: their spread, or none
-      double sq = 0;
-      for (std::size_t i = 0; i < n; ++i) sq += std::pow(heap_[i].c.value - median, 2);
-      scale = sq > 0 ? std::sqrt(sq / static_cast<double>(n)) : 1.0;
-    }
+    Qualities(n);
     for (std::size_t i = 0; i < n; ++i) {
-      // softrank's key is a log-weight already (the class comment).
-      z_[i] = softrank_ ? heap_[i].c.value : (heap_[i].c.value - median) / scale;
       const double* f = Feature(i);
       double sq = 0;
       for (std::size_t d = 0; d < dim_; ++d) sq += f[d] * f[d];
@@ -362,6 +351,26 @@ class BlockTopK final : public Selector {
       ++picked;
     }
     return picked;
+  }
+
+  // z_[0, n): the log-quality of heap_[0, n) before the weight. softrank's
+  // key is a log-weight already (the class comment); a value gets its
+  // robust z-score, by the median and MAD of the pool.
+  void Qualities(std::size_t n) {
+    if (softrank_) {
+      for (std::size_t i = 0; i < n; ++i) z_[i] = heap_[i].c.value;
+      return;
+    }
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = heap_[i].c.value;
+    const double median = Middle(n);
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = std::abs(heap_[i].c.value - median);
+    double scale = 1.4826 * Middle(n);
+    if (!(scale > 0)) {  // most values equal: their spread, or none
+      double sq = 0;
+      for (std::size_t i = 0; i < n; ++i) sq += std::pow(heap_[i].c.value - median, 2);
+      scale = sq > 0 ? std::sqrt(sq / static_cast<double>(n)) : 1.0;
+    }
+    for (std::size_t i = 0; i < n; ++i) z_[i] = (heap_[i].c.value - median) / scale;
   }
 
   // The middle element of scratch_[0, n) (the upper one of an even count).
