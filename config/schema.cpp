@@ -37,6 +37,10 @@ std::string ZeroToOne(double v) {  // [0, 1]
   return std::isfinite(v) && v >= 0 && v <= 1 ? "" : "must be in [0, 1]";
 }
 
+std::string Weight(double v) {  // [0, 100]: logdet's weights of its quality's terms
+  return std::isfinite(v) && v >= 0 && v <= 100 ? "" : "must be in [0, 100]";
+}
+
 std::string NonEmpty(const std::string& v) {
   return v.empty() ? "must not be empty" : "";
 }
@@ -314,10 +318,15 @@ const Key kKeys[] = {
     FS_KEY("selection.logdet_value_weight", selection.logdet_value_weight,
            "diversity = \"logdet\": weight of the value's robust z-score against the "
            "log-determinant (0: diversity alone)",
-           [](const Config& c) -> std::string {
-             const double v = c.selection.logdet_value_weight;
-             return std::isfinite(v) && v >= 0 && v <= 100 ? "" : "must be in [0, 100]";
-           }),
+           [](const Config& c) { return Weight(c.selection.logdet_value_weight); }),
+    FS_KEY("selection.logdet_objects_weight", selection.logdet_objects_weight,
+           "diversity = \"logdet\": weight of the robust z-score of the objects the "
+           "on-vehicle head found in a frame, beside the value's (0: left out)",
+           [](const Config& c) { return Weight(c.selection.logdet_objects_weight); }),
+    FS_KEY("selection.logdet_changes_weight", selection.logdet_changes_weight,
+           "diversity = \"logdet\": weight of the robust z-score of the objects that "
+           "appeared or disappeared since the head's last frame, beside the value's (0: left out)",
+           [](const Config& c) { return Weight(c.selection.logdet_changes_weight); }),
     FS_KEY("selection.sampling", selection.sampling,
            "block-topk by value: \"greedy\" (the best values) or \"softrank\" (the block's "
            "frames sampled, the r-th best with weight r^-softrank_beta)",

@@ -213,7 +213,11 @@ Result<ArmResult> RunArm(const scenario::Scenario& sc, const PreparedScenario& p
 
   // event and density read a detector on every frame: the vehicle's head,
   // or (variant oracle) the oracle's labels, which needs every frame up.
-  const bool detects = arm.method.family == "event" || arm.method.family == "density";
+  // So does logdet with a detector weight (the daemon's head runs on every
+  // learning.detect_every-th frame whatever the policy).
+  const bool detects = arm.method.family == "event" || arm.method.family == "density" ||
+                       config.selection.logdet_objects_weight > 0 ||
+                       config.selection.logdet_changes_weight > 0;
   const bool on_oracle = detects && arm.method.variant == "oracle";
   const std::vector<int> classes(config.learning.classes.begin(), config.learning.classes.end());
   learning::DecodeOptions decode;

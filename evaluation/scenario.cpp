@@ -427,11 +427,11 @@ Result<Method> ParseMethod(const std::string& text) {
         "': framescope needs a variant: paper, value, tntk-only, mmd-only, v1, logdet, gap, "
         "head-gradient or strata");
   // The options a variant takes, in the order its error lists them.
-  static constexpr std::array<const char*, 22> kKeys = {
-      "kappa",     "mu",        "window",        "stride",    "lambda",       "theta",
-      "eps",       "beta",      "standardise",   "centre",    "settle",       "misfit",
-      "features",  "reference", "kappa_update",  "diversity", "value_weight", "softrank",
-      "bandwidth", "min_gap",   "ranked_replay", "reverse"};
+  static constexpr std::array<const char*, 24> kKeys = {
+      "kappa",    "mu",        "window",       "stride",    "lambda",        "theta",
+      "eps",      "beta",      "standardise",  "centre",    "settle",        "misfit",
+      "features", "reference", "kappa_update", "diversity", "value_weight",  "objects",
+      "changes",  "softrank",  "bandwidth",    "min_gap",   "ranked_replay", "reverse"};
   static const std::string kKeyList = [] {
     std::string list;
     for (std::size_t i = 0; i < kKeys.size(); ++i)
@@ -559,6 +559,8 @@ Status Method::ApplyTo(config::Config& config, double rate, std::int64_t seed) c
     if (key == "bandwidth") v.mmd.bandwidth_scale = x;
     if (key == "min_gap") config.selection.min_gap_frames = static_cast<std::int64_t>(x);
     if (key == "value_weight") config.selection.logdet_value_weight = x;
+    if (key == "objects") config.selection.logdet_objects_weight = x;
+    if (key == "changes") config.selection.logdet_changes_weight = x;
     if (key == "softrank") {  // sampling = "softrank" with this beta
       config.selection.sampling = config::Sampling::kSoftRank;
       config.selection.softrank_beta = x;

@@ -58,6 +58,13 @@ namespace {
 // the block's (value, seq) pairs only, so the picks still do not depend on
 // arrival order. Memory: the block's N candidates (and N x d features with
 // logdet); under a budget too, since a rank needs the whole block.
+//
+// logdet_objects_weight and logdet_changes_weight (logdet, ranked by value):
+// the log-quality is the weighted sum of the value's robust z-score and
+// those of Candidate::objects and object_changes in the pool, what the
+// on-vehicle head saw in the frame. With either above 0 the pool is the
+// whole block: the best by value alone would leave out the frames the head
+// speaks for. Memory as softrank's.
 class BlockTopK final : public Selector {
  public:
   // What a block's frames are ranked by.
@@ -75,11 +82,14 @@ class BlockTopK final : public Selector {
         settling_(rank == Rank::kValue && !strata_),
         dim_(logdet_ ? kernel_dim : 0),
         value_weight_(c.logdet_value_weight),
+        objects_weight_(logdet_ ? c.logdet_objects_weight : 0.0),
+        changes_weight_(logdet_ ? c.logdet_changes_weight : 0.0),
         softrank_(rank == Rank::kValue && !strata_ && c.sampling == config::Sampling::kSoftRank),
         softrank_beta_(c.softrank_beta),
         seed_(static_cast<std::uint64_t>(c.seed)),
         gap_(rank == Rank::kValue && !strata_ ? EffectiveGap(c.min_gap_frames, block_, k_) : 0),
-        pool_(softrank_ ? block_ : PoolSize(block_, k_, gap_, logdet_)),
+        whole_block_(softrank_ || objects_weight_ > 0 || changes_weight_ > 0),
+        pool_(whole_block_ ? block_ : PoolSize(block_, k_, gap_, logdet_)),
         budget_(c) {
     heap_.reserve(pool_);
     chosen_.reserve(pool_);
@@ -89,7 +99,7 @@ class BlockTopK final : public Selector {
       features_.assign(pool_ * dim_, 0.0);
       factors_.assign(pool_ * k_, 0.0);
       residual_.assign(pool_, 0.0);
-      z_.assign(pool_, 0.0);
+      quality_.assign(pool_, 0.0);
       scratch_.assign(pool_, 0.0);
       blocked_.reserve(pool_);
     }
@@ -174,7 +184,7 @@ class BlockTopK final : public Selector {
   void BeginBlock(const Candidate& first) {
     block_start_ = first.stream_time;
     block_pool_ = pool_;
-    if (softrank_ || !budget_.enabled() || last_span_.count() <= 0) return;
+    if (whole_block_ || !budget_.enabled() || last_span_.count() <= 0) return;
     const std::size_t grant =
         std::clamp<std::size_t>(budget_.Grantable(first.stream_time, last_span_, first.jpeg_bytes),
                                 1, std::max<std::size_t>(k_, 1));
@@ -325,7 +335,7 @@ class BlockTopK final : public Selector {
       for (std::size_t i = 0; i < n; ++i) {
         // A residual this small is a feature the picks already span.
         if (chosen_[i] || blocked_[i] || !(residual_[i] > kMinResidual)) continue;
-        const double gain = value_weight_ * z_[i] + std::log(residual_[i]);
+        const double gain = quality_[i] + std::log(residual_[i]);
         if (gain > best_gain) best_gain = gain, best = i;
       }
       if (best == n) break;
@@ -353,24 +363,36 @@ class BlockTopK final : public Selector {
     return picked;
   }
 
-  // z_[0, n): the log-quality of heap_[0, n) before the weight. softrank's
-  // key is a log-weight already (the class comment); a value gets its
-  // robust z-score, by the median and MAD of the pool.
+  // quality_[0, n): the log-quality of heap_[0, n), the weighted sum of
+  // the value's term and the detector's (the class comment). softrank's
+  // key is a log-weight already; a value, and each detector count, gets
+  // its robust z-score in the pool.
   void Qualities(std::size_t n) {
-    if (softrank_) {
-      for (std::size_t i = 0; i < n; ++i) z_[i] = heap_[i].c.value;
-      return;
-    }
-    for (std::size_t i = 0; i < n; ++i) scratch_[i] = heap_[i].c.value;
+    for (std::size_t i = 0; i < n; ++i)
+      quality_[i] = softrank_ ? value_weight_ * heap_[i].c.value : 0.0;
+    if (!softrank_) AddZScores(n, value_weight_, [](const Candidate& c) { return c.value; });
+    if (objects_weight_ > 0)
+      AddZScores(n, objects_weight_,
+                 [](const Candidate& c) { return static_cast<double>(c.objects); });
+    if (changes_weight_ > 0)
+      AddZScores(n, changes_weight_,
+                 [](const Candidate& c) { return static_cast<double>(c.object_changes); });
+  }
+
+  // quality_[i] += weight * (x_i - median) / (1.4826 MAD) over heap_[0, n),
+  // x = of(candidate); when most x are equal (MAD 0), their spread, or none.
+  template <typename Of>
+  void AddZScores(std::size_t n, double weight, Of of) {
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = of(heap_[i].c);
     const double median = Middle(n);
-    for (std::size_t i = 0; i < n; ++i) scratch_[i] = std::abs(heap_[i].c.value - median);
+    for (std::size_t i = 0; i < n; ++i) scratch_[i] = std::abs(of(heap_[i].c) - median);
     double scale = 1.4826 * Middle(n);
-    if (!(scale > 0)) {  // most values equal: their spread, or none
+    if (!(scale > 0)) {
       double sq = 0;
-      for (std::size_t i = 0; i < n; ++i) sq += std::pow(heap_[i].c.value - median, 2);
+      for (std::size_t i = 0; i < n; ++i) sq += std::pow(of(heap_[i].c) - median, 2);
       scale = sq > 0 ? std::sqrt(sq / static_cast<double>(n)) : 1.0;
     }
-    for (std::size_t i = 0; i < n; ++i) z_[i] = (heap_[i].c.value - median) / scale;
+    for (std::size_t i = 0; i < n; ++i) quality_[i] += weight * (of(heap_[i].c) - median) / scale;
   }
 
   // The middle element of scratch_[0, n) (the upper one of an even count).
@@ -414,10 +436,13 @@ class BlockTopK final : public Selector {
   bool settling_;               // ranked by value, not by strata: unsettled frames by stratum
   std::size_t dim_;             // kernel feature width; 0 without logdet
   double value_weight_;         // logdet_value_weight
+  double objects_weight_;       // logdet_objects_weight (logdet only, else 0)
+  double changes_weight_;       // logdet_changes_weight (logdet only, else 0)
   bool softrank_;               // sampling = "softrank" (ranked by value, not by strata)
   double softrank_beta_;        // softrank_beta
   std::uint64_t seed_;          // selection.seed, for softrank's keys
   std::uint64_t gap_;           // min_gap_frames, 0 for the baselines
+  bool whole_block_;            // softrank, or a detector weight: the pool is the block
   std::size_t pool_;            // candidates held: see PoolSize
   std::size_t block_pool_ = 0;  // this block's: pool_, or fewer under a budget (BeginBlock)
   std::size_t in_block_ = 0;
@@ -427,7 +452,7 @@ class BlockTopK final : public Selector {
   std::vector<char> chosen_;  // per heap_ entry at the block's end; capacity pool_
   // logdet only, all fixed at creation: pool_ x dim_ features (by Held::row),
   // pool_ x k_ Cholesky factors, and per heap_ entry at the block's end.
-  std::vector<double> features_, factors_, residual_, z_, scratch_;
+  std::vector<double> features_, factors_, residual_, quality_, scratch_;
   std::vector<char> blocked_;  // within gap_ of a pick
   // strata only: each stratum's best so far, pool_ of them; this block
   // uses the first block_pool_.

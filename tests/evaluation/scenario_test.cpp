@@ -134,6 +134,15 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
   EXPECT_EQ(framescope::config::Config{}.selection.logdet_value_weight, 1.0);
   const std::string negative = Refusal("framescope:paper/value_weight=-1");
   EXPECT_NE(negative.find("selection.logdet_value_weight = -1"), std::string::npos) << negative;
+  // objects and changes weigh the head's view in logdet's quality; off by
+  // default, within the daemon's range.
+  const auto seen = Applied("framescope:paper/objects=0.5/changes=2");
+  EXPECT_EQ(seen.selection.logdet_objects_weight, 0.5);
+  EXPECT_EQ(seen.selection.logdet_changes_weight, 2.0);
+  EXPECT_EQ(framescope::config::Config{}.selection.logdet_objects_weight, 0.0);
+  EXPECT_EQ(framescope::config::Config{}.selection.logdet_changes_weight, 0.0);
+  const std::string many = Refusal("framescope:paper/changes=101");
+  EXPECT_NE(many.find("selection.logdet_changes_weight = 101"), std::string::npos) << many;
   // softrank samples the block with that beta; greedy is the default, and
   // the daemon's range ((0, 100]) holds for beta.
   const auto soft = Applied("framescope:paper/softrank=2");
@@ -187,8 +196,8 @@ TEST(Scenario, MethodsSetTheDaemonsKeys) {
       unknown.status().message().find(
           "option 'standardize=64' must be key=value with key kappa, mu, window, stride, "
           "lambda, theta, eps, beta, standardise, centre, settle, misfit, features, reference, "
-          "kappa_update, diversity, value_weight, softrank, bandwidth, min_gap, ranked_replay or "
-          "reverse"),
+          "kappa_update, diversity, value_weight, objects, changes, softrank, bandwidth, min_gap, "
+          "ranked_replay or reverse"),
       std::string::npos)
       << unknown.status().message();
   const std::string huge = Refusal("framescope:paper/settle=1e30");

@@ -198,7 +198,9 @@ std::vector<std::vector<double>> GroupFeatures(const std::vector<int>& group_of,
 std::map<std::uint64_t, bool> DecideWithFeatures(const config::SelectionConfig& c,
                                                  const std::vector<double>& values,
                                                  const std::vector<std::vector<double>>& features,
-                                                 std::vector<std::size_t> order = {}) {
+                                                 std::vector<std::size_t> order = {},
+                                                 const std::vector<int>& objects = {},
+                                                 const std::vector<int>& changes = {}) {
   if (order.empty())
     for (std::size_t i = 0; i < values.size(); ++i) order.push_back(i);
   auto s = MakeSelector(c, features.at(0).size());
@@ -208,6 +210,8 @@ std::map<std::uint64_t, bool> DecideWithFeatures(const config::SelectionConfig& 
   for (std::size_t i : order) {
     Candidate cand{i, values[i], std::chrono::milliseconds(0), 0, true};
     cand.feature = features[i];
+    if (!objects.empty()) cand.objects = objects[i];
+    if (!changes.empty()) cand.object_changes = changes[i];
     (*s)->Offer(cand, out);
     for (const auto& x : out) EXPECT_TRUE(d.emplace(x.seq, x.selected).second) << x.seq;
     out.clear();
@@ -318,6 +322,44 @@ void ExpectPicksFreeOfArrivalOrderAndGapped(const config::SelectionConfig& c) {
 
 TEST(BlockTopK, LogDetPicksDoNotDependOnArrivalOrderAndKeepTheGap) {
   ExpectPicksFreeOfArrivalOrderAndGapped(LogDet(0.1, 300, 2));
+}
+
+// The head's view in the quality: the block's 30 worst values are the
+// frames the head sees most in (objects) or most change in (changes). By
+// value alone logdet's pool leaves them all out; a high detector weight
+// takes most of its picks from them, still free of arrival order.
+TEST(BlockTopK, LogDetDetectorWeightsTakeTheFramesTheHeadSpeaksFor) {
+  auto values = Random(300, 13);
+  std::vector<std::size_t> by_value(values.size());
+  for (std::size_t i = 0; i < by_value.size(); ++i) by_value[i] = i;
+  std::sort(by_value.begin(), by_value.end(),
+            [&](std::size_t a, std::size_t b) { return values[a] < values[b]; });
+  std::vector<int> busy(300, 1), quiet(300, 1);
+  for (std::size_t r = 0; r < 30; ++r) busy[by_value[r]] = 12;
+  std::vector<int> group(300);
+  for (std::size_t i = 0; i < group.size(); ++i) group[i] = static_cast<int>(i / 40);
+  const auto features = GroupFeatures(group, 0.2, 3);
+  auto busy_picks = [&](const std::map<std::uint64_t, bool>& d) {
+    std::size_t n = 0;
+    for (std::uint64_t seq : Picks(d)) n += busy[seq] > 1;
+    return n;
+  };
+  const auto plain = DecideWithFeatures(LogDet(0.1, 300, 2), values, features, {}, busy, busy);
+  EXPECT_EQ(busy_picks(plain), 0u);
+  for (int signal = 0; signal < 2; ++signal) {
+    SCOPED_TRACE(signal == 0 ? "objects" : "changes");
+    auto c = LogDet(0.1, 300, 2);
+    (signal == 0 ? c.logdet_objects_weight : c.logdet_changes_weight) = 10;
+    const auto& objects = signal == 0 ? busy : quiet;
+    const auto& changes = signal == 0 ? quiet : busy;
+    const auto in_order = DecideWithFeatures(c, values, features, {}, objects, changes);
+    EXPECT_EQ(Picks(in_order).size(), 30u);
+    EXPECT_GE(busy_picks(in_order), 20u);
+    std::vector<std::size_t> order = by_value;  // worst value first
+    EXPECT_EQ(DecideWithFeatures(c, values, features, order, objects, changes), in_order);
+  }
+  // At weight 0, the default, the head's view is not read.
+  EXPECT_EQ(DecideWithFeatures(LogDet(0.1, 300, 2), values, features, {}, quiet, quiet), plain);
 }
 
 TEST(BlockTopK, LogDetNeedsKernelFeatures) {

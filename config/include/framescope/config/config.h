@@ -133,6 +133,14 @@ struct SelectionConfig {
   // scenario (docs/evaluation.md, "logdet as the default"); gap was before.
   Diversity diversity = Diversity::kLogdet;
   double logdet_value_weight = 1.0;
+  // diversity = "logdet": weights of the on-vehicle detector's view in the
+  // log-quality beside the value's (docs/valuation-notes.md, "Selection"):
+  // the robust z-score of the objects it found in a frame, and of the
+  // objects that appeared or disappeared since the frame it ran on before
+  // (the density and event baselines' keys). 0, the default, leaves them
+  // out; above 0 the pool is the whole block, not the best by value.
+  double logdet_objects_weight = 0.0;
+  double logdet_changes_weight = 0.0;
   // block-topk, ranked by value, with gap or logdet (docs/valuation-notes.md,
   // "Selection"): "greedy" takes the best; "softrank" samples the
   // block's frames, the r-th best with weight r^-softrank_beta (Gumbel keys

@@ -50,7 +50,8 @@ namespace framescope::scenario {
 // theta, eps, beta, standardise (standardise_frames), centre
 // (centre_frames), settle (settle_frames), misfit (settle_misfit), features, reference
 // (mmd.reference), bandwidth (mmd.bandwidth_scale), kappa_update, the
-// selection keys diversity, value_weight (logdet_value_weight), softrank
+// selection keys diversity, value_weight (logdet_value_weight), objects
+// (logdet_objects_weight), changes (logdet_changes_weight), softrank
 // (sampling = "softrank" with this softrank_beta) and min_gap
 // (min_gap_frames), with the daemon's names for choices, or one of the arm's
 // own options ranked_replay and reverse (0 or 1, below):

@@ -29,7 +29,10 @@
 // block. With selection.sampling = "softrank" (gap or logdet) it samples
 // the block instead of taking its best: the r-th best value with weight
 // r^-softrank_beta, by Gumbel keys from (selection.seed, seq), still
-// independent of the order (docs/valuation-notes.md, "Selection").
+// independent of the order (docs/valuation-notes.md, "Selection"). With
+// logdet, selection.logdet_objects_weight and logdet_changes_weight add
+// what the on-vehicle head saw (Candidate::objects, object_changes) to the
+// quality beside the value, from every frame of the block.
 //
 // Under a budget, block-topk holds only as many candidates as the picks the
 // budget can grant in the block (from its tokens and the last block's stream
@@ -44,7 +47,8 @@
 // also with strata,
 // P = min(block, k (2 min_gap_frames + 1)) with suppression or logdet, and
 // for logdet P x kernel_dim features and P x k factors; P = block with
-// softrank, budget or not (a rank needs the whole block); threshold:
+// softrank or a detector weight, budget or not (a rank, or the head's
+// view, needs the whole block); threshold:
 // quantile_window values). Offer and Flush allocate nothing when
 // `out` has capacity for max_decisions_per_call() more entries.
 // Thread-safety: one thread per selector.
