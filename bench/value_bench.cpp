@@ -151,15 +151,20 @@ void BM_FrameValueDefault(benchmark::State& state) {
 // selection.diversity = "gap", /1 with "logdet" (the default: its greedy
 // pass at each block's end, amortised over the block's frames), /2 with
 // "strata"; sampling:1 with selection.sampling = "softrank" (its pool the
-// whole block). Side by side, so the ratios are what each choice costs.
+// whole block); head:1 with logdet_objects_weight and logdet_changes_weight
+// at 1 (the whole block too), on object counts drawn from the frame's seq
+// (the head's own cost is the learning benchmarks'). Side by side, so the
+// ratios are what each choice costs.
 void BM_FrameValueAndSelect(benchmark::State& state) {
   const std::size_t d = 528;
   framescope::config::ValuationConfig c;
   framescope::config::SelectionConfig sc;
   sc.diversity = static_cast<framescope::config::Diversity>(state.range(0));
   sc.sampling = static_cast<framescope::config::Sampling>(state.range(1));
+  const bool head = state.range(2) != 0;
+  if (head) sc.logdet_objects_weight = sc.logdet_changes_weight = 1.0;
   state.SetLabel(std::string(framescope::config::Name(sc.diversity)) + ", " +
-                 std::string(framescope::config::Name(sc.sampling)));
+                 std::string(framescope::config::Name(sc.sampling)) + (head ? ", head" : ""));
   auto scorer = TemporalScorer::Create(c, d, MmdReference::Rolling(c.mmd, d), sc.block_frames);
   auto selector = framescope::valuation::MakeSelector(sc, d);
   if (!scorer.ok() || !selector.ok()) {
@@ -179,6 +184,10 @@ void BM_FrameValueAndSelect(benchmark::State& state) {
       framescope::valuation::Candidate cand{f.seq, f.value, f.stream_time, 0, !f.degenerate};
       cand.settled = f.settled;
       cand.feature = f.kernel_feature;
+      if (head) {  // 0-8 objects, a few appearing or leaving
+        cand.objects = static_cast<int>((f.seq * 2654435761u >> 7) % 9);
+        cand.object_changes = static_cast<int>((f.seq * 40503u >> 5) % 3);
+      }
       decisions.clear();
       (*selector)->Offer(cand, decisions);
       benchmark::DoNotOptimize(decisions.data());
@@ -224,10 +233,11 @@ BENCHMARK(BM_FrameValueStream)
     ->UseManualTime()
     ->Iterations(3);
 BENCHMARK(BM_FrameValueAndSelect)
-    ->Args({0, 0})
-    ->Args({1, 0})
-    ->Args({2, 0})
-    ->Args({0, 1})
-    ->Args({1, 1})
-    ->ArgNames({"diversity", "sampling"});
+    ->Args({0, 0, 0})
+    ->Args({1, 0, 0})
+    ->Args({2, 0, 0})
+    ->Args({0, 1, 0})
+    ->Args({1, 1, 0})
+    ->Args({1, 0, 1})
+    ->ArgNames({"diversity", "sampling", "head"});
 BENCHMARK(BM_FrameMmd)->ArgsProduct({{0, 1, 2}, {528}})->ArgNames({"kernel", "d"});
