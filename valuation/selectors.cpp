@@ -368,9 +368,12 @@ class BlockTopK final : public Selector {
   // key is a log-weight already; a value, and each detector count, gets
   // its robust z-score in the pool.
   void Qualities(std::size_t n) {
-    for (std::size_t i = 0; i < n; ++i)
-      quality_[i] = softrank_ ? value_weight_ * heap_[i].c.value : 0.0;
-    if (!softrank_) AddZScores(n, value_weight_, [](const Candidate& c) { return c.value; });
+    if (softrank_) {
+      for (std::size_t i = 0; i < n; ++i) quality_[i] = value_weight_ * heap_[i].c.value;
+    } else {
+      std::fill_n(quality_.begin(), n, 0.0);
+      AddZScores(n, value_weight_, [](const Candidate& c) { return c.value; });
+    }
     if (objects_weight_ > 0)
       AddZScores(n, objects_weight_,
                  [](const Candidate& c) { return static_cast<double>(c.objects); });
